@@ -1,0 +1,96 @@
+//! Loading TOML files with one-line errors that name the file and the field.
+
+use serde::de::DeserializeOwned;
+use std::path::Path;
+
+/// What was wrong with a configuration file, always rendered on one line.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{file}: cannot read: {msg}")]
+    Read { file: String, msg: String },
+    #[error("{file}: field `{field}`: {msg}")]
+    Field { file: String, field: String, msg: String },
+    #[error("{file}: {msg}")]
+    Syntax { file: String, msg: String },
+}
+
+impl ConfigError {
+    /// A value that parsed but is physically meaningless.
+    pub fn invalid(file: &str, field: &str, msg: impl Into<String>) -> Self {
+        ConfigError::Field { file: file.to_string(), field: field.to_string(), msg: msg.into() }
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Parse `text` (labelled `file` in errors) into `T`, reporting the dotted path of a bad field.
+pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, ConfigError> {
+    let de = toml::de::Deserializer::parse(text)
+        .map_err(|e| ConfigError::Syntax { file: file.to_string(), msg: one_line(e.message()) })?;
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let field = e.path().to_string();
+        let inner = e.into_inner();
+        let line = inner
+            .span()
+            .map(|s| format!(" (line {})", text[..s.start.min(text.len())].lines().count().max(1)))
+            .unwrap_or_default();
+        let msg = format!("{}{}", one_line(inner.message()), line);
+        if field == "." || field.is_empty() {
+            ConfigError::Syntax { file: file.to_string(), msg }
+        } else {
+            ConfigError::Field { file: file.to_string(), field, msg }
+        }
+    })
+}
+
+/// Read and parse a TOML file from disk.
+pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ConfigError::Read { file: file.clone(), msg: e.to_string() })?;
+    parse_toml(&file, &text)
+}
+
+/// Check that every element of a numeric field is finite and inside `[lo, hi]`.
+pub fn check_range(file: &str, field: &str, values: &[f64], lo: f64, hi: f64) -> Result<(), ConfigError> {
+    for v in values {
+        if !v.is_finite() || *v < lo || *v > hi {
+            return Err(ConfigError::invalid(file, field, format!("{v} is outside [{lo}, {hi}]")));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(serde::Deserialize, Debug)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Inner {
+        mass_kg: f64,
+    }
+    #[derive(serde::Deserialize, Debug)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Outer {
+        body: Inner,
+    }
+
+    #[test]
+    fn bad_field_is_named_on_one_line() {
+        let err = parse_toml::<Outer>("v.toml", "[body]\nmass_kg = \"heavy\"\n").unwrap_err().to_string();
+        assert!(err.contains("body.mass_kg"), "{err}");
+        assert!(!err.contains('\n'), "{err}");
+    }
+
+    #[test]
+    fn syntax_error_is_one_line() {
+        let err = parse_toml::<Outer>("v.toml", "[body\nmass_kg = 1").unwrap_err().to_string();
+        assert!(err.starts_with("v.toml:"), "{err}");
+        assert!(!err.contains('\n'), "{err}");
+    }
+}

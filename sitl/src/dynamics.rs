@@ -1,0 +1,227 @@
+//! Rigid-body quadrotor dynamics with rotor aerodynamics (the truth model).
+//!
+//! World ENU, body FLU (see `frames`). Per rotor i, with hub airspeed
+//! `v_i = R^T (v - v_wind) + Omega x r_i` (body frame):
+//! thrust `T_i = k_eta w_i^2 + k_h (v_ix^2 + v_iy^2)` along body z,
+//! H-force `H_i = -w_i diag(k_d, k_d, k_z) v_i`,
+//! flapping moment `-k_flap w_i (v_i x e3)`, yaw reaction `dir_i k_m w_i^2 e3`,
+//! and parasitic drag `-|v_a| diag(c_D) v_a` on the body.
+//! Near hover the wind enters as `F_w = R A R^T v_w`, A = sum(w_i) diag(k_d, k_d, k_z).
+
+use crate::vehicle_params::VehicleParams;
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+
+/// Standard gravity (m/s^2).
+pub const GRAVITY: f64 = 9.81;
+
+type V3 = Vector3<f64>;
+
+/// The full state of the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidState {
+    /// Position in the world frame (ENU, m).
+    pub position: V3,
+    /// Velocity in the world frame (ENU, m/s).
+    pub velocity: V3,
+    /// Attitude: rotation from body FLU to world ENU.
+    pub attitude: UnitQuaternion<f64>,
+    /// Body angular rates (FLU, rad/s).
+    pub body_rates: V3,
+    /// Rotor speeds (rad/s).
+    pub rotor_speeds: [f64; 4],
+}
+
+impl RigidState {
+    /// At rest at `position`, level, facing yaw `yaw_enu` (rad from east), rotors stopped.
+    pub fn at_rest(position: V3, yaw_enu: f64) -> Self {
+        RigidState {
+            position,
+            velocity: V3::zeros(),
+            attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_enu),
+            body_rates: V3::zeros(),
+            rotor_speeds: [0.0; 4],
+        }
+    }
+}
+
+/// Force and moment on the body, in the body frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wrench {
+    pub force: V3,
+    pub moment: V3,
+}
+
+/// The airframe: parameters arranged for fast evaluation.
+#[derive(Debug, Clone)]
+pub struct Airframe {
+    pub mass: f64,
+    pub inertia: Matrix3<f64>,
+    pub inertia_inv: Matrix3<f64>,
+    pub rotor_positions: [V3; 4],
+    pub rotor_directions: [f64; 4],
+    pub k_eta: f64,
+    pub k_m: f64,
+    pub k_d: f64,
+    pub k_z: f64,
+    pub k_h: f64,
+    pub k_flap: f64,
+    pub c_d: V3,
+    pub rotor_speed_min: f64,
+    pub rotor_speed_max: f64,
+    pub tau_motor: f64,
+}
+
+#[derive(Clone, Copy)]
+struct Deriv {
+    p: V3,
+    v: V3,
+    q: Quaternion<f64>,
+    w: V3,
+    r: [f64; 4],
+}
+
+impl Airframe {
+    pub fn new(p: &VehicleParams) -> Self {
+        let inertia = p.inertia();
+        Airframe {
+            mass: p.mass_kg,
+            inertia,
+            inertia_inv: inertia.try_inverse().expect("validated inertia is invertible"),
+            rotor_positions: p.rotor_positions(),
+            rotor_directions: p.rotor_directions.map(f64::from),
+            k_eta: p.thrust_coeff_n_s2,
+            k_m: p.yaw_moment_coeff_nm_s2,
+            k_d: p.rotor_drag_xy_kg_per_rad,
+            k_z: p.rotor_drag_z_kg_per_rad,
+            k_h: p.translational_lift_n_s2_per_m2,
+            k_flap: p.flap_moment_coeff,
+            c_d: Vector3::from(p.parasitic_drag_n_s2_per_m2),
+            rotor_speed_min: p.rotor_speed_min_rad_s,
+            rotor_speed_max: p.rotor_speed_max_rad_s,
+            tau_motor: p.motor_time_constant_s,
+        }
+    }
+
+    /// Body wrench from body rates, rotor speeds and the body's airspeed (body frame, v - v_wind).
+    pub fn body_wrench(&self, body_rates: &V3, rotor_speeds: &[f64; 4], v_air_body: &V3) -> Wrench {
+        let mut force = V3::zeros();
+        let mut moment = V3::zeros();
+        for i in 0..4 {
+            let r = &self.rotor_positions[i];
+            let w = rotor_speeds[i];
+            let va = v_air_body + body_rates.cross(r);
+            let thrust = self.k_eta * w * w + self.k_h * (va.x * va.x + va.y * va.y);
+            let f = V3::new(-w * self.k_d * va.x, -w * self.k_d * va.y, thrust - w * self.k_z * va.z);
+            force += f;
+            moment += r.cross(&f);
+            // Flapping: -k_flap w (va x e3) = -k_flap w (va_y, -va_x, 0).
+            moment.x -= self.k_flap * w * va.y;
+            moment.y += self.k_flap * w * va.x;
+            moment.z += self.rotor_directions[i] * self.k_m * w * w;
+        }
+        let speed = v_air_body.norm();
+        force -= speed * self.c_d.component_mul(v_air_body);
+        Wrench { force, moment }
+    }
+
+    /// The part of the aerodynamic force (world frame) that is due to the wind: F(v - v_w) - F(v).
+    pub fn wind_force_world(&self, s: &RigidState, wind: &V3) -> V3 {
+        let r_inv = s.attitude.inverse();
+        let with = self.body_wrench(&s.body_rates, &s.rotor_speeds, &(r_inv * (s.velocity - wind)));
+        let without = self.body_wrench(&s.body_rates, &s.rotor_speeds, &(r_inv * s.velocity));
+        s.attitude * (with.force - without.force)
+    }
+
+    /// The linear drag matrix A = sum(w_i) diag(k_d, k_d, k_z) at the current rotor speeds (N s/m).
+    pub fn drag_matrix(&self, rotor_speeds: &[f64; 4]) -> Matrix3<f64> {
+        let s: f64 = rotor_speeds.iter().sum();
+        Matrix3::from_diagonal(&V3::new(s * self.k_d, s * self.k_d, s * self.k_z))
+    }
+
+    fn derivative(&self, _p: &V3, v: &V3, q: &Quaternion<f64>, w: &V3, r: &[f64; 4], wind: &V3, cmd: &[f64; 4]) -> Deriv {
+        let rot = UnitQuaternion::new_normalize(*q);
+        let v_air_body = rot.inverse() * (v - wind);
+        let wrench = self.body_wrench(w, r, &v_air_body);
+        let acc = rot * wrench.force / self.mass - V3::new(0.0, 0.0, GRAVITY);
+        let w_dot = self.inertia_inv * (wrench.moment - w.cross(&(self.inertia * w)));
+        let q_dot = q * Quaternion::new(0.0, w.x, w.y, w.z) * 0.5;
+        let mut r_dot = [0.0; 4];
+        for i in 0..4 {
+            let c = cmd[i].clamp(self.rotor_speed_min, self.rotor_speed_max);
+            r_dot[i] = (c - r[i]) / self.tau_motor;
+        }
+        Deriv { p: *v, v: acc, q: q_dot, w: w_dot, r: r_dot }
+    }
+
+    /// Advance `s` by `dt` with classical RK4, wind and rotor-speed commands held over the step.
+    pub fn step_rk4(&self, s: &mut RigidState, wind: &V3, cmd: &[f64; 4], dt: f64) {
+        let q0 = *s.attitude.quaternion();
+        let (p0, v0, w0, r0) = (s.position, s.velocity, s.body_rates, s.rotor_speeds);
+        let add = |r: &[f64; 4], d: &[f64; 4], h: f64| [r[0] + h * d[0], r[1] + h * d[1], r[2] + h * d[2], r[3] + h * d[3]];
+        let k1 = self.derivative(&p0, &v0, &q0, &w0, &r0, wind, cmd);
+        let h2 = 0.5 * dt;
+        let k2 = self.derivative(&(p0 + k1.p * h2), &(v0 + k1.v * h2), &(q0 + k1.q * h2), &(w0 + k1.w * h2), &add(&r0, &k1.r, h2), wind, cmd);
+        let k3 = self.derivative(&(p0 + k2.p * h2), &(v0 + k2.v * h2), &(q0 + k2.q * h2), &(w0 + k2.w * h2), &add(&r0, &k2.r, h2), wind, cmd);
+        let k4 = self.derivative(&(p0 + k3.p * dt), &(v0 + k3.v * dt), &(q0 + k3.q * dt), &(w0 + k3.w * dt), &add(&r0, &k3.r, dt), wind, cmd);
+        let h6 = dt / 6.0;
+        s.position = p0 + (k1.p + (k2.p + k3.p) * 2.0 + k4.p) * h6;
+        s.velocity = v0 + (k1.v + (k2.v + k3.v) * 2.0 + k4.v) * h6;
+        s.attitude = UnitQuaternion::new_normalize(q0 + (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * h6);
+        s.body_rates = w0 + (k1.w + (k2.w + k3.w) * 2.0 + k4.w) * h6;
+        for i in 0..4 {
+            s.rotor_speeds[i] = r0[i] + (k1.r[i] + 2.0 * (k2.r[i] + k3.r[i]) + k4.r[i]) * h6;
+        }
+    }
+
+    /// Specific force an accelerometer would read (body frame, m/s^2): total non-gravity force / m.
+    pub fn specific_force_body(&self, s: &RigidState, wind: &V3) -> V3 {
+        let v_air_body = s.attitude.inverse() * (s.velocity - wind);
+        self.body_wrench(&s.body_rates, &s.rotor_speeds, &v_air_body).force / self.mass
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hover_is_an_equilibrium() {
+        let p = VehicleParams::default_1_5kg();
+        let a = Airframe::new(&p);
+        let w = p.hover_rotor_speed(GRAVITY);
+        let mut s = RigidState::at_rest(V3::new(0.0, 0.0, 10.0), 0.3);
+        s.rotor_speeds = [w; 4];
+        for _ in 0..1000 {
+            a.step_rk4(&mut s, &V3::zeros(), &[w; 4], 1e-3);
+        }
+        assert!((s.position.z - 10.0).abs() < 1e-9, "{}", s.position.z);
+        assert!(s.body_rates.norm() < 1e-9);
+    }
+
+    #[test]
+    fn wind_force_matches_r_a_rt_near_hover() {
+        let p = VehicleParams::default_1_5kg();
+        let a = Airframe::new(&p);
+        let w = p.hover_rotor_speed(GRAVITY);
+        let mut s = RigidState::at_rest(V3::new(0.0, 0.0, 10.0), 0.0);
+        s.rotor_speeds = [w; 4];
+        s.attitude = UnitQuaternion::from_euler_angles(0.1, -0.05, 0.7);
+        let wind = V3::new(1.0, -0.5, 0.0);
+        let r = s.attitude.to_rotation_matrix().into_inner();
+        let expected = r * a.drag_matrix(&s.rotor_speeds) * r.transpose() * wind;
+        let got = a.wind_force_world(&s, &wind);
+        // The linear model ignores translational lift and parasitic drag, both quadratic: small at 1 m/s.
+        assert!((got - expected).norm() < 0.03 * expected.norm() + 0.02, "{got} vs {expected}");
+    }
+
+    #[test]
+    fn free_fall_accelerates_at_g() {
+        let a = Airframe::new(&VehicleParams::default_1_5kg());
+        let mut s = RigidState::at_rest(V3::new(0.0, 0.0, 100.0), 0.0);
+        for _ in 0..1000 {
+            a.step_rk4(&mut s, &V3::zeros(), &[0.0; 4], 1e-3);
+        }
+        // Parasitic drag at ~10 m/s slows it a little.
+        assert!((s.velocity.z + GRAVITY).abs() < 0.3, "{}", s.velocity.z);
+    }
+}

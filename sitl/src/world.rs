@@ -1,0 +1,162 @@
+//! The world the vehicle flies in: flat ground at z = 0 and obstacles (boxes, vertical
+//! cylinders) from a TOML world file, checked against the vehicle's collision sphere with parry3d.
+//!
+//! World files use the simulator's world frame: ENU metres, z up, ground at z = 0.
+
+use crate::config_file::{ConfigError, check_range, load_toml};
+use nalgebra::Vector3;
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::query::intersection_test;
+use parry3d_f64::shape::{Ball, Cuboid, Cylinder, SharedShape};
+use serde::Deserialize;
+use std::path::Path;
+
+/// A world file.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldFile {
+    #[serde(default)]
+    pub name: String,
+    /// Axis-aligned boxes.
+    #[serde(default, rename = "box")]
+    pub boxes: Vec<BoxObstacle>,
+    /// Vertical cylinders standing on the ground.
+    #[serde(default, rename = "cylinder")]
+    pub cylinders: Vec<CylinderObstacle>,
+}
+
+/// An axis-aligned box.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxObstacle {
+    /// Centre (ENU, m).
+    pub center_m: [f64; 3],
+    /// Full edge lengths along x, y, z (m).
+    pub size_m: [f64; 3],
+}
+
+/// A vertical cylinder whose base is on the ground.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderObstacle {
+    /// Axis position (ENU x, y, m).
+    pub center_xy_m: [f64; 2],
+    pub radius_m: f64,
+    pub height_m: f64,
+}
+
+struct Obstacle {
+    pose: Pose,
+    shape: SharedShape,
+    aabb_min: Vector3<f64>,
+    aabb_max: Vector3<f64>,
+    label: String,
+}
+
+/// Obstacles ready for collision queries.
+pub struct World {
+    obstacles: Vec<Obstacle>,
+}
+
+impl World {
+    /// Open space: ground only.
+    pub fn empty() -> Self {
+        World { obstacles: Vec::new() }
+    }
+
+    /// Load and validate a world file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let f: WorldFile = load_toml(path)?;
+        Self::from_file(&path.display().to_string(), &f)
+    }
+
+    /// Build from a parsed file (`file` names it in errors).
+    pub fn from_file(file: &str, f: &WorldFile) -> Result<Self, ConfigError> {
+        let mut obstacles = Vec::new();
+        for (i, b) in f.boxes.iter().enumerate() {
+            check_range(file, &format!("box[{i}].center_m"), &b.center_m, -1e5, 1e5)?;
+            check_range(file, &format!("box[{i}].size_m"), &b.size_m, 1e-3, 1e5)?;
+            let c = Vector3::from(b.center_m);
+            let h = Vector3::from(b.size_m) / 2.0;
+            obstacles.push(Obstacle {
+                pose: Pose::translation(c.x, c.y, c.z),
+                shape: SharedShape::new(Cuboid::new(Vector::new(h.x, h.y, h.z))),
+                aabb_min: c - h,
+                aabb_max: c + h,
+                label: format!("box[{i}]"),
+            });
+        }
+        for (i, cy) in f.cylinders.iter().enumerate() {
+            check_range(file, &format!("cylinder[{i}].center_xy_m"), &cy.center_xy_m, -1e5, 1e5)?;
+            check_range(file, &format!("cylinder[{i}].radius_m"), &[cy.radius_m], 1e-3, 1e5)?;
+            check_range(file, &format!("cylinder[{i}].height_m"), &[cy.height_m], 1e-3, 1e5)?;
+            let [x, y] = cy.center_xy_m;
+            let hz = cy.height_m / 2.0;
+            // parry's cylinder axis is y: turn it to z.
+            let pose = Pose::new(Vector::new(x, y, hz), Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0));
+            obstacles.push(Obstacle {
+                pose,
+                shape: SharedShape::new(Cylinder::new(hz, cy.radius_m)),
+                aabb_min: Vector3::new(x - cy.radius_m, y - cy.radius_m, 0.0),
+                aabb_max: Vector3::new(x + cy.radius_m, y + cy.radius_m, cy.height_m),
+                label: format!("cylinder[{i}]"),
+            });
+        }
+        Ok(World { obstacles })
+    }
+
+    /// Number of obstacles.
+    pub fn len(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    /// True when the world has no obstacles.
+    pub fn is_empty(&self) -> bool {
+        self.obstacles.is_empty()
+    }
+
+    /// The obstacle a sphere of `radius` at `p` (ENU) touches, if any.
+    pub fn collision(&self, p: &Vector3<f64>, radius: f64) -> Option<&str> {
+        let ball = Ball::new(radius.max(1e-6));
+        let ball_pose = Pose::translation(p.x, p.y, p.z);
+        for o in &self.obstacles {
+            let near = (0..3).all(|k| p[k] + radius >= o.aabb_min[k] && p[k] - radius <= o.aabb_max[k]);
+            if near && intersection_test(&ball_pose, &ball, &o.pose, o.shape.as_ref()).map(|r| r.intersecting).unwrap_or(false) {
+                return Some(&o.label);
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn world() -> World {
+        let f: WorldFile = crate::config_file::parse_toml(
+            "w.toml",
+            "[[box]]\ncenter_m = [5, 5, 1]\nsize_m = [2, 3, 2]\n[[cylinder]]\ncenter_xy_m = [0, 10]\nradius_m = 0.5\nheight_m = 4\n",
+        )
+        .unwrap();
+        World::from_file("w.toml", &f).unwrap()
+    }
+
+    #[test]
+    fn sphere_hits_box_and_cylinder_only_when_touching() {
+        let w = world();
+        assert_eq!(w.collision(&Vector3::new(5.0, 5.0, 1.0), 0.1), Some("box[0]"));
+        assert_eq!(w.collision(&Vector3::new(6.2, 5.0, 1.0), 0.25), Some("box[0]"));
+        assert_eq!(w.collision(&Vector3::new(6.3, 5.0, 1.0), 0.25), None);
+        assert_eq!(w.collision(&Vector3::new(0.0, 10.6, 3.9), 0.15), Some("cylinder[0]"));
+        assert_eq!(w.collision(&Vector3::new(0.0, 10.6, 4.2), 0.15), None);
+        assert_eq!(w.collision(&Vector3::new(0.0, 10.0, 4.1), 0.15), Some("cylinder[0]"));
+    }
+
+    #[test]
+    fn bad_obstacle_is_named() {
+        let f: WorldFile = crate::config_file::parse_toml("w.toml", "[[box]]\ncenter_m = [0, 0, 0]\nsize_m = [1, -1, 1]\n").unwrap();
+        let e = World::from_file("w.toml", &f).err().unwrap().to_string();
+        assert!(e.contains("box[0].size_m"), "{e}");
+    }
+}
