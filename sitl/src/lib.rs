@@ -11,3 +11,6 @@ pub mod frames;
 pub mod vehicle_params;
 pub mod wind;
 pub mod world;
+pub mod autopilot;
+pub mod telemetry;
+pub mod vehicle;

@@ -1,0 +1,587 @@
+//! The emulated autopilot: arming, modes, the offboard/guided setpoint rules and failsafes of
+//! PX4 and ArduPilot Copter, on top of the inner loops in `control`.
+//!
+//! It consumes decoded MAVLink commands and setpoints and queues its replies (COMMAND_ACK,
+//! STATUSTEXT, PARAM_VALUE) in `outbox`; it never touches a socket or the clock.
+
+pub mod ardupilot;
+pub mod control;
+pub mod params;
+pub mod px4;
+mod setpoint;
+
+use crate::dynamics::{Airframe, GRAVITY, RigidState};
+use crate::frames;
+use control::{AttitudeController, AttitudeSetpoint, PositionController, acceleration_to_attitude};
+use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavResult, MavSeverity};
+use nalgebra::{UnitQuaternion, Vector3};
+use params::ParamTable;
+pub use setpoint::OffboardSetpoint;
+use std::collections::HashMap;
+
+type V3 = Vector3<f64>;
+
+/// Which autopilot the vehicle pretends to be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Personality {
+    Px4,
+    ArduPilot,
+}
+
+/// Flight modes of both personalities, by behaviour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// PX4 MANUAL / Copter STABILIZE: no position control (level, hover thrust when flying).
+    Manual,
+    /// PX4 POSCTL / Copter POSHOLD: holds position without sticks.
+    Position,
+    /// PX4 AUTO.LOITER (Hold) / Copter LOITER.
+    Hold,
+    /// PX4 AUTO.TAKEOFF; Copter takes off inside GUIDED.
+    Takeoff,
+    Land,
+    Rtl,
+    /// PX4 OFFBOARD.
+    Offboard,
+    /// Copter GUIDED.
+    Guided,
+    /// Copter GUIDED_NOGPS.
+    GuidedNoGps,
+    /// Copter BRAKE.
+    Brake,
+}
+
+/// Static settings of the autopilot.
+#[derive(Debug, Clone)]
+pub struct AutopilotConfig {
+    pub personality: Personality,
+    pub system_id: u8,
+    pub component_id: u8,
+    /// Seconds after the first contact until the estimator has an origin and local position.
+    pub ekf_delay_s: f64,
+}
+
+impl AutopilotConfig {
+    pub fn new(personality: Personality) -> Self {
+        let ekf_delay_s = match personality {
+            Personality::Px4 => 3.0,
+            Personality::ArduPilot => 5.0,
+        };
+        AutopilotConfig { personality, system_id: 1, component_id: 1, ekf_delay_s }
+    }
+}
+
+/// The autopilot's state.
+pub struct Autopilot {
+    pub cfg: AutopilotConfig,
+    pub params: ParamTable,
+    pub armed: bool,
+    pub mode: Mode,
+    arm_time: f64,
+    att: AttitudeController,
+    pos: PositionController,
+    mass: f64,
+    max_thrust: f64,
+    hold_target: V3,
+    hold_yaw: f64,
+    takeoff_alt: f64,
+    setpoint: Option<OffboardSetpoint>,
+    last_sp_t: f64,
+    stream_start_t: f64,
+    guided_timed_out: bool,
+    climb_integral: f64,
+    first_contact_t: Option<f64>,
+    landed_since: Option<f64>,
+    has_flown: bool,
+    /// What the inner loop was last asked for (reported as ATTITUDE_TARGET).
+    pub applied: AttitudeSetpoint,
+    /// Replies waiting to be sent.
+    pub outbox: Vec<MavMessage>,
+    /// Set when the mode or arming changed, so a HEARTBEAT goes out at once.
+    pub heartbeat_now: bool,
+    text_times: HashMap<&'static str, f64>,
+    /// Count of setpoints rejected (invalid or not applicable).
+    pub rejected_setpoints: u64,
+}
+
+impl Autopilot {
+    pub fn new(cfg: AutopilotConfig, airframe: &Airframe) -> Self {
+        let params = ParamTable::new(match cfg.personality {
+            Personality::Px4 => px4::params(),
+            Personality::ArduPilot => ardupilot::params(),
+        });
+        let max_thrust = 4.0 * airframe.k_eta * airframe.rotor_speed_max.powi(2);
+        Autopilot {
+            cfg,
+            params,
+            armed: false,
+            mode: Mode::Hold,
+            arm_time: 0.0,
+            att: AttitudeController::new(airframe),
+            pos: PositionController::default(),
+            mass: airframe.mass,
+            max_thrust,
+            hold_target: V3::zeros(),
+            hold_yaw: 0.0,
+            takeoff_alt: 2.5,
+            setpoint: None,
+            last_sp_t: f64::NEG_INFINITY,
+            stream_start_t: f64::NEG_INFINITY,
+            guided_timed_out: false,
+            climb_integral: 0.0,
+            first_contact_t: None,
+            landed_since: None,
+            has_flown: false,
+            applied: AttitudeSetpoint { attitude: UnitQuaternion::identity(), thrust_n: 0.0, rates_ff: V3::zeros() },
+            outbox: Vec::new(),
+            heartbeat_now: false,
+            text_times: HashMap::new(),
+            rejected_setpoints: 0,
+        }
+        .with_initial_mode()
+    }
+
+    fn with_initial_mode(mut self) -> Self {
+        self.mode = match self.cfg.personality {
+            Personality::Px4 => Mode::Hold,
+            Personality::ArduPilot => Mode::Manual,
+        };
+        self
+    }
+
+    /// HEARTBEAT custom_mode.
+    pub fn custom_mode(&self) -> u32 {
+        match self.cfg.personality {
+            Personality::Px4 => px4::encode(self.mode),
+            Personality::ArduPilot => ardupilot::encode(self.mode),
+        }
+    }
+
+    /// Note that somebody is talking to us (starts the estimator-origin clock).
+    pub fn contact(&mut self, t: f64) {
+        self.first_contact_t.get_or_insert(t);
+    }
+
+    /// True once the estimator has an origin (local position is published from then on).
+    pub fn estimator_ready(&self, t: f64) -> bool {
+        self.first_contact_t.is_some_and(|t0| t - t0 >= self.cfg.ekf_delay_s)
+    }
+
+    /// Queue a STATUSTEXT, at most once a second per `key` so a flood of bad input cannot flood the link.
+    pub fn text(&mut self, t: f64, key: &'static str, severity: MavSeverity, msg: &str) {
+        if let Some(t0) = self.text_times.get(key) {
+            if t - t0 < 1.0 {
+                return;
+            }
+        }
+        self.text_times.insert(key, t);
+        self.outbox.push(statustext(severity, msg));
+    }
+
+    fn ack(&mut self, cmd: MavCmd, result: MavResult, sender: (u8, u8)) {
+        self.outbox.push(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+            command: cmd,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: sender.0,
+            target_component: sender.1,
+        }));
+    }
+
+    fn hover_throttle(&self) -> f64 {
+        match self.cfg.personality {
+            Personality::Px4 => self.params.value("MPC_THR_HOVER"),
+            Personality::ArduPilot => self.params.value("MOT_THST_HOVER"),
+        }
+    }
+
+    /// Normalised thrust -> collective thrust (N): linear, with the hover throttle holding a hover.
+    pub fn thrust_from_normalised(&self, u: f64) -> f64 {
+        (u.clamp(0.0, 1.0) / self.hover_throttle() * self.mass * GRAVITY).min(self.max_thrust)
+    }
+
+    fn thrust_to_normalised(&self, thrust_n: f64) -> f64 {
+        (thrust_n / (self.mass * GRAVITY) * self.hover_throttle()).clamp(0.0, 1.0)
+    }
+
+    /// Normalised thrust of the last applied setpoint.
+    pub fn applied_thrust_normalised(&self) -> f64 {
+        self.thrust_to_normalised(self.applied.thrust_n)
+    }
+
+    fn set_mode(&mut self, t: f64, mode: Mode, s: &RigidState) {
+        if mode != self.mode {
+            self.mode = mode;
+            self.heartbeat_now = true;
+            self.pos.reset();
+            self.climb_integral = 0.0;
+            self.guided_timed_out = false;
+        }
+        self.hold_target = s.position;
+        self.hold_yaw = yaw_of(&s.attitude);
+        if mode == Mode::Takeoff {
+            self.hold_target.z = s.position.z.max(self.takeoff_alt);
+        }
+        let _ = t;
+    }
+
+    fn arm(&mut self, t: f64, s: &RigidState, on_ground: bool) -> Result<(), &'static str> {
+        if self.armed {
+            return Ok(());
+        }
+        if !on_ground {
+            return Err("Arming denied: not landed");
+        }
+        let needs_position = !matches!(self.mode, Mode::GuidedNoGps | Mode::Manual);
+        if needs_position && !self.estimator_ready(t) {
+            return Err("Arming denied: estimator has no position yet");
+        }
+        if self.cfg.personality == Personality::Px4 && self.mode == Mode::Offboard && !self.offboard_stream_ok(t) {
+            return Err("Arming denied: no offboard setpoint stream");
+        }
+        self.armed = true;
+        self.arm_time = t;
+        self.has_flown = false;
+        self.landed_since = None;
+        self.att.reset();
+        self.pos.reset();
+        self.hold_target = s.position;
+        self.hold_yaw = yaw_of(&s.attitude);
+        self.heartbeat_now = true;
+        Ok(())
+    }
+
+    /// Disarm (motors stop at once).
+    pub fn disarm(&mut self) {
+        if self.armed {
+            self.armed = false;
+            self.heartbeat_now = true;
+        }
+    }
+
+    /// True while the PX4 "proof of life" has lasted more than 1 s at more than 2 Hz.
+    fn offboard_stream_ok(&self, t: f64) -> bool {
+        t - self.last_sp_t < 0.5 && self.last_sp_t - self.stream_start_t > 1.0
+    }
+
+    fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), &'static str> {
+        match (self.cfg.personality, mode) {
+            (Personality::Px4, Mode::Offboard) if !self.offboard_stream_ok(t) => {
+                Err("Switching to Offboard rejected: no offboard setpoint stream")
+            }
+            (Personality::Px4, Mode::Hold | Mode::Position | Mode::Takeoff | Mode::Rtl) if !self.estimator_ready(t) => {
+                Err("Mode change rejected: no local position")
+            }
+            (Personality::ArduPilot, Mode::Guided | Mode::Hold | Mode::Brake | Mode::Rtl | Mode::Position)
+                if !self.estimator_ready(t) =>
+            {
+                Err("Mode change failed: requires position")
+            }
+            (Personality::Px4, Mode::Guided | Mode::GuidedNoGps | Mode::Brake) => Err("Mode not supported"),
+            (Personality::ArduPilot, Mode::Offboard | Mode::Takeoff) => Err("Mode not supported"),
+            _ => {
+                self.set_mode(t, mode, s);
+                if matches!(mode, Mode::GuidedNoGps | Mode::Guided) {
+                    self.setpoint = None;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Handle COMMAND_LONG/COMMAND_INT parameters that concern flight (not telemetry).
+    /// `params` are param1..param7; for COMMAND_INT, x/y/z are passed as 5..7.
+    pub fn command(&mut self, t: f64, cmd: MavCmd, p: [f32; 7], sender: (u8, u8), s: &RigidState, on_ground: bool) -> bool {
+        let result = match cmd {
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                if p[0] > 0.5 {
+                    self.arm(t, s, on_ground).map_err(|m| (m, MavResult::MAV_RESULT_DENIED))
+                } else if on_ground || (p[1] - 21196.0).abs() < 0.5 {
+                    self.disarm();
+                    Ok(())
+                } else {
+                    Err(("Disarming denied: not landed", MavResult::MAV_RESULT_DENIED))
+                }
+            }
+            MavCmd::MAV_CMD_DO_SET_MODE => {
+                let (base, main, sub) = (p[0] as u32, p[1] as u32, p[2] as u32);
+                let mode = if base & 1 == 0 {
+                    None
+                } else {
+                    match self.cfg.personality {
+                        Personality::Px4 => px4::decode(main, sub),
+                        Personality::ArduPilot => ardupilot::decode(main),
+                    }
+                };
+                match mode {
+                    None => Err(("Unknown mode", MavResult::MAV_RESULT_UNSUPPORTED)),
+                    Some(m) => self.request_mode(t, m, s).map_err(|e| (e, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)),
+                }
+            }
+            MavCmd::MAV_CMD_NAV_TAKEOFF => self.takeoff(t, p[6], s).map_err(|m| (m, MavResult::MAV_RESULT_DENIED)),
+            MavCmd::MAV_CMD_NAV_LAND => {
+                self.set_mode(t, Mode::Land, s);
+                Ok(())
+            }
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
+                self.request_mode(t, Mode::Rtl, s).map_err(|m| (m, MavResult::MAV_RESULT_TEMPORARILY_REJECTED))
+            }
+            _ => return false,
+        };
+        match result {
+            Ok(()) => self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, sender),
+            Err((msg, code)) => {
+                self.ack(cmd, code, sender);
+                self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg));
+            }
+        }
+        true
+    }
+
+    /// SET_MODE (#11): custom_mode as the HEARTBEAT carries it.
+    pub fn set_mode_message(&mut self, t: f64, base_mode: u8, custom_mode: u32, s: &RigidState) {
+        if base_mode & 1 == 0 {
+            return;
+        }
+        let mode = match self.cfg.personality {
+            Personality::Px4 => px4::decode_packed(custom_mode),
+            Personality::ArduPilot => ardupilot::decode(custom_mode),
+        };
+        match mode.map(|m| self.request_mode(t, m, s)) {
+            Some(Ok(())) => {}
+            Some(Err(msg)) => self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg)),
+            None => self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Unknown mode")),
+        }
+    }
+
+    fn takeoff(&mut self, t: f64, alt_param: f32, s: &RigidState) -> Result<(), &'static str> {
+        if !self.armed {
+            return Err("Takeoff denied: not armed");
+        }
+        if !self.estimator_ready(t) {
+            return Err("Takeoff denied: no local position");
+        }
+        let default_alt = match self.cfg.personality {
+            Personality::Px4 => self.params.value("MIS_TAKEOFF_ALT"),
+            Personality::ArduPilot => 2.5,
+        };
+        // PX4 takes param7 as AMSL altitude; ArduPilot as altitude above home. Home is at 0 AMSL
+        // offset `HOME_ALT_AMSL_M` in this simulator.
+        let rel = match self.cfg.personality {
+            Personality::Px4 => f64::from(alt_param) - crate::telemetry::HOME_ALT_AMSL_M,
+            Personality::ArduPilot => f64::from(alt_param),
+        };
+        self.takeoff_alt = if rel.is_finite() && rel > 0.5 && rel < 500.0 { rel } else { default_alt };
+        match self.cfg.personality {
+            Personality::Px4 => self.set_mode(t, Mode::Takeoff, s),
+            Personality::ArduPilot => {
+                if self.mode != Mode::Guided {
+                    return Err("Takeoff denied: not in GUIDED");
+                }
+                self.set_mode(t, Mode::Guided, s);
+                self.hold_target.z = self.takeoff_alt;
+            }
+        }
+        Ok(())
+    }
+
+    /// Take a SET_ATTITUDE_TARGET (already addressed to us).
+    pub fn attitude_target(&mut self, t: f64, d: &apm::SET_ATTITUDE_TARGET_DATA) {
+        let sp = match OffboardSetpoint::from_message(d, self.cfg.personality) {
+            Ok(sp) => sp,
+            Err(msg) => {
+                self.rejected_setpoints += 1;
+                self.text(t, "bad-setpoint", MavSeverity::MAV_SEVERITY_WARNING, msg);
+                return;
+            }
+        };
+        if self.cfg.personality == Personality::ArduPilot && !matches!(self.mode, Mode::Guided | Mode::GuidedNoGps) {
+            // ArduPilot ignores attitude targets outside its guided modes.
+            self.rejected_setpoints += 1;
+            return;
+        }
+        if t - self.last_sp_t >= 0.5 {
+            self.stream_start_t = t;
+        }
+        self.last_sp_t = t;
+        self.setpoint = Some(sp);
+        if self.guided_timed_out {
+            self.guided_timed_out = false;
+            self.climb_integral = 0.0;
+        }
+    }
+
+    /// Timers and failsafes; call every control step.
+    pub fn tick(&mut self, t: f64, s: &RigidState, on_ground: bool) {
+        if self.armed && !on_ground {
+            self.has_flown = true;
+        }
+        match self.cfg.personality {
+            Personality::Px4 => {
+                if self.mode == Mode::Offboard && t - self.last_sp_t > self.params.value("COM_OF_LOSS_T") {
+                    self.set_mode(t, Mode::Hold, s);
+                    self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, "Failsafe activated: offboard signal lost, holding"));
+                }
+                if self.mode == Mode::Takeoff && (s.position.z - self.hold_target.z).abs() < 0.15 {
+                    // Hold where the takeoff was aimed, not where the climb happened to end.
+                    let (target, yaw) = (self.hold_target, self.hold_yaw);
+                    self.set_mode(t, Mode::Hold, s);
+                    self.hold_target = target;
+                    self.hold_yaw = yaw;
+                }
+            }
+            Personality::ArduPilot => {
+                let timeout = self.params.value("GUID_TIMEOUT");
+                if matches!(self.mode, Mode::Guided | Mode::GuidedNoGps)
+                    && self.setpoint.is_some()
+                    && !self.guided_timed_out
+                    && t - self.last_sp_t > timeout
+                {
+                    self.guided_timed_out = true;
+                    self.hold_target = s.position;
+                    self.hold_yaw = yaw_of(&s.attitude);
+                    self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Guided attitude target timed out: levelling, holding altitude"));
+                }
+            }
+        }
+        // Auto-disarm after landing (PX4 COM_DISARM_LAND; ArduPilot disarms at the end of LAND).
+        if self.armed && on_ground && (self.has_flown || self.mode == Mode::Land) {
+            let since = *self.landed_since.get_or_insert(t);
+            let delay = match self.cfg.personality {
+                Personality::Px4 => self.params.value("COM_DISARM_LAND"),
+                Personality::ArduPilot => if self.mode == Mode::Land { 1.0 } else { self.params.value("DISARM_DELAY") },
+            };
+            let thrust_low = self.applied.thrust_n < 0.9 * self.mass * GRAVITY;
+            if delay > 0.0 && t - since >= delay && thrust_low {
+                self.disarm();
+                self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_INFO, "Landing detected, disarmed"));
+            }
+        } else {
+            self.landed_since = None;
+        }
+    }
+
+    /// Rotor speed commands for this control step.
+    pub fn control(&mut self, t: f64, s: &RigidState, on_ground: bool, dt: f64) -> [f64; 4] {
+        if !self.armed {
+            self.applied = AttitudeSetpoint { attitude: s.attitude, thrust_n: 0.0, rates_ff: V3::zeros() };
+            return [0.0; 4];
+        }
+        let idle = AttitudeSetpoint { attitude: s.attitude, thrust_n: 0.05 * self.max_thrust, rates_ff: V3::zeros() };
+        // ArduPilot ignores thrust for the first 2 s after arming while the motors spool up.
+        let spooling = self.cfg.personality == Personality::ArduPilot && t - self.arm_time < 2.0;
+        let sp = if spooling {
+            idle
+        } else {
+            self.setpoint_for_mode(t, s, dt)
+        };
+        // On the ground with no intent to climb: sit at idle, controllers reset (no wind-up).
+        let sp = if on_ground && sp.thrust_n < self.mass * GRAVITY * 0.95 {
+            self.att.reset();
+            self.pos.reset();
+            self.climb_integral = 0.0;
+            AttitudeSetpoint { thrust_n: sp.thrust_n.min(idle.thrust_n.max(sp.thrust_n)), ..idle }
+        } else {
+            sp
+        };
+        self.applied = sp;
+        self.att.rotor_commands(s, &sp, dt)
+    }
+
+    fn max_tilt(&self) -> f64 {
+        match self.cfg.personality {
+            Personality::Px4 => self.params.value("MPC_TILTMAX_AIR").to_radians(),
+            Personality::ArduPilot => (self.params.value("ANGLE_MAX") / 100.0).to_radians(),
+        }
+    }
+
+    fn hold(&mut self, s: &RigidState, target: V3, dt: f64) -> AttitudeSetpoint {
+        let v = self.pos.velocity_toward(s, &target);
+        let a = self.pos.acceleration(s, &v, dt);
+        acceleration_to_attitude(self.mass, &a, self.hold_yaw, self.max_tilt(), self.max_thrust)
+    }
+
+    /// Level attitude at `yaw` with thrust from a vertical-speed PI loop (ArduPilot climb-rate mode).
+    fn climb_rate(&mut self, s: &RigidState, attitude: UnitQuaternion<f64>, climb: f64, dt: f64) -> AttitudeSetpoint {
+        let err = climb - s.velocity.z;
+        self.climb_integral = (self.climb_integral + err * dt).clamp(-5.0, 5.0);
+        let acc = 4.0 * err + 2.0 * self.climb_integral;
+        let tilt_cos = (s.attitude * V3::z()).z.max(0.5);
+        let thrust = (self.mass * (GRAVITY + acc) / tilt_cos).clamp(0.0, self.max_thrust);
+        AttitudeSetpoint { attitude, thrust_n: thrust, rates_ff: V3::zeros() }
+    }
+
+    fn setpoint_for_mode(&mut self, t: f64, s: &RigidState, dt: f64) -> AttitudeSetpoint {
+        match self.mode {
+            Mode::Offboard => match self.setpoint {
+                Some(sp) => sp.to_inner(s, self.thrust_from_normalised(sp.thrust)),
+                None => self.hold(s, self.hold_target, dt),
+            },
+            Mode::Guided | Mode::GuidedNoGps => {
+                let level = UnitQuaternion::from_euler_angles(0.0, 0.0, self.hold_yaw);
+                match self.setpoint {
+                    Some(sp) if !self.guided_timed_out => {
+                        let thrust_mode = self.params.value("GUID_OPTIONS") as u32 & ardupilot::GUID_OPTIONS_THRUST_AS_THRUST != 0;
+                        if thrust_mode {
+                            sp.to_inner(s, self.thrust_from_normalised(sp.thrust))
+                        } else {
+                            // Thrust is a climb-rate command: 0.5 holds, 1 climbs at WPNAV_SPEED_UP, 0 sinks at WPNAV_SPEED_DN.
+                            let climb = if sp.thrust >= 0.5 {
+                                (sp.thrust - 0.5) * 2.0 * self.params.value("WPNAV_SPEED_UP") / 100.0
+                            } else {
+                                (sp.thrust - 0.5) * 2.0 * self.params.value("WPNAV_SPEED_DN") / 100.0
+                            };
+                            let mut inner = self.climb_rate(s, sp.attitude.unwrap_or(s.attitude), climb, dt);
+                            inner.rates_ff = sp.rates.unwrap_or_else(V3::zeros);
+                            inner
+                        }
+                    }
+                    _ if self.mode == Mode::Guided => self.hold(s, self.hold_target, dt),
+                    _ => self.climb_rate(s, level, 0.0, dt),
+                }
+            }
+            Mode::Hold | Mode::Position | Mode::Brake | Mode::Takeoff => self.hold(s, self.hold_target, dt),
+            Mode::Rtl => {
+                let home = V3::new(0.0, 0.0, s.position.z.max(3.0));
+                let d = home - s.position;
+                if (d.x * d.x + d.y * d.y).sqrt() < 0.3 {
+                    self.set_mode(t, Mode::Land, s);
+                }
+                self.hold(s, home, dt)
+            }
+            Mode::Land => {
+                let speed = match self.cfg.personality {
+                    Personality::Px4 => self.params.value("MPC_LAND_SPEED"),
+                    Personality::ArduPilot => self.params.value("LAND_SPEED") / 100.0,
+                };
+                let mut v = self.pos.velocity_toward(s, &self.hold_target);
+                v.z = -speed;
+                let a = self.pos.acceleration(s, &v, dt);
+                acceleration_to_attitude(self.mass, &a, self.hold_yaw, self.max_tilt(), self.max_thrust)
+            }
+            Mode::Manual => AttitudeSetpoint {
+                attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_of(&s.attitude)),
+                thrust_n: self.thrust_from_normalised(0.0),
+                rates_ff: V3::zeros(),
+            },
+        }
+    }
+
+    /// The last applied attitude as the wire sees it (FRD in NED, w x y z).
+    pub fn applied_attitude_ned(&self) -> [f32; 4] {
+        frames::wxyz(&frames::q_enu_flu_to_ned_frd(&self.applied.attitude))
+    }
+}
+
+/// Yaw (rad from east, about up) of an FLU-in-ENU attitude.
+pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
+    let x = q * V3::x();
+    x.y.atan2(x.x)
+}
+
+/// A STATUSTEXT message (text cut to the 50 bytes the field holds).
+pub fn statustext(severity: MavSeverity, msg: &str) -> MavMessage {
+    let cut: String = msg.chars().take(50).collect();
+    MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA { severity, text: cut.as_str().into(), id: 0, chunk_seq: 0 })
+}

@@ -1,0 +1,429 @@
+//! Telemetry: which messages stream at which rate, and how each is built from the truth state.
+//! Everything leaves in the wire convention (local NED, body FRD, w-x-y-z quaternions).
+
+use crate::autopilot::{Autopilot, Personality};
+use crate::dynamics::RigidState;
+use crate::frames::{enu_to_ned, euler_ned, flu_to_frd, q_enu_flu_to_ned_frd};
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use nalgebra::Vector3;
+
+/// Home (the local origin) as a geodetic position.
+pub const HOME_LAT_DEG: f64 = 47.397_742;
+pub const HOME_LON_DEG: f64 = 8.545_594;
+pub const HOME_ALT_AMSL_M: f64 = 488.0;
+const EARTH_RADIUS_M: f64 = 6_378_137.0;
+
+pub const ID_HEARTBEAT: u32 = 0;
+pub const ID_SYS_STATUS: u32 = 1;
+pub const ID_GPS_RAW_INT: u32 = 24;
+pub const ID_ATTITUDE: u32 = 30;
+pub const ID_ATTITUDE_QUATERNION: u32 = 31;
+pub const ID_LOCAL_POSITION_NED: u32 = 32;
+pub const ID_GLOBAL_POSITION_INT: u32 = 33;
+pub const ID_ATTITUDE_TARGET: u32 = 83;
+pub const ID_HIGHRES_IMU: u32 = 105;
+pub const ID_AUTOPILOT_VERSION: u32 = 148;
+pub const ID_EKF_STATUS_REPORT: u32 = 193;
+pub const ID_HOME_POSITION: u32 = 242;
+pub const ID_EXTENDED_SYS_STATE: u32 = 245;
+pub const ID_ODOMETRY: u32 = 331;
+
+struct Stream {
+    id: u32,
+    default_interval_s: f64,
+    /// 0 disables.
+    interval_s: f64,
+    next_t: f64,
+}
+
+/// The streamed messages and their intervals (SET_MESSAGE_INTERVAL changes them for every link).
+pub struct StreamTable {
+    streams: Vec<Stream>,
+}
+
+impl StreamTable {
+    pub fn new(personality: Personality) -> Self {
+        let mut rates = vec![
+            (ID_HEARTBEAT, 1.0),
+            (ID_SYS_STATUS, 1.0),
+            (ID_EXTENDED_SYS_STATE, 1.0),
+            (ID_ATTITUDE, 100.0),
+            (ID_ATTITUDE_QUATERNION, 100.0),
+            (ID_LOCAL_POSITION_NED, 50.0),
+            (ID_ODOMETRY, 50.0),
+            (ID_HIGHRES_IMU, 100.0),
+            (ID_GLOBAL_POSITION_INT, 5.0),
+            (ID_GPS_RAW_INT, 5.0),
+            (ID_ATTITUDE_TARGET, 20.0),
+            (ID_HOME_POSITION, 0.5),
+        ];
+        if personality == Personality::ArduPilot {
+            rates.push((ID_EKF_STATUS_REPORT, 1.0));
+        }
+        StreamTable {
+            streams: rates
+                .into_iter()
+                .map(|(id, hz)| Stream { id, default_interval_s: 1.0 / hz, interval_s: 1.0 / hz, next_t: 0.0 })
+                .collect(),
+        }
+    }
+
+    /// MAV_CMD_SET_MESSAGE_INTERVAL: `interval_us` -1 disables, 0 restores the default.
+    /// Returns false for a message this vehicle cannot stream or a meaningless interval.
+    pub fn set_interval(&mut self, id: u32, interval_us: f32, t: f64) -> bool {
+        let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else { return false };
+        if !interval_us.is_finite() {
+            return false;
+        }
+        s.interval_s = if interval_us < -0.5 {
+            0.0
+        } else if interval_us < 0.5 {
+            s.default_interval_s
+        } else {
+            (f64::from(interval_us) * 1e-6).max(1e-3)
+        };
+        s.next_t = t;
+        true
+    }
+
+    /// Current rate of a stream (Hz), 0 when off or unknown.
+    pub fn rate_hz(&self, id: u32) -> f64 {
+        self.streams.iter().find(|s| s.id == id).map_or(0.0, |s| if s.interval_s > 0.0 { 1.0 / s.interval_s } else { 0.0 })
+    }
+
+    /// Ids due at time `t` (each is rescheduled).
+    pub fn due(&mut self, t: f64, out: &mut Vec<u32>) {
+        for s in &mut self.streams {
+            if s.interval_s > 0.0 && t + 1e-9 >= s.next_t {
+                out.push(s.id);
+                // Keep the phase; skip missed slots after a pause instead of bursting.
+                s.next_t += s.interval_s;
+                if s.next_t < t {
+                    s.next_t = t + s.interval_s;
+                }
+            }
+        }
+    }
+}
+
+/// What the builders read.
+pub struct TelemetryInput<'a> {
+    pub t: f64,
+    pub state: &'a RigidState,
+    pub autopilot: &'a Autopilot,
+    /// Accelerometer reading (FRD, m/s^2) and gyro (FRD, rad/s), noisy.
+    pub accel_frd: Vector3<f64>,
+    pub gyro_frd: Vector3<f64>,
+    pub on_ground: bool,
+    pub crashed: bool,
+    pub battery_v: f64,
+}
+
+fn time_boot_ms(t: f64) -> u32 {
+    (t * 1000.0).max(0.0) as u32
+}
+
+/// Local NED position -> (lat, lon) in degrees (flat earth about home).
+pub fn ned_to_geodetic(north: f64, east: f64) -> (f64, f64) {
+    let lat = HOME_LAT_DEG + (north / EARTH_RADIUS_M).to_degrees();
+    let lon = HOME_LON_DEG + (east / (EARTH_RADIUS_M * HOME_LAT_DEG.to_radians().cos())).to_degrees();
+    (lat, lon)
+}
+
+fn landed_state(i: &TelemetryInput) -> apm::MavLandedState {
+    use apm::MavLandedState::*;
+    use crate::autopilot::Mode;
+    if i.on_ground {
+        MAV_LANDED_STATE_ON_GROUND
+    } else if i.autopilot.mode == Mode::Land {
+        MAV_LANDED_STATE_LANDING
+    } else if i.autopilot.mode == Mode::Takeoff {
+        MAV_LANDED_STATE_TAKEOFF
+    } else {
+        MAV_LANDED_STATE_IN_AIR
+    }
+}
+
+/// Build one telemetry message, or None when it is not available now (no estimator origin).
+pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
+    let s = i.state;
+    let ready = i.autopilot.estimator_ready(i.t);
+    let q_ned = q_enu_flu_to_ned_frd(&s.attitude);
+    let rates = flu_to_frd(&s.body_rates);
+    let p = enu_to_ned(&s.position);
+    let v = enu_to_ned(&s.velocity);
+    Some(match id {
+        ID_HEARTBEAT => heartbeat(i),
+        ID_SYS_STATUS => sys_status(i, ready),
+        ID_EXTENDED_SYS_STATE => MavMessage::EXTENDED_SYS_STATE(apm::EXTENDED_SYS_STATE_DATA {
+            vtol_state: apm::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: landed_state(i),
+        }),
+        ID_ATTITUDE => {
+            let (roll, pitch, yaw) = euler_ned(&q_ned);
+            MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+                time_boot_ms: time_boot_ms(i.t),
+                roll: roll as f32,
+                pitch: pitch as f32,
+                yaw: yaw as f32,
+                rollspeed: rates.x as f32,
+                pitchspeed: rates.y as f32,
+                yawspeed: rates.z as f32,
+            })
+        }
+        ID_ATTITUDE_QUATERNION => MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+            time_boot_ms: time_boot_ms(i.t),
+            q1: q_ned.w as f32,
+            q2: q_ned.i as f32,
+            q3: q_ned.j as f32,
+            q4: q_ned.k as f32,
+            rollspeed: rates.x as f32,
+            pitchspeed: rates.y as f32,
+            yawspeed: rates.z as f32,
+            repr_offset_q: [0.0; 4],
+        }),
+        ID_LOCAL_POSITION_NED if ready => MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+            time_boot_ms: time_boot_ms(i.t),
+            x: p.x as f32,
+            y: p.y as f32,
+            z: p.z as f32,
+            vx: v.x as f32,
+            vy: v.y as f32,
+            vz: v.z as f32,
+        }),
+        ID_ODOMETRY if ready => {
+            // Velocity in the body frame (child frame BODY_FRD), as PX4 publishes it.
+            let vb = q_ned.inverse() * v;
+            let mut cov = [0.0f32; 21];
+            cov[0] = f32::NAN; // "unknown" per the message definition
+            MavMessage::ODOMETRY(apm::ODOMETRY_DATA {
+                time_usec: (i.t * 1e6) as u64,
+                x: p.x as f32,
+                y: p.y as f32,
+                z: p.z as f32,
+                q: crate::frames::wxyz(&q_ned),
+                vx: vb.x as f32,
+                vy: vb.y as f32,
+                vz: vb.z as f32,
+                rollspeed: rates.x as f32,
+                pitchspeed: rates.y as f32,
+                yawspeed: rates.z as f32,
+                pose_covariance: cov,
+                velocity_covariance: cov,
+                frame_id: apm::MavFrame::MAV_FRAME_LOCAL_NED,
+                child_frame_id: apm::MavFrame::MAV_FRAME_BODY_FRD,
+                reset_counter: 0,
+                estimator_type: apm::MavEstimatorType::MAV_ESTIMATOR_TYPE_AUTOPILOT,
+                quality: 100,
+            })
+        }
+        ID_HIGHRES_IMU => MavMessage::HIGHRES_IMU(apm::HIGHRES_IMU_DATA {
+            time_usec: (i.t * 1e6) as u64,
+            xacc: i.accel_frd.x as f32,
+            yacc: i.accel_frd.y as f32,
+            zacc: i.accel_frd.z as f32,
+            xgyro: i.gyro_frd.x as f32,
+            ygyro: i.gyro_frd.y as f32,
+            zgyro: i.gyro_frd.z as f32,
+            xmag: 0.21,
+            ymag: 0.0,
+            zmag: 0.42,
+            abs_pressure: (1013.25 * (1.0 - 2.25577e-5 * (HOME_ALT_AMSL_M - p.z)).powf(5.25588)) as f32,
+            diff_pressure: 0.0,
+            pressure_alt: (HOME_ALT_AMSL_M - p.z) as f32,
+            temperature: 20.0,
+            fields_updated: apm::HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
+            id: 0,
+        }),
+        ID_GLOBAL_POSITION_INT if ready => {
+            let (lat, lon) = ned_to_geodetic(p.x, p.y);
+            let (_, _, yaw) = euler_ned(&q_ned);
+            MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: time_boot_ms(i.t),
+                lat: (lat * 1e7) as i32,
+                lon: (lon * 1e7) as i32,
+                alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,
+                relative_alt: (-p.z * 1000.0) as i32,
+                vx: (v.x * 100.0) as i16,
+                vy: (v.y * 100.0) as i16,
+                vz: (v.z * 100.0) as i16,
+                hdg: (yaw.to_degrees().rem_euclid(360.0) * 100.0) as u16,
+            })
+        }
+        ID_GPS_RAW_INT => {
+            let (lat, lon) = ned_to_geodetic(p.x, p.y);
+            MavMessage::GPS_RAW_INT(apm::GPS_RAW_INT_DATA {
+                time_usec: (i.t * 1e6) as u64,
+                lat: (lat * 1e7) as i32,
+                lon: (lon * 1e7) as i32,
+                alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,
+                eph: 80,
+                epv: 120,
+                vel: ((v.x * v.x + v.y * v.y).sqrt() * 100.0) as u16,
+                cog: (v.y.atan2(v.x).to_degrees().rem_euclid(360.0) * 100.0) as u16,
+                fix_type: if ready { apm::GpsFixType::GPS_FIX_TYPE_3D_FIX } else { apm::GpsFixType::GPS_FIX_TYPE_NO_FIX },
+                satellites_visible: if ready { 12 } else { 3 },
+                alt_ellipsoid: 0,
+                h_acc: 500,
+                v_acc: 800,
+                vel_acc: 200,
+                hdg_acc: 0,
+                yaw: 0,
+            })
+        }
+        ID_ATTITUDE_TARGET => MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
+            time_boot_ms: time_boot_ms(i.t),
+            q: i.autopilot.applied_attitude_ned(),
+            body_roll_rate: 0.0,
+            body_pitch_rate: 0.0,
+            body_yaw_rate: 0.0,
+            thrust: i.autopilot.applied_thrust_normalised() as f32,
+            type_mask: apm::AttitudeTargetTypemask::from_bits_truncate(7),
+        }),
+        ID_HOME_POSITION if ready => home_position(),
+        ID_EKF_STATUS_REPORT => ekf_status(ready),
+        ID_AUTOPILOT_VERSION => autopilot_version(i.autopilot),
+        _ => return None,
+    })
+}
+
+/// The vehicle's HEARTBEAT.
+pub fn heartbeat(i: &TelemetryInput) -> MavMessage {
+    let ap = i.autopilot;
+    let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    if ap.armed {
+        base |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+    }
+    MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        custom_mode: ap.custom_mode(),
+        mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
+        autopilot: match ap.cfg.personality {
+            Personality::Px4 => apm::MavAutopilot::MAV_AUTOPILOT_PX4,
+            Personality::ArduPilot => apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+        },
+        base_mode: base,
+        system_status: if i.crashed {
+            apm::MavState::MAV_STATE_EMERGENCY
+        } else if ap.armed {
+            apm::MavState::MAV_STATE_ACTIVE
+        } else {
+            apm::MavState::MAV_STATE_STANDBY
+        },
+        mavlink_version: 3,
+    })
+}
+
+fn sys_status(i: &TelemetryInput, ready: bool) -> MavMessage {
+    use apm::MavSysStatusSensor as S;
+    let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY
+        | S::MAV_SYS_STATUS_PREARM_CHECK;
+    let mut health = present;
+    if !ready {
+        // Until the estimator has an origin: no GPS fix, EKF not healthy, pre-arm checks failing.
+        health.remove(S::MAV_SYS_STATUS_SENSOR_GPS | S::MAV_SYS_STATUS_AHRS | S::MAV_SYS_STATUS_PREARM_CHECK);
+    }
+    if i.crashed {
+        health.remove(S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS);
+    }
+    MavMessage::SYS_STATUS(apm::SYS_STATUS_DATA {
+        onboard_control_sensors_present: present,
+        onboard_control_sensors_enabled: present,
+        onboard_control_sensors_health: health,
+        load: 250,
+        voltage_battery: (i.battery_v * 1000.0) as u16,
+        current_battery: if i.autopilot.armed { 1200 } else { 50 },
+        drop_rate_comm: 0,
+        errors_comm: 0,
+        errors_count1: 0,
+        errors_count2: 0,
+        errors_count3: 0,
+        errors_count4: 0,
+        battery_remaining: ((i.battery_v - 14.0) / (16.8 - 14.0) * 100.0).clamp(0.0, 100.0) as i8,
+        onboard_control_sensors_present_extended: apm::MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_enabled_extended: apm::MavSysStatusSensorExtended::empty(),
+        onboard_control_sensors_health_extended: apm::MavSysStatusSensorExtended::empty(),
+    })
+}
+
+fn ekf_status(ready: bool) -> MavMessage {
+    use apm::EkfStatusFlags as F;
+    let flags = if ready {
+        F::EKF_ATTITUDE
+            | F::EKF_VELOCITY_HORIZ
+            | F::EKF_VELOCITY_VERT
+            | F::EKF_POS_HORIZ_REL
+            | F::EKF_POS_HORIZ_ABS
+            | F::EKF_POS_VERT_ABS
+            | F::EKF_PRED_POS_HORIZ_REL
+            | F::EKF_PRED_POS_HORIZ_ABS
+    } else {
+        F::EKF_ATTITUDE | F::EKF_VELOCITY_VERT | F::EKF_CONST_POS_MODE
+    };
+    MavMessage::EKF_STATUS_REPORT(apm::EKF_STATUS_REPORT_DATA {
+        velocity_variance: 0.05,
+        pos_horiz_variance: if ready { 0.05 } else { 1.0 },
+        pos_vert_variance: 0.05,
+        compass_variance: 0.02,
+        terrain_alt_variance: 0.0,
+        flags,
+        airspeed_variance: 0.0,
+    })
+}
+
+/// HOME_POSITION (home is the local origin).
+pub fn home_position() -> MavMessage {
+    MavMessage::HOME_POSITION(apm::HOME_POSITION_DATA {
+        latitude: (HOME_LAT_DEG * 1e7) as i32,
+        longitude: (HOME_LON_DEG * 1e7) as i32,
+        altitude: (HOME_ALT_AMSL_M * 1000.0) as i32,
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+        q: [1.0, 0.0, 0.0, 0.0],
+        approach_x: 0.0,
+        approach_y: 0.0,
+        approach_z: 0.0,
+        time_usec: 0,
+    })
+}
+
+/// AUTOPILOT_VERSION with the capabilities a GCS looks for.
+#[allow(deprecated)] // PARAM_FLOAT: what QGC and MAVSDK check for float params
+pub fn autopilot_version(ap: &Autopilot) -> MavMessage {
+    use apm::MavProtocolCapability as C;
+    let caps = C::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        | C::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+        | C::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        | C::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+        | C::MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT;
+    let version = match ap.cfg.personality {
+        Personality::Px4 => (1 << 24) | (15 << 16) | (0xff),
+        Personality::ArduPilot => (4 << 24) | (7 << 16) | (0xff),
+    };
+    MavMessage::AUTOPILOT_VERSION(apm::AUTOPILOT_VERSION_DATA {
+        capabilities: caps,
+        uid: 0x5749_4e44_5349_544c,
+        flight_sw_version: version,
+        middleware_sw_version: 0,
+        os_sw_version: 0,
+        board_version: 0,
+        vendor_id: 0,
+        product_id: 0,
+        flight_custom_version: [0; 8],
+        middleware_custom_version: [0; 8],
+        os_custom_version: [0; 8],
+        uid2: [0; 18],
+    })
+}

@@ -1,0 +1,418 @@
+//! The simulated vehicle: truth physics + wind + world + emulated autopilot + telemetry.
+//! No sockets and no clock: `handle` takes a decoded message, `step` advances one physics
+//! step, and whatever the vehicle says waits in `outbox`. Same seed, same inputs -> same output.
+
+use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
+use crate::dynamics::{Airframe, RigidState};
+use crate::frames::flu_to_frd;
+use crate::telemetry::{self, StreamTable, TelemetryInput};
+use crate::vehicle_params::VehicleParams;
+use crate::wind::{Calm, WindField};
+use crate::world::World;
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavParamType, MavResult, MavSeverity};
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, Normal};
+
+type V3 = Vector3<f64>;
+
+/// Ground impacts faster than this (m/s) are crashes.
+const CRASH_IMPACT_SPEED: f64 = 3.0;
+
+/// Everything needed to build a vehicle.
+pub struct SimConfig {
+    pub vehicle: VehicleParams,
+    pub autopilot: AutopilotConfig,
+    pub wind: Box<dyn WindField>,
+    pub world: World,
+    /// Physics (and inner-loop) step (s).
+    pub physics_dt_s: f64,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Start position (ENU, m) and heading (rad from east; pi/2 faces north).
+    pub start_position: V3,
+    pub start_yaw: f64,
+}
+
+impl SimConfig {
+    /// The default vehicle, calm air, open world, 1 kHz physics, facing north at the origin.
+    pub fn new(personality: Personality) -> Self {
+        SimConfig {
+            vehicle: VehicleParams::default_1_5kg(),
+            autopilot: AutopilotConfig::new(personality),
+            wind: Box::new(Calm),
+            world: World::empty(),
+            physics_dt_s: 1e-3,
+            seed: 1,
+            start_position: V3::zeros(),
+            start_yaw: std::f64::consts::FRAC_PI_2,
+        }
+    }
+}
+
+/// Counts of incoming traffic that was not acted upon.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct InputCounters {
+    pub received: u64,
+    /// Addressed to another system or component.
+    pub foreign: u64,
+    /// Message types this vehicle does not handle.
+    pub unhandled: u64,
+}
+
+/// The vehicle.
+pub struct SimVehicle {
+    pub params: VehicleParams,
+    pub airframe: Airframe,
+    pub state: RigidState,
+    pub autopilot: Autopilot,
+    wind: Box<dyn WindField>,
+    world: World,
+    streams: StreamTable,
+    t: f64,
+    dt: f64,
+    on_ground: bool,
+    crash: Option<String>,
+    wind_now: V3,
+    noise: StdRng,
+    /// Messages waiting to be sent, in order.
+    pub outbox: Vec<MavMessage>,
+    /// Build telemetry (off for batch runs that read the truth directly).
+    pub telemetry_enabled: bool,
+    pub counters: InputCounters,
+    due: Vec<u32>,
+}
+
+impl SimVehicle {
+    pub fn new(cfg: SimConfig) -> Self {
+        let airframe = Airframe::new(&cfg.vehicle);
+        let autopilot = Autopilot::new(cfg.autopilot.clone(), &airframe);
+        let streams = StreamTable::new(cfg.autopilot.personality);
+        let mut state = RigidState::at_rest(cfg.start_position, cfg.start_yaw);
+        state.position.z = state.position.z.max(0.0);
+        SimVehicle {
+            params: cfg.vehicle,
+            airframe,
+            on_ground: state.position.z <= 0.0,
+            state,
+            autopilot,
+            wind: cfg.wind,
+            world: cfg.world,
+            streams,
+            t: 0.0,
+            dt: cfg.physics_dt_s,
+            crash: None,
+            wind_now: V3::zeros(),
+            noise: StdRng::seed_from_u64(cfg.seed),
+            outbox: Vec::new(),
+            telemetry_enabled: true,
+            counters: InputCounters::default(),
+            due: Vec::new(),
+        }
+    }
+
+    /// Simulated time since boot (s).
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Physics step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The wind at the vehicle during the last step (ENU, m/s).
+    pub fn wind(&self) -> V3 {
+        self.wind_now
+    }
+
+    /// The wind-induced force on the vehicle now (world ENU, N): the truth an observer estimates.
+    pub fn wind_force(&self) -> V3 {
+        self.airframe.wind_force_world(&self.state, &self.wind_now)
+    }
+
+    pub fn on_ground(&self) -> bool {
+        self.on_ground
+    }
+
+    /// Why the vehicle crashed, if it did.
+    pub fn crash(&self) -> Option<&str> {
+        self.crash.as_deref()
+    }
+
+    pub fn stream_rate_hz(&self, id: u32) -> f64 {
+        self.streams.rate_hz(id)
+    }
+
+    /// Advance one physics step.
+    pub fn step(&mut self) {
+        let dt = self.dt;
+        if self.crash.is_none() {
+            self.wind_now = self.wind.velocity(self.t, &self.state.position);
+            let cmd = self.autopilot.control(self.t, &self.state, self.on_ground, dt);
+            let impact_speed = -self.state.velocity.z;
+            self.airframe.step_rk4(&mut self.state, &self.wind_now, &cmd, dt);
+            self.contact(impact_speed);
+            self.autopilot.tick(self.t + dt, &self.state, self.on_ground);
+        }
+        self.t += dt;
+        self.outbox.append(&mut self.autopilot.outbox);
+        if self.telemetry_enabled {
+            self.emit_telemetry();
+        }
+    }
+
+    /// Ground and obstacle contact after a step.
+    fn contact(&mut self, impact_speed: f64) {
+        let s = &mut self.state;
+        if s.position.z <= 0.0 {
+            if !self.on_ground && impact_speed > CRASH_IMPACT_SPEED {
+                self.crashed(format!("hit the ground at {impact_speed:.1} m/s"));
+                return;
+            }
+            let s = &mut self.state;
+            s.position.z = 0.0;
+            if s.velocity.z <= 0.0 {
+                // Resting on the ground: friction holds it, the legs keep it level.
+                s.velocity = V3::zeros();
+                s.body_rates = V3::zeros();
+                s.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_of(&s.attitude));
+            }
+            self.on_ground = true;
+        } else {
+            self.on_ground = false;
+        }
+        if !self.world.is_empty() {
+            if let Some(label) = self.world.collision(&self.state.position, self.params.collision_radius_m) {
+                let label = label.to_string();
+                self.crashed(format!("collided with {label}"));
+            }
+        }
+    }
+
+    fn crashed(&mut self, why: String) {
+        tracing::warn!("vehicle crashed at t={:.3}s: {why}", self.t);
+        self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_EMERGENCY, &format!("Crash: {why}")));
+        self.crash = Some(why);
+        self.autopilot.disarm();
+        self.state.velocity = V3::zeros();
+        self.state.body_rates = V3::zeros();
+        self.state.rotor_speeds = [0.0; 4];
+        self.autopilot.heartbeat_now = true;
+    }
+
+    fn input(&mut self, imu: bool) -> TelemetryInput<'_> {
+        let (accel_frd, gyro_frd) = if imu {
+            let a = flu_to_frd(&self.airframe.specific_force_body(&self.state, &self.wind_now));
+            let g = flu_to_frd(&self.state.body_rates);
+            let na = Normal::new(0.0, 0.05).expect("valid");
+            let ng = Normal::new(0.0, 0.003).expect("valid");
+            let r = &mut self.noise;
+            (a + V3::new(na.sample(r), na.sample(r), na.sample(r)), g + V3::new(ng.sample(r), ng.sample(r), ng.sample(r)))
+        } else {
+            (V3::zeros(), V3::zeros())
+        };
+        TelemetryInput {
+            t: self.t,
+            state: &self.state,
+            autopilot: &self.autopilot,
+            accel_frd,
+            gyro_frd,
+            on_ground: self.on_ground,
+            crashed: self.crash.is_some(),
+            battery_v: 16.4 - 0.0005 * self.t,
+        }
+    }
+
+    fn emit_telemetry(&mut self) {
+        let mut due = std::mem::take(&mut self.due);
+        due.clear();
+        self.streams.due(self.t, &mut due);
+        if self.autopilot.heartbeat_now {
+            self.autopilot.heartbeat_now = false;
+            if !due.contains(&telemetry::ID_HEARTBEAT) {
+                due.push(telemetry::ID_HEARTBEAT);
+            }
+        }
+        if !due.is_empty() {
+            let imu = due.contains(&telemetry::ID_HIGHRES_IMU);
+            let input = self.input(imu);
+            let msgs: Vec<MavMessage> = due.iter().filter_map(|id| telemetry::build(*id, &input)).collect();
+            self.outbox.extend(msgs);
+        }
+        self.due = due;
+    }
+
+    fn for_us(&self, target_system: u8, target_component: u8) -> bool {
+        let c = &self.autopilot.cfg;
+        (target_system == c.system_id || target_system == 0) && (target_component == c.component_id || target_component == 0)
+    }
+
+    /// Take one decoded incoming message.
+    // SET_MODE and PING are deprecated in the XML but still sent by ground stations.
+    #[allow(deprecated)]
+    pub fn handle(&mut self, hdr: &MavHeader, msg: &MavMessage) {
+        self.counters.received += 1;
+        let c = &self.autopilot.cfg;
+        if hdr.system_id == u32::from(c.system_id) && hdr.component_id == c.component_id {
+            return; // our own frame echoed back
+        }
+        self.autopilot.contact(self.t);
+        let sender = ((hdr.system_id & 0xff) as u8, hdr.component_id);
+        match msg {
+            MavMessage::HEARTBEAT(_) => {}
+            MavMessage::COMMAND_LONG(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                let p = [d.param1, d.param2, d.param3, d.param4, d.param5, d.param6, d.param7];
+                self.command(d.command, p, sender);
+            }
+            MavMessage::COMMAND_INT(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                let p = [d.param1, d.param2, d.param3, d.param4, d.x as f32, d.y as f32, d.z];
+                self.command(d.command, p, sender);
+            }
+            MavMessage::SET_MODE(d) => {
+                if d.target_system != self.autopilot.cfg.system_id {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                let (t, s) = (self.t, self.state);
+                self.autopilot.set_mode_message(t, d.base_mode.bits(), d.custom_mode, &s);
+            }
+            MavMessage::SET_ATTITUDE_TARGET(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                self.autopilot.attitude_target(self.t, d);
+            }
+            MavMessage::PARAM_REQUEST_LIST(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                for i in 0..self.autopilot.params.len() {
+                    self.param_value(i);
+                }
+            }
+            MavMessage::PARAM_REQUEST_READ(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                let idx = if d.param_index >= 0 {
+                    Some(d.param_index as usize)
+                } else {
+                    d.param_id.to_str().ok().and_then(|n| self.autopilot.params.index_of(n.trim_end_matches('\0')))
+                };
+                if let Some(i) = idx {
+                    self.param_value(i);
+                }
+            }
+            MavMessage::PARAM_SET(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                let name = d.param_id.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                match self.autopilot.params.set(&name, f64::from(d.param_value)) {
+                    Ok(i) => self.param_value(i),
+                    Err(e) => {
+                        let t = self.t;
+                        self.autopilot.text(t, "param", MavSeverity::MAV_SEVERITY_WARNING, &format!("Param rejected: {e}"));
+                        if let Some(i) = self.autopilot.params.index_of(&name) {
+                            self.param_value(i);
+                        }
+                    }
+                }
+            }
+            MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
+                self.outbox.push(MavMessage::TIMESYNC(apm::TIMESYNC_DATA {
+                    tc1: (self.t * 1e9) as i64,
+                    ts1: d.ts1,
+                    target_system: sender.0,
+                    target_component: sender.1,
+                }));
+            }
+            MavMessage::PING(d) if d.target_system == 0 => {
+                self.outbox.push(MavMessage::PING(apm::PING_DATA {
+                    time_usec: d.time_usec,
+                    seq: d.seq,
+                    target_system: sender.0,
+                    target_component: sender.1,
+                }));
+            }
+            MavMessage::AUTOPILOT_VERSION_REQUEST(_) => {
+                self.outbox.push(telemetry::autopilot_version(&self.autopilot));
+            }
+            _ => self.counters.unhandled += 1,
+        }
+        self.outbox.append(&mut self.autopilot.outbox);
+    }
+
+    fn param_value(&mut self, i: usize) {
+        let count = self.autopilot.params.len() as u16;
+        if let Some(p) = self.autopilot.params.by_index(i) {
+            self.outbox.push(MavMessage::PARAM_VALUE(apm::PARAM_VALUE_DATA {
+                param_value: p.value as f32,
+                param_count: count,
+                param_index: i as u16,
+                param_id: p.name.into(),
+                param_type: if p.integer { MavParamType::MAV_PARAM_TYPE_INT32 } else { MavParamType::MAV_PARAM_TYPE_REAL32 },
+            }));
+        }
+    }
+
+    fn ack(&mut self, command: MavCmd, result: MavResult, sender: (u8, u8)) {
+        self.outbox.push(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
+            command,
+            result,
+            progress: 0,
+            result_param2: 0,
+            target_system: sender.0,
+            target_component: sender.1,
+        }));
+    }
+
+    #[allow(deprecated)] // REQUEST_AUTOPILOT_CAPABILITIES: older GCSs still use it
+    fn command(&mut self, cmd: MavCmd, p: [f32; 7], sender: (u8, u8)) {
+        match cmd {
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                let ok = p[0].is_finite() && p[0] >= 0.0 && self.streams.set_interval(p[0] as u32, p[1], self.t);
+                self.ack(cmd, if ok { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_DENIED }, sender);
+            }
+            MavCmd::MAV_CMD_REQUEST_MESSAGE => {
+                let id = if p[0].is_finite() && p[0] >= 0.0 { p[0] as u32 } else { u32::MAX };
+                let input = self.input(false);
+                let msg = telemetry::build(id, &input);
+                match msg {
+                    Some(m) => {
+                        self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, sender);
+                        self.outbox.push(m);
+                    }
+                    None => self.ack(cmd, MavResult::MAV_RESULT_DENIED, sender),
+                }
+            }
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, sender);
+                self.outbox.push(telemetry::autopilot_version(&self.autopilot));
+            }
+            _ => {
+                let (t, s, g) = (self.t, self.state, self.on_ground);
+                if self.crash.is_some() {
+                    self.ack(cmd, MavResult::MAV_RESULT_DENIED, sender);
+                } else if !self.autopilot.command(t, cmd, p, sender, &s, g) {
+                    self.ack(cmd, MavResult::MAV_RESULT_UNSUPPORTED, sender);
+                }
+            }
+        }
+    }
+}
