@@ -14,3 +14,7 @@ pub mod world;
 pub mod autopilot;
 pub mod telemetry;
 pub mod vehicle;
+pub mod link;
+pub mod server;
+pub mod tlog;
+pub mod bench;

@@ -1,1 +1,184 @@
-fn main(){}
+//! `wind-sitl`: run the simulated quadrotor on MAVLink links, or benchmark its physics.
+
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use wind_sitl::autopilot::{AutopilotConfig, Personality};
+use wind_sitl::link::LinkSpec;
+use wind_sitl::server::{self, ServerConfig};
+use wind_sitl::vehicle::{SimConfig, SimVehicle};
+use wind_sitl::vehicle_params::VehicleParams;
+use wind_sitl::wind::parse_wind_spec;
+use wind_sitl::world::World;
+
+#[derive(Parser)]
+#[command(name = "wind-sitl", version, about = "MAVLink quadrotor simulator with wind (PX4 / ArduPilot personalities)")]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Serve the vehicle on MAVLink links (the default).
+    Run(RunArgs),
+    /// Measure headless physics throughput.
+    Bench {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Simulated seconds per measurement.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum AutopilotArg {
+    Px4,
+    Ardupilot,
+}
+
+#[derive(clap::Args, Clone)]
+struct RunArgs {
+    /// Autopilot personality.
+    #[arg(long, value_enum, default_value = "px4")]
+    autopilot: AutopilotArg,
+    /// Vehicle: `default`, `hummingbird` or a path to a vehicle TOML file.
+    #[arg(long, default_value = "default")]
+    vehicle: String,
+    /// Wind: calm | const:N,E,D | r15:VMAX | poly7[:GAIN] | regional:SPEED | ou:N,E,D,SIGMA,TAU | file:PATH.toml, joined by `+`.
+    #[arg(long, default_value = "calm")]
+    wind: String,
+    /// World file with obstacles (TOML).
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// MAVLink link, repeatable: udpout:H:P, udpin:H:P, tcpin:H:P, tcpout:H:P, serial:PATH:BAUD, serial:pty.
+    /// Default: udpout:127.0.0.1:14540 and udpout:127.0.0.1:14550.
+    #[arg(long = "link")]
+    links: Vec<String>,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Record every frame sent and received to this .tlog.
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// Seed of the wind and sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Stop after this many simulated seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Seconds from the first contact until the estimator has an origin (default: PX4 3, ArduPilot 5).
+    #[arg(long)]
+    ekf_delay: Option<f64>,
+    /// MAVLink system id of the vehicle.
+    #[arg(long, default_value_t = 1)]
+    sysid: u8,
+    /// Send MAVLink 1 frames (MAVLink 2 is the default; both are always accepted).
+    #[arg(long)]
+    mavlink1: bool,
+}
+
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("wind-sitl: {msg}");
+    ExitCode::from(2)
+}
+
+fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
+    let personality = match args.autopilot {
+        AutopilotArg::Px4 => Personality::Px4,
+        AutopilotArg::Ardupilot => Personality::ArduPilot,
+    };
+    let vehicle = VehicleParams::load(&args.vehicle).map_err(|e| e.to_string())?;
+    let mut ap = AutopilotConfig::new(personality);
+    if let Some(d) = args.ekf_delay {
+        if !(0.0..=600.0).contains(&d) {
+            return Err(format!("--ekf-delay {d}: must be within [0, 600] s"));
+        }
+        ap.ekf_delay_s = d;
+    }
+    if args.sysid == 0 {
+        return Err("--sysid 0: must be 1..255".into());
+    }
+    ap.system_id = args.sysid;
+    let mut cfg = SimConfig::new(personality);
+    cfg.vehicle = vehicle;
+    cfg.autopilot = ap;
+    cfg.wind = parse_wind_spec(&args.wind, args.seed).map_err(|e| e.to_string())?;
+    cfg.seed = args.seed;
+    if let Some(w) = &args.world {
+        cfg.world = World::load(w).map_err(|e| e.to_string())?;
+    }
+    if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 1000.0) {
+        return Err(format!("--speed {}: must be in (0, 1000]", args.speed));
+    }
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!("--duration {d}: must be > 0 s"));
+        }
+    }
+    let mut server = ServerConfig { speed: args.speed, record: args.record.clone(), duration_s: args.duration, send_v1: args.mavlink1, ..Default::default() };
+    if !args.links.is_empty() {
+        server.links = args.links.iter().map(|u| LinkSpec::parse(u).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
+    }
+    Ok((SimVehicle::new(cfg), server))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let args = match cli.command {
+        Some(Command::Bench { json, seconds }) => {
+            if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {
+                return fail(format!("--seconds {seconds}: must be in (0, 3600]"));
+            }
+            let results = wind_sitl::bench::run_all(seconds);
+            if json {
+                println!("{}", serde_json::json!({ "bench": "wind-sitl", "physics_rate_hz": 1000, "results": results }));
+            } else {
+                for r in &results {
+                    println!("{:<24} {:>10.0}x real time  {:>8.0} ns/step", r.name, r.realtime_factor, r.ns_per_step);
+                }
+            }
+            return ExitCode::SUCCESS;
+        }
+        Some(Command::Run(a)) => a,
+        None => cli.run,
+    };
+    let (vehicle, server_cfg) = match build(&args) {
+        Ok(x) => x,
+        Err(e) => return fail(e),
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("tokio runtime");
+    rt.block_on(async move {
+        let running = match server::start(vehicle, server_cfg).await {
+            Ok(r) => r,
+            Err(e) => return fail(e),
+        };
+        for l in &running.links {
+            println!("link {:?} on {}", l.spec, l.local);
+        }
+        let mut running = running;
+        let summary = tokio::select! {
+            s = &mut running.handle => s.unwrap_or_default(),
+            _ = tokio::signal::ctrl_c() => running.stop().await,
+        };
+        tracing::info!(
+            "stopped after {:.1} s simulated: {} frames sent, {} received, {} undecodable, {} for another system{}",
+            summary.sim_time_s,
+            summary.frames_sent,
+            summary.frames_received,
+            summary.undecodable,
+            summary.foreign,
+            summary.crash.map(|c| format!(", crashed: {c}")).unwrap_or_default()
+        );
+        ExitCode::SUCCESS
+    })
+}

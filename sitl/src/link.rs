@@ -1,0 +1,228 @@
+//! Link endpoints of the simulator (UDP, TCP, serial, pseudo-terminal) as byte pipes.
+//! Each link task turns bytes into raw MAVLink frames for the vehicle loop and writes the frames
+//! the loop hands it. A link never blocks the loop: its outgoing queue drops when full.
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{AsyncMavlinkReader, MAVLinkMessageRaw, MavlinkReader};
+use std::net::SocketAddr;
+use tokio::io::{AsyncRead, AsyncWrite, AsyncWriteExt};
+use tokio::net::{TcpListener, TcpStream, UdpSocket};
+use tokio::sync::{broadcast, mpsc};
+
+/// Where a link goes, parsed from `--link URL`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LinkSpec {
+    /// Send to a fixed address; answer whoever talks to us.
+    UdpOut(SocketAddr),
+    /// Listen; answer the last sender.
+    UdpIn(SocketAddr),
+    TcpIn(SocketAddr),
+    TcpOut(SocketAddr),
+    Serial { path: String, baud: u32 },
+    /// A new pseudo-terminal pair; the slave's path is printed.
+    Pty,
+}
+
+/// A link URL that could not be understood.
+#[derive(Debug, thiserror::Error)]
+#[error("--link `{url}`: {msg}")]
+pub struct LinkSpecError {
+    pub url: String,
+    pub msg: String,
+}
+
+impl LinkSpec {
+    pub fn parse(url: &str) -> Result<Self, LinkSpecError> {
+        let err = |msg: &str| LinkSpecError { url: url.to_string(), msg: msg.to_string() };
+        let (kind, rest) = url.split_once(':').ok_or_else(|| err("expected KIND:ADDRESS (udpin, udpout, tcpin, tcpout, serial)"))?;
+        let addr = || -> Result<SocketAddr, LinkSpecError> {
+            let a = if rest.starts_with(':') { format!("0.0.0.0{rest}") } else { rest.to_string() };
+            a.parse().map_err(|_| err("expected HOST:PORT with a numeric IPv4/IPv6 host"))
+        };
+        match kind {
+            "udpout" | "udp" => Ok(LinkSpec::UdpOut(addr()?)),
+            "udpin" => Ok(LinkSpec::UdpIn(addr()?)),
+            "tcpin" => Ok(LinkSpec::TcpIn(addr()?)),
+            "tcpout" | "tcp" => Ok(LinkSpec::TcpOut(addr()?)),
+            "serial" if rest == "pty" => Ok(LinkSpec::Pty),
+            "serial" => {
+                let (path, baud) = rest.rsplit_once(':').ok_or_else(|| err("expected serial:PATH:BAUD or serial:pty"))?;
+                let baud: u32 = baud.parse().map_err(|_| err("BAUD must be a whole number"))?;
+                if path.is_empty() || baud == 0 {
+                    return Err(err("expected serial:PATH:BAUD"));
+                }
+                Ok(LinkSpec::Serial { path: path.to_string(), baud })
+            }
+            _ => Err(err("unknown kind (udpin, udpout, tcpin, tcpout, serial)")),
+        }
+    }
+}
+
+/// A frame that arrived on a link.
+pub struct Incoming {
+    pub link: usize,
+    pub raw: MAVLinkMessageRaw,
+}
+
+/// What a started link reports back.
+#[derive(Debug, Clone)]
+pub struct LinkInfo {
+    pub spec: LinkSpec,
+    /// Bound local address (UDP/TCP), or the pty slave path.
+    pub local: String,
+}
+
+/// Start a link's tasks. Outgoing frames arrive on `out`; incoming ones go to `inc`.
+pub async fn start(
+    id: usize,
+    spec: LinkSpec,
+    inc: mpsc::Sender<Incoming>,
+    out: broadcast::Receiver<std::sync::Arc<Vec<u8>>>,
+) -> std::io::Result<LinkInfo> {
+    match &spec {
+        LinkSpec::UdpOut(target) => {
+            let bind: SocketAddr = if target.is_ipv4() { "0.0.0.0:0".parse().expect("addr") } else { "[::]:0".parse().expect("addr") };
+            let sock = UdpSocket::bind(bind).await?;
+            let local = sock.local_addr()?.to_string();
+            tokio::spawn(udp_link(id, sock, Some(*target), inc, out));
+            Ok(LinkInfo { spec, local })
+        }
+        LinkSpec::UdpIn(addr) => {
+            let sock = UdpSocket::bind(addr).await?;
+            let local = sock.local_addr()?.to_string();
+            tokio::spawn(udp_link(id, sock, None, inc, out));
+            Ok(LinkInfo { spec, local })
+        }
+        LinkSpec::TcpIn(addr) => {
+            let listener = TcpListener::bind(addr).await?;
+            let local = listener.local_addr()?.to_string();
+            tokio::spawn(async move {
+                // One client at a time; a new one replaces the old.
+                loop {
+                    let Ok((stream, _)) = listener.accept().await else { continue };
+                    let _ = stream.set_nodelay(true);
+                    let (r, w) = stream.into_split();
+                    stream_link(id, r, w, inc.clone(), out.resubscribe()).await;
+                }
+            });
+            Ok(LinkInfo { spec, local })
+        }
+        LinkSpec::TcpOut(addr) => {
+            let addr = *addr;
+            tokio::spawn(async move {
+                let mut backoff = std::time::Duration::from_millis(100);
+                loop {
+                    if let Ok(stream) = TcpStream::connect(addr).await {
+                        backoff = std::time::Duration::from_millis(100);
+                        let _ = stream.set_nodelay(true);
+                        let (r, w) = stream.into_split();
+                        stream_link(id, r, w, inc.clone(), out.resubscribe()).await;
+                    }
+                    tokio::time::sleep(backoff).await;
+                    backoff = (backoff * 2).min(std::time::Duration::from_secs(2));
+                }
+            });
+            Ok(LinkInfo { local: addr.to_string(), spec })
+        }
+        LinkSpec::Serial { path, baud } => {
+            let port = tokio_serial::SerialStream::open(&tokio_serial::new(path, *baud)).map_err(std::io::Error::other)?;
+            let (r, w) = tokio::io::split(port);
+            tokio::spawn(stream_link(id, r, w, inc, out));
+            Ok(LinkInfo { local: path.clone(), spec })
+        }
+        LinkSpec::Pty => {
+            use tokio_serial::SerialPort;
+            let (master, slave) = tokio_serial::SerialStream::pair().map_err(std::io::Error::other)?;
+            let local = slave.name().unwrap_or_default();
+            let (r, w) = tokio::io::split(master);
+            tokio::spawn(async move {
+                let _keep_open = slave;
+                stream_link(id, r, w, inc, out).await;
+            });
+            Ok(LinkInfo { spec, local })
+        }
+    }
+}
+
+async fn udp_link(
+    id: usize,
+    sock: UdpSocket,
+    mut peer: Option<SocketAddr>,
+    inc: mpsc::Sender<Incoming>,
+    mut out: broadcast::Receiver<std::sync::Arc<Vec<u8>>>,
+) {
+    let mut buf = vec![0u8; 65_536];
+    loop {
+        tokio::select! {
+            r = sock.recv_from(&mut buf) => {
+                let Ok((n, from)) = r else { continue };
+                peer = Some(from);
+                let mut reader = MavlinkReader::new(&buf[..n]);
+                while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+                    if inc.try_send(Incoming { link: id, raw }).is_err() {
+                        break;
+                    }
+                }
+            }
+            f = out.recv() => match f {
+                Ok(frame) => if let Some(p) = peer { let _ = sock.send_to(&frame, p).await; },
+                Err(broadcast::error::RecvError::Lagged(_)) => {}
+                Err(broadcast::error::RecvError::Closed) => return,
+            },
+        }
+    }
+}
+
+async fn stream_link<R, W>(
+    id: usize,
+    r: R,
+    mut w: W,
+    inc: mpsc::Sender<Incoming>,
+    mut out: broadcast::Receiver<std::sync::Arc<Vec<u8>>>,
+) where
+    R: AsyncRead + Unpin + Send + 'static,
+    W: AsyncWrite + Unpin + Send,
+{
+    let reader = tokio::spawn(async move {
+        let mut reader = AsyncMavlinkReader::new(r);
+        loop {
+            match reader.read_any_raw_message::<MavMessage>().await {
+                Ok(raw) => {
+                    let _ = inc.try_send(Incoming { link: id, raw });
+                }
+                Err(mavlink::error::MessageReadError::Io(e)) if e.kind() != std::io::ErrorKind::InvalidData => return,
+                Err(_) => {}
+            }
+        }
+    });
+    loop {
+        tokio::select! {
+            f = out.recv() => match f {
+                Ok(frame) => if w.write_all(&frame).await.is_err() { break },
+                Err(broadcast::error::RecvError::Lagged(_)) => {}
+                Err(broadcast::error::RecvError::Closed) => break,
+            },
+            _ = tokio::time::sleep(std::time::Duration::from_millis(200)) => {
+                if reader.is_finished() { break }
+            }
+        }
+    }
+    reader.abort();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_link_urls() {
+        assert_eq!(LinkSpec::parse("udpout:127.0.0.1:14540").unwrap(), LinkSpec::UdpOut("127.0.0.1:14540".parse().unwrap()));
+        assert_eq!(LinkSpec::parse("udpin::14550").unwrap(), LinkSpec::UdpIn("0.0.0.0:14550".parse().unwrap()));
+        assert_eq!(LinkSpec::parse("serial:/dev/ttyUSB0:921600").unwrap(), LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 921600 });
+        assert_eq!(LinkSpec::parse("serial:pty").unwrap(), LinkSpec::Pty);
+        for bad in ["udpout:localhost", "carrier:1.2.3.4:5", "serial:/dev/x:fast", "tcpin:1.2.3.4"] {
+            let e = LinkSpec::parse(bad).unwrap_err().to_string();
+            assert!(e.starts_with("--link"), "{e}");
+        }
+    }
+}

@@ -1,0 +1,196 @@
+//! The simulator as a MAVLink vehicle on real links: paces the physics against the wall clock
+//! (times `speed`), feeds incoming frames to the vehicle between steps, and fans its frames out
+//! to every link and the tlog recorder.
+
+use crate::link::{self, Incoming, LinkInfo, LinkSpec};
+use crate::tlog::{TlogWriter, frame_bytes};
+use crate::vehicle::SimVehicle;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MAVLinkV1MessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::sync::{broadcast, mpsc, watch};
+use tokio::task::JoinHandle;
+
+/// How to serve the vehicle.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    pub links: Vec<LinkSpec>,
+    /// Simulated seconds per wall second.
+    pub speed: f64,
+    /// Write every frame sent and received here.
+    pub record: Option<PathBuf>,
+    /// Stop after this much simulated time.
+    pub duration_s: Option<f64>,
+    /// Send MAVLink 1 instead of 2 (both are always accepted).
+    pub send_v1: bool,
+}
+
+impl Default for ServerConfig {
+    /// PX4-SITL-like: offboard API port 14540 and GCS port 14550 on localhost, real time.
+    fn default() -> Self {
+        ServerConfig {
+            links: vec![
+                LinkSpec::UdpOut("127.0.0.1:14540".parse().expect("addr")),
+                LinkSpec::UdpOut("127.0.0.1:14550".parse().expect("addr")),
+            ],
+            speed: 1.0,
+            record: None,
+            duration_s: None,
+            send_v1: false,
+        }
+    }
+}
+
+/// What a finished run reports.
+#[derive(Debug, Clone, Default)]
+pub struct RunSummary {
+    pub sim_time_s: f64,
+    pub frames_sent: u64,
+    pub frames_received: u64,
+    /// Frames whose CRC was valid but whose payload did not decode.
+    pub undecodable: u64,
+    pub crash: Option<String>,
+    pub foreign: u64,
+    pub rejected_setpoints: u64,
+}
+
+/// A simulator serving its links in the background.
+pub struct RunningSitl {
+    pub links: Vec<LinkInfo>,
+    shutdown: watch::Sender<bool>,
+    pub handle: JoinHandle<RunSummary>,
+}
+
+impl RunningSitl {
+    /// Ask the loop to stop, and wait for its summary.
+    pub async fn stop(self) -> RunSummary {
+        let _ = self.shutdown.send(true);
+        self.handle.await.unwrap_or_default()
+    }
+}
+
+/// Open every link and start the vehicle loop.
+pub async fn start(vehicle: SimVehicle, cfg: ServerConfig) -> std::io::Result<RunningSitl> {
+    if !(cfg.speed.is_finite() && cfg.speed > 0.0) {
+        return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "--speed must be > 0"));
+    }
+    let (inc_tx, inc_rx) = mpsc::channel::<Incoming>(8192);
+    let (out_tx, _) = broadcast::channel::<Arc<Vec<u8>>>(8192);
+    let mut links = Vec::new();
+    for (i, spec) in cfg.links.iter().enumerate() {
+        let info = link::start(i, spec.clone(), inc_tx.clone(), out_tx.subscribe())
+            .await
+            .map_err(|e| std::io::Error::new(e.kind(), format!("link {spec:?}: {e}")))?;
+        tracing::info!("link {i}: {:?} on {}", info.spec, info.local);
+        links.push(info);
+    }
+    let recorder = match &cfg.record {
+        Some(p) => Some(TlogWriter::create(p).map_err(|e| std::io::Error::new(e.kind(), format!("--record {}: {e}", p.display())))?),
+        None => None,
+    };
+    let (shutdown, shutdown_rx) = watch::channel(false);
+    let handle = tokio::spawn(vehicle_loop(vehicle, cfg, inc_rx, out_tx, recorder, shutdown_rx));
+    Ok(RunningSitl { links, shutdown, handle })
+}
+
+struct Sender {
+    seq: u8,
+    header: MavHeader,
+    v1: bool,
+}
+
+impl Sender {
+    fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
+        let header = MavHeader { sequence: self.seq, ..self.header };
+        self.seq = self.seq.wrapping_add(1);
+        if self.v1 {
+            let mut raw = MAVLinkV1MessageRaw::new();
+            raw.serialize_message(header, msg);
+            raw.raw_bytes().to_vec()
+        } else {
+            let mut raw = MAVLinkV2MessageRaw::new();
+            raw.serialize_message(header, msg);
+            raw.raw_bytes().to_vec()
+        }
+    }
+}
+
+async fn vehicle_loop(
+    mut v: SimVehicle,
+    cfg: ServerConfig,
+    mut inc: mpsc::Receiver<Incoming>,
+    out: broadcast::Sender<Arc<Vec<u8>>>,
+    mut recorder: Option<TlogWriter>,
+    mut shutdown: watch::Receiver<bool>,
+) -> RunSummary {
+    let start = Instant::now();
+    let unix0 = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0);
+    let t0 = v.time();
+    let stamp = |t: f64| unix0 + ((t - t0) * 1e6) as u64;
+    let c = &v.autopilot.cfg;
+    let mut sender = Sender {
+        seq: 0,
+        header: MavHeader { system_id: u32::from(c.system_id), component_id: c.component_id, sequence: 0 },
+        v1: cfg.send_v1,
+    };
+    let mut summary = RunSummary::default();
+    let dt = v.dt();
+    loop {
+        if *shutdown.borrow() {
+            break;
+        }
+        if cfg.duration_s.is_some_and(|d| v.time() - t0 >= d) {
+            break;
+        }
+        let target = t0 + start.elapsed().as_secs_f64() * cfg.speed;
+        let mut steps = 0;
+        while v.time() + 0.5 * dt < target && steps < 2000 {
+            while let Ok(m) = inc.try_recv() {
+                summary.frames_received += 1;
+                if let Some(r) = recorder.as_mut() {
+                    let _ = r.write(stamp(v.time()), frame_bytes(&m.raw));
+                }
+                let header = MavHeader { system_id: m.raw.system_id(), component_id: m.raw.component_id(), sequence: m.raw.sequence() };
+                let version = m.raw.version();
+                match MavMessage::parse(version, m.raw.message_id(), m.raw.payload()) {
+                    Ok(msg) => v.handle(&header, &msg),
+                    Err(_) => summary.undecodable += 1,
+                }
+            }
+            v.step();
+            steps += 1;
+            let now_us = stamp(v.time());
+            for msg in v.outbox.drain(..) {
+                let bytes = sender.frame(&msg);
+                if let Some(r) = recorder.as_mut() {
+                    let _ = r.write(now_us, &bytes);
+                }
+                summary.frames_sent += 1;
+                let _ = out.send(Arc::new(bytes));
+            }
+        }
+        if steps == 0 {
+            tokio::select! {
+                _ = tokio::time::sleep(Duration::from_millis(1)) => {}
+                _ = shutdown.changed() => {}
+            }
+        } else {
+            tokio::task::yield_now().await;
+        }
+    }
+    if let Some(r) = recorder.as_mut() {
+        let _ = r.flush();
+    }
+    summary.sim_time_s = v.time() - t0;
+    summary.crash = v.crash().map(str::to_string);
+    summary.foreign = v.counters.foreign;
+    summary.rejected_setpoints = v.autopilot.rejected_setpoints;
+    summary
+}
+
+/// Decode helper for tests and tools: the version a raw frame used.
+pub fn version_of(raw: &mavlink::MAVLinkMessageRaw) -> MavlinkVersion {
+    raw.version()
+}

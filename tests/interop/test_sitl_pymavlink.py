@@ -1,0 +1,219 @@
+"""Interoperability of `wind-sitl` with pymavlink 2.4.50 acting as a ground station.
+
+Run by `.ci/run` (`python -m pytest tests/interop`). Needs the debug binary built by
+`cargo build -p wind-driver-sitl`; override with WIND_SITL=/path/to/wind-sitl.
+Timing is judged on the simulator's own clock (time_boot_ms), so a loaded machine does not
+make the assertions flaky.
+"""
+import os
+import socket
+import subprocess
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
+
+import pytest  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SITL = os.environ.get("WIND_SITL", os.path.join(ROOT, "target", "debug", "wind-sitl"))
+
+PX4_HOLD = (4 << 16) | (3 << 24)
+PX4_OFFBOARD = 6 << 16
+LANDED_IN_AIR = 2
+
+
+def free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Gcs:
+    """A pymavlink ground station with a clock taken from the vehicle's ATTITUDE time_boot_ms."""
+
+    def __init__(self, autopilot, extra=()):
+        self.port = free_port()
+        args = [SITL, "--autopilot", autopilot, "--link", f"udpin:127.0.0.1:{self.port}", "--speed", "1", "--ekf-delay", "1", *extra]
+        self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{self.port}", source_system=255, source_component=190)
+        self.sim_ms = 0
+        self.seen = {}
+        self.last_hb_sent = 0.0
+        self.heartbeat_msg = None
+        self.texts = []
+        self.setpoint = None  # (q, thrust) streamed at 20 Hz while set
+        self.last_sp_sent = 0.0
+        self.last_sp_sim_ms = None
+
+    def close(self):
+        self.proc.terminate()
+        try:
+            self.proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        assert self.proc.returncode in (0, -15), self.proc.stderr.read().decode()
+
+    def _send_periodic(self):
+        now = time.monotonic()
+        if now - self.last_hb_sent >= 1.0:
+            self.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self.last_hb_sent = now
+        if self.setpoint is not None and now - self.last_sp_sent >= 0.05:
+            q, thrust = self.setpoint
+            self.conn.mav.set_attitude_target_send(0, 1, 1, 7, q, 0, 0, 0, thrust)
+            self.last_sp_sent = now
+            self.last_sp_sim_ms = self.sim_ms
+
+    def pump(self, until=None, wall_timeout=30.0):
+        """Receive (and keep sending heartbeats/setpoints) until `until(msg)` is true."""
+        deadline = time.monotonic() + wall_timeout
+        while time.monotonic() < deadline:
+            self._send_periodic()
+            m = self.conn.recv_match(blocking=True, timeout=0.01)
+            if m is None:
+                continue
+            t = m.get_type()
+            self.seen[t] = self.seen.get(t, 0) + 1
+            if t == "ATTITUDE":
+                self.sim_ms = m.time_boot_ms
+            elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
+                self.heartbeat_msg = m
+            elif t == "STATUSTEXT":
+                self.texts.append((self.sim_ms, m.text))
+            if until is not None and until(m):
+                return m
+        if until is not None:
+            raise AssertionError(f"timed out; seen {self.seen}; texts {self.texts}")
+        return None
+
+    def run_for(self, sim_seconds):
+        start = None
+        def done(m):
+            nonlocal start
+            if m.get_type() != "ATTITUDE":
+                return False
+            start = m.time_boot_ms if start is None else start
+            return m.time_boot_ms - start >= sim_seconds * 1000
+        return self.pump(done, wall_timeout=sim_seconds * 10 + 10)
+
+    def command(self, cmd, *params):
+        p = list(params) + [0] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, cmd, 0, *p)
+        ack = self.pump(lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd, wall_timeout=10)
+        return ack.result
+
+    def param_set(self, name, value, ptype):
+        self.conn.mav.param_set_send(1, 1, name.encode(), value, ptype)
+        return self.pump(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, wall_timeout=10).param_value
+
+    def param_read(self, name):
+        self.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+        return self.pump(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, wall_timeout=10).param_value
+
+
+@pytest.fixture
+def px4():
+    g = Gcs("px4")
+    yield g
+    g.close()
+
+
+@pytest.fixture
+def ardupilot():
+    g = Gcs("ardupilot")
+    yield g
+    g.close()
+
+
+def measure_rates(gcs, window_s=4.0):
+    """Message counts per simulated second over a window."""
+    gcs.run_for(1.5)  # estimator origin (1 s) and stream start
+    gcs.seen = {}
+    gcs.run_for(window_s)
+    return {k: v / window_s for k, v in gcs.seen.items()}
+
+
+def check(rates, name, hz):
+    got = rates.get(name, 0.0)
+    assert abs(got - hz) <= 0.2 * hz + (0.5 if hz <= 1 else 0), f"{name}: {got:.2f} Hz, expected {hz} +-20% ({rates})"
+
+
+def climb_and_failsafe(gcs, engage, hover, failsafe_seen):
+    q = [1.0, 0.0, 0.0, 0.0]
+    gcs.setpoint = (q, hover * 1.3)
+    engage()
+    z0 = None
+    def climbed(m):
+        nonlocal z0
+        if m.get_type() == "LOCAL_POSITION_NED":
+            z0 = m.z if z0 is None else z0
+            return m.z < z0 - 1.0
+        return False
+    gcs.pump(climbed, wall_timeout=30)
+    gcs.pump(lambda m: m.get_type() == "EXTENDED_SYS_STATE" and m.landed_state == LANDED_IN_AIR, wall_timeout=10)
+    # Stop streaming and time the failsafe on the vehicle's clock.
+    gcs.setpoint = None
+    t_stop = gcs.last_sp_sim_ms
+    gcs.pump(failsafe_seen, wall_timeout=20)
+    delay = (gcs.sim_ms - t_stop) / 1000.0
+    assert 1.0 <= delay <= 1.5, f"failsafe after {delay:.3f} s"
+    return delay
+
+
+def test_px4_message_set_rates_offboard_and_failsafe(px4):
+    rates = measure_rates(px4)
+    for name, hz in [("HEARTBEAT", 1), ("ATTITUDE", 100), ("ATTITUDE_QUATERNION", 100), ("LOCAL_POSITION_NED", 50),
+                     ("ODOMETRY", 50), ("HIGHRES_IMU", 100), ("GLOBAL_POSITION_INT", 5), ("GPS_RAW_INT", 5),
+                     ("SYS_STATUS", 1), ("EXTENDED_SYS_STATE", 1), ("ATTITUDE_TARGET", 20)]:
+        check(rates, name, hz)
+    assert px4.heartbeat_msg.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
+    assert px4.param_read("MPC_THR_HOVER") == pytest.approx(0.5)
+    # SET_MESSAGE_INTERVAL and REQUEST_MESSAGE
+    assert px4.command(511, 245, 500000) == 0
+    assert px4.command(512, 148) == 0
+    px4.pump(lambda m: m.get_type() == "AUTOPILOT_VERSION", wall_timeout=5)
+    assert px4.command(512, 242) == 0
+    px4.pump(lambda m: m.get_type() == "HOME_POSITION", wall_timeout=5)
+    # Offboard is refused without a setpoint stream.
+    assert px4.command(176, 1, 6, 0) != 0
+
+    def engage():
+        px4.run_for(1.5)  # > 1 s of setpoints
+        assert px4.command(176, 1, 6, 0) == 0
+        assert px4.command(400, 1) == 0
+        px4.pump(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == PX4_OFFBOARD
+                 and m.base_mode & 128, wall_timeout=5)
+
+    delay = climb_and_failsafe(px4, engage, 0.5,
+                               lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == PX4_HOLD)
+    print(f"PX4 offboard-loss failsafe after {delay:.3f} s")
+    assert any("offboard" in t.lower() for _, t in px4.texts)
+
+
+def test_ardupilot_guided_nogps_thrust_and_timeout(ardupilot):
+    ap = ardupilot
+    rates = measure_rates(ap)
+    for name, hz in [("HEARTBEAT", 1), ("ATTITUDE", 100), ("LOCAL_POSITION_NED", 50), ("SYS_STATUS", 1),
+                     ("EKF_STATUS_REPORT", 1), ("EXTENDED_SYS_STATE", 1)]:
+        check(rates, name, hz)
+    assert ap.heartbeat_msg.autopilot == mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+    assert ap.param_set("GUID_OPTIONS", 8, mavutil.mavlink.MAV_PARAM_TYPE_INT32) == 8
+    assert ap.param_set("GUID_TIMEOUT", 1.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32) == pytest.approx(1.0)
+    hover = ap.param_read("MOT_THST_HOVER")
+
+    def engage():
+        assert ap.command(176, 1, 20) == 0
+        assert ap.command(400, 1) == 0
+        ap.pump(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == 20
+                and m.base_mode & 128, wall_timeout=5)
+
+    delay = climb_and_failsafe(ap, engage, hover,
+                               lambda m: m.get_type() == "STATUSTEXT" and "timed out" in m.text)
+    print(f"ArduPilot guided timeout after {delay:.3f} s")
+    # Still armed and in GUIDED_NOGPS: ArduPilot levels and holds altitude, it does not land.
+    ap.run_for(1.0)
+    assert ap.heartbeat_msg.base_mode & 128 and ap.heartbeat_msg.custom_mode == 20
