@@ -19,7 +19,13 @@ pub struct BenchResult {
 }
 
 fn result(name: &'static str, sim: f64, wall: f64, steps: u64) -> BenchResult {
-    BenchResult { name, sim_seconds: sim, wall_seconds: wall, realtime_factor: sim / wall, ns_per_step: wall * 1e9 / steps as f64 }
+    BenchResult {
+        name,
+        sim_seconds: sim,
+        wall_seconds: wall,
+        realtime_factor: sim / wall,
+        ns_per_step: wall * 1e9 / steps as f64,
+    }
 }
 
 /// Truth model alone: RK4 + rotor aero at 1 kHz, rotors held at hover speed, gusty wind.
@@ -66,5 +72,9 @@ pub fn vehicle(sim_seconds: f64, telemetry: bool) -> BenchResult {
 
 /// Every measurement.
 pub fn run_all(sim_seconds: f64) -> Vec<BenchResult> {
-    vec![physics_only(sim_seconds), vehicle(sim_seconds, false), vehicle(sim_seconds, true)]
+    vec![
+        physics_only(sim_seconds),
+        vehicle(sim_seconds, false),
+        vehicle(sim_seconds, true),
+    ]
 }

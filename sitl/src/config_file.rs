@@ -17,7 +17,11 @@ pub enum ConfigError {
 impl ConfigError {
     /// A value that parsed but is physically meaningless.
     pub fn invalid(file: &str, field: &str, msg: impl Into<String>) -> Self {
-        ConfigError::Field { file: file.to_string(), field: field.to_string(), msg: msg.into() }
+        ConfigError::Field {
+            file: file.to_string(),
+            field: field.to_string(),
+            msg: msg.into(),
+        }
     }
 }
 
@@ -27,8 +31,10 @@ fn one_line(s: &str) -> String {
 
 /// Parse `text` (labelled `file` in errors) into `T`, reporting the dotted path of a bad field.
 pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, ConfigError> {
-    let de = toml::de::Deserializer::parse(text)
-        .map_err(|e| ConfigError::Syntax { file: file.to_string(), msg: one_line(e.message()) })?;
+    let de = toml::de::Deserializer::parse(text).map_err(|e| ConfigError::Syntax {
+        file: file.to_string(),
+        msg: one_line(e.message()),
+    })?;
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
         let inner = e.into_inner();
@@ -38,9 +44,16 @@ pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, Conf
             .unwrap_or_default();
         let msg = format!("{}{}", one_line(inner.message()), line);
         if field == "." || field.is_empty() {
-            ConfigError::Syntax { file: file.to_string(), msg }
+            ConfigError::Syntax {
+                file: file.to_string(),
+                msg,
+            }
         } else {
-            ConfigError::Field { file: file.to_string(), field, msg }
+            ConfigError::Field {
+                file: file.to_string(),
+                field,
+                msg,
+            }
         }
     })
 }
@@ -48,8 +61,10 @@ pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, Conf
 /// Read and parse a TOML file from disk.
 pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ConfigError::Read { file: file.clone(), msg: e.to_string() })?;
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+        file: file.clone(),
+        msg: e.to_string(),
+    })?;
     parse_toml(&file, &text)
 }
 
@@ -57,7 +72,11 @@ pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
 pub fn check_range(file: &str, field: &str, values: &[f64], lo: f64, hi: f64) -> Result<(), ConfigError> {
     for v in values {
         if !v.is_finite() || *v < lo || *v > hi {
-            return Err(ConfigError::invalid(file, field, format!("{v} is outside [{lo}, {hi}]")));
+            return Err(ConfigError::invalid(
+                file,
+                field,
+                format!("{v} is outside [{lo}, {hi}]"),
+            ));
         }
     }
     Ok(())
@@ -82,14 +101,18 @@ mod tests {
 
     #[test]
     fn bad_field_is_named_on_one_line() {
-        let err = parse_toml::<Outer>("v.toml", "[body]\nmass_kg = \"heavy\"\n").unwrap_err().to_string();
+        let err = parse_toml::<Outer>("v.toml", "[body]\nmass_kg = \"heavy\"\n")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("body.mass_kg"), "{err}");
         assert!(!err.contains('\n'), "{err}");
     }
 
     #[test]
     fn syntax_error_is_one_line() {
-        let err = parse_toml::<Outer>("v.toml", "[body\nmass_kg = 1").unwrap_err().to_string();
+        let err = parse_toml::<Outer>("v.toml", "[body\nmass_kg = 1")
+            .unwrap_err()
+            .to_string();
         assert!(err.starts_with("v.toml:"), "{err}");
         assert!(!err.contains('\n'), "{err}");
     }

@@ -71,13 +71,27 @@ pub struct Airframe {
     pub tau_motor: f64,
 }
 
+/// The integrated state as RK4 sees it (the quaternion un-normalised between stages).
 #[derive(Clone, Copy)]
-struct Deriv {
+struct Stage {
     p: V3,
     v: V3,
     q: Quaternion<f64>,
     w: V3,
     r: [f64; 4],
+}
+
+impl Stage {
+    /// `self + h * d`.
+    fn plus(&self, d: &Stage, h: f64) -> Stage {
+        Stage {
+            p: self.p + d.p * h,
+            v: self.v + d.v * h,
+            q: self.q + d.q * h,
+            w: self.w + d.w * h,
+            r: std::array::from_fn(|i| self.r[i] + d.r[i] * h),
+        }
+    }
 }
 
 impl Airframe {
@@ -106,9 +120,7 @@ impl Airframe {
     pub fn body_wrench(&self, body_rates: &V3, rotor_speeds: &[f64; 4], v_air_body: &V3) -> Wrench {
         let mut force = V3::zeros();
         let mut moment = V3::zeros();
-        for i in 0..4 {
-            let r = &self.rotor_positions[i];
-            let w = rotor_speeds[i];
+        for (i, (r, &w)) in self.rotor_positions.iter().zip(rotor_speeds).enumerate() {
             let va = v_air_body + body_rates.cross(r);
             let thrust = self.k_eta * w * w + self.k_h * (va.x * va.x + va.y * va.y);
             let f = V3::new(-w * self.k_d * va.x, -w * self.k_d * va.y, thrust - w * self.k_z * va.z);
@@ -138,39 +150,48 @@ impl Airframe {
         Matrix3::from_diagonal(&V3::new(s * self.k_d, s * self.k_d, s * self.k_z))
     }
 
-    fn derivative(&self, _p: &V3, v: &V3, q: &Quaternion<f64>, w: &V3, r: &[f64; 4], wind: &V3, cmd: &[f64; 4]) -> Deriv {
-        let rot = UnitQuaternion::new_normalize(*q);
-        let v_air_body = rot.inverse() * (v - wind);
-        let wrench = self.body_wrench(w, r, &v_air_body);
+    fn derivative(&self, x: &Stage, wind: &V3, cmd: &[f64; 4]) -> Stage {
+        let rot = UnitQuaternion::new_normalize(x.q);
+        let v_air_body = rot.inverse() * (x.v - wind);
+        let wrench = self.body_wrench(&x.w, &x.r, &v_air_body);
         let acc = rot * wrench.force / self.mass - V3::new(0.0, 0.0, GRAVITY);
-        let w_dot = self.inertia_inv * (wrench.moment - w.cross(&(self.inertia * w)));
-        let q_dot = q * Quaternion::new(0.0, w.x, w.y, w.z) * 0.5;
-        let mut r_dot = [0.0; 4];
-        for i in 0..4 {
-            let c = cmd[i].clamp(self.rotor_speed_min, self.rotor_speed_max);
-            r_dot[i] = (c - r[i]) / self.tau_motor;
+        let w_dot = self.inertia_inv * (wrench.moment - x.w.cross(&(self.inertia * x.w)));
+        let q_dot = x.q * Quaternion::new(0.0, x.w.x, x.w.y, x.w.z) * 0.5;
+        let r_dot = std::array::from_fn(|i| {
+            (cmd[i].clamp(self.rotor_speed_min, self.rotor_speed_max) - x.r[i]) / self.tau_motor
+        });
+        Stage {
+            p: x.v,
+            v: acc,
+            q: q_dot,
+            w: w_dot,
+            r: r_dot,
         }
-        Deriv { p: *v, v: acc, q: q_dot, w: w_dot, r: r_dot }
     }
 
     /// Advance `s` by `dt` with classical RK4, wind and rotor-speed commands held over the step.
     pub fn step_rk4(&self, s: &mut RigidState, wind: &V3, cmd: &[f64; 4], dt: f64) {
-        let q0 = *s.attitude.quaternion();
-        let (p0, v0, w0, r0) = (s.position, s.velocity, s.body_rates, s.rotor_speeds);
-        let add = |r: &[f64; 4], d: &[f64; 4], h: f64| [r[0] + h * d[0], r[1] + h * d[1], r[2] + h * d[2], r[3] + h * d[3]];
-        let k1 = self.derivative(&p0, &v0, &q0, &w0, &r0, wind, cmd);
-        let h2 = 0.5 * dt;
-        let k2 = self.derivative(&(p0 + k1.p * h2), &(v0 + k1.v * h2), &(q0 + k1.q * h2), &(w0 + k1.w * h2), &add(&r0, &k1.r, h2), wind, cmd);
-        let k3 = self.derivative(&(p0 + k2.p * h2), &(v0 + k2.v * h2), &(q0 + k2.q * h2), &(w0 + k2.w * h2), &add(&r0, &k2.r, h2), wind, cmd);
-        let k4 = self.derivative(&(p0 + k3.p * dt), &(v0 + k3.v * dt), &(q0 + k3.q * dt), &(w0 + k3.w * dt), &add(&r0, &k3.r, dt), wind, cmd);
-        let h6 = dt / 6.0;
-        s.position = p0 + (k1.p + (k2.p + k3.p) * 2.0 + k4.p) * h6;
-        s.velocity = v0 + (k1.v + (k2.v + k3.v) * 2.0 + k4.v) * h6;
-        s.attitude = UnitQuaternion::new_normalize(q0 + (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * h6);
-        s.body_rates = w0 + (k1.w + (k2.w + k3.w) * 2.0 + k4.w) * h6;
-        for i in 0..4 {
-            s.rotor_speeds[i] = r0[i] + (k1.r[i] + 2.0 * (k2.r[i] + k3.r[i]) + k4.r[i]) * h6;
-        }
+        let x0 = Stage {
+            p: s.position,
+            v: s.velocity,
+            q: *s.attitude.quaternion(),
+            w: s.body_rates,
+            r: s.rotor_speeds,
+        };
+        let k1 = self.derivative(&x0, wind, cmd);
+        let k2 = self.derivative(&x0.plus(&k1, 0.5 * dt), wind, cmd);
+        let k3 = self.derivative(&x0.plus(&k2, 0.5 * dt), wind, cmd);
+        let k4 = self.derivative(&x0.plus(&k3, dt), wind, cmd);
+        let x = x0
+            .plus(&k1, dt / 6.0)
+            .plus(&k2, dt / 3.0)
+            .plus(&k3, dt / 3.0)
+            .plus(&k4, dt / 6.0);
+        s.position = x.p;
+        s.velocity = x.v;
+        s.attitude = UnitQuaternion::new_normalize(x.q);
+        s.body_rates = x.w;
+        s.rotor_speeds = x.r;
     }
 
     /// Specific force an accelerometer would read (body frame, m/s^2): total non-gravity force / m.
@@ -211,7 +232,10 @@ mod tests {
         let expected = r * a.drag_matrix(&s.rotor_speeds) * r.transpose() * wind;
         let got = a.wind_force_world(&s, &wind);
         // The linear model ignores translational lift and parasitic drag, both quadratic: small at 1 m/s.
-        assert!((got - expected).norm() < 0.03 * expected.norm() + 0.02, "{got} vs {expected}");
+        assert!(
+            (got - expected).norm() < 0.03 * expected.norm() + 0.02,
+            "{got} vs {expected}"
+        );
     }
 
     #[test]

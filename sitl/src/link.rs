@@ -18,7 +18,10 @@ pub enum LinkSpec {
     UdpIn(SocketAddr),
     TcpIn(SocketAddr),
     TcpOut(SocketAddr),
-    Serial { path: String, baud: u32 },
+    Serial {
+        path: String,
+        baud: u32,
+    },
     /// A new pseudo-terminal pair; the slave's path is printed.
     Pty,
 }
@@ -33,11 +36,21 @@ pub struct LinkSpecError {
 
 impl LinkSpec {
     pub fn parse(url: &str) -> Result<Self, LinkSpecError> {
-        let err = |msg: &str| LinkSpecError { url: url.to_string(), msg: msg.to_string() };
-        let (kind, rest) = url.split_once(':').ok_or_else(|| err("expected KIND:ADDRESS (udpin, udpout, tcpin, tcpout, serial)"))?;
+        let err = |msg: &str| LinkSpecError {
+            url: url.to_string(),
+            msg: msg.to_string(),
+        };
+        let (kind, rest) = url
+            .split_once(':')
+            .ok_or_else(|| err("expected KIND:ADDRESS (udpin, udpout, tcpin, tcpout, serial)"))?;
         let addr = || -> Result<SocketAddr, LinkSpecError> {
-            let a = if rest.starts_with(':') { format!("0.0.0.0{rest}") } else { rest.to_string() };
-            a.parse().map_err(|_| err("expected HOST:PORT with a numeric IPv4/IPv6 host"))
+            let a = if rest.starts_with(':') {
+                format!("0.0.0.0{rest}")
+            } else {
+                rest.to_string()
+            };
+            a.parse()
+                .map_err(|_| err("expected HOST:PORT with a numeric IPv4/IPv6 host"))
         };
         match kind {
             "udpout" | "udp" => Ok(LinkSpec::UdpOut(addr()?)),
@@ -46,12 +59,17 @@ impl LinkSpec {
             "tcpout" | "tcp" => Ok(LinkSpec::TcpOut(addr()?)),
             "serial" if rest == "pty" => Ok(LinkSpec::Pty),
             "serial" => {
-                let (path, baud) = rest.rsplit_once(':').ok_or_else(|| err("expected serial:PATH:BAUD or serial:pty"))?;
+                let (path, baud) = rest
+                    .rsplit_once(':')
+                    .ok_or_else(|| err("expected serial:PATH:BAUD or serial:pty"))?;
                 let baud: u32 = baud.parse().map_err(|_| err("BAUD must be a whole number"))?;
                 if path.is_empty() || baud == 0 {
                     return Err(err("expected serial:PATH:BAUD"));
                 }
-                Ok(LinkSpec::Serial { path: path.to_string(), baud })
+                Ok(LinkSpec::Serial {
+                    path: path.to_string(),
+                    baud,
+                })
             }
             _ => Err(err("unknown kind (udpin, udpout, tcpin, tcpout, serial)")),
         }
@@ -81,7 +99,11 @@ pub async fn start(
 ) -> std::io::Result<LinkInfo> {
     match &spec {
         LinkSpec::UdpOut(target) => {
-            let bind: SocketAddr = if target.is_ipv4() { "0.0.0.0:0".parse().expect("addr") } else { "[::]:0".parse().expect("addr") };
+            let bind: SocketAddr = if target.is_ipv4() {
+                "0.0.0.0:0".parse().expect("addr")
+            } else {
+                "[::]:0".parse().expect("addr")
+            };
             let sock = UdpSocket::bind(bind).await?;
             let local = sock.local_addr()?.to_string();
             tokio::spawn(udp_link(id, sock, Some(*target), inc, out));
@@ -99,7 +121,9 @@ pub async fn start(
             tokio::spawn(async move {
                 // One client at a time; a new one replaces the old.
                 loop {
-                    let Ok((stream, _)) = listener.accept().await else { continue };
+                    let Ok((stream, _)) = listener.accept().await else {
+                        continue;
+                    };
                     let _ = stream.set_nodelay(true);
                     let (r, w) = stream.into_split();
                     stream_link(id, r, w, inc.clone(), out.resubscribe()).await;
@@ -122,13 +146,20 @@ pub async fn start(
                     backoff = (backoff * 2).min(std::time::Duration::from_secs(2));
                 }
             });
-            Ok(LinkInfo { local: addr.to_string(), spec })
+            Ok(LinkInfo {
+                local: addr.to_string(),
+                spec,
+            })
         }
         LinkSpec::Serial { path, baud } => {
-            let port = tokio_serial::SerialStream::open(&tokio_serial::new(path, *baud)).map_err(std::io::Error::other)?;
+            let port =
+                tokio_serial::SerialStream::open(&tokio_serial::new(path, *baud)).map_err(std::io::Error::other)?;
             let (r, w) = tokio::io::split(port);
             tokio::spawn(stream_link(id, r, w, inc, out));
-            Ok(LinkInfo { local: path.clone(), spec })
+            Ok(LinkInfo {
+                local: path.clone(),
+                spec,
+            })
         }
         LinkSpec::Pty => {
             use tokio_serial::SerialPort;
@@ -144,6 +175,42 @@ pub async fn start(
     }
 }
 
+/// Every CRC-valid MAVLink 1 or 2 frame in a datagram; garbage between frames is skipped.
+pub fn frames_in(bytes: &[u8]) -> Vec<MAVLinkMessageRaw> {
+    let mut reader = MavlinkReader::new(bytes);
+    let mut out = Vec::new();
+    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+        out.push(raw);
+    }
+    out
+}
+
+/// Encode a message as one wire frame (MAVLink 2, or 1 when `v1`).
+pub fn encode(header: mavlink::MavHeader, msg: &MavMessage, v1: bool) -> Vec<u8> {
+    if v1 {
+        let mut raw = mavlink::MAVLinkV1MessageRaw::new();
+        raw.serialize_message(header, msg);
+        raw.raw_bytes().to_vec()
+    } else {
+        let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+        raw.serialize_message(header, msg);
+        raw.raw_bytes().to_vec()
+    }
+}
+
+/// Decode a raw frame into its header and message; None when the payload does not parse.
+pub fn decode(raw: &MAVLinkMessageRaw) -> Option<(mavlink::MavHeader, MavMessage)> {
+    use mavlink::Message;
+    let header = mavlink::MavHeader {
+        system_id: raw.system_id(),
+        component_id: raw.component_id(),
+        sequence: raw.sequence(),
+    };
+    MavMessage::parse(raw.version(), raw.message_id(), raw.payload())
+        .ok()
+        .map(|m| (header, m))
+}
+
 async fn udp_link(
     id: usize,
     sock: UdpSocket,
@@ -157,8 +224,7 @@ async fn udp_link(
             r = sock.recv_from(&mut buf) => {
                 let Ok((n, from)) = r else { continue };
                 peer = Some(from);
-                let mut reader = MavlinkReader::new(&buf[..n]);
-                while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+                for raw in frames_in(&buf[..n]) {
                     if inc.try_send(Incoming { link: id, raw }).is_err() {
                         break;
                     }
@@ -216,11 +282,28 @@ mod tests {
 
     #[test]
     fn parses_link_urls() {
-        assert_eq!(LinkSpec::parse("udpout:127.0.0.1:14540").unwrap(), LinkSpec::UdpOut("127.0.0.1:14540".parse().unwrap()));
-        assert_eq!(LinkSpec::parse("udpin::14550").unwrap(), LinkSpec::UdpIn("0.0.0.0:14550".parse().unwrap()));
-        assert_eq!(LinkSpec::parse("serial:/dev/ttyUSB0:921600").unwrap(), LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 921600 });
+        assert_eq!(
+            LinkSpec::parse("udpout:127.0.0.1:14540").unwrap(),
+            LinkSpec::UdpOut("127.0.0.1:14540".parse().unwrap())
+        );
+        assert_eq!(
+            LinkSpec::parse("udpin::14550").unwrap(),
+            LinkSpec::UdpIn("0.0.0.0:14550".parse().unwrap())
+        );
+        assert_eq!(
+            LinkSpec::parse("serial:/dev/ttyUSB0:921600").unwrap(),
+            LinkSpec::Serial {
+                path: "/dev/ttyUSB0".into(),
+                baud: 921600
+            }
+        );
         assert_eq!(LinkSpec::parse("serial:pty").unwrap(), LinkSpec::Pty);
-        for bad in ["udpout:localhost", "carrier:1.2.3.4:5", "serial:/dev/x:fast", "tcpin:1.2.3.4"] {
+        for bad in [
+            "udpout:localhost",
+            "carrier:1.2.3.4:5",
+            "serial:/dev/x:fast",
+            "tcpin:1.2.3.4",
+        ] {
             let e = LinkSpec::parse(bad).unwrap_err().to_string();
             assert!(e.starts_with("--link"), "{e}");
         }

@@ -12,7 +12,11 @@ use wind_sitl::wind::parse_wind_spec;
 use wind_sitl::world::World;
 
 #[derive(Parser)]
-#[command(name = "wind-sitl", version, about = "MAVLink quadrotor simulator with wind (PX4 / ArduPilot personalities)")]
+#[command(
+    name = "wind-sitl",
+    version,
+    about = "MAVLink quadrotor simulator with wind (PX4 / ArduPilot personalities)"
+)]
 #[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
@@ -116,20 +120,43 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
     if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 1000.0) {
         return Err(format!("--speed {}: must be in (0, 1000]", args.speed));
     }
-    if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(format!("--duration {d}: must be > 0 s"));
-        }
+    if let Some(d) = args.duration.filter(|d| !(d.is_finite() && *d > 0.0)) {
+        return Err(format!("--duration {d}: must be > 0 s"));
     }
-    let mut server = ServerConfig { speed: args.speed, record: args.record.clone(), duration_s: args.duration, send_v1: args.mavlink1, ..Default::default() };
+    let mut server = ServerConfig {
+        speed: args.speed,
+        record: args.record.clone(),
+        duration_s: args.duration,
+        send_v1: args.mavlink1,
+        ..Default::default()
+    };
     if !args.links.is_empty() {
-        server.links = args.links.iter().map(|u| LinkSpec::parse(u).map_err(|e| e.to_string())).collect::<Result<_, _>>()?;
+        server.links = args
+            .links
+            .iter()
+            .map(|u| LinkSpec::parse(u).map_err(|e| e.to_string()))
+            .collect::<Result<_, _>>()?;
     }
     Ok((SimVehicle::new(cfg), server))
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if e.use_stderr() => {
+            // One line: what was wrong and with which flag (clap's usage block is for --help).
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("invalid arguments");
+            return fail(first.trim_start_matches("error: "));
+        }
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+    };
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
@@ -141,10 +168,16 @@ fn main() -> ExitCode {
             }
             let results = wind_sitl::bench::run_all(seconds);
             if json {
-                println!("{}", serde_json::json!({ "bench": "wind-sitl", "physics_rate_hz": 1000, "results": results }));
+                println!(
+                    "{}",
+                    serde_json::json!({ "bench": "wind-sitl", "physics_rate_hz": 1000, "results": results })
+                );
             } else {
                 for r in &results {
-                    println!("{:<24} {:>10.0}x real time  {:>8.0} ns/step", r.name, r.realtime_factor, r.ns_per_step);
+                    println!(
+                        "{:<24} {:>10.0}x real time  {:>8.0} ns/step",
+                        r.name, r.realtime_factor, r.ns_per_step
+                    );
                 }
             }
             return ExitCode::SUCCESS;
@@ -156,7 +189,11 @@ fn main() -> ExitCode {
         Ok(x) => x,
         Err(e) => return fail(e),
     };
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("tokio runtime");
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
     rt.block_on(async move {
         let running = match server::start(vehicle, server_cfg).await {
             Ok(r) => r,

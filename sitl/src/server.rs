@@ -6,7 +6,7 @@ use crate::link::{self, Incoming, LinkInfo, LinkSpec};
 use crate::tlog::{TlogWriter, frame_bytes};
 use crate::vehicle::SimVehicle;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{MAVLinkV1MessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
+use mavlink::{MavHeader, MavlinkVersion};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -74,7 +74,10 @@ impl RunningSitl {
 /// Open every link and start the vehicle loop.
 pub async fn start(vehicle: SimVehicle, cfg: ServerConfig) -> std::io::Result<RunningSitl> {
     if !(cfg.speed.is_finite() && cfg.speed > 0.0) {
-        return Err(std::io::Error::new(std::io::ErrorKind::InvalidInput, "--speed must be > 0"));
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "--speed must be > 0",
+        ));
     }
     let (inc_tx, inc_rx) = mpsc::channel::<Incoming>(8192);
     let (out_tx, _) = broadcast::channel::<Arc<Vec<u8>>>(8192);
@@ -87,12 +90,19 @@ pub async fn start(vehicle: SimVehicle, cfg: ServerConfig) -> std::io::Result<Ru
         links.push(info);
     }
     let recorder = match &cfg.record {
-        Some(p) => Some(TlogWriter::create(p).map_err(|e| std::io::Error::new(e.kind(), format!("--record {}: {e}", p.display())))?),
+        Some(p) => Some(
+            TlogWriter::create(p)
+                .map_err(|e| std::io::Error::new(e.kind(), format!("--record {}: {e}", p.display())))?,
+        ),
         None => None,
     };
     let (shutdown, shutdown_rx) = watch::channel(false);
     let handle = tokio::spawn(vehicle_loop(vehicle, cfg, inc_rx, out_tx, recorder, shutdown_rx));
-    Ok(RunningSitl { links, shutdown, handle })
+    Ok(RunningSitl {
+        links,
+        shutdown,
+        handle,
+    })
 }
 
 struct Sender {
@@ -103,17 +113,12 @@ struct Sender {
 
 impl Sender {
     fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
-        let header = MavHeader { sequence: self.seq, ..self.header };
+        let header = MavHeader {
+            sequence: self.seq,
+            ..self.header
+        };
         self.seq = self.seq.wrapping_add(1);
-        if self.v1 {
-            let mut raw = MAVLinkV1MessageRaw::new();
-            raw.serialize_message(header, msg);
-            raw.raw_bytes().to_vec()
-        } else {
-            let mut raw = MAVLinkV2MessageRaw::new();
-            raw.serialize_message(header, msg);
-            raw.raw_bytes().to_vec()
-        }
+        link::encode(header, msg, self.v1)
     }
 }
 
@@ -126,13 +131,20 @@ async fn vehicle_loop(
     mut shutdown: watch::Receiver<bool>,
 ) -> RunSummary {
     let start = Instant::now();
-    let unix0 = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0);
+    let unix0 = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_micros() as u64)
+        .unwrap_or(0);
     let t0 = v.time();
     let stamp = |t: f64| unix0 + ((t - t0) * 1e6) as u64;
     let c = &v.autopilot.cfg;
     let mut sender = Sender {
         seq: 0,
-        header: MavHeader { system_id: u32::from(c.system_id), component_id: c.component_id, sequence: 0 },
+        header: MavHeader {
+            system_id: u32::from(c.system_id),
+            component_id: c.component_id,
+            sequence: 0,
+        },
         v1: cfg.send_v1,
     };
     let mut summary = RunSummary::default();
@@ -152,11 +164,9 @@ async fn vehicle_loop(
                 if let Some(r) = recorder.as_mut() {
                     let _ = r.write(stamp(v.time()), frame_bytes(&m.raw));
                 }
-                let header = MavHeader { system_id: m.raw.system_id(), component_id: m.raw.component_id(), sequence: m.raw.sequence() };
-                let version = m.raw.version();
-                match MavMessage::parse(version, m.raw.message_id(), m.raw.payload()) {
-                    Ok(msg) => v.handle(&header, &msg),
-                    Err(_) => summary.undecodable += 1,
+                match link::decode(&m.raw) {
+                    Some((header, msg)) => v.handle(&header, &msg),
+                    None => summary.undecodable += 1,
                 }
             }
             v.step();

@@ -63,7 +63,12 @@ impl StreamTable {
         StreamTable {
             streams: rates
                 .into_iter()
-                .map(|(id, hz)| Stream { id, default_interval_s: 1.0 / hz, interval_s: 1.0 / hz, next_t: 0.0 })
+                .map(|(id, hz)| Stream {
+                    id,
+                    default_interval_s: 1.0 / hz,
+                    interval_s: 1.0 / hz,
+                    next_t: 0.0,
+                })
                 .collect(),
         }
     }
@@ -71,7 +76,9 @@ impl StreamTable {
     /// MAV_CMD_SET_MESSAGE_INTERVAL: `interval_us` -1 disables, 0 restores the default.
     /// Returns false for a message this vehicle cannot stream or a meaningless interval.
     pub fn set_interval(&mut self, id: u32, interval_us: f32, t: f64) -> bool {
-        let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else { return false };
+        let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else {
+            return false;
+        };
         if !interval_us.is_finite() {
             return false;
         }
@@ -88,7 +95,10 @@ impl StreamTable {
 
     /// Current rate of a stream (Hz), 0 when off or unknown.
     pub fn rate_hz(&self, id: u32) -> f64 {
-        self.streams.iter().find(|s| s.id == id).map_or(0.0, |s| if s.interval_s > 0.0 { 1.0 / s.interval_s } else { 0.0 })
+        self.streams
+            .iter()
+            .find(|s| s.id == id)
+            .map_or(0.0, |s| if s.interval_s > 0.0 { 1.0 / s.interval_s } else { 0.0 })
     }
 
     /// Ids due at time `t` (each is rescheduled).
@@ -131,8 +141,8 @@ pub fn ned_to_geodetic(north: f64, east: f64) -> (f64, f64) {
 }
 
 fn landed_state(i: &TelemetryInput) -> apm::MavLandedState {
-    use apm::MavLandedState::*;
     use crate::autopilot::Mode;
+    use apm::MavLandedState::*;
     if i.on_ground {
         MAV_LANDED_STATE_ON_GROUND
     } else if i.autopilot.mode == Mode::Land {
@@ -261,7 +271,11 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
                 epv: 120,
                 vel: ((v.x * v.x + v.y * v.y).sqrt() * 100.0) as u16,
                 cog: (v.y.atan2(v.x).to_degrees().rem_euclid(360.0) * 100.0) as u16,
-                fix_type: if ready { apm::GpsFixType::GPS_FIX_TYPE_3D_FIX } else { apm::GpsFixType::GPS_FIX_TYPE_NO_FIX },
+                fix_type: if ready {
+                    apm::GpsFixType::GPS_FIX_TYPE_3D_FIX
+                } else {
+                    apm::GpsFixType::GPS_FIX_TYPE_NO_FIX
+                },
                 satellites_visible: if ready { 12 } else { 3 },
                 alt_ellipsoid: 0,
                 h_acc: 500,

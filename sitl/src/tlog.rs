@@ -22,7 +22,10 @@ pub struct TlogWriter {
 
 impl TlogWriter {
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        Ok(TlogWriter { out: BufWriter::new(File::create(path)?), frames: 0 })
+        Ok(TlogWriter {
+            out: BufWriter::new(File::create(path)?),
+            frames: 0,
+        })
     }
 
     /// Write one frame stamped `unix_us`. The low two bits are cleared: pymavlink keeps the link

@@ -184,17 +184,21 @@ impl SimVehicle {
         } else {
             self.on_ground = false;
         }
-        if !self.world.is_empty() {
-            if let Some(label) = self.world.collision(&self.state.position, self.params.collision_radius_m) {
-                let label = label.to_string();
-                self.crashed(format!("collided with {label}"));
-            }
+        let hit = self
+            .world
+            .collision(&self.state.position, self.params.collision_radius_m)
+            .map(str::to_string);
+        if let Some(label) = hit {
+            self.crashed(format!("collided with {label}"));
         }
     }
 
     fn crashed(&mut self, why: String) {
         tracing::warn!("vehicle crashed at t={:.3}s: {why}", self.t);
-        self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_EMERGENCY, &format!("Crash: {why}")));
+        self.outbox.push(statustext(
+            MavSeverity::MAV_SEVERITY_EMERGENCY,
+            &format!("Crash: {why}"),
+        ));
         self.crash = Some(why);
         self.autopilot.disarm();
         self.state.velocity = V3::zeros();
@@ -210,7 +214,10 @@ impl SimVehicle {
             let na = Normal::new(0.0, 0.05).expect("valid");
             let ng = Normal::new(0.0, 0.003).expect("valid");
             let r = &mut self.noise;
-            (a + V3::new(na.sample(r), na.sample(r), na.sample(r)), g + V3::new(ng.sample(r), ng.sample(r), ng.sample(r)))
+            (
+                a + V3::new(na.sample(r), na.sample(r), na.sample(r)),
+                g + V3::new(ng.sample(r), ng.sample(r), ng.sample(r)),
+            )
         } else {
             (V3::zeros(), V3::zeros())
         };
@@ -247,7 +254,8 @@ impl SimVehicle {
 
     fn for_us(&self, target_system: u8, target_component: u8) -> bool {
         let c = &self.autopilot.cfg;
-        (target_system == c.system_id || target_system == 0) && (target_component == c.component_id || target_component == 0)
+        (target_system == c.system_id || target_system == 0)
+            && (target_component == c.component_id || target_component == 0)
     }
 
     /// Take one decoded incoming message.
@@ -285,7 +293,8 @@ impl SimVehicle {
                     return;
                 }
                 let (t, s) = (self.t, self.state);
-                self.autopilot.set_mode_message(t, d.base_mode.bits(), d.custom_mode, &s);
+                self.autopilot
+                    .set_mode_message(t, d.base_mode.bits(), d.custom_mode, &s);
             }
             MavMessage::SET_ATTITUDE_TARGET(d) => {
                 if !self.for_us(d.target_system, d.target_component) {
@@ -311,7 +320,10 @@ impl SimVehicle {
                 let idx = if d.param_index >= 0 {
                     Some(d.param_index as usize)
                 } else {
-                    d.param_id.to_str().ok().and_then(|n| self.autopilot.params.index_of(n.trim_end_matches('\0')))
+                    d.param_id
+                        .to_str()
+                        .ok()
+                        .and_then(|n| self.autopilot.params.index_of(n.trim_end_matches('\0')))
                 };
                 if let Some(i) = idx {
                     self.param_value(i);
@@ -327,7 +339,12 @@ impl SimVehicle {
                     Ok(i) => self.param_value(i),
                     Err(e) => {
                         let t = self.t;
-                        self.autopilot.text(t, "param", MavSeverity::MAV_SEVERITY_WARNING, &format!("Param rejected: {e}"));
+                        self.autopilot.text(
+                            t,
+                            "param",
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Param rejected: {e}"),
+                        );
                         if let Some(i) = self.autopilot.params.index_of(&name) {
                             self.param_value(i);
                         }
@@ -366,7 +383,11 @@ impl SimVehicle {
                 param_count: count,
                 param_index: i as u16,
                 param_id: p.name.into(),
-                param_type: if p.integer { MavParamType::MAV_PARAM_TYPE_INT32 } else { MavParamType::MAV_PARAM_TYPE_REAL32 },
+                param_type: if p.integer {
+                    MavParamType::MAV_PARAM_TYPE_INT32
+                } else {
+                    MavParamType::MAV_PARAM_TYPE_REAL32
+                },
             }));
         }
     }
@@ -387,10 +408,22 @@ impl SimVehicle {
         match cmd {
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 let ok = p[0].is_finite() && p[0] >= 0.0 && self.streams.set_interval(p[0] as u32, p[1], self.t);
-                self.ack(cmd, if ok { MavResult::MAV_RESULT_ACCEPTED } else { MavResult::MAV_RESULT_DENIED }, sender);
+                self.ack(
+                    cmd,
+                    if ok {
+                        MavResult::MAV_RESULT_ACCEPTED
+                    } else {
+                        MavResult::MAV_RESULT_DENIED
+                    },
+                    sender,
+                );
             }
             MavCmd::MAV_CMD_REQUEST_MESSAGE => {
-                let id = if p[0].is_finite() && p[0] >= 0.0 { p[0] as u32 } else { u32::MAX };
+                let id = if p[0].is_finite() && p[0] >= 0.0 {
+                    p[0] as u32
+                } else {
+                    u32::MAX
+                };
                 let input = self.input(false);
                 let msg = telemetry::build(id, &input);
                 match msg {

@@ -56,8 +56,10 @@ impl VehicleParams {
             "hummingbird" => Ok(Self::hummingbird()),
             p => {
                 let path = Path::new(p);
-                let text = std::fs::read_to_string(path)
-                    .map_err(|e| ConfigError::Read { file: p.to_string(), msg: e.to_string() })?;
+                let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+                    file: p.to_string(),
+                    msg: e.to_string(),
+                })?;
                 Self::from_toml(p, &text)
             }
         }
@@ -78,19 +80,51 @@ impl VehicleParams {
             check_range(file, "rotor_positions_m", r, -10.0, 10.0)?;
         }
         if self.rotor_directions.iter().any(|d| d.abs() != 1) {
-            return Err(ConfigError::invalid(file, "rotor_directions", "each entry must be 1 or -1"));
+            return Err(ConfigError::invalid(
+                file,
+                "rotor_directions",
+                "each entry must be 1 or -1",
+            ));
         }
         check_range(file, "thrust_coeff_n_s2", &[self.thrust_coeff_n_s2], 1e-12, 1.0)?;
         check_range(file, "yaw_moment_coeff_nm_s2", &[self.yaw_moment_coeff_nm_s2], 0.0, 1.0)?;
-        check_range(file, "rotor_drag_xy_kg_per_rad", &[self.rotor_drag_xy_kg_per_rad], 0.0, 1.0)?;
-        check_range(file, "rotor_drag_z_kg_per_rad", &[self.rotor_drag_z_kg_per_rad], 0.0, 1.0)?;
-        check_range(file, "translational_lift_n_s2_per_m2", &[self.translational_lift_n_s2_per_m2], 0.0, 10.0)?;
+        check_range(
+            file,
+            "rotor_drag_xy_kg_per_rad",
+            &[self.rotor_drag_xy_kg_per_rad],
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            file,
+            "rotor_drag_z_kg_per_rad",
+            &[self.rotor_drag_z_kg_per_rad],
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            file,
+            "translational_lift_n_s2_per_m2",
+            &[self.translational_lift_n_s2_per_m2],
+            0.0,
+            10.0,
+        )?;
         check_range(file, "flap_moment_coeff", &[self.flap_moment_coeff], 0.0, 10.0)?;
-        check_range(file, "parasitic_drag_n_s2_per_m2", &self.parasitic_drag_n_s2_per_m2, 0.0, 100.0)?;
+        check_range(
+            file,
+            "parasitic_drag_n_s2_per_m2",
+            &self.parasitic_drag_n_s2_per_m2,
+            0.0,
+            100.0,
+        )?;
         check_range(file, "rotor_speed_min_rad_s", &[self.rotor_speed_min_rad_s], 0.0, 1e5)?;
         check_range(file, "rotor_speed_max_rad_s", &[self.rotor_speed_max_rad_s], 1.0, 1e5)?;
         if self.rotor_speed_max_rad_s <= self.rotor_speed_min_rad_s {
-            return Err(ConfigError::invalid(file, "rotor_speed_max_rad_s", "must exceed rotor_speed_min_rad_s"));
+            return Err(ConfigError::invalid(
+                file,
+                "rotor_speed_max_rad_s",
+                "must exceed rotor_speed_min_rad_s",
+            ));
         }
         check_range(file, "motor_time_constant_s", &[self.motor_time_constant_s], 1e-4, 1.0)?;
         check_range(file, "collision_radius_m", &[self.collision_radius_m], 0.0, 10.0)?;
@@ -99,7 +133,10 @@ impl VehicleParams {
             return Err(ConfigError::invalid(
                 file,
                 "rotor_speed_max_rad_s",
-                format!("full thrust {:.2} N cannot lift the weight {weight:.2} N", self.max_total_thrust_n()),
+                format!(
+                    "full thrust {:.2} N cannot lift the weight {weight:.2} N",
+                    self.max_total_thrust_n()
+                ),
             ));
         }
         Ok(())

@@ -48,7 +48,12 @@ struct HeldNoise {
 
 impl HeldNoise {
     fn new(seed: u64, dt: f64) -> Self {
-        HeldNoise { seed, dt, index: i64::MIN, value: [0.0; 3] }
+        HeldNoise {
+            seed,
+            dt,
+            index: i64::MIN,
+            value: [0.0; 3],
+        }
     }
     fn at(&mut self, t: f64) -> [f64; 3] {
         let k = (t / self.dt).floor() as i64;
@@ -71,7 +76,11 @@ pub struct R15Wind {
 
 impl R15Wind {
     pub fn new(v_max: f64, noise_std: f64, seed: u64) -> Self {
-        R15Wind { v_max, noise_std, noise: HeldNoise::new(seed, 0.01) }
+        R15Wind {
+            v_max,
+            noise_std,
+            noise: HeldNoise::new(seed, 0.01),
+        }
     }
 
     /// The noise-free x component.
@@ -147,7 +156,15 @@ impl OuGust {
         let mut rng = StdRng::seed_from_u64(seed);
         let mut n = || -> f64 { StandardNormal.sample(&mut rng) };
         let x = V3::new(n(), n(), n()) * sigma;
-        OuGust { mean, sigma, tau, dt: 0.01, next_t: 0.0, x, rng }
+        OuGust {
+            mean,
+            sigma,
+            tau,
+            dt: 0.01,
+            next_t: 0.0,
+            x,
+            rng,
+        }
     }
 }
 
@@ -156,7 +173,11 @@ impl WindField for OuGust {
         let a = (-self.dt / self.tau).exp();
         let b = self.sigma * (1.0 - a * a).sqrt();
         while t >= self.next_t + self.dt {
-            let n = V3::new(StandardNormal.sample(&mut self.rng), StandardNormal.sample(&mut self.rng), StandardNormal.sample(&mut self.rng));
+            let n = V3::new(
+                StandardNormal.sample(&mut self.rng),
+                StandardNormal.sample(&mut self.rng),
+                StandardNormal.sample(&mut self.rng),
+            );
             self.x = self.x * a + n * b;
             self.next_t += self.dt;
         }
@@ -195,7 +216,11 @@ pub enum WindComponent {
     /// Opposite lateral winds either side of y = 0, `speed_m_s` (m/s).
     Regional { speed_m_s: f64 },
     /// OU gust: mean air velocity NED (m/s), per-axis std `sigma_m_s`, correlation time `tau_s`.
-    Ou { mean_ned_m_s: [f64; 3], sigma_m_s: f64, tau_s: f64 },
+    Ou {
+        mean_ned_m_s: [f64; 3],
+        sigma_m_s: f64,
+        tau_s: f64,
+    },
 }
 
 /// A CLI wind spec that could not be read.
@@ -208,7 +233,10 @@ pub enum WindSpecError {
 }
 
 fn spec_err(spec: &str, msg: impl Into<String>) -> WindSpecError {
-    WindSpecError::Spec { spec: spec.to_string(), msg: msg.into() }
+    WindSpecError::Spec {
+        spec: spec.to_string(),
+        msg: msg.into(),
+    }
 }
 
 fn numbers(spec: &str, args: &str, n: usize, what: &str) -> Result<Vec<f64>, WindSpecError> {
@@ -251,7 +279,11 @@ pub fn parse_wind_spec(spec: &str, seed: u64) -> Result<Box<dyn WindField>, Wind
                 Box::new(R15Wind::new(v, 0.05, s))
             }
             "poly7" => {
-                let g = if args.is_empty() { 1.0 } else { numbers(term, args, 1, "poly7[:GAIN]")?[0] };
+                let g = if args.is_empty() {
+                    1.0
+                } else {
+                    numbers(term, args, 1, "poly7[:GAIN]")?[0]
+                };
                 Box::new(Poly7Wind { gain: g })
             }
             "regional" => {
@@ -262,17 +294,26 @@ pub fn parse_wind_spec(spec: &str, seed: u64) -> Result<Box<dyn WindField>, Wind
             "ou" => {
                 let v = numbers(term, args, 5, "ou:N,E,D,SIGMA,TAU")?;
                 check_speed(term, "SIGMA", v[3], 50.0)?;
-                if !(v[4] > 0.0) {
+                if v[4] <= 0.0 {
                     return Err(spec_err(term, "TAU must be > 0 s"));
                 }
                 Box::new(OuGust::new(ned(&v[..3]), v[3], v[4], s))
             }
             "file" => wind_from_file(Path::new(args), s)?,
-            _ => return Err(spec_err(term, "unknown kind (calm, const, r15, poly7, regional, ou, file)")),
+            _ => {
+                return Err(spec_err(
+                    term,
+                    "unknown kind (calm, const, r15, poly7, regional, ou, file)",
+                ));
+            }
         };
         parts.push(field);
     }
-    Ok(if parts.len() == 1 { parts.pop().expect("one part") } else { Box::new(SumWind(parts)) })
+    Ok(if parts.len() == 1 {
+        parts.pop().expect("one part")
+    } else {
+        Box::new(SumWind(parts))
+    })
 }
 
 /// Load a wind file (see [`WindFile`]).
@@ -292,9 +333,15 @@ pub fn wind_from_file(path: &Path, seed: u64) -> Result<Box<dyn WindField>, Wind
                 }
                 Box::new(R15Wind::new(*v_max_m_s, noise_m_s.unwrap_or(0.05), s))
             }
-            WindComponent::Poly7 { gain } => Box::new(Poly7Wind { gain: gain.unwrap_or(1.0) }),
+            WindComponent::Poly7 { gain } => Box::new(Poly7Wind {
+                gain: gain.unwrap_or(1.0),
+            }),
             WindComponent::Regional { speed_m_s } => Box::new(RegionalWind { speed: *speed_m_s }),
-            WindComponent::Ou { mean_ned_m_s, sigma_m_s, tau_s } => {
+            WindComponent::Ou {
+                mean_ned_m_s,
+                sigma_m_s,
+                tau_s,
+            } => {
                 if *tau_s <= 0.0 {
                     return Err(bad("tau_s", "must be > 0 s"));
                 }
@@ -327,10 +374,12 @@ mod tests {
         assert!((v.x - 8.0).abs() < 0.3 && (v.y + 8.0).abs() < 0.3);
         // Noise statistics over 25 s of 0.01 s samples.
         let n = 2500;
-        let e: Vec<f64> = (0..n).map(|k| {
-            let t = k as f64 * 0.01 + 0.005;
-            w.velocity(t, &V3::zeros()).x - R15Wind::profile_x(8.0, t)
-        }).collect();
+        let e: Vec<f64> = (0..n)
+            .map(|k| {
+                let t = k as f64 * 0.01 + 0.005;
+                w.velocity(t, &V3::zeros()).x - R15Wind::profile_x(8.0, t)
+            })
+            .collect();
         let sd = (e.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt();
         assert!((sd - 0.05).abs() < 0.005, "noise sd {sd}");
     }
@@ -345,7 +394,9 @@ mod tests {
     #[test]
     fn ou_has_the_requested_variance_and_correlation() {
         let mut w = OuGust::new(V3::zeros(), 2.0, 1.5, 9);
-        let xs: Vec<f64> = (0..200_000).map(|k| w.velocity(k as f64 * 0.01, &V3::zeros()).x).collect();
+        let xs: Vec<f64> = (0..200_000)
+            .map(|k| w.velocity(k as f64 * 0.01, &V3::zeros()).x)
+            .collect();
         let sd = (xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64).sqrt();
         assert!((sd - 2.0).abs() < 0.15, "sd {sd}");
         // Lag-150 (1.5 s) autocorrelation ~ e^-1.

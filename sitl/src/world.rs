@@ -93,7 +93,10 @@ impl World {
             let [x, y] = cy.center_xy_m;
             let hz = cy.height_m / 2.0;
             // parry's cylinder axis is y: turn it to z.
-            let pose = Pose::new(Vector::new(x, y, hz), Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0));
+            let pose = Pose::new(
+                Vector::new(x, y, hz),
+                Vector::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0),
+            );
             obstacles.push(Obstacle {
                 pose,
                 shape: SharedShape::new(Cylinder::new(hz, cy.radius_m)),
@@ -121,7 +124,11 @@ impl World {
         let ball_pose = Pose::translation(p.x, p.y, p.z);
         for o in &self.obstacles {
             let near = (0..3).all(|k| p[k] + radius >= o.aabb_min[k] && p[k] - radius <= o.aabb_max[k]);
-            if near && intersection_test(&ball_pose, &ball, &o.pose, o.shape.as_ref()).map(|r| r.intersecting).unwrap_or(false) {
+            if near
+                && intersection_test(&ball_pose, &ball, &o.pose, o.shape.as_ref())
+                    .map(|r| r.intersecting)
+                    .unwrap_or(false)
+            {
                 return Some(&o.label);
             }
         }
@@ -155,7 +162,8 @@ mod tests {
 
     #[test]
     fn bad_obstacle_is_named() {
-        let f: WorldFile = crate::config_file::parse_toml("w.toml", "[[box]]\ncenter_m = [0, 0, 0]\nsize_m = [1, -1, 1]\n").unwrap();
+        let f: WorldFile =
+            crate::config_file::parse_toml("w.toml", "[[box]]\ncenter_m = [0, 0, 0]\nsize_m = [1, -1, 1]\n").unwrap();
         let e = World::from_file("w.toml", &f).err().unwrap().to_string();
         assert!(e.contains("box[0].size_m"), "{e}");
     }

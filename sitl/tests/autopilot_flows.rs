@@ -32,7 +32,11 @@ fn px4_takeoff_then_hold_in_wind() {
     v.handle(&GCS, &MavMessage::HEARTBEAT(Default::default()));
     run(&mut v, 3.5);
     assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
-    let r = command(&mut v, MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN]);
+    let r = command(
+        &mut v,
+        MavCmd::MAV_CMD_NAV_TAKEOFF,
+        [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+    );
     assert_eq!(r, Some(MavResult::MAV_RESULT_ACCEPTED));
     run(&mut v, 8.0);
     assert_eq!(v.autopilot.mode, Mode::Hold);
@@ -43,7 +47,10 @@ fn px4_takeoff_then_hold_in_wind() {
     assert!(p.xy().norm() < 0.15, "drift {:?}", p);
     assert!(v.crash().is_none());
     // Land and auto-disarm.
-    assert_eq!(command(&mut v, MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(
+        command(&mut v, MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]),
+        Some(MavResult::MAV_RESULT_ACCEPTED)
+    );
     run(&mut v, 10.0);
     assert!(v.on_ground());
     assert!(!v.autopilot.armed, "auto-disarm after landing");
@@ -53,10 +60,17 @@ fn px4_takeoff_then_hold_in_wind() {
 fn px4_offboard_needs_a_stream_and_fails_safe_when_it_stops() {
     let mut v = vehicle(Personality::Px4);
     run(&mut v, 3.5);
-    assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED));
+    assert_eq!(
+        set_mode(&mut v, 6.0, 0.0),
+        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED)
+    );
     let climb = attitude_target([1.0, 0.0, 0.0, 0.0], 0.6);
     run_streaming(&mut v, 0.6, 50.0, &climb);
-    assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED), "0.6 s is not > 1 s");
+    assert_eq!(
+        set_mode(&mut v, 6.0, 0.0),
+        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
+        "0.6 s is not > 1 s"
+    );
     run_streaming(&mut v, 0.6, 50.0, &climb);
     assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
     assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
@@ -75,7 +89,10 @@ fn ardupilot_guided_nogps_thrust_spool_up_and_timeout() {
     let mut v = vehicle(Personality::ArduPilot);
     run(&mut v, 0.5);
     // GUIDED needs a position; GUIDED_NOGPS does not.
-    assert_eq!(set_mode(&mut v, 4.0, 0.0), Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED));
+    assert_eq!(
+        set_mode(&mut v, 4.0, 0.0),
+        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED)
+    );
     assert_eq!(set_mode(&mut v, 20.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
     v.autopilot.params.set("GUID_OPTIONS", 8.0).unwrap();
     assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
@@ -83,12 +100,21 @@ fn ardupilot_guided_nogps_thrust_spool_up_and_timeout() {
     run_streaming(&mut v, 1.9, 50.0, &climb);
     assert!(v.state.position.z < 1e-6, "thrust ignored while spooling up");
     run_streaming(&mut v, 2.0, 50.0, &climb);
-    assert!(v.state.position.z > 0.5, "climbs with thrust above hover: {}", v.state.position.z);
+    assert!(
+        v.state.position.z > 0.5,
+        "climbs with thrust above hover: {}",
+        v.state.position.z
+    );
     // Stop: after GUID_TIMEOUT the vehicle levels and holds its altitude.
     run(&mut v, 6.0);
     let z = v.state.position.z;
     run(&mut v, 3.0);
-    assert!((v.state.position.z - z).abs() < 0.2, "altitude held: {} -> {}", z, v.state.position.z);
+    assert!(
+        (v.state.position.z - z).abs() < 0.2,
+        "altitude held: {} -> {}",
+        z,
+        v.state.position.z
+    );
     assert!(v.autopilot.armed);
 }
 
@@ -101,7 +127,11 @@ fn ardupilot_climb_rate_thrust_without_guid_options() {
     // 0.7 means climb at 0.4 * WPNAV_SPEED_UP = 1 m/s.
     let climb = attitude_target([1.0, 0.0, 0.0, 0.0], 0.7);
     run_streaming(&mut v, 6.0, 50.0, &climb);
-    assert!((v.state.velocity.z - 1.0).abs() < 0.1, "climb rate {}", v.state.velocity.z);
+    assert!(
+        (v.state.velocity.z - 1.0).abs() < 0.1,
+        "climb rate {}",
+        v.state.velocity.z
+    );
 }
 
 #[test]
@@ -113,7 +143,11 @@ fn same_seed_gives_a_bit_identical_trajectory() {
         v.handle(&GCS, &MavMessage::HEARTBEAT(Default::default()));
         run(&mut v, 3.5);
         arm(&mut v);
-        command(&mut v, MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f32::NAN]);
+        command(
+            &mut v,
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, f32::NAN],
+        );
         run(&mut v, 10.0);
         v.state
     };

@@ -78,19 +78,37 @@ impl Se3 {
         let k = p.yaw_moment_coeff_nm_s2 / p.thrust_coeff_n_s2;
         let d: Vec<f64> = p.rotor_directions.iter().map(|&x| f64::from(x)).collect();
         let f_to_tm = Matrix4::new(
-            1.0, 1.0, 1.0, 1.0,
-            r[0].y, r[1].y, r[2].y, r[3].y,
-            -r[0].x, -r[1].x, -r[2].x, -r[3].x,
-            k * d[0], k * d[1], k * d[2], k * d[3],
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            r[0].y,
+            r[1].y,
+            r[2].y,
+            r[3].y,
+            -r[0].x,
+            -r[1].x,
+            -r[2].x,
+            -r[3].x,
+            k * d[0],
+            k * d[1],
+            k * d[2],
+            k * d[3],
         );
-        Se3 { mass: p.mass_kg, inertia: p.inertia(), tm_to_f: f_to_tm.try_inverse().unwrap(), k_eta: p.thrust_coeff_n_s2 }
+        Se3 {
+            mass: p.mass_kg,
+            inertia: p.inertia(),
+            tm_to_f: f_to_tm.try_inverse().unwrap(),
+            k_eta: p.thrust_coeff_n_s2,
+        }
     }
 
     fn motor_speeds(&self, s: &RigidState) -> [f64; 4] {
         let kp = Vector3::new(6.5, 6.5, 15.0);
         let kd = Vector3::new(4.0, 4.0, 9.0);
         let (kp_att, kd_att) = (544.0, 46.64);
-        let f_des = self.mass * (-kp.component_mul(&s.position) - kd.component_mul(&s.velocity) + Vector3::new(0.0, 0.0, GRAVITY));
+        let f_des = self.mass
+            * (-kp.component_mul(&s.position) - kd.component_mul(&s.velocity) + Vector3::new(0.0, 0.0, GRAVITY));
         let r = s.attitude.to_rotation_matrix().into_inner();
         let u1 = f_des.dot(&(r * Vector3::z()));
         let b3 = f_des.normalize();

@@ -160,7 +160,8 @@ def climb_and_failsafe(gcs, engage, hover, failsafe_seen):
     t_stop = gcs.last_sp_sim_ms
     gcs.pump(failsafe_seen, wall_timeout=20)
     delay = (gcs.sim_ms - t_stop) / 1000.0
-    assert 1.0 <= delay <= 1.5, f"failsafe after {delay:.3f} s"
+    # The GCS reads the vehicle clock from 100 Hz ATTITUDE, so each end is known to 10 ms.
+    assert 0.98 <= delay <= 1.5, f"failsafe after {delay:.3f} s"
     return delay
 
 

@@ -40,10 +40,22 @@ impl AttitudeController {
         let k = a.k_m / a.k_eta;
         let d = &a.rotor_directions;
         let f_to_tm = Matrix4::new(
-            1.0, 1.0, 1.0, 1.0,
-            r[0].y, r[1].y, r[2].y, r[3].y,
-            -r[0].x, -r[1].x, -r[2].x, -r[3].x,
-            k * d[0], k * d[1], k * d[2], k * d[3],
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            r[0].y,
+            r[1].y,
+            r[2].y,
+            r[3].y,
+            -r[0].x,
+            -r[1].x,
+            -r[2].x,
+            -r[3].x,
+            k * d[0],
+            k * d[1],
+            k * d[2],
+            k * d[3],
         );
         AttitudeController {
             k_att: V3::new(6.5, 6.5, 2.8),
@@ -51,7 +63,9 @@ impl AttitudeController {
             k_rate_i: V3::new(5.0, 5.0, 2.0),
             rate_integral: V3::zeros(),
             inertia: a.inertia,
-            tm_to_thrusts: f_to_tm.try_inverse().expect("rotor layout must be able to make every torque"),
+            tm_to_thrusts: f_to_tm
+                .try_inverse()
+                .expect("rotor layout must be able to make every torque"),
             k_eta: a.k_eta,
             max_rotor_thrust: a.k_eta * a.rotor_speed_max.powi(2),
             min_rotor_thrust: a.k_eta * a.rotor_speed_min.powi(2),
@@ -106,7 +120,9 @@ impl AttitudeController {
         }
         // Shift the collective to fit the roll/pitch spread, then scale the spread if it is too wide.
         let diff = solve(0.0, &tau);
-        let (dmin, dmax) = diff.iter().fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
+        let (dmin, dmax) = diff
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
         let spread = dmax - dmin;
         let scale = if spread > hi - lo { (hi - lo) / spread } else { 1.0 };
         let base = (thrust / 4.0).clamp(lo - dmin * scale, hi - dmax * scale);
@@ -130,7 +146,11 @@ pub fn acceleration_to_attitude(mass: f64, acc: &V3, yaw: f64, max_tilt: f64, ma
     let b2 = b3.cross(&c1).normalize();
     let b1 = b2.cross(&b3);
     let rot = nalgebra::Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[b1, b2, b3]));
-    AttitudeSetpoint { attitude: UnitQuaternion::from_rotation_matrix(&rot), thrust_n: f.norm().min(max_thrust), rates_ff: V3::zeros() }
+    AttitudeSetpoint {
+        attitude: UnitQuaternion::from_rotation_matrix(&rot),
+        thrust_n: f.norm().min(max_thrust),
+        rates_ff: V3::zeros(),
+    }
 }
 
 /// A PX4-like position P / velocity PI controller producing an acceleration setpoint.
@@ -197,12 +217,20 @@ mod tests {
         let mut s = RigidState::at_rest(V3::new(0.0, 0.0, 50.0), 0.0);
         s.rotor_speeds = [p.hover_rotor_speed(GRAVITY); 4];
         let target = UnitQuaternion::from_euler_angles(0.2, -0.1, 0.5);
-        let sp = AttitudeSetpoint { attitude: target, thrust_n: p.mass_kg * GRAVITY, rates_ff: V3::zeros() };
+        let sp = AttitudeSetpoint {
+            attitude: target,
+            thrust_n: p.mass_kg * GRAVITY,
+            rates_ff: V3::zeros(),
+        };
         for _ in 0..1500 {
             let cmd = c.rotor_commands(&s, &sp, 1e-3);
             a.step_rk4(&mut s, &V3::zeros(), &cmd, 1e-3);
         }
-        assert!(s.attitude.angle_to(&target) < 0.01, "error {} rad", s.attitude.angle_to(&target));
+        assert!(
+            s.attitude.angle_to(&target) < 0.01,
+            "error {} rad",
+            s.attitude.angle_to(&target)
+        );
     }
 
     #[test]

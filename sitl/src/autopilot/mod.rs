@@ -67,7 +67,12 @@ impl AutopilotConfig {
             Personality::Px4 => 3.0,
             Personality::ArduPilot => 5.0,
         };
-        AutopilotConfig { personality, system_id: 1, component_id: 1, ekf_delay_s }
+        AutopilotConfig {
+            personality,
+            system_id: 1,
+            component_id: 1,
+            ekf_delay_s,
+        }
     }
 }
 
@@ -132,7 +137,11 @@ impl Autopilot {
             first_contact_t: None,
             landed_since: None,
             has_flown: false,
-            applied: AttitudeSetpoint { attitude: UnitQuaternion::identity(), thrust_n: 0.0, rates_ff: V3::zeros() },
+            applied: AttitudeSetpoint {
+                attitude: UnitQuaternion::identity(),
+                thrust_n: 0.0,
+                rates_ff: V3::zeros(),
+            },
             outbox: Vec::new(),
             heartbeat_now: false,
             text_times: HashMap::new(),
@@ -169,10 +178,8 @@ impl Autopilot {
 
     /// Queue a STATUSTEXT, at most once a second per `key` so a flood of bad input cannot flood the link.
     pub fn text(&mut self, t: f64, key: &'static str, severity: MavSeverity, msg: &str) {
-        if let Some(t0) = self.text_times.get(key) {
-            if t - t0 < 1.0 {
-                return;
-            }
+        if self.text_times.get(key).is_some_and(|t0| t - t0 < 1.0) {
+            return;
         }
         self.text_times.insert(key, t);
         self.outbox.push(statustext(severity, msg));
@@ -292,7 +299,15 @@ impl Autopilot {
 
     /// Handle COMMAND_LONG/COMMAND_INT parameters that concern flight (not telemetry).
     /// `params` are param1..param7; for COMMAND_INT, x/y/z are passed as 5..7.
-    pub fn command(&mut self, t: f64, cmd: MavCmd, p: [f32; 7], sender: (u8, u8), s: &RigidState, on_ground: bool) -> bool {
+    pub fn command(
+        &mut self,
+        t: f64,
+        cmd: MavCmd,
+        p: [f32; 7],
+        sender: (u8, u8),
+        s: &RigidState,
+        on_ground: bool,
+    ) -> bool {
         let result = match cmd {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 if p[0] > 0.5 {
@@ -316,7 +331,9 @@ impl Autopilot {
                 };
                 match mode {
                     None => Err(("Unknown mode", MavResult::MAV_RESULT_UNSUPPORTED)),
-                    Some(m) => self.request_mode(t, m, s).map_err(|e| (e, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)),
+                    Some(m) => self
+                        .request_mode(t, m, s)
+                        .map_err(|e| (e, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)),
                 }
             }
             MavCmd::MAV_CMD_NAV_TAKEOFF => self.takeoff(t, p[6], s).map_err(|m| (m, MavResult::MAV_RESULT_DENIED)),
@@ -324,9 +341,9 @@ impl Autopilot {
                 self.set_mode(t, Mode::Land, s);
                 Ok(())
             }
-            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => {
-                self.request_mode(t, Mode::Rtl, s).map_err(|m| (m, MavResult::MAV_RESULT_TEMPORARILY_REJECTED))
-            }
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self
+                .request_mode(t, Mode::Rtl, s)
+                .map_err(|m| (m, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)),
             _ => return false,
         };
         match result {
@@ -351,7 +368,9 @@ impl Autopilot {
         match mode.map(|m| self.request_mode(t, m, s)) {
             Some(Ok(())) => {}
             Some(Err(msg)) => self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg)),
-            None => self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Unknown mode")),
+            None => self
+                .outbox
+                .push(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Unknown mode")),
         }
     }
 
@@ -372,7 +391,11 @@ impl Autopilot {
             Personality::Px4 => f64::from(alt_param) - crate::telemetry::HOME_ALT_AMSL_M,
             Personality::ArduPilot => f64::from(alt_param),
         };
-        self.takeoff_alt = if rel.is_finite() && rel > 0.5 && rel < 500.0 { rel } else { default_alt };
+        self.takeoff_alt = if rel.is_finite() && rel > 0.5 && rel < 500.0 {
+            rel
+        } else {
+            default_alt
+        };
         match self.cfg.personality {
             Personality::Px4 => self.set_mode(t, Mode::Takeoff, s),
             Personality::ArduPilot => {
@@ -421,7 +444,10 @@ impl Autopilot {
             Personality::Px4 => {
                 if self.mode == Mode::Offboard && t - self.last_sp_t > self.params.value("COM_OF_LOSS_T") {
                     self.set_mode(t, Mode::Hold, s);
-                    self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, "Failsafe activated: offboard signal lost, holding"));
+                    self.outbox.push(statustext(
+                        MavSeverity::MAV_SEVERITY_CRITICAL,
+                        "Failsafe activated: offboard signal lost, holding",
+                    ));
                 }
                 if self.mode == Mode::Takeoff && (s.position.z - self.hold_target.z).abs() < 0.15 {
                     // Hold where the takeoff was aimed, not where the climb happened to end.
@@ -441,7 +467,10 @@ impl Autopilot {
                     self.guided_timed_out = true;
                     self.hold_target = s.position;
                     self.hold_yaw = yaw_of(&s.attitude);
-                    self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Guided attitude target timed out: levelling, holding altitude"));
+                    self.outbox.push(statustext(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Guided attitude target timed out: levelling, holding altitude",
+                    ));
                 }
             }
         }
@@ -450,12 +479,19 @@ impl Autopilot {
             let since = *self.landed_since.get_or_insert(t);
             let delay = match self.cfg.personality {
                 Personality::Px4 => self.params.value("COM_DISARM_LAND"),
-                Personality::ArduPilot => if self.mode == Mode::Land { 1.0 } else { self.params.value("DISARM_DELAY") },
+                Personality::ArduPilot => {
+                    if self.mode == Mode::Land {
+                        1.0
+                    } else {
+                        self.params.value("DISARM_DELAY")
+                    }
+                }
             };
             let thrust_low = self.applied.thrust_n < 0.9 * self.mass * GRAVITY;
             if delay > 0.0 && t - since >= delay && thrust_low {
                 self.disarm();
-                self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_INFO, "Landing detected, disarmed"));
+                self.outbox
+                    .push(statustext(MavSeverity::MAV_SEVERITY_INFO, "Landing detected, disarmed"));
             }
         } else {
             self.landed_since = None;
@@ -465,10 +501,18 @@ impl Autopilot {
     /// Rotor speed commands for this control step.
     pub fn control(&mut self, t: f64, s: &RigidState, on_ground: bool, dt: f64) -> [f64; 4] {
         if !self.armed {
-            self.applied = AttitudeSetpoint { attitude: s.attitude, thrust_n: 0.0, rates_ff: V3::zeros() };
+            self.applied = AttitudeSetpoint {
+                attitude: s.attitude,
+                thrust_n: 0.0,
+                rates_ff: V3::zeros(),
+            };
             return [0.0; 4];
         }
-        let idle = AttitudeSetpoint { attitude: s.attitude, thrust_n: 0.05 * self.max_thrust, rates_ff: V3::zeros() };
+        let idle = AttitudeSetpoint {
+            attitude: s.attitude,
+            thrust_n: 0.05 * self.max_thrust,
+            rates_ff: V3::zeros(),
+        };
         // ArduPilot ignores thrust for the first 2 s after arming while the motors spool up.
         let spooling = self.cfg.personality == Personality::ArduPilot && t - self.arm_time < 2.0;
         let sp = if spooling {
@@ -481,7 +525,10 @@ impl Autopilot {
             self.att.reset();
             self.pos.reset();
             self.climb_integral = 0.0;
-            AttitudeSetpoint { thrust_n: sp.thrust_n.min(idle.thrust_n.max(sp.thrust_n)), ..idle }
+            AttitudeSetpoint {
+                thrust_n: sp.thrust_n.min(idle.thrust_n.max(sp.thrust_n)),
+                ..idle
+            }
         } else {
             sp
         };
@@ -509,7 +556,11 @@ impl Autopilot {
         let acc = 4.0 * err + 2.0 * self.climb_integral;
         let tilt_cos = (s.attitude * V3::z()).z.max(0.5);
         let thrust = (self.mass * (GRAVITY + acc) / tilt_cos).clamp(0.0, self.max_thrust);
-        AttitudeSetpoint { attitude, thrust_n: thrust, rates_ff: V3::zeros() }
+        AttitudeSetpoint {
+            attitude,
+            thrust_n: thrust,
+            rates_ff: V3::zeros(),
+        }
     }
 
     fn setpoint_for_mode(&mut self, t: f64, s: &RigidState, dt: f64) -> AttitudeSetpoint {
@@ -522,7 +573,8 @@ impl Autopilot {
                 let level = UnitQuaternion::from_euler_angles(0.0, 0.0, self.hold_yaw);
                 match self.setpoint {
                     Some(sp) if !self.guided_timed_out => {
-                        let thrust_mode = self.params.value("GUID_OPTIONS") as u32 & ardupilot::GUID_OPTIONS_THRUST_AS_THRUST != 0;
+                        let thrust_mode =
+                            self.params.value("GUID_OPTIONS") as u32 & ardupilot::GUID_OPTIONS_THRUST_AS_THRUST != 0;
                         if thrust_mode {
                             sp.to_inner(s, self.thrust_from_normalised(sp.thrust))
                         } else {
@@ -583,5 +635,10 @@ pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
 /// A STATUSTEXT message (text cut to the 50 bytes the field holds).
 pub fn statustext(severity: MavSeverity, msg: &str) -> MavMessage {
     let cut: String = msg.chars().take(50).collect();
-    MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA { severity, text: cut.as_str().into(), id: 0, chunk_seq: 0 })
+    MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+        severity,
+        text: cut.as_str().into(),
+        id: 0,
+        chunk_seq: 0,
+    })
 }

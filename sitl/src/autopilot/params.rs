@@ -24,7 +24,12 @@ pub enum ParamError {
     #[error("unknown parameter {0}")]
     Unknown(String),
     #[error("{name}: {value} is outside [{min}, {max}]")]
-    OutOfRange { name: String, value: f64, min: f64, max: f64 },
+    OutOfRange {
+        name: String,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
 }
 
 impl ParamTable {
@@ -46,7 +51,8 @@ impl ParamTable {
 
     /// The value of a parameter every personality defines (a missing one is a programming error).
     pub fn value(&self, name: &str) -> f64 {
-        self.get(name).unwrap_or_else(|| panic!("parameter {name} is not defined"))
+        self.get(name)
+            .unwrap_or_else(|| panic!("parameter {name} is not defined"))
     }
 
     pub fn by_index(&self, i: usize) -> Option<&Param> {
@@ -63,10 +69,17 @@ impl ParamTable {
 
     /// Set a parameter after checking it; returns its index.
     pub fn set(&mut self, name: &str, value: f64) -> Result<usize, ParamError> {
-        let i = self.index_of(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let i = self
+            .index_of(name)
+            .ok_or_else(|| ParamError::Unknown(name.to_string()))?;
         let p = &mut self.params[i];
         if !value.is_finite() || value < p.min || value > p.max {
-            return Err(ParamError::OutOfRange { name: name.to_string(), value, min: p.min, max: p.max });
+            return Err(ParamError::OutOfRange {
+                name: name.to_string(),
+                value,
+                min: p.min,
+                max: p.max,
+            });
         }
         p.value = if p.integer { value.round() } else { value };
         Ok(i)
@@ -75,12 +88,24 @@ impl ParamTable {
 
 /// Shorthand for a real-valued parameter.
 pub fn real(name: &'static str, value: f64, min: f64, max: f64) -> Param {
-    Param { name, value, min, max, integer: false }
+    Param {
+        name,
+        value,
+        min,
+        max,
+        integer: false,
+    }
 }
 
 /// Shorthand for an integer parameter.
 pub fn int(name: &'static str, value: f64, min: f64, max: f64) -> Param {
-    Param { name, value, min, max, integer: true }
+    Param {
+        name,
+        value,
+        min,
+        max,
+        integer: true,
+    }
 }
 
 #[cfg(test)]

@@ -32,7 +32,16 @@ impl OffboardSetpoint {
     /// Validate a message; the error says why it was refused.
     pub fn from_message(d: &apm::SET_ATTITUDE_TARGET_DATA, who: Personality) -> Result<Self, &'static str> {
         let mask = d.type_mask.bits();
-        let fields = [d.q[0], d.q[1], d.q[2], d.q[3], d.body_roll_rate, d.body_pitch_rate, d.body_yaw_rate, d.thrust];
+        let fields = [
+            d.q[0],
+            d.q[1],
+            d.q[2],
+            d.q[3],
+            d.body_roll_rate,
+            d.body_pitch_rate,
+            d.body_yaw_rate,
+            d.thrust,
+        ];
         if fields.iter().chain(d.thrust_body.iter()).any(|x| !x.is_finite()) {
             return Err("SET_ATTITUDE_TARGET rejected: non-finite field");
         }
@@ -44,7 +53,12 @@ impl OffboardSetpoint {
             return Err("SET_ATTITUDE_TARGET rejected: mixed rate ignore bits");
         }
         let attitude = if mask & ATTITUDE_IGNORE == 0 {
-            let q = Quaternion::new(f64::from(d.q[0]), f64::from(d.q[1]), f64::from(d.q[2]), f64::from(d.q[3]));
+            let q = Quaternion::new(
+                f64::from(d.q[0]),
+                f64::from(d.q[1]),
+                f64::from(d.q[2]),
+                f64::from(d.q[3]),
+            );
             if (q.norm() - 1.0).abs() > 1e-3 {
                 return Err("SET_ATTITUDE_TARGET rejected: quaternion not unit length");
             }
@@ -55,10 +69,17 @@ impl OffboardSetpoint {
         let rates = if rate_bits == 7 {
             None
         } else {
-            let frd = Vector3::new(f64::from(d.body_roll_rate), f64::from(d.body_pitch_rate), f64::from(d.body_yaw_rate));
+            let frd = Vector3::new(
+                f64::from(d.body_roll_rate),
+                f64::from(d.body_pitch_rate),
+                f64::from(d.body_yaw_rate),
+            );
             let mut flu = frames::frd_to_flu(&frd);
             // Ignored axes carry no rate.
-            for (k, bit) in [ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE].iter().enumerate() {
+            for (k, bit) in [ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE]
+                .iter()
+                .enumerate()
+            {
                 if mask & bit != 0 {
                     flu[k] = 0.0;
                 }
@@ -76,7 +97,11 @@ impl OffboardSetpoint {
         if !(-1.0..=1.0).contains(&thrust) {
             return Err("SET_ATTITUDE_TARGET rejected: thrust outside [-1, 1]");
         }
-        Ok(OffboardSetpoint { attitude, rates, thrust: thrust.max(0.0) })
+        Ok(OffboardSetpoint {
+            attitude,
+            rates,
+            thrust: thrust.max(0.0),
+        })
     }
 
     /// The inner-loop setpoint, given the collective thrust (N) the autopilot maps `thrust` to.
@@ -113,7 +138,10 @@ mod tests {
     fn rejects_nan_and_non_unit_quaternions() {
         assert!(OffboardSetpoint::from_message(&msg([f32::NAN, 0.0, 0.0, 0.0], 7, 0.5), Personality::Px4).is_err());
         assert!(OffboardSetpoint::from_message(&msg([0.9, 0.0, 0.0, 0.0], 7, 0.5), Personality::Px4).is_err());
-        assert!(OffboardSetpoint::from_message(&msg([1.0, 0.0, 0.0, 0.0], 7, f32::INFINITY), Personality::ArduPilot).is_err());
+        assert!(
+            OffboardSetpoint::from_message(&msg([1.0, 0.0, 0.0, 0.0], 7, f32::INFINITY), Personality::ArduPilot)
+                .is_err()
+        );
         assert!(OffboardSetpoint::from_message(&msg([1.0, 0.0, 0.0, 0.0], 3, 0.5), Personality::ArduPilot).is_err());
         let ok = OffboardSetpoint::from_message(&msg([1.0, 0.0, 0.0, 0.0], 7, 0.6), Personality::Px4).unwrap();
         assert_eq!(ok.thrust as f32, 0.6);

@@ -5,7 +5,11 @@ use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage};
 use wind_sitl::vehicle::SimVehicle;
 
-pub const GCS: MavHeader = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+pub const GCS: MavHeader = MavHeader {
+    system_id: 255,
+    component_id: 190,
+    sequence: 0,
+};
 
 pub fn command(v: &mut SimVehicle, cmd: MavCmd, p: [f32; 7]) -> Option<apm::MavResult> {
     v.outbox.clear();
@@ -69,7 +73,11 @@ pub fn run_streaming(v: &mut SimVehicle, seconds: f64, hz: f64, msg: &MavMessage
 }
 
 pub fn arm(v: &mut SimVehicle) -> Option<apm::MavResult> {
-    command(v, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    command(
+        v,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )
 }
 
 pub fn set_mode(v: &mut SimVehicle, main: f32, sub: f32) -> Option<apm::MavResult> {

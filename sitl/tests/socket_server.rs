@@ -1,0 +1,111 @@
+//! The simulator on real loopback sockets: hostile datagrams, a tlog of the session, and the
+//! vehicle still answering afterwards.
+
+mod common;
+use common::GCS;
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use std::time::Duration;
+use tokio::net::UdpSocket;
+use wind_sitl::autopilot::Personality;
+use wind_sitl::link::{LinkSpec, decode, encode, frames_in};
+use wind_sitl::server::{self, ServerConfig};
+use wind_sitl::tlog::read_tlog;
+use wind_sitl::vehicle::{SimConfig, SimVehicle};
+
+async fn recv_until(sock: &UdpSocket, pred: impl Fn(&MavMessage) -> bool) -> Option<MavMessage> {
+    let mut buf = vec![0u8; 65536];
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+    while tokio::time::Instant::now() < deadline {
+        let Ok(Ok(n)) = tokio::time::timeout(Duration::from_millis(500), sock.recv(&mut buf)).await else {
+            continue;
+        };
+        for raw in frames_in(&buf[..n]) {
+            if let Some((_, m)) = decode(&raw).filter(|(_, m)| pred(m)) {
+                return Some(m);
+            }
+        }
+    }
+    None
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
+    let dir = std::env::temp_dir().join(format!("wind-sitl-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let tlog = dir.join("session.tlog");
+    let cfg = ServerConfig {
+        links: vec![LinkSpec::UdpIn("127.0.0.1:0".parse().unwrap())],
+        speed: 5.0,
+        record: Some(tlog.clone()),
+        duration_s: None,
+        send_v1: false,
+    };
+    let running = server::start(SimVehicle::new(SimConfig::new(Personality::Px4)), cfg)
+        .await
+        .unwrap();
+    let addr: std::net::SocketAddr = running.links[0].local.parse().unwrap();
+    let sock = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    sock.connect(addr).await.unwrap();
+
+    let arm = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        param1: 1.0,
+        param2: 0.0,
+        param3: 0.0,
+        param4: 0.0,
+        param5: 0.0,
+        param6: 0.0,
+        param7: 0.0,
+        command: apm::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        target_system: 42,
+        target_component: 1,
+        confirmation: 0,
+    });
+    let good = encode(GCS, &arm, false);
+    let mut bad_crc = good.clone();
+    let n = bad_crc.len();
+    bad_crc[n - 2] ^= 0xff;
+    for k in 0..300u32 {
+        let noise: Vec<u8> = (0..(k % 97)).map(|i| (i * 31 + k) as u8).collect();
+        sock.send(&noise).await.unwrap();
+        sock.send(&good[..good.len() - 3]).await.unwrap();
+        sock.send(&bad_crc).await.unwrap();
+        sock.send(&good).await.unwrap(); // valid frame, but for system 42
+    }
+    // Still alive and answering the parameter protocol.
+    let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: "COM_OF_LOSS_T".into(),
+    });
+    sock.send(&encode(GCS, &read, false)).await.unwrap();
+    let reply = recv_until(&sock, |m| matches!(m, MavMessage::PARAM_VALUE(_)))
+        .await
+        .expect("PARAM_VALUE reply");
+    let MavMessage::PARAM_VALUE(p) = reply else {
+        unreachable!()
+    };
+    assert_eq!(p.param_value, 1.0);
+    let hb = recv_until(&sock, |m| matches!(m, MavMessage::HEARTBEAT(_)))
+        .await
+        .expect("heartbeat");
+    let MavMessage::HEARTBEAT(hb) = hb else { unreachable!() };
+    assert!(
+        !hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "armed by a foreign command"
+    );
+    let summary = running.stop().await;
+    assert_eq!(summary.foreign, 300, "{summary:?}");
+    assert!(summary.crash.is_none());
+
+    // The tlog holds what was sent and received, readable record by record.
+    let data = std::fs::read(&tlog).unwrap();
+    let records = read_tlog(&data);
+    assert_eq!(
+        records.len() as u64,
+        summary.frames_sent + summary.frames_received,
+        "{summary:?}"
+    );
+    assert!(records.windows(2).all(|w| w[0].unix_us <= w[1].unix_us));
+    std::fs::remove_dir_all(&dir).ok();
+}
