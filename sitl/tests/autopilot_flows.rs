@@ -153,3 +153,47 @@ fn same_seed_gives_a_bit_identical_trajectory() {
     };
     assert_eq!(fly(), fly());
 }
+
+#[test]
+fn flying_into_an_obstacle_is_a_reported_crash() {
+    let world: wind_sitl::world::WorldFile = wind_sitl::config_file::parse_toml(
+        "w.toml",
+        "[[box]]\ncenter_m = [0.0, 4.0, 2.0]\nsize_m = [4.0, 1.0, 4.0]\n",
+    )
+    .unwrap();
+    let mut cfg = SimConfig::new(Personality::Px4);
+    cfg.world = wind_sitl::world::World::from_file("w.toml", &world).unwrap();
+    // 6 m/s wind toward north pushes the hovering vehicle into the wall 3.5 m north of it.
+    cfg.wind = Box::new(ConstantWind(Vector3::new(0.0, 6.0, 0.0)));
+    let mut v = SimVehicle::new(cfg);
+    v.handle(&GCS, &MavMessage::HEARTBEAT(Default::default()));
+    run(&mut v, 3.5);
+    arm(&mut v);
+    let climb = attitude_target([1.0, 0.0, 0.0, 0.0], 0.55);
+    run_streaming(&mut v, 1.2, 50.0, &climb);
+    assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
+    let mut texts = Vec::new();
+    for k in 0..10_000 {
+        if k % 20 == 0 {
+            v.handle(&GCS, &climb);
+        }
+        v.step();
+        for m in v.outbox.drain(..) {
+            if let MavMessage::STATUSTEXT(s) = m {
+                texts.push(s.text.to_str().unwrap_or("").to_string());
+            }
+        }
+        if v.crash().is_some() {
+            break;
+        }
+    }
+    assert_eq!(v.crash(), Some("collided with box[0]"));
+    assert!(
+        texts.iter().any(|t| t.starts_with("Crash: collided with box[0]")),
+        "{texts:?}"
+    );
+    assert!(!v.autopilot.armed);
+    let p = v.state.position;
+    run(&mut v, 1.0);
+    assert_eq!(v.state.position, p, "a crashed vehicle stops");
+}

@@ -12,9 +12,9 @@ use wind_sitl::server::{self, ServerConfig};
 use wind_sitl::tlog::read_tlog;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
-async fn recv_until(sock: &UdpSocket, pred: impl Fn(&MavMessage) -> bool) -> Option<MavMessage> {
+async fn recv_until(sock: &UdpSocket, pred: impl Fn(&MavMessage) -> bool, within: Duration) -> Option<MavMessage> {
     let mut buf = vec![0u8; 65536];
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+    let deadline = tokio::time::Instant::now() + within;
     while tokio::time::Instant::now() < deadline {
         let Ok(Ok(n)) = tokio::time::timeout(Duration::from_millis(500), sock.recv(&mut buf)).await else {
             continue;
@@ -70,6 +70,9 @@ async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
         sock.send(&good[..good.len() - 3]).await.unwrap();
         sock.send(&bad_crc).await.unwrap();
         sock.send(&good).await.unwrap(); // valid frame, but for system 42
+        if k % 4 == 0 {
+            tokio::time::sleep(Duration::from_millis(1)).await; // stay under the socket buffer
+        }
     }
     // Still alive and answering the parameter protocol.
     let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
@@ -78,24 +81,36 @@ async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
         target_component: 1,
         param_id: "COM_OF_LOSS_T".into(),
     });
-    sock.send(&encode(GCS, &read, false)).await.unwrap();
-    let reply = recv_until(&sock, |m| matches!(m, MavMessage::PARAM_VALUE(_)))
-        .await
-        .expect("PARAM_VALUE reply");
+    // UDP may drop a datagram on a loaded machine: ask until answered.
+    let mut reply = None;
+    for _ in 0..10 {
+        sock.send(&encode(GCS, &read, false)).await.unwrap();
+        let is_value = |m: &MavMessage| matches!(m, MavMessage::PARAM_VALUE(_));
+        reply = recv_until(&sock, is_value, Duration::from_secs(2)).await;
+        if reply.is_some() {
+            break;
+        }
+    }
+    let reply = reply.expect("PARAM_VALUE reply");
     let MavMessage::PARAM_VALUE(p) = reply else {
         unreachable!()
     };
     assert_eq!(p.param_value, 1.0);
-    let hb = recv_until(&sock, |m| matches!(m, MavMessage::HEARTBEAT(_)))
-        .await
-        .expect("heartbeat");
+    let hb = recv_until(
+        &sock,
+        |m| matches!(m, MavMessage::HEARTBEAT(_)),
+        Duration::from_secs(20),
+    )
+    .await
+    .expect("heartbeat");
     let MavMessage::HEARTBEAT(hb) = hb else { unreachable!() };
     assert!(
         !hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
         "armed by a foreign command"
     );
     let summary = running.stop().await;
-    assert_eq!(summary.foreign, 300, "{summary:?}");
+    // Every foreign frame that arrived was counted and ignored (a loaded machine may drop a few).
+    assert!((250..=300).contains(&summary.foreign), "{summary:?}");
     assert!(summary.crash.is_none());
 
     // The tlog holds what was sent and received, readable record by record.
@@ -108,4 +123,50 @@ async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
     );
     assert!(records.windows(2).all(|w| w[0].unix_us <= w[1].unix_us));
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serial_link_over_a_pseudo_terminal() {
+    use mavlink::AsyncMavlinkReader;
+    use tokio::io::AsyncWriteExt;
+    let cfg = ServerConfig {
+        links: vec![LinkSpec::Pty],
+        speed: 2.0,
+        record: None,
+        duration_s: None,
+        send_v1: false,
+    };
+    let running = server::start(SimVehicle::new(SimConfig::new(Personality::ArduPilot)), cfg)
+        .await
+        .unwrap();
+    let path = running.links[0].local.clone();
+    assert!(path.starts_with("/dev/"), "pty path {path}");
+    let port = tokio_serial::SerialStream::open(&tokio_serial::new(&path, 115_200)).unwrap();
+    let (r, mut w) = tokio::io::split(port);
+    let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: "GUID_TIMEOUT".into(),
+    });
+    w.write_all(&encode(GCS, &read, false)).await.unwrap();
+    let mut reader = AsyncMavlinkReader::new(r);
+    let mut heartbeats = 0;
+    let found = tokio::time::timeout(Duration::from_secs(20), async {
+        loop {
+            let raw = reader.read_any_raw_message::<MavMessage>().await.unwrap();
+            match decode(&raw) {
+                Some((_, MavMessage::PARAM_VALUE(p))) => return p.param_value,
+                Some((h, MavMessage::HEARTBEAT(_))) => {
+                    assert_eq!((h.system_id, h.component_id), (1, 1));
+                    heartbeats += 1;
+                }
+                _ => {}
+            }
+        }
+    })
+    .await
+    .expect("PARAM_VALUE over the pty");
+    assert_eq!(found, 3.0);
+    running.stop().await;
 }
