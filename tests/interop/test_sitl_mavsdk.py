@@ -180,47 +180,72 @@ async def start_offboard(offboard, attitude, timeout=8.0):
 
 
 async def check_telemetry_on_ground(tel):
-    q = await first(tel.subscribe_attitude_quaternion(), lambda q: not math.isnan(q.w), 5.0,
-                    "attitude_quaternion")
-    norm = math.sqrt(q.w**2 + q.x**2 + q.y**2 + q.z**2)
-    assert abs(norm - 1.0) < 1e-3, q
-    e = await first(tel.subscribe_attitude_euler(), lambda e: not math.isnan(e.roll_deg), 5.0,
-                    "attitude_euler")
-    assert abs(e.roll_deg) < 5.0 and abs(e.pitch_deg) < 5.0, e
+    """Every stream a ground station needs, awaited concurrently (several come at 0.5-1 Hz)."""
 
-    pv = await first(tel.subscribe_position_velocity_ned(),
-                     lambda p: not math.isnan(p.position.down_m), 5.0, "position_velocity_ned")
-    assert abs(pv.position.north_m) < 0.5 and abs(pv.position.east_m) < 0.5, pv
-    assert abs(pv.position.down_m) < 0.5 and abs(pv.velocity.down_m_s) < 0.3, pv
+    async def attitude():
+        q = await first(tel.subscribe_attitude_quaternion(), lambda q: not math.isnan(q.w), 5.0,
+                        "attitude_quaternion")
+        norm = math.sqrt(q.w**2 + q.x**2 + q.y**2 + q.z**2)
+        assert abs(norm - 1.0) < 1e-3, q
+        e = await first(tel.subscribe_attitude_euler(), lambda e: not math.isnan(e.roll_deg),
+                        5.0, "attitude_euler")
+        assert abs(e.roll_deg) < 5.0 and abs(e.pitch_deg) < 5.0, e
+        return q, e
 
-    pos = await first(tel.subscribe_position(), lambda p: not math.isnan(p.latitude_deg), 5.0,
-                      "position")
-    assert abs(pos.latitude_deg - HOME_LAT) < DEG_TOL, pos
-    assert abs(pos.longitude_deg - HOME_LON) < DEG_TOL, pos
-    assert abs(pos.relative_altitude_m) < 1.0, pos
+    async def local_position():
+        pv = await first(tel.subscribe_position_velocity_ned(),
+                         lambda p: not math.isnan(p.position.down_m), 5.0,
+                         "position_velocity_ned")
+        assert abs(pv.position.north_m) < 0.5 and abs(pv.position.east_m) < 0.5, pv
+        assert abs(pv.position.down_m) < 0.5 and abs(pv.velocity.down_m_s) < 0.3, pv
+        return pv
 
-    home = await first(tel.subscribe_home(), lambda h: not math.isnan(h.latitude_deg), 5.0, "home")
-    assert abs(home.latitude_deg - HOME_LAT) < DEG_TOL, home
-    assert abs(home.longitude_deg - HOME_LON) < DEG_TOL, home
-    assert abs(home.absolute_altitude_m - pos.absolute_altitude_m) < 1.0, (home, pos)
+    async def global_and_home():
+        pos = await first(tel.subscribe_position(), lambda p: not math.isnan(p.latitude_deg),
+                          5.0, "position")
+        assert abs(pos.latitude_deg - HOME_LAT) < DEG_TOL, pos
+        assert abs(pos.longitude_deg - HOME_LON) < DEG_TOL, pos
+        assert abs(pos.relative_altitude_m) < 1.0, pos
+        home = await first(tel.subscribe_home(), lambda h: not math.isnan(h.latitude_deg), 5.0,
+                           "home")
+        assert abs(home.latitude_deg - HOME_LAT) < DEG_TOL, home
+        assert abs(home.longitude_deg - HOME_LON) < DEG_TOL, home
+        assert abs(home.absolute_altitude_m - pos.absolute_altitude_m) < 1.0, (home, pos)
+        return pos, home
 
-    landed = await first(tel.subscribe_landed_state(), lambda s: s != LandedState.UNKNOWN, 5.0,
-                         "landed_state")
-    assert landed == LandedState.ON_GROUND, landed
-    assert await first(tel.subscribe_in_air(), lambda a: True, 5.0, "in_air") is False
+    async def landed():
+        state = await first(tel.subscribe_landed_state(), lambda s: s != LandedState.UNKNOWN,
+                            5.0, "landed_state")
+        assert state == LandedState.ON_GROUND, state
+        return state
 
-    bat = await first(tel.subscribe_battery(), lambda b: not math.isnan(b.voltage_v), 5.0,
-                      "battery")
-    assert 10.0 < bat.voltage_v < 30.0, bat
-    assert 0.0 < bat.remaining_percent <= 100.0, bat
+    async def in_air():
+        flag = await first(tel.subscribe_in_air(), lambda a: True, 5.0, "in_air")
+        assert flag is False, flag
+        return flag
 
-    gps = await first(tel.subscribe_gps_info(), lambda g: g.fix_type >= FixType.FIX_3D, 5.0,
-                      "gps_info with 3D fix")
-    assert gps.num_satellites >= 6, gps
+    async def battery():
+        bat = await first(tel.subscribe_battery(), lambda b: not math.isnan(b.voltage_v), 5.0,
+                          "battery")
+        assert 10.0 < bat.voltage_v < 30.0, bat
+        assert 0.0 < bat.remaining_percent <= 100.0, bat
+        return bat
 
-    mode = await first(tel.subscribe_flight_mode(), lambda m: True, 5.0, "flight_mode")
-    assert mode != FlightMode.UNKNOWN, mode
-    print(f"on ground: q={q} pos={pos} gps={gps} battery={bat} mode={mode!r}")
+    async def gps():
+        info = await first(tel.subscribe_gps_info(), lambda g: g.fix_type >= FixType.FIX_3D,
+                           5.0, "gps_info with 3D fix")
+        assert info.num_satellites >= 6, info
+        return info
+
+    async def flight_mode():
+        mode = await first(tel.subscribe_flight_mode(), lambda m: True, 5.0, "flight_mode")
+        assert mode != FlightMode.UNKNOWN, mode
+        return mode
+
+    results = await asyncio.gather(attitude(), local_position(), global_and_home(), landed(),
+                                   in_air(), battery(), gps(), flight_mode())
+    for r in results:
+        print(f"  on ground: {r}")
 
 
 async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, timeout):
@@ -240,9 +265,10 @@ async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, tim
     print(f"climbed {down0 - pv.position.down_m:.2f} m in {time.monotonic() - t0:.2f} s "
           f"(vz down {pv.velocity.down_m_s:.2f} m/s)")
     assert pv.velocity.down_m_s < 0.0, pv
-    assert await first(tel.subscribe_in_air(), bool, 5.0, "in_air True")
-    assert await first(tel.subscribe_landed_state(), lambda s: s == LandedState.IN_AIR, 5.0,
-                       "landed_state IN_AIR")
+    await asyncio.gather(
+        first(tel.subscribe_in_air(), bool, 5.0, "in_air True"),
+        first(tel.subscribe_landed_state(), lambda s: s == LandedState.IN_AIR, 5.0,
+              "landed_state IN_AIR"))
     return down0 - pv.position.down_m
 
 

@@ -116,10 +116,32 @@ class Gcs:
 
 
 @pytest.fixture
-def px4():
-    g = Gcs("px4")
+def px4(tmp_path):
+    g = Gcs("px4", extra=["--record", str(tmp_path / "px4.tlog")])
+    g.tlog = tmp_path / "px4.tlog"
     yield g
     g.close()
+    check_tlog(g.tlog)
+
+
+def check_tlog(path):
+    """pymavlink reads the simulator's tlog: both directions, monotonic timestamps."""
+    log = mavutil.mavlink_connection(str(path))
+    counts, last_ts, n = {}, 0.0, 0
+    while True:
+        m = log.recv_match()
+        if m is None:
+            break
+        n += 1
+        key = (m.get_type(), m.get_srcSystem())
+        counts[key] = counts.get(key, 0) + 1
+        assert m._timestamp >= last_ts
+        last_ts = m._timestamp
+    assert n > 2000, n
+    assert counts.get(("HEARTBEAT", 1), 0) >= 5, counts
+    assert counts.get(("ATTITUDE", 1), 0) > 1000, counts
+    assert counts.get(("SET_ATTITUDE_TARGET", 255), 0) > 20, counts
+    assert counts.get(("COMMAND_LONG", 255), 0) >= 4, counts
 
 
 @pytest.fixture
