@@ -46,9 +46,10 @@ pub fn q_ned_frd_to_enu_flu(q: &UnitQuaternion<f64>) -> UnitQuaternion<f64> {
     q_ned_enu().inverse() * q * q_flu_frd().inverse()
 }
 
-/// MAVLink quaternion order (w, x, y, z) of an attitude.
+/// MAVLink quaternion order (w, x, y, z) of an attitude, in the usual form with w >= 0.
 pub fn wxyz(q: &UnitQuaternion<f64>) -> [f32; 4] {
-    [q.w as f32, q.i as f32, q.j as f32, q.k as f32]
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    [(s * q.w) as f32, (s * q.i) as f32, (s * q.j) as f32, (s * q.k) as f32]
 }
 
 /// Roll, pitch, yaw (rad) of an FRD-in-NED attitude, the MAVLink ATTITUDE convention.

@@ -203,9 +203,20 @@ fn main() -> ExitCode {
             println!("link {:?} on {}", l.spec, l.local);
         }
         let mut running = running;
+        // Ctrl-C or SIGTERM: stop the loop so the tlog is flushed and the summary printed.
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        let terminated = async {
+            match term.as_mut() {
+                Some(t) => {
+                    t.recv().await;
+                }
+                None => std::future::pending().await,
+            }
+        };
         let summary = tokio::select! {
             s = &mut running.handle => s.unwrap_or_default(),
             _ = tokio::signal::ctrl_c() => running.stop().await,
+            _ = terminated => running.stop().await,
         };
         tracing::info!(
             "stopped after {:.1} s simulated: {} frames sent, {} received, {} undecodable, {} for another system{}",

@@ -149,6 +149,7 @@ async fn vehicle_loop(
     };
     let mut summary = RunSummary::default();
     let dt = v.dt();
+    let mut last_flush = Instant::now();
     loop {
         if *shutdown.borrow() {
             break;
@@ -180,6 +181,13 @@ async fn vehicle_loop(
                 summary.frames_sent += 1;
                 let _ = out.send(Arc::new(bytes));
             }
+        }
+        // Flush the tlog twice a second so a killed process loses little of it.
+        if last_flush.elapsed() > Duration::from_millis(500) {
+            if let Some(r) = recorder.as_mut() {
+                let _ = r.flush();
+            }
+            last_flush = Instant::now();
         }
         if steps == 0 {
             tokio::select! {

@@ -181,17 +181,20 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
                 yawspeed: rates.z as f32,
             })
         }
-        ID_ATTITUDE_QUATERNION => MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
-            time_boot_ms: time_boot_ms(i.t),
-            q1: q_ned.w as f32,
-            q2: q_ned.i as f32,
-            q3: q_ned.j as f32,
-            q4: q_ned.k as f32,
-            rollspeed: rates.x as f32,
-            pitchspeed: rates.y as f32,
-            yawspeed: rates.z as f32,
-            repr_offset_q: [0.0; 4],
-        }),
+        ID_ATTITUDE_QUATERNION => {
+            let [q1, q2, q3, q4] = crate::frames::wxyz(&q_ned);
+            MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: time_boot_ms(i.t),
+                q1,
+                q2,
+                q3,
+                q4,
+                rollspeed: rates.x as f32,
+                pitchspeed: rates.y as f32,
+                yawspeed: rates.z as f32,
+                repr_offset_q: [0.0; 4],
+            })
+        }
         ID_LOCAL_POSITION_NED if ready => MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
             time_boot_ms: time_boot_ms(i.t),
             x: p.x as f32,

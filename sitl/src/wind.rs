@@ -407,6 +407,33 @@ mod tests {
     }
 
     #[test]
+    fn regional_wind_flips_across_y_zero() {
+        let mut w = parse_wind_spec("regional:4", 0).unwrap();
+        assert_eq!(w.velocity(0.0, &V3::new(3.0, 2.0, 1.0)), V3::new(0.0, 4.0, 0.0));
+        assert_eq!(w.velocity(0.0, &V3::new(3.0, -2.0, 1.0)), V3::new(0.0, -4.0, 0.0));
+    }
+
+    #[test]
+    fn wind_file_components_add_up() {
+        let dir = std::env::temp_dir().join(format!("wind-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("w.toml");
+        std::fs::write(
+            &f,
+            "[[component]]\nkind = \"const\"\nned_m_s = [1, 2, 0]\n[[component]]\nkind = \"poly7\"\ngain = 0.5\n",
+        )
+        .unwrap();
+        let mut w = parse_wind_spec(&format!("file:{}", f.display()), 0).unwrap();
+        let v = w.velocity(0.0, &V3::zeros());
+        // NED (1, 2, 0) is ENU (2, 1, 0); poly7 adds 0.5 R3(0) along x.
+        assert!(
+            (v - V3::new(2.0 + 0.5 * r3_polynomial(0.0), 1.0, 0.0)).norm() < 1e-12,
+            "{v}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
     fn same_seed_same_wind() {
         let mut a = parse_wind_spec("r15:6+ou:0,0,0,1,2", 42).unwrap();
         let mut b = parse_wind_spec("r15:6+ou:0,0,0,1,2", 42).unwrap();

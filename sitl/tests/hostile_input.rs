@@ -189,3 +189,22 @@ fn hovering_fast() -> SimVehicle {
     set_mode(&mut v, 6.0, 0.0);
     v
 }
+
+#[test]
+fn mavlink1_frames_are_accepted() {
+    let mut v = SimVehicle::new(SimConfig::new(Personality::ArduPilot));
+    let read = MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: "GUID_TIMEOUT".into(),
+    });
+    let frame = encode(GCS, &read, true);
+    assert_eq!(frame[0], 0xfe, "a MAVLink 1 frame");
+    feed(&mut v, &frame);
+    let value = v.outbox.iter().find_map(|m| match m {
+        MavMessage::PARAM_VALUE(p) => Some(p.param_value),
+        _ => None,
+    });
+    assert_eq!(value, Some(3.0));
+}

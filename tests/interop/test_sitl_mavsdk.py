@@ -45,6 +45,16 @@ PX4_CUSTOM_MODE_OFFBOARD = 6 << 16
 APM_COPTER_GUIDED = 4
 
 
+class Clock:
+    """Prints the time of each phase (visible with pytest -s)."""
+
+    def __init__(self, name):
+        self.name, self.t0 = name, time.monotonic()
+
+    def __call__(self, phase):
+        print(f"[{self.name} +{time.monotonic() - self.t0:5.2f} s] {phase}")
+
+
 def _free_udp_port():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -143,7 +153,7 @@ async def assert_healthy(tel):
                          lambda h: all(getattr(h, f) for f in HEALTH_FLAGS), 15.0,
                          "all Health flags True")
     print(f"health all True after {time.monotonic() - t0:.2f} s: {health}")
-    assert await first(tel.subscribe_health_all_ok(), bool, 5.0, "health_all_ok True")
+    assert await tel.health_all_ok()
 
 
 async def heartbeat_custom_mode(direct, pred, timeout, what):
@@ -244,17 +254,18 @@ async def check_telemetry_on_ground(tel):
 
     results = await asyncio.gather(attitude(), local_position(), global_and_home(), landed(),
                                    in_air(), battery(), gps(), flight_mode())
-    for r in results:
-        print(f"  on ground: {r}")
+    flat = [x for r in results for x in (r if isinstance(r, tuple) else (r,))]
+    print("  on ground:", *map(str, flat), sep="\n    ")
 
 
 async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, timeout):
     """After offboard.start(): mode, in_air and the altitude gained (positive up, metres)."""
-    hb = await heartbeat_custom_mode(direct, lambda f: f["custom_mode"] == custom_mode, 3.0,
-                                     f"HEARTBEAT custom_mode {custom_mode}")
+    hb, _ = await asyncio.gather(
+        heartbeat_custom_mode(direct, lambda f: f["custom_mode"] == custom_mode, 3.0,
+                              f"HEARTBEAT custom_mode {custom_mode}"),
+        first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0,
+              "flight_mode OFFBOARD"))
     assert hb["base_mode"] & 128, hb  # MAV_MODE_FLAG_SAFETY_ARMED
-    await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0,
-                "flight_mode OFFBOARD")
     assert await offboard.is_active()
 
     down0 = (await tel.position_velocity_ned()).position.down_m
@@ -278,25 +289,32 @@ def test_px4_mavsdk_telemetry_action_offboard(sim_factory):
     async def body():
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         async with Mavsdk(config) as mavsdk:
+            clock = Clock("px4")
             system = await connect(mavsdk, sim)
             assert await system.autopilot_type() == Autopilot.PX4
             tel, action = TelemetryAsync(system), ActionAsync(system)
             offboard, direct = OffboardAsync(system), MavlinkDirectAsync(system)
+            clock("discovered")
 
             await assert_healthy(tel)
+            clock("healthy")
             await check_telemetry_on_ground(tel)
+            clock("telemetry checked")
 
             await arm(action, tel)
+            clock("armed")
             attempts = await start_offboard(offboard, Attitude(0.0, 0.0, 0.0, 0.6))
-            print(f"offboard.start() accepted at attempt {attempts}")
+            clock(f"offboard.start() accepted at attempt {attempts}")
             climbed = await climb_in_offboard(tel, offboard, direct, PX4_CUSTOM_MODE_OFFBOARD,
                                               min_climb_m=1.0, timeout=10.0)
             assert climbed > 1.0
+            clock("climbed, in air")
 
             await offboard.stop()
             assert not await offboard.is_active()
             await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0,
                         "flight_mode HOLD after offboard.stop()")
+            clock("offboard stopped, HOLD")
             assert sim.proc.poll() is None, f"sim exited early:\n{sim.output()}"
 
     t0 = time.monotonic()
@@ -310,8 +328,10 @@ def test_ardupilot_mavsdk_guided(sim_factory):
     async def body():
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         async with Mavsdk(config) as mavsdk:
+            clock = Clock("ardupilot")
             system = await connect(mavsdk, sim)
             assert await system.autopilot_type() == Autopilot.ARDUPILOT
+            clock("discovered")
             tel, action = TelemetryAsync(system), ActionAsync(system)
             offboard, direct = OffboardAsync(system), MavlinkDirectAsync(system)
 
@@ -323,14 +343,17 @@ def test_ardupilot_mavsdk_guided(sim_factory):
                               lambda p: not math.isnan(p.latitude_deg), 5.0, "position")
             assert abs(pos.latitude_deg - HOME_LAT) < DEG_TOL, pos
             assert abs(pos.longitude_deg - HOME_LON) < DEG_TOL, pos
+            clock("healthy, GPS and position ok")
 
             await arm(action, tel)
+            clock("armed")
             # MAVSDK maps offboard on ArduPilot Copter to GUIDED (custom_mode 4); thrust in
             # SET_ATTITUDE_TARGET is a climb-rate demand there (0.5 = hold altitude).
             await start_offboard(offboard, Attitude(0.0, 0.0, 0.0, 0.6))
             climbed = await climb_in_offboard(tel, offboard, direct, APM_COPTER_GUIDED,
                                               min_climb_m=0.3, timeout=10.0)
             assert climbed > 0.3
+            clock("GUIDED, climbed, in air")
             await offboard.stop()
             assert not await offboard.is_active()
             assert sim.proc.poll() is None, f"sim exited early:\n{sim.output()}"

@@ -275,7 +275,7 @@ impl Autopilot {
     fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), &'static str> {
         match (self.cfg.personality, mode) {
             (Personality::Px4, Mode::Offboard) if !self.offboard_stream_ok(t) => {
-                Err("Switching to Offboard rejected: no offboard setpoint stream")
+                Err("Offboard rejected: no setpoint stream")
             }
             (Personality::Px4, Mode::Hold | Mode::Position | Mode::Takeoff | Mode::Rtl) if !self.estimator_ready(t) => {
                 Err("Mode change rejected: no local position")
@@ -469,7 +469,7 @@ impl Autopilot {
                     self.hold_yaw = yaw_of(&s.attitude);
                     self.outbox.push(statustext(
                         MavSeverity::MAV_SEVERITY_WARNING,
-                        "Guided attitude target timed out: levelling, holding altitude",
+                        "Guided target timed out: level, hold altitude",
                     ));
                 }
             }

@@ -43,14 +43,14 @@ impl OffboardSetpoint {
             d.thrust,
         ];
         if fields.iter().chain(d.thrust_body.iter()).any(|x| !x.is_finite()) {
-            return Err("SET_ATTITUDE_TARGET rejected: non-finite field");
+            return Err("Attitude target rejected: non-finite field");
         }
         if mask & THROTTLE_IGNORE != 0 {
-            return Err("SET_ATTITUDE_TARGET rejected: thrust ignored");
+            return Err("Attitude target rejected: thrust ignored");
         }
         let rate_bits = mask & (ROLL_RATE_IGNORE | PITCH_RATE_IGNORE | YAW_RATE_IGNORE);
         if who == Personality::ArduPilot && rate_bits != 0 && rate_bits != 7 {
-            return Err("SET_ATTITUDE_TARGET rejected: mixed rate ignore bits");
+            return Err("Attitude target rejected: mixed rate bits");
         }
         let attitude = if mask & ATTITUDE_IGNORE == 0 {
             let q = Quaternion::new(
@@ -60,7 +60,7 @@ impl OffboardSetpoint {
                 f64::from(d.q[3]),
             );
             if (q.norm() - 1.0).abs() > 1e-3 {
-                return Err("SET_ATTITUDE_TARGET rejected: quaternion not unit length");
+                return Err("Attitude target rejected: quaternion not unit");
             }
             Some(frames::q_ned_frd_to_enu_flu(&UnitQuaternion::from_quaternion(q)))
         } else {
@@ -87,7 +87,7 @@ impl OffboardSetpoint {
             Some(flu)
         };
         if attitude.is_none() && rates.is_none() {
-            return Err("SET_ATTITUDE_TARGET rejected: neither attitude nor rates");
+            return Err("Attitude target rejected: no attitude or rates");
         }
         let thrust = if who == Personality::Px4 && mask & THRUST_BODY_SET != 0 {
             -f64::from(d.thrust_body[2])
@@ -95,7 +95,7 @@ impl OffboardSetpoint {
             f64::from(d.thrust)
         };
         if !(-1.0..=1.0).contains(&thrust) {
-            return Err("SET_ATTITUDE_TARGET rejected: thrust outside [-1, 1]");
+            return Err("Attitude target rejected: thrust outside [-1, 1]");
         }
         Ok(OffboardSetpoint {
             attitude,
