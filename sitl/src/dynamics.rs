@@ -9,7 +9,7 @@
 //! Near hover the wind enters as `F_w = R A R^T v_w`, A = sum(w_i) diag(k_d, k_d, k_z).
 
 use crate::vehicle_params::VehicleParams;
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector3};
 
 /// Standard gravity (m/s^2).
 pub const GRAVITY: f64 = 9.81;
@@ -142,6 +142,18 @@ impl Airframe {
         let with = self.body_wrench(&s.body_rates, &s.rotor_speeds, &(r_inv * (s.velocity - wind)));
         let without = self.body_wrench(&s.body_rates, &s.rotor_speeds, &(r_inv * s.velocity));
         s.attitude * (with.force - without.force)
+    }
+
+    /// Rotor thrusts -> (collective thrust, roll, pitch, yaw torque), ignoring lift and drag:
+    /// rows `[1..]`, `[r_y]`, `[-r_x]`, `[dir k_m / k_eta]` (hubs in the body x-y plane).
+    pub fn thrusts_to_wrench_matrix(&self) -> Matrix4<f64> {
+        let k = self.k_m / self.k_eta;
+        Matrix4::from_fn(|row, i| match row {
+            0 => 1.0,
+            1 => self.rotor_positions[i].y,
+            2 => -self.rotor_positions[i].x,
+            _ => k * self.rotor_directions[i],
+        })
     }
 
     /// The linear drag matrix A = sum(w_i) diag(k_d, k_d, k_z) at the current rotor speeds (N s/m).

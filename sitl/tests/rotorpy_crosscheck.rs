@@ -74,27 +74,8 @@ struct Se3 {
 
 impl Se3 {
     fn new(p: &VehicleParams) -> Self {
-        let r = p.rotor_positions();
-        let k = p.yaw_moment_coeff_nm_s2 / p.thrust_coeff_n_s2;
-        let d: Vec<f64> = p.rotor_directions.iter().map(|&x| f64::from(x)).collect();
-        let f_to_tm = Matrix4::new(
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            r[0].y,
-            r[1].y,
-            r[2].y,
-            r[3].y,
-            -r[0].x,
-            -r[1].x,
-            -r[2].x,
-            -r[3].x,
-            k * d[0],
-            k * d[1],
-            k * d[2],
-            k * d[3],
-        );
+        // RotorPy's allocation is the same matrix as ours.
+        let f_to_tm = Airframe::new(p).thrusts_to_wrench_matrix();
         Se3 {
             mass: p.mass_kg,
             inertia: p.inertia(),

@@ -36,27 +36,7 @@ pub struct AttitudeController {
 
 impl AttitudeController {
     pub fn new(a: &Airframe) -> Self {
-        let r = &a.rotor_positions;
-        let k = a.k_m / a.k_eta;
-        let d = &a.rotor_directions;
-        let f_to_tm = Matrix4::new(
-            1.0,
-            1.0,
-            1.0,
-            1.0,
-            r[0].y,
-            r[1].y,
-            r[2].y,
-            r[3].y,
-            -r[0].x,
-            -r[1].x,
-            -r[2].x,
-            -r[3].x,
-            k * d[0],
-            k * d[1],
-            k * d[2],
-            k * d[3],
-        );
+        let f_to_tm = a.thrusts_to_wrench_matrix();
         AttitudeController {
             k_att: V3::new(6.5, 6.5, 2.8),
             k_rate: V3::new(25.0, 25.0, 10.0),
