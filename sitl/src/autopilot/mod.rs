@@ -6,13 +6,14 @@
 
 pub mod ardupilot;
 pub mod control;
+mod flight;
 pub mod params;
 pub mod px4;
 mod setpoint;
 
 use crate::dynamics::{Airframe, GRAVITY, RigidState};
 use crate::frames;
-use control::{AttitudeController, AttitudeSetpoint, PositionController, acceleration_to_attitude};
+use control::{AttitudeController, AttitudeSetpoint, PositionController};
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavResult, MavSeverity};
 use nalgebra::{UnitQuaternion, Vector3};
 use params::ParamTable;
@@ -495,128 +496,6 @@ impl Autopilot {
             }
         } else {
             self.landed_since = None;
-        }
-    }
-
-    /// Rotor speed commands for this control step.
-    pub fn control(&mut self, t: f64, s: &RigidState, on_ground: bool, dt: f64) -> [f64; 4] {
-        if !self.armed {
-            self.applied = AttitudeSetpoint {
-                attitude: s.attitude,
-                thrust_n: 0.0,
-                rates_ff: V3::zeros(),
-            };
-            return [0.0; 4];
-        }
-        let idle = AttitudeSetpoint {
-            attitude: s.attitude,
-            thrust_n: 0.05 * self.max_thrust,
-            rates_ff: V3::zeros(),
-        };
-        // ArduPilot ignores thrust for the first 2 s after arming while the motors spool up.
-        let spooling = self.cfg.personality == Personality::ArduPilot && t - self.arm_time < 2.0;
-        let sp = if spooling {
-            idle
-        } else {
-            self.setpoint_for_mode(t, s, dt)
-        };
-        // On the ground with no intent to climb: sit at idle, controllers reset (no wind-up).
-        let sp = if on_ground && sp.thrust_n < self.mass * GRAVITY * 0.95 {
-            self.att.reset();
-            self.pos.reset();
-            self.climb_integral = 0.0;
-            AttitudeSetpoint {
-                thrust_n: sp.thrust_n.min(idle.thrust_n.max(sp.thrust_n)),
-                ..idle
-            }
-        } else {
-            sp
-        };
-        self.applied = sp;
-        self.att.rotor_commands(s, &sp, dt)
-    }
-
-    fn max_tilt(&self) -> f64 {
-        match self.cfg.personality {
-            Personality::Px4 => self.params.value("MPC_TILTMAX_AIR").to_radians(),
-            Personality::ArduPilot => (self.params.value("ANGLE_MAX") / 100.0).to_radians(),
-        }
-    }
-
-    fn hold(&mut self, s: &RigidState, target: V3, dt: f64) -> AttitudeSetpoint {
-        let v = self.pos.velocity_toward(s, &target);
-        let a = self.pos.acceleration(s, &v, dt);
-        acceleration_to_attitude(self.mass, &a, self.hold_yaw, self.max_tilt(), self.max_thrust)
-    }
-
-    /// Level attitude at `yaw` with thrust from a vertical-speed PI loop (ArduPilot climb-rate mode).
-    fn climb_rate(&mut self, s: &RigidState, attitude: UnitQuaternion<f64>, climb: f64, dt: f64) -> AttitudeSetpoint {
-        let err = climb - s.velocity.z;
-        self.climb_integral = (self.climb_integral + err * dt).clamp(-5.0, 5.0);
-        let acc = 4.0 * err + 2.0 * self.climb_integral;
-        let tilt_cos = (s.attitude * V3::z()).z.max(0.5);
-        let thrust = (self.mass * (GRAVITY + acc) / tilt_cos).clamp(0.0, self.max_thrust);
-        AttitudeSetpoint {
-            attitude,
-            thrust_n: thrust,
-            rates_ff: V3::zeros(),
-        }
-    }
-
-    fn setpoint_for_mode(&mut self, t: f64, s: &RigidState, dt: f64) -> AttitudeSetpoint {
-        match self.mode {
-            Mode::Offboard => match self.setpoint {
-                Some(sp) => sp.to_inner(s, self.thrust_from_normalised(sp.thrust)),
-                None => self.hold(s, self.hold_target, dt),
-            },
-            Mode::Guided | Mode::GuidedNoGps => {
-                let level = UnitQuaternion::from_euler_angles(0.0, 0.0, self.hold_yaw);
-                match self.setpoint {
-                    Some(sp) if !self.guided_timed_out => {
-                        let thrust_mode =
-                            self.params.value("GUID_OPTIONS") as u32 & ardupilot::GUID_OPTIONS_THRUST_AS_THRUST != 0;
-                        if thrust_mode {
-                            sp.to_inner(s, self.thrust_from_normalised(sp.thrust))
-                        } else {
-                            // Thrust is a climb-rate command: 0.5 holds, 1 climbs at WPNAV_SPEED_UP, 0 sinks at WPNAV_SPEED_DN.
-                            let climb = if sp.thrust >= 0.5 {
-                                (sp.thrust - 0.5) * 2.0 * self.params.value("WPNAV_SPEED_UP") / 100.0
-                            } else {
-                                (sp.thrust - 0.5) * 2.0 * self.params.value("WPNAV_SPEED_DN") / 100.0
-                            };
-                            let mut inner = self.climb_rate(s, sp.attitude.unwrap_or(s.attitude), climb, dt);
-                            inner.rates_ff = sp.rates.unwrap_or_else(V3::zeros);
-                            inner
-                        }
-                    }
-                    _ if self.mode == Mode::Guided => self.hold(s, self.hold_target, dt),
-                    _ => self.climb_rate(s, level, 0.0, dt),
-                }
-            }
-            Mode::Hold | Mode::Position | Mode::Brake | Mode::Takeoff => self.hold(s, self.hold_target, dt),
-            Mode::Rtl => {
-                let home = V3::new(0.0, 0.0, s.position.z.max(3.0));
-                let d = home - s.position;
-                if (d.x * d.x + d.y * d.y).sqrt() < 0.3 {
-                    self.set_mode(t, Mode::Land, s);
-                }
-                self.hold(s, home, dt)
-            }
-            Mode::Land => {
-                let speed = match self.cfg.personality {
-                    Personality::Px4 => self.params.value("MPC_LAND_SPEED"),
-                    Personality::ArduPilot => self.params.value("LAND_SPEED") / 100.0,
-                };
-                let mut v = self.pos.velocity_toward(s, &self.hold_target);
-                v.z = -speed;
-                let a = self.pos.acceleration(s, &v, dt);
-                acceleration_to_attitude(self.mass, &a, self.hold_yaw, self.max_tilt(), self.max_thrust)
-            }
-            Mode::Manual => AttitudeSetpoint {
-                attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_of(&s.attitude)),
-                thrust_n: self.thrust_from_normalised(0.0),
-                rates_ff: V3::zeros(),
-            },
         }
     }
 
