@@ -6,7 +6,7 @@ use crate::link::{self, Incoming, LinkInfo, LinkSpec};
 use crate::tlog::{TlogWriter, frame_bytes};
 use crate::vehicle::SimVehicle;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{MavHeader, MavlinkVersion};
+use mavlink::MavHeader;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -206,9 +206,4 @@ async fn vehicle_loop(
     summary.foreign = v.counters.foreign;
     summary.rejected_setpoints = v.autopilot.rejected_setpoints;
     summary
-}
-
-/// Decode helper for tests and tools: the version a raw frame used.
-pub fn version_of(raw: &mavlink::MAVLinkMessageRaw) -> MavlinkVersion {
-    raw.version()
 }
