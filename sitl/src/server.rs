@@ -5,8 +5,8 @@
 use crate::link::{self, Incoming, LinkInfo, LinkSpec};
 use crate::tlog::{TlogWriter, frame_bytes};
 use crate::vehicle::SimVehicle;
-use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::MavMessage;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
