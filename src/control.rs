@@ -1,0 +1,213 @@
+//! Baseline controller: P position / PID velocity -> desired force -> attitude + collective thrust.
+//! Pure: takes the state, the reference and an optional force feed-forward, returns a command.
+//! Frames: local NED, body FRD (gravity is +z, thrust pushes along -z body).
+
+use crate::state::VehicleState;
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+
+type V3 = Vector3<f64>;
+
+/// Standard gravity (m/s^2).
+pub const GRAVITY: f64 = 9.81;
+
+/// Where the vehicle should be now (NED).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Reference {
+    pub position: V3,
+    pub velocity: V3,
+    pub acceleration: V3,
+    /// Heading (rad from north, clockwise seen from above).
+    pub yaw: f64,
+}
+
+/// Gains and limits, from the `[control]` table of the companion config.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ControlGains {
+    /// Position gain (1/s), per axis N, E, D.
+    pub kp_pos_per_s: [f64; 3],
+    /// Velocity gain (1/s).
+    pub kp_vel_per_s: [f64; 3],
+    /// Velocity integral gain (1/s^2).
+    pub ki_vel_per_s2: [f64; 3],
+    /// Velocity derivative gain (dimensionless).
+    pub kd_vel: [f64; 3],
+    /// Largest tilt of the thrust vector (deg).
+    pub tilt_max_deg: f64,
+    /// Largest collective thrust as a multiple of the weight.
+    pub thrust_max_weights: f64,
+    /// Clamp of the velocity integral's acceleration (m/s^2).
+    pub integral_max_m_s2: f64,
+}
+
+impl Default for ControlGains {
+    fn default() -> Self {
+        ControlGains {
+            kp_pos_per_s: [1.5, 1.5, 2.0],
+            kp_vel_per_s: [3.0, 3.0, 4.0],
+            ki_vel_per_s2: [1.0, 1.0, 1.5],
+            kd_vel: [0.0, 0.0, 0.0],
+            tilt_max_deg: 35.0,
+            thrust_max_weights: 1.8,
+            integral_max_m_s2: 4.0,
+        }
+    }
+}
+
+/// The controller's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeThrust {
+    /// Desired attitude (FRD -> NED).
+    pub attitude: UnitQuaternion<f64>,
+    /// Collective thrust (N).
+    pub thrust_n: f64,
+}
+
+/// The cascaded position/velocity controller with its integrator.
+#[derive(Debug, Clone)]
+pub struct PositionController {
+    pub gains: ControlGains,
+    /// The companion's belief of the vehicle mass (kg).
+    pub mass_kg: f64,
+    integral: V3,
+    last_vel_err: Option<V3>,
+}
+
+impl PositionController {
+    pub fn new(gains: ControlGains, mass_kg: f64) -> Self {
+        PositionController {
+            gains,
+            mass_kg,
+            integral: V3::zeros(),
+            last_vel_err: None,
+        }
+    }
+
+    /// Forget the integrator (before takeoff, after a failsafe).
+    pub fn reset(&mut self) {
+        self.integral = V3::zeros();
+        self.last_vel_err = None;
+    }
+
+    /// One control step of length `dt` (s). `force_ff` (NED, N) is subtracted from the force the
+    /// thrust must produce: the disturbance the wind observer estimates goes here.
+    pub fn update(
+        &mut self,
+        s: &VehicleState,
+        r: &Reference,
+        force_ff: &V3,
+        dt: f64,
+        integrate: bool,
+    ) -> AttitudeThrust {
+        let g = &self.gains;
+        let kp = V3::from(g.kp_pos_per_s);
+        let kv = V3::from(g.kp_vel_per_s);
+        let ki = V3::from(g.ki_vel_per_s2);
+        let kd = V3::from(g.kd_vel);
+        let v_sp = r.velocity + kp.component_mul(&(r.position - s.position));
+        let err = v_sp - s.velocity;
+        if integrate && dt > 0.0 {
+            let lim = g.integral_max_m_s2;
+            self.integral += ki.component_mul(&err) * dt;
+            self.integral = self.integral.map(|x| x.clamp(-lim, lim));
+        }
+        let d = match (self.last_vel_err, dt > 0.0) {
+            (Some(prev), true) => (err - prev) / dt,
+            _ => V3::zeros(),
+        };
+        self.last_vel_err = Some(err);
+        let a_cmd = r.acceleration + kv.component_mul(&err) + self.integral + kd.component_mul(&d);
+        // Force the thrust must supply: m (a - g e3) - F_ff (NED, so gravity is +z).
+        let mut t = self.mass_kg * (a_cmd - V3::new(0.0, 0.0, GRAVITY)) - force_ff;
+        // Never ask for less than a tenth of the weight upward, and keep the tilt limited.
+        let up = (-t.z).max(0.1 * self.mass_kg * GRAVITY);
+        t.z = -up;
+        let horiz = (t.x * t.x + t.y * t.y).sqrt();
+        let max_h = up * g.tilt_max_deg.to_radians().tan();
+        if horiz > max_h {
+            t.x *= max_h / horiz;
+            t.y *= max_h / horiz;
+        }
+        let thrust_max = g.thrust_max_weights * self.mass_kg * GRAVITY;
+        let b3 = -t.normalize();
+        let b1c = V3::new(r.yaw.cos(), r.yaw.sin(), 0.0);
+        let b2 = b3.cross(&b1c).normalize();
+        let b1 = b2.cross(&b3);
+        let rot = Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[b1, b2, b3]));
+        // Project onto the current body axis so a tilted vehicle does not over-thrust (Lee et al.).
+        let body_z = s.attitude * V3::z();
+        let projected = -t.dot(&body_z);
+        AttitudeThrust {
+            attitude: UnitQuaternion::from_rotation_matrix(&rot),
+            thrust_n: projected.clamp(0.0, thrust_max),
+        }
+    }
+}
+
+/// Collective thrust (N) -> normalised thrust 0..1 through the hover throttle:
+/// `u = hover_throttle * T / (m g)`.
+pub fn normalised_thrust(thrust_n: f64, mass_kg: f64, hover_throttle: f64) -> f64 {
+    (hover_throttle * thrust_n / (mass_kg * GRAVITY)).clamp(0.0, 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hover_state() -> VehicleState {
+        VehicleState {
+            t: 0.0,
+            position: V3::new(0.0, 0.0, -2.0),
+            velocity: V3::zeros(),
+            attitude: UnitQuaternion::identity(),
+            body_rates: V3::zeros(),
+        }
+    }
+
+    #[test]
+    fn hover_needs_the_weight_and_a_level_attitude() {
+        let mut c = PositionController::new(ControlGains::default(), 1.5);
+        let r = Reference {
+            position: V3::new(0.0, 0.0, -2.0),
+            ..Default::default()
+        };
+        let out = c.update(&hover_state(), &r, &V3::zeros(), 0.01, true);
+        assert!((out.thrust_n - 1.5 * GRAVITY).abs() < 1e-9);
+        assert!(out.attitude.angle() < 1e-9);
+        assert!((normalised_thrust(out.thrust_n, 1.5, 0.5) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn north_error_tilts_nose_down_and_feedforward_cancels_a_push() {
+        let mut c = PositionController::new(ControlGains::default(), 1.5);
+        let r = Reference {
+            position: V3::new(1.0, 0.0, -2.0),
+            ..Default::default()
+        };
+        let out = c.update(&hover_state(), &r, &V3::zeros(), 0.01, false);
+        // To accelerate north the thrust (-body z) must lean north: body z gets a -north component.
+        let bz = out.attitude * V3::z();
+        assert!(bz.x < -0.05, "{bz}");
+        // A 3 N push toward north from the wind is cancelled by leaning south.
+        let r0 = Reference {
+            position: V3::new(0.0, 0.0, -2.0),
+            ..Default::default()
+        };
+        let out = c.update(&hover_state(), &r0, &V3::new(3.0, 0.0, 0.0), 0.01, false);
+        let bz = out.attitude * V3::z();
+        assert!((bz.x / bz.z - 3.0 / (1.5 * GRAVITY)).abs() < 1e-6, "{bz}");
+    }
+
+    #[test]
+    fn tilt_is_limited() {
+        let mut c = PositionController::new(ControlGains::default(), 1.5);
+        let r = Reference {
+            position: V3::new(100.0, 0.0, -2.0),
+            ..Default::default()
+        };
+        let out = c.update(&hover_state(), &r, &V3::zeros(), 0.01, false);
+        let tilt = (out.attitude * V3::z()).angle(&V3::z());
+        assert!(tilt <= 35f64.to_radians() + 1e-9, "{}", tilt.to_degrees());
+    }
+}

@@ -1,0 +1,259 @@
+//! Vehicle state assembled from telemetry, validated.
+//!
+//! Convention inside the companion: the wire's own, local NED (x north, y east, z down) and body
+//! FRD, quaternions rotating FRD into NED. No conversion is needed at the link, so there is none.
+//! Samples that are non-finite, not newer than the last one, or older than `max_age_s` when used
+//! are rejected and counted.
+
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+type V3 = Vector3<f64>;
+
+/// What the controller sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Vehicle clock of the attitude sample (s since its boot).
+    pub t: f64,
+    /// Position (NED, m) extrapolated to `t`.
+    pub position: V3,
+    /// Velocity (NED, m/s).
+    pub velocity: V3,
+    /// Attitude (FRD body -> NED).
+    pub attitude: UnitQuaternion<f64>,
+    /// Body rates (FRD, rad/s).
+    pub body_rates: V3,
+}
+
+/// Why a sample was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Rejection {
+    NonFinite,
+    OutOfOrder,
+    NotUnitQuaternion,
+}
+
+/// Counts of rejected samples, by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RejectionCounts {
+    pub non_finite: u64,
+    pub out_of_order: u64,
+    pub not_unit_quaternion: u64,
+    pub stale: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Stamped<T> {
+    /// Vehicle time (s).
+    t: f64,
+    /// Local monotonic arrival time (s).
+    arrived: f64,
+    value: T,
+}
+
+/// Builds [`VehicleState`] from ATTITUDE_QUATERNION / ATTITUDE / LOCAL_POSITION_NED / ODOMETRY.
+#[derive(Debug, Clone)]
+pub struct StateAssembler {
+    /// A sample older than this (local clock) is stale.
+    pub max_age_s: f64,
+    attitude: Option<Stamped<(UnitQuaternion<f64>, V3)>>,
+    position: Option<Stamped<(V3, V3)>>,
+    pub rejected: RejectionCounts,
+}
+
+fn finite(xs: &[f32]) -> bool {
+    xs.iter().all(|x| x.is_finite())
+}
+
+fn v3(x: f32, y: f32, z: f32) -> V3 {
+    V3::new(f64::from(x), f64::from(y), f64::from(z))
+}
+
+impl StateAssembler {
+    pub fn new(max_age_s: f64) -> Self {
+        StateAssembler {
+            max_age_s,
+            attitude: None,
+            position: None,
+            rejected: RejectionCounts::default(),
+        }
+    }
+
+    fn count(&mut self, r: Rejection) -> Result<(), Rejection> {
+        match r {
+            Rejection::NonFinite => self.rejected.non_finite += 1,
+            Rejection::OutOfOrder => self.rejected.out_of_order += 1,
+            Rejection::NotUnitQuaternion => self.rejected.not_unit_quaternion += 1,
+        }
+        Err(r)
+    }
+
+    /// ATTITUDE_QUATERNION: q = (w, x, y, z), rates FRD.
+    pub fn on_attitude_quaternion(
+        &mut self,
+        time_boot_ms: u32,
+        q: [f32; 4],
+        rates: [f32; 3],
+        now: f64,
+    ) -> Result<(), Rejection> {
+        if !finite(&q) || !finite(&rates) {
+            return self.count(Rejection::NonFinite);
+        }
+        let q = Quaternion::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
+        if (q.norm() - 1.0).abs() > 1e-2 {
+            return self.count(Rejection::NotUnitQuaternion);
+        }
+        self.set_attitude(
+            time_boot_ms,
+            UnitQuaternion::from_quaternion(q),
+            v3(rates[0], rates[1], rates[2]),
+            now,
+        )
+    }
+
+    /// ATTITUDE: roll, pitch, yaw (rad), rates FRD; used when no quaternion stream is available.
+    pub fn on_attitude_euler(
+        &mut self,
+        time_boot_ms: u32,
+        rpy: [f32; 3],
+        rates: [f32; 3],
+        now: f64,
+    ) -> Result<(), Rejection> {
+        if !finite(&rpy) || !finite(&rates) {
+            return self.count(Rejection::NonFinite);
+        }
+        let q = UnitQuaternion::from_euler_angles(f64::from(rpy[0]), f64::from(rpy[1]), f64::from(rpy[2]));
+        self.set_attitude(time_boot_ms, q, v3(rates[0], rates[1], rates[2]), now)
+    }
+
+    fn set_attitude(
+        &mut self,
+        time_boot_ms: u32,
+        q: UnitQuaternion<f64>,
+        rates: V3,
+        now: f64,
+    ) -> Result<(), Rejection> {
+        let t = f64::from(time_boot_ms) * 1e-3;
+        if self.attitude.is_some_and(|a| t <= a.t) {
+            return self.count(Rejection::OutOfOrder);
+        }
+        self.attitude = Some(Stamped {
+            t,
+            arrived: now,
+            value: (q, rates),
+        });
+        Ok(())
+    }
+
+    /// LOCAL_POSITION_NED: position (m) and velocity (m/s), local NED.
+    pub fn on_local_position(
+        &mut self,
+        time_boot_ms: u32,
+        p: [f32; 3],
+        v: [f32; 3],
+        now: f64,
+    ) -> Result<(), Rejection> {
+        if !finite(&p) || !finite(&v) {
+            return self.count(Rejection::NonFinite);
+        }
+        let t = f64::from(time_boot_ms) * 1e-3;
+        if self.position.is_some_and(|s| t <= s.t) {
+            return self.count(Rejection::OutOfOrder);
+        }
+        self.position = Some(Stamped {
+            t,
+            arrived: now,
+            value: (v3(p[0], p[1], p[2]), v3(v[0], v[1], v[2])),
+        });
+        Ok(())
+    }
+
+    /// ODOMETRY in MAV_FRAME_LOCAL_NED with body-frame (FRD) velocity, as PX4 publishes it.
+    pub fn on_odometry(
+        &mut self,
+        time_usec: u64,
+        p: [f32; 3],
+        q: [f32; 4],
+        v_body: [f32; 3],
+        now: f64,
+    ) -> Result<(), Rejection> {
+        if !finite(&p) || !finite(&q) || !finite(&v_body) {
+            return self.count(Rejection::NonFinite);
+        }
+        let qq = Quaternion::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
+        if (qq.norm() - 1.0).abs() > 1e-2 {
+            return self.count(Rejection::NotUnitQuaternion);
+        }
+        let v = UnitQuaternion::from_quaternion(qq) * v3(v_body[0], v_body[1], v_body[2]);
+        let ms = (time_usec / 1000).min(u64::from(u32::MAX)) as u32;
+        self.on_local_position(ms, p, [v.x as f32, v.y as f32, v.z as f32], now)
+    }
+
+    /// True when both attitude and position are present and fresh at local time `now`.
+    pub fn fresh(&self, now: f64) -> bool {
+        matches!((self.attitude, self.position), (Some(a), Some(p)) if now - a.arrived <= self.max_age_s && now - p.arrived <= self.max_age_s)
+    }
+
+    /// The state at the latest attitude sample, position extrapolated to it; None (counted as stale
+    /// when samples exist) if anything is missing or too old.
+    pub fn current(&mut self, now: f64) -> Option<VehicleState> {
+        let (a, p) = (self.attitude?, self.position?);
+        if !self.fresh(now) {
+            self.rejected.stale += 1;
+            return None;
+        }
+        let dt = (a.t - p.t).clamp(-0.1, 0.1);
+        let (pos, vel) = p.value;
+        Some(VehicleState {
+            t: a.t,
+            position: pos + vel * dt,
+            velocity: vel,
+            attitude: a.value.0,
+            body_rates: a.value.1,
+        })
+    }
+
+    /// Forget everything (after a reconnect the vehicle clock may have restarted).
+    pub fn reset(&mut self) {
+        self.attitude = None;
+        self.position = None;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn assembles_and_rejects() {
+        let mut s = StateAssembler::new(0.3);
+        assert!(s.current(0.0).is_none());
+        s.on_local_position(1000, [1.0, 2.0, -3.0], [1.0, 0.0, 0.0], 0.0)
+            .unwrap();
+        s.on_attitude_quaternion(1010, [1.0, 0.0, 0.0, 0.0], [0.0; 3], 0.01)
+            .unwrap();
+        let st = s.current(0.02).unwrap();
+        assert!((st.position - V3::new(1.01, 2.0, -3.0)).norm() < 1e-6);
+        assert_eq!(
+            s.on_attitude_quaternion(1005, [1.0, 0.0, 0.0, 0.0], [0.0; 3], 0.03),
+            Err(Rejection::OutOfOrder)
+        );
+        assert_eq!(
+            s.on_local_position(1020, [f32::NAN, 0.0, 0.0], [0.0; 3], 0.03),
+            Err(Rejection::NonFinite)
+        );
+        assert_eq!(
+            s.on_attitude_quaternion(1030, [0.5, 0.0, 0.0, 0.0], [0.0; 3], 0.03),
+            Err(Rejection::NotUnitQuaternion)
+        );
+        assert!(s.current(0.5).is_none(), "stale after 0.3 s");
+        assert_eq!(
+            s.rejected,
+            RejectionCounts {
+                non_finite: 1,
+                out_of_order: 1,
+                not_unit_quaternion: 1,
+                stale: 1
+            }
+        );
+    }
+}
