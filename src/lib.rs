@@ -7,7 +7,13 @@
 //!
 //! Frames: the companion works in the wire's own convention, local NED and body FRD.
 
+pub mod command;
+pub mod companion;
+pub mod config;
 pub mod control;
+pub mod demo;
+pub mod engage;
+pub mod link;
 pub mod mission;
 pub mod state;
 pub mod trajectory;

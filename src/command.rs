@@ -1,0 +1,78 @@
+//! Commands to the autopilot as MAVLink messages. SET_ATTITUDE_TARGET carries q = (w, x, y, z)
+//! of the FRD body in local NED (w >= 0) with type_mask 7 (attitude + thrust, rates ignored), and
+//! the normalised thrust `u = hover_throttle * T / (m g)` clamped to 0..1.
+
+use crate::control::{AttitudeThrust, normalised_thrust};
+use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage};
+
+/// Attitude + thrust setpoint.
+pub fn attitude_target(
+    target: (u8, u8),
+    time_boot_ms: u32,
+    cmd: &AttitudeThrust,
+    mass_kg: f64,
+    hover_throttle: f64,
+) -> MavMessage {
+    let q = cmd.attitude;
+    let s = if q.w < 0.0 { -1.0 } else { 1.0 };
+    MavMessage::SET_ATTITUDE_TARGET(apm::SET_ATTITUDE_TARGET_DATA {
+        time_boot_ms,
+        q: [(s * q.w) as f32, (s * q.i) as f32, (s * q.j) as f32, (s * q.k) as f32],
+        body_roll_rate: 0.0,
+        body_pitch_rate: 0.0,
+        body_yaw_rate: 0.0,
+        thrust: normalised_thrust(cmd.thrust_n, mass_kg, hover_throttle) as f32,
+        target_system: target.0,
+        target_component: target.1,
+        type_mask: apm::AttitudeTargetTypemask::from_bits_truncate(7),
+        thrust_body: [0.0; 3],
+    })
+}
+
+/// COMMAND_LONG with up to seven parameters.
+pub fn command_long(target: (u8, u8), command: MavCmd, p: [f32; 7]) -> MavMessage {
+    MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: target.0,
+        target_component: target.1,
+        confirmation: 0,
+    })
+}
+
+/// MAV_CMD_SET_MESSAGE_INTERVAL for a message id at `hz`.
+pub fn message_interval(target: (u8, u8), message_id: u32, hz: f64) -> MavMessage {
+    command_long(
+        target,
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        [message_id as f32, (1e6 / hz) as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+    )
+}
+
+/// PARAM_REQUEST_READ by name.
+pub fn param_read(target: (u8, u8), name: &str) -> MavMessage {
+    MavMessage::PARAM_REQUEST_READ(apm::PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: target.0,
+        target_component: target.1,
+        param_id: name.into(),
+    })
+}
+
+/// The companion's HEARTBEAT: an onboard controller, no autopilot of its own.
+pub fn heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: apm::MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: apm::MavModeFlag::empty(),
+        system_status: apm::MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}

@@ -1,0 +1,105 @@
+//! The companion's configuration (`config/companion.toml`): its own model of the vehicle, link
+//! settings, controller gains. Every field carries its unit in its name.
+
+use crate::control::ControlGains;
+use serde::Deserialize;
+use std::path::Path;
+use wind_sitl::config_file::{ConfigError, check_range, parse_toml};
+
+/// The companion's belief about the vehicle (not the simulator's truth).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleModel {
+    pub mass_kg: f64,
+    /// Normalised thrust that holds a hover; when absent it is read from the autopilot
+    /// (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER).
+    pub hover_throttle: Option<f64>,
+}
+
+/// Link and state settings.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSettings {
+    /// MAVLink system id of the autopilot to command.
+    pub target_system: u8,
+    /// Component id of the autopilot.
+    pub target_component: u8,
+    /// Our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
+    pub component_id: u8,
+    /// A state sample older than this is stale (s).
+    pub state_max_age_s: f64,
+    /// Requested ATTITUDE_QUATERNION rate (Hz).
+    pub attitude_rate_hz: f64,
+    /// Requested LOCAL_POSITION_NED rate (Hz).
+    pub position_rate_hz: f64,
+    /// No HEARTBEAT from the autopilot for this long means the link is lost (s).
+    pub heartbeat_timeout_s: f64,
+}
+
+/// The whole file.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CompanionConfig {
+    pub vehicle: VehicleModel,
+    pub link: LinkSettings,
+    pub control: ControlGains,
+}
+
+const DEFAULT_CONFIG: &str = include_str!("../config/companion.toml");
+
+impl CompanionConfig {
+    /// The bundled configuration (1.5 kg vehicle).
+    pub fn bundled() -> Self {
+        Self::from_toml("config/companion.toml", DEFAULT_CONFIG).expect("bundled config is valid")
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
+            file: file.clone(),
+            msg: e.to_string(),
+        })?;
+        Self::from_toml(&file, &text)
+    }
+
+    pub fn from_toml(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let c: CompanionConfig = parse_toml(file, text)?;
+        check_range(file, "vehicle.mass_kg", &[c.vehicle.mass_kg], 0.01, 1000.0)?;
+        if let Some(h) = c.vehicle.hover_throttle {
+            check_range(file, "vehicle.hover_throttle", &[h], 0.05, 0.95)?;
+        }
+        check_range(file, "link.state_max_age_s", &[c.link.state_max_age_s], 0.01, 10.0)?;
+        check_range(file, "link.attitude_rate_hz", &[c.link.attitude_rate_hz], 10.0, 1000.0)?;
+        check_range(file, "link.position_rate_hz", &[c.link.position_rate_hz], 10.0, 1000.0)?;
+        check_range(
+            file,
+            "link.heartbeat_timeout_s",
+            &[c.link.heartbeat_timeout_s],
+            0.5,
+            60.0,
+        )?;
+        let g = &c.control;
+        check_range(file, "control.kp_pos_per_s", &g.kp_pos_per_s, 0.0, 50.0)?;
+        check_range(file, "control.kp_vel_per_s", &g.kp_vel_per_s, 0.0, 50.0)?;
+        check_range(file, "control.ki_vel_per_s2", &g.ki_vel_per_s2, 0.0, 50.0)?;
+        check_range(file, "control.kd_vel", &g.kd_vel, 0.0, 10.0)?;
+        check_range(file, "control.tilt_max_deg", &[g.tilt_max_deg], 1.0, 80.0)?;
+        check_range(file, "control.thrust_max_weights", &[g.thrust_max_weights], 1.05, 10.0)?;
+        check_range(file, "control.integral_max_m_s2", &[g.integral_max_m_s2], 0.0, 20.0)?;
+        Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bundled_loads_and_bad_gain_is_named() {
+        let c = CompanionConfig::bundled();
+        assert_eq!(c.vehicle.mass_kg, 1.5);
+        let text = DEFAULT_CONFIG.replace("tilt_max_deg = 35.0", "tilt_max_deg = 95.0");
+        let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
+        assert!(e.contains("control.tilt_max_deg") && !e.contains('\n'), "{e}");
+    }
+}

@@ -1,0 +1,93 @@
+//! The embedded default: the bundled simulator in-process, the companion flying the default
+//! mission against it over real loopback UDP, faster than real time.
+
+use crate::companion::{self, Flight, FlyOptions};
+use crate::config::CompanionConfig;
+use crate::engage::AutopilotKind;
+use crate::mission::Mission;
+use std::net::UdpSocket;
+use std::path::PathBuf;
+use tokio::sync::watch;
+use wind_sitl::autopilot::Personality;
+use wind_sitl::link::LinkSpec;
+use wind_sitl::server::{self, RunSummary, ServerConfig};
+use wind_sitl::vehicle::{SimConfig, SimVehicle};
+use wind_sitl::wind::parse_wind_spec;
+
+/// How to run a simulated flight.
+#[derive(Debug, Clone)]
+pub struct SimFlight {
+    pub autopilot: AutopilotKind,
+    /// Wind spec as `wind-sitl --wind` takes it.
+    pub wind: String,
+    pub seed: u64,
+    /// Simulated seconds per wall second.
+    pub speed: f64,
+    pub mission: Mission,
+    pub config: CompanionConfig,
+    /// Record the simulator's tlog here.
+    pub record: Option<PathBuf>,
+}
+
+impl SimFlight {
+    pub fn new(autopilot: AutopilotKind, wind: &str) -> Self {
+        SimFlight {
+            autopilot,
+            wind: wind.to_string(),
+            seed: 1,
+            speed: 10.0,
+            mission: Mission::default_mission(),
+            config: CompanionConfig::bundled(),
+            record: None,
+        }
+    }
+}
+
+fn free_udp_port() -> std::io::Result<u16> {
+    Ok(UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
+}
+
+/// Fly once against the bundled simulator; returns the companion's flight and the simulator's summary.
+pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String> {
+    let personality = match f.autopilot {
+        AutopilotKind::Px4 => Personality::Px4,
+        AutopilotKind::ArduPilot => Personality::ArduPilot,
+    };
+    let mut cfg = SimConfig::new(personality);
+    cfg.wind = parse_wind_spec(&f.wind, f.seed).map_err(|e| e.to_string())?;
+    cfg.seed = f.seed;
+    let mut vehicle = SimVehicle::new(cfg);
+    if f.autopilot == AutopilotKind::ArduPilot {
+        // The simulated ArduPilot is set up as a real one must be for thrust control.
+        vehicle
+            .autopilot
+            .params
+            .set("GUID_OPTIONS", 8.0)
+            .map_err(|e| e.to_string())?;
+    }
+    let port = free_udp_port().map_err(|e| e.to_string())?;
+    let addr = format!("127.0.0.1:{port}");
+    let sitl = server::start(
+        vehicle,
+        ServerConfig {
+            links: vec![LinkSpec::UdpOut(addr.parse().expect("loopback address"))],
+            speed: f.speed,
+            record: f.record.clone(),
+            duration_s: None,
+            send_v1: false,
+        },
+    )
+    .await
+    .map_err(|e| e.to_string())?;
+    let opts = FlyOptions {
+        connect: format!("udpin:{addr}"),
+        autopilot: None,
+        config: f.config.clone(),
+        mission: f.mission.clone(),
+        arm: true,
+    };
+    let (_stop_tx, stop_rx) = watch::channel(false);
+    let flight = companion::fly(opts, stop_rx).await;
+    let sim = sitl.stop().await;
+    Ok((flight?, sim))
+}

@@ -1,0 +1,381 @@
+//! The engagement state machine: from "nothing heard yet" to "landed and disarmed".
+//!
+//! wait for heartbeat -> request streams -> wait for local position -> read parameters ->
+//! stream hold-position setpoints (> 1 s) -> switch mode (PX4 OFFBOARD, ArduPilot GUIDED_NOGPS)
+//! -> arm -> motor spool-up -> mission -> land -> disarm.
+//! Stale state or link loss after engagement aborts at once: the companion stops commanding and
+//! the autopilot's own failsafe takes over. Pure: the runtime feeds it observations, it answers
+//! with actions; time is the vehicle's clock.
+
+use mavlink::dialects::ardupilotmega::MavCmd;
+
+/// The autopilot on the other end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum AutopilotKind {
+    Px4,
+    ArduPilot,
+}
+
+/// PX4 custom_mode of OFFBOARD; ArduPilot Copter GUIDED_NOGPS.
+pub const PX4_OFFBOARD: u32 = 6 << 16;
+pub const APM_GUIDED_NOGPS: u32 = 20;
+/// GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust (not a climb rate).
+pub const GUID_OPTIONS_THRUST: u32 = 8;
+
+/// Where the engagement is.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Phase {
+    WaitHeartbeat,
+    WaitPosition,
+    ReadParams,
+    Prestream,
+    SwitchMode,
+    Arm,
+    SpoolUp,
+    Mission,
+    Land,
+    Idle,
+    Disarm,
+    Done,
+    Aborted(String),
+}
+
+/// What the control loop should stream now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Streaming {
+    /// Nothing: before engagement, after an abort, when done.
+    Nothing,
+    /// Hold the position where engagement began.
+    HoldStart,
+    /// Follow the mission reference.
+    Mission,
+    /// Follow the landing descent.
+    Land,
+    /// Zero thrust on the ground before disarming.
+    ZeroThrust,
+}
+
+/// What the runtime knows at an instant.
+#[derive(Debug, Clone, Default)]
+pub struct Observed {
+    /// Vehicle clock (s).
+    pub now: f64,
+    pub autopilot: Option<AutopilotKind>,
+    pub armed: bool,
+    pub custom_mode: u32,
+    /// Attitude and position fresh (judged on the local clock).
+    pub state_fresh: bool,
+    /// Autopilot heartbeat recent (local clock).
+    pub link_alive: bool,
+    /// EXTENDED_SYS_STATE says on the ground.
+    pub on_ground: Option<bool>,
+    pub hover_throttle: Option<f64>,
+    pub guid_options: Option<f64>,
+    /// The mission reference has reached its end.
+    pub mission_done: bool,
+}
+
+/// Something for the runtime to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    RequestStreams,
+    ReadParam(&'static str),
+    Command(MavCmd, [f32; 7]),
+    /// Start the mission reference now (from the current hold point).
+    StartMission,
+    /// Start the landing descent now.
+    StartLanding,
+    Say(String),
+}
+
+/// The state machine.
+#[derive(Debug, Clone)]
+pub struct Engagement {
+    pub phase: Phase,
+    since: f64,
+    last_try: f64,
+    tries: u32,
+    /// Arm the vehicle ourselves.
+    pub arm: bool,
+    /// Whether the hover throttle must come from the autopilot.
+    pub need_hover_param: bool,
+    landed_since: Option<f64>,
+}
+
+const RETRY_S: f64 = 1.0;
+const MAX_TRIES: u32 = 6;
+
+impl Engagement {
+    pub fn new(arm: bool, need_hover_param: bool) -> Self {
+        Engagement {
+            phase: Phase::WaitHeartbeat,
+            since: 0.0,
+            last_try: f64::NEG_INFINITY,
+            tries: 0,
+            arm,
+            need_hover_param,
+            landed_since: None,
+        }
+    }
+
+    fn go(&mut self, phase: Phase, now: f64) {
+        self.phase = phase;
+        self.since = now;
+        self.last_try = f64::NEG_INFINITY;
+        self.tries = 0;
+    }
+
+    /// What to stream in the current phase.
+    pub fn streaming(&self) -> Streaming {
+        match self.phase {
+            Phase::Prestream | Phase::SwitchMode | Phase::Arm | Phase::SpoolUp => Streaming::HoldStart,
+            Phase::Mission => Streaming::Mission,
+            Phase::Land => Streaming::Land,
+            Phase::Idle | Phase::Disarm => Streaming::ZeroThrust,
+            _ => Streaming::Nothing,
+        }
+    }
+
+    /// True once the companion has taken control (a fault from here on is a failsafe).
+    pub fn engaged(&self) -> bool {
+        matches!(
+            self.phase,
+            Phase::SwitchMode
+                | Phase::Arm
+                | Phase::SpoolUp
+                | Phase::Mission
+                | Phase::Land
+                | Phase::Idle
+                | Phase::Disarm
+        )
+    }
+
+    fn retry(&mut self, now: f64) -> Option<bool> {
+        if now - self.last_try < RETRY_S {
+            return None;
+        }
+        self.last_try = now;
+        self.tries += 1;
+        Some(self.tries <= MAX_TRIES)
+    }
+
+    fn abort(&mut self, now: f64, why: String) -> Vec<Action> {
+        self.go(Phase::Aborted(why.clone()), now);
+        vec![Action::Say(why)]
+    }
+
+    /// Advance with what is known now.
+    pub fn tick(&mut self, o: &Observed) -> Vec<Action> {
+        let now = o.now;
+        if self.engaged() && !o.link_alive {
+            return self.abort(
+                now,
+                "link lost: stopped commanding, the autopilot's failsafe has control".into(),
+            );
+        }
+        if self.engaged() && !o.state_fresh {
+            return self.abort(
+                now,
+                "state stale: stopped commanding, the autopilot's failsafe has control".into(),
+            );
+        }
+        let mut out = Vec::new();
+        match self.phase.clone() {
+            Phase::WaitHeartbeat => {
+                if let Some(kind) = o.autopilot {
+                    out.push(Action::Say(format!("autopilot {kind:?} found; requesting streams")));
+                    out.push(Action::RequestStreams);
+                    self.go(Phase::WaitPosition, now);
+                }
+            }
+            Phase::WaitPosition => {
+                if o.state_fresh {
+                    self.go(Phase::ReadParams, now);
+                } else if self.retry(now).is_some() && self.tries % 5 == 0 {
+                    out.push(Action::Say(
+                        "waiting for the autopilot's local position (estimator origin)".into(),
+                    ));
+                    out.push(Action::RequestStreams);
+                }
+            }
+            Phase::ReadParams => {
+                let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
+                let hover_ok = !self.need_hover_param || o.hover_throttle.is_some();
+                let guid_ok = kind == AutopilotKind::Px4 || o.guid_options.is_some();
+                if hover_ok && guid_ok {
+                    if let Some(g) = o.guid_options.filter(|_| kind == AutopilotKind::ArduPilot) {
+                        if (g as u32) & GUID_OPTIONS_THRUST == 0 {
+                            return self.abort(
+                                now,
+                                format!("GUID_OPTIONS = {g} lacks bit 3 (8): thrust would be read as climb rate; set GUID_OPTIONS to include 8"),
+                            );
+                        }
+                    }
+                    self.go(Phase::Prestream, now);
+                } else {
+                    match self.retry(now) {
+                        Some(true) => {
+                            if !hover_ok {
+                                out.push(Action::ReadParam(if kind == AutopilotKind::Px4 {
+                                    "MPC_THR_HOVER"
+                                } else {
+                                    "MOT_THST_HOVER"
+                                }));
+                            }
+                            if !guid_ok {
+                                out.push(Action::ReadParam("GUID_OPTIONS"));
+                            }
+                        }
+                        Some(false) => return self.abort(now, "the autopilot did not answer parameter reads".into()),
+                        None => {}
+                    }
+                }
+            }
+            Phase::Prestream => {
+                // PX4 accepts OFFBOARD only after more than 1 s of setpoints.
+                if now - self.since > 1.5 {
+                    self.go(Phase::SwitchMode, now);
+                }
+            }
+            Phase::SwitchMode => {
+                let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
+                let (want, cmd) = match kind {
+                    AutopilotKind::Px4 => (PX4_OFFBOARD, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                    AutopilotKind::ArduPilot => (APM_GUIDED_NOGPS, [1.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+                };
+                if o.custom_mode == want {
+                    self.go(if o.armed { Phase::SpoolUp } else { Phase::Arm }, now);
+                } else {
+                    match self.retry(now) {
+                        Some(true) => out.push(Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, cmd)),
+                        Some(false) => return self.abort(now, "the autopilot refused the offboard/guided mode".into()),
+                        None => {}
+                    }
+                }
+            }
+            Phase::Arm => {
+                if o.armed {
+                    self.go(Phase::SpoolUp, now);
+                } else if !self.arm {
+                    if self.retry(now).is_some() && self.tries % 5 == 1 {
+                        out.push(Action::Say(
+                            "waiting for the vehicle to be armed (run with --arm to arm it)".into(),
+                        ));
+                    }
+                } else {
+                    match self.retry(now) {
+                        Some(true) => out.push(Action::Command(
+                            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                        )),
+                        Some(false) => return self.abort(now, "the autopilot refused to arm".into()),
+                        None => {}
+                    }
+                }
+            }
+            Phase::SpoolUp => {
+                // ArduPilot ignores thrust for about 2 s after arming while the motors spool up.
+                let wait = if o.autopilot == Some(AutopilotKind::ArduPilot) {
+                    2.5
+                } else {
+                    0.5
+                };
+                if now - self.since >= wait {
+                    out.push(Action::StartMission);
+                    self.go(Phase::Mission, now);
+                }
+            }
+            Phase::Mission => {
+                if o.mission_done {
+                    out.push(Action::StartLanding);
+                    self.go(Phase::Land, now);
+                }
+            }
+            Phase::Land => {
+                if o.on_ground == Some(true) {
+                    let since = *self.landed_since.get_or_insert(now);
+                    if now - since >= 0.5 {
+                        self.go(Phase::Idle, now);
+                    }
+                } else {
+                    self.landed_since = None;
+                }
+            }
+            Phase::Idle => {
+                if !o.armed {
+                    self.go(Phase::Done, now);
+                } else if now - self.since >= 1.0 {
+                    self.go(Phase::Disarm, now);
+                }
+            }
+            Phase::Disarm => {
+                if !o.armed {
+                    self.go(Phase::Done, now);
+                } else {
+                    match self.retry(now) {
+                        Some(true) => out.push(Action::Command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])),
+                        Some(false) => return self.abort(now, "the autopilot refused to disarm".into()),
+                        None => {}
+                    }
+                }
+            }
+            Phase::Done | Phase::Aborted(_) => {}
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn walks_through_a_px4_engagement_and_aborts_on_stale_state() {
+        let mut e = Engagement::new(true, true);
+        let mut o = Observed {
+            autopilot: Some(AutopilotKind::Px4),
+            link_alive: true,
+            ..Default::default()
+        };
+        assert!(e.tick(&o).contains(&Action::RequestStreams));
+        o.state_fresh = true;
+        e.tick(&o);
+        assert_eq!(e.phase, Phase::ReadParams);
+        assert!(e.tick(&o).contains(&Action::ReadParam("MPC_THR_HOVER")));
+        o.hover_throttle = Some(0.5);
+        e.tick(&o);
+        assert_eq!(e.streaming(), Streaming::HoldStart);
+        o.now = 1.6;
+        e.tick(&o);
+        assert!(matches!(
+            e.tick(&o)[..],
+            [Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, _)]
+        ));
+        o.custom_mode = PX4_OFFBOARD;
+        e.tick(&o);
+        assert_eq!(e.phase, Phase::Arm);
+        o.state_fresh = false;
+        e.tick(&o);
+        assert!(matches!(e.phase, Phase::Aborted(_)));
+        assert_eq!(e.streaming(), Streaming::Nothing);
+    }
+
+    #[test]
+    fn refuses_ardupilot_without_thrust_bit() {
+        let mut e = Engagement::new(true, false);
+        let o = Observed {
+            autopilot: Some(AutopilotKind::ArduPilot),
+            link_alive: true,
+            state_fresh: true,
+            guid_options: Some(0.0),
+            ..Default::default()
+        };
+        for _ in 0..4 {
+            e.tick(&o);
+        }
+        match &e.phase {
+            Phase::Aborted(why) => assert!(why.contains("GUID_OPTIONS"), "{why}"),
+            p => panic!("{p:?}"),
+        }
+    }
+}

@@ -1,0 +1,173 @@
+//! The MAVLink link to the autopilot: `mavlink` 0.21 async connections, MAVLink 1 and 2 accepted,
+//! 2 sent, automatic reconnection with backoff when a serial port or TCP peer goes away.
+//! Received messages arrive on a channel stamped with their local arrival time; sends never block
+//! the caller (a full queue drops the message and counts it).
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{AsyncMavConnection, MavHeader, MavlinkVersion};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+
+type Conn = mavlink::AsyncConnection<MavMessage>;
+
+/// What the link reports.
+#[derive(Debug)]
+pub enum LinkEvent {
+    Message(MavHeader, MavMessage, Instant),
+    /// The connection was re-opened after an error.
+    Reconnected,
+    /// The connection failed; the link is retrying.
+    Lost(String),
+}
+
+/// A link: send with [`Link::send`], receive from `events`.
+pub struct Link {
+    out: mpsc::Sender<MavMessage>,
+    pub events: mpsc::Receiver<LinkEvent>,
+    pub dropped: Arc<std::sync::atomic::AtomicU64>,
+}
+
+/// A `--connect` URL that cannot be used.
+#[derive(Debug, thiserror::Error)]
+#[error("--connect `{url}`: {msg}")]
+pub struct ConnectError {
+    pub url: String,
+    pub msg: String,
+}
+
+/// Check a URL: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, tcpin:HOST:PORT, serial:PATH:BAUD.
+pub fn check_url(url: &str) -> Result<(), ConnectError> {
+    let err = |m: &str| ConnectError {
+        url: url.to_string(),
+        msg: m.to_string(),
+    };
+    let (kind, rest) = url
+        .split_once(':')
+        .ok_or_else(|| err("expected KIND:ADDRESS (udpin, udpout, tcpout, tcpin, serial)"))?;
+    match kind {
+        "udpin" | "udpout" | "tcpout" | "tcpin" => {
+            let (host, port) = rest.rsplit_once(':').ok_or_else(|| err("expected HOST:PORT"))?;
+            if host.is_empty() || port.parse::<u16>().is_err() {
+                return Err(err("expected HOST:PORT with a port 0..65535"));
+            }
+            Ok(())
+        }
+        "serial" => {
+            let (path, baud) = rest.rsplit_once(':').ok_or_else(|| err("expected serial:PATH:BAUD"))?;
+            if path.is_empty() || baud.parse::<u32>().map_or(true, |b| b == 0) {
+                return Err(err("expected serial:PATH:BAUD with a whole-number baud rate"));
+            }
+            Ok(())
+        }
+        _ => Err(err("unknown kind (udpin, udpout, tcpout, tcpin, serial)")),
+    }
+}
+
+async fn connect(url: &str) -> std::io::Result<Conn> {
+    let mut c = mavlink::connect_async::<MavMessage>(url).await?;
+    c.set_allow_recv_any_version(true);
+    c.set_protocol_version(MavlinkVersion::V2);
+    Ok(c)
+}
+
+/// Open the link (the first connection must succeed) and start its tasks.
+pub async fn open(url: &str, header: MavHeader) -> Result<Link, ConnectError> {
+    check_url(url)?;
+    let first = connect(url).await.map_err(|e| ConnectError {
+        url: url.to_string(),
+        msg: e.to_string(),
+    })?;
+    let (out_tx, mut out_rx) = mpsc::channel::<MavMessage>(256);
+    let (ev_tx, ev_rx) = mpsc::channel::<LinkEvent>(4096);
+    let url = url.to_string();
+    let dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    tokio::spawn(async move {
+        let mut conn = Arc::new(first);
+        loop {
+            let reader = {
+                let conn = conn.clone();
+                let ev = ev_tx.clone();
+                tokio::spawn(async move {
+                    loop {
+                        match conn.recv().await {
+                            Ok((h, m)) => {
+                                if ev.send(LinkEvent::Message(h, m, Instant::now())).await.is_err() {
+                                    return String::from("closed");
+                                }
+                            }
+                            Err(mavlink::error::MessageReadError::Io(e)) => return e.to_string(),
+                            Err(_) => {} // undecodable frame: skip
+                        }
+                    }
+                })
+            };
+            let mut reader = reader;
+            let why = loop {
+                tokio::select! {
+                    m = out_rx.recv() => match m {
+                        Some(m) => { let _ = conn.send(&header, &m).await; }
+                        None => { reader.abort(); return; }
+                    },
+                    r = &mut reader => break r.unwrap_or_else(|e| e.to_string()),
+                }
+            };
+            if ev_tx.send(LinkEvent::Lost(why)).await.is_err() {
+                return;
+            }
+            let mut backoff = Duration::from_millis(100);
+            conn = loop {
+                tokio::time::sleep(backoff).await;
+                // Drop what was queued while down: stale commands must not reach the vehicle later.
+                while out_rx.try_recv().is_ok() {}
+                if let Ok(c) = connect(&url).await {
+                    break Arc::new(c);
+                }
+                backoff = (backoff * 2).min(Duration::from_secs(2));
+            };
+            let _ = ev_tx.send(LinkEvent::Reconnected).await;
+        }
+    });
+    Ok(Link {
+        out: out_tx,
+        events: ev_rx,
+        dropped,
+    })
+}
+
+impl Link {
+    /// Queue a message; never waits. A full queue drops it (counted).
+    pub fn send(&self, msg: MavMessage) {
+        if self.out.try_send(msg).is_err() {
+            self.dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn urls_are_checked() {
+        for ok in [
+            "udpin:0.0.0.0:14540",
+            "udpout:127.0.0.1:14550",
+            "tcpout:127.0.0.1:5760",
+            "serial:/dev/ttyACM0:921600",
+        ] {
+            check_url(ok).unwrap();
+        }
+        for bad in [
+            "udpin:14540",
+            "radio:1:2",
+            "serial:/dev/ttyACM0",
+            "udpout:127.0.0.1:99999",
+        ] {
+            assert!(
+                check_url(bad).unwrap_err().to_string().starts_with("--connect"),
+                "{bad}"
+            );
+        }
+    }
+}

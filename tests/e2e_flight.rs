@@ -1,0 +1,48 @@
+//! End-to-end: the companion flies the default mission against the simulator over loopback UDP.
+
+use wind_driver::demo::{SimFlight, fly_simulated};
+use wind_driver::engage::AutopilotKind;
+
+fn run(f: SimFlight) -> wind_driver::companion::FlightSummary {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let (flight, sim) = rt.block_on(fly_simulated(&f)).unwrap();
+    let s = flight.summary;
+    println!(
+        "{:?} wind {}: {}",
+        f.autopilot,
+        f.wind,
+        serde_json::to_string(&s).unwrap()
+    );
+    assert!(sim.crash.is_none(), "{sim:?}");
+    assert!(s.completed, "{s:?}");
+    assert!(s.tracking_samples > 1000, "{s:?}");
+    s
+}
+
+#[test]
+fn px4_still_air_tracks_within_5_cm() {
+    let s = run(SimFlight::new(AutopilotKind::Px4, "calm"));
+    assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
+}
+
+#[test]
+fn px4_in_5_m_s_wind_tracks_within_15_cm() {
+    let s = run(SimFlight::new(AutopilotKind::Px4, "const:0,5,0"));
+    assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
+}
+
+#[test]
+fn ardupilot_still_air_tracks_within_5_cm() {
+    let s = run(SimFlight::new(AutopilotKind::ArduPilot, "calm"));
+    assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
+}
+
+#[test]
+fn ardupilot_in_5_m_s_wind_tracks_within_15_cm() {
+    let s = run(SimFlight::new(AutopilotKind::ArduPilot, "const:5,0,0"));
+    assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
+}
