@@ -177,10 +177,8 @@ impl Runtime {
                 if armed && !self.obs.armed {
                     self.armed_at = Some(self.vehicle_t);
                 }
-                if !armed && self.obs.armed {
-                    if let Some(t) = self.armed_at {
-                        self.summary.flight_time_s = self.vehicle_t - t;
-                    }
+                if let Some(t) = self.armed_at.filter(|_| !armed && self.obs.armed) {
+                    self.summary.flight_time_s = self.vehicle_t - t;
                 }
                 self.obs.armed = armed;
                 self.obs.custom_mode = hb.custom_mode;
@@ -451,10 +449,8 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
             _ => {}
         }
     }
-    if rt.summary.flight_time_s == 0.0 {
-        if let Some(t) = rt.armed_at {
-            rt.summary.flight_time_s = rt.vehicle_t - t;
-        }
+    if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s == 0.0) {
+        rt.summary.flight_time_s = rt.vehicle_t - t;
     }
     let n = rt.errors.len();
     rt.summary.tracking_samples = n;

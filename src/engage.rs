@@ -191,7 +191,7 @@ impl Engagement {
             Phase::WaitPosition => {
                 if o.state_fresh {
                     self.go(Phase::ReadParams, now);
-                } else if self.retry(now).is_some() && self.tries % 5 == 0 {
+                } else if self.retry(now).is_some() && self.tries.is_multiple_of(5) {
                     out.push(Action::Say(
                         "waiting for the autopilot's local position (estimator origin)".into(),
                     ));
@@ -203,13 +203,15 @@ impl Engagement {
                 let hover_ok = !self.need_hover_param || o.hover_throttle.is_some();
                 let guid_ok = kind == AutopilotKind::Px4 || o.guid_options.is_some();
                 if hover_ok && guid_ok {
-                    if let Some(g) = o.guid_options.filter(|_| kind == AutopilotKind::ArduPilot) {
-                        if (g as u32) & GUID_OPTIONS_THRUST == 0 {
-                            return self.abort(
-                                now,
-                                format!("GUID_OPTIONS = {g} lacks bit 3 (8): thrust would be read as climb rate; set GUID_OPTIONS to include 8"),
-                            );
-                        }
+                    let lacks_thrust_bit = |g: &f64| (*g as u32) & GUID_OPTIONS_THRUST == 0;
+                    if let Some(g) = o
+                        .guid_options
+                        .filter(|g| kind == AutopilotKind::ArduPilot && lacks_thrust_bit(g))
+                    {
+                        return self.abort(
+                            now,
+                            format!("GUID_OPTIONS = {g} lacks bit 3 (8): thrust would be read as climb rate; set GUID_OPTIONS to include 8"),
+                        );
                     }
                     self.go(Phase::Prestream, now);
                 } else {

@@ -13,6 +13,7 @@ type Conn = mavlink::AsyncConnection<MavMessage>;
 
 /// What the link reports.
 #[derive(Debug)]
+#[allow(clippy::large_enum_variant)] // messages are the common case; boxing each would cost more
 pub enum LinkEvent {
     Message(MavHeader, MavMessage, Instant),
     /// The connection was re-opened after an error.

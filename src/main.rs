@@ -1,12 +1,248 @@
-//! `wind-driver`: the MAVLink offboard companion. The companion itself (link, controller,
-//! observer, planner) is not built yet; until it is, this binary points at the simulator.
+//! `wind-driver`: fly a PX4 or ArduPilot vehicle over MAVLink (`fly`), or fly the bundled
+//! simulator in-process (`demo`).
 
+use clap::{Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
 use std::process::ExitCode;
+use tokio::sync::watch;
+use wind_driver::companion::{self, Flight, FlightSummary, FlyOptions};
+use wind_driver::config::CompanionConfig;
+use wind_driver::demo::{SimFlight, fly_simulated};
+use wind_driver::engage::AutopilotKind;
+use wind_driver::mission::Mission;
+use wind_driver::plots;
+
+#[derive(Parser)]
+#[command(
+    name = "wind-driver",
+    version,
+    about = "Wind-aware MAVLink offboard companion for quadrotors"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum AutopilotArg {
+    Auto,
+    Px4,
+    Ardupilot,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly a mission on a real (or simulated) autopilot.
+    Fly {
+        /// udpin:HOST:PORT (where PX4 SITL sends), udpout:HOST:PORT, tcpout:HOST:PORT, serial:PATH:BAUD.
+        #[arg(long, default_value = "udpin:0.0.0.0:14540")]
+        connect: String,
+        /// Autopilot type; auto detects it from the HEARTBEAT.
+        #[arg(long, value_enum, default_value = "auto")]
+        autopilot: AutopilotArg,
+        /// Companion configuration (default: the bundled config/companion.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Mission file (default: the bundled config/missions/default.toml).
+        #[arg(long)]
+        mission: Option<PathBuf>,
+        /// Do not arm: wait for the pilot to arm the vehicle.
+        #[arg(long)]
+        no_arm: bool,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Fly the default windy mission against the bundled simulator, in-process, faster than real time.
+    Demo {
+        #[arg(long, value_enum, default_value = "px4")]
+        autopilot: AutopilotArg,
+        /// Wind, as `wind-sitl --wind` takes it (air velocity in local NED, m/s).
+        #[arg(long, default_value = "const:0,5,0")]
+        wind: String,
+        /// Where to write the tlog, CSV and plots.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Simulated seconds per wall second.
+        #[arg(long, default_value_t = 10.0)]
+        speed: f64,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn fail(msg: impl std::fmt::Display, code: u8) -> ExitCode {
+    eprintln!("wind-driver: {msg}");
+    ExitCode::from(code)
+}
+
+fn print_summary(s: &FlightSummary, json: bool, extra: &serde_json::Value) {
+    if json {
+        let mut v = serde_json::to_value(s).unwrap_or_default();
+        if let (Some(o), Some(e)) = (v.as_object_mut(), extra.as_object()) {
+            o.extend(e.clone());
+        }
+        println!("{v}");
+        return;
+    }
+    println!("completed:      {}", s.completed);
+    println!("crashed:        {}", s.crashed);
+    println!(
+        "position RMSE:  {:.3} m over {} samples (after takeoff)",
+        s.rmse_m, s.tracking_samples
+    );
+    println!("max error:      {:.3} m", s.max_error_m);
+    println!("flight time:    {:.1} s", s.flight_time_s);
+    if let Some(r) = &s.reason {
+        println!("reason:         {r}");
+    }
+    if let Some(o) = extra.as_object() {
+        for (k, v) in o {
+            println!("{:<15} {}", format!("{k}:"), v);
+        }
+    }
+}
+
+fn outcome(s: &FlightSummary) -> ExitCode {
+    if s.completed {
+        ExitCode::SUCCESS
+    } else {
+        eprintln!(
+            "wind-driver: mission not completed: {}",
+            s.reason.as_deref().unwrap_or("unknown reason")
+        );
+        ExitCode::from(1)
+    }
+}
 
 fn main() -> ExitCode {
-    eprintln!(
-        "wind-driver: the companion is not built yet. Run the simulator with \
-         `cargo run --release -p wind-driver-sitl -- --help`."
-    );
-    ExitCode::from(2)
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if e.use_stderr() => {
+            let text = e.to_string();
+            let first = text
+                .lines()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("invalid arguments");
+            return fail(first.trim_start_matches("error: "), 2);
+        }
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+    };
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("tokio runtime");
+    match cli.command {
+        Command::Fly {
+            connect,
+            autopilot,
+            config,
+            mission,
+            no_arm,
+            json,
+        } => {
+            let config = match config
+                .map(|p| CompanionConfig::load(&p))
+                .unwrap_or_else(|| Ok(CompanionConfig::bundled()))
+            {
+                Ok(c) => c,
+                Err(e) => return fail(e, 2),
+            };
+            let mission = match mission
+                .map(|p| Mission::load(&p))
+                .unwrap_or_else(|| Ok(Mission::default_mission()))
+            {
+                Ok(m) => m,
+                Err(e) => return fail(e, 2),
+            };
+            if let Err(e) = wind_driver::link::check_url(&connect) {
+                return fail(e, 2);
+            }
+            let autopilot = match autopilot {
+                AutopilotArg::Auto => None,
+                AutopilotArg::Px4 => Some(AutopilotKind::Px4),
+                AutopilotArg::Ardupilot => Some(AutopilotKind::ArduPilot),
+            };
+            let opts = FlyOptions {
+                connect,
+                autopilot,
+                config,
+                mission,
+                arm: !no_arm,
+            };
+            rt.block_on(async move {
+                let (stop_tx, stop_rx) = watch::channel(false);
+                tokio::spawn(async move {
+                    if tokio::signal::ctrl_c().await.is_ok() {
+                        let _ = stop_tx.send(true);
+                    }
+                });
+                match companion::fly(opts, stop_rx).await {
+                    Ok(Flight { summary, .. }) => {
+                        print_summary(&summary, json, &serde_json::json!({}));
+                        outcome(&summary)
+                    }
+                    Err(e) => fail(e, 2),
+                }
+            })
+        }
+        Command::Demo {
+            autopilot,
+            wind,
+            out,
+            speed,
+            json,
+        } => {
+            if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
+                return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
+            }
+            if let Err(e) = wind_driver::sitl::wind::parse_wind_spec(&wind, 1) {
+                return fail(e, 2);
+            }
+            if let Err(e) = std::fs::create_dir_all(&out) {
+                return fail(format!("--out {}: {e}", out.display()), 2);
+            }
+            let kind = match autopilot {
+                AutopilotArg::Ardupilot => AutopilotKind::ArduPilot,
+                _ => AutopilotKind::Px4,
+            };
+            let mut f = SimFlight::new(kind, &wind);
+            f.speed = speed;
+            f.record = Some(out.join("flight.tlog"));
+            rt.block_on(async move {
+                let (flight, sim) = match fly_simulated(&f).await {
+                    Ok(x) => x,
+                    Err(e) => return fail(e, 1),
+                };
+                let csv = out.join("flight.csv");
+                if let Err(e) = plots::write_csv(&flight.log, &csv) {
+                    return fail(e, 1);
+                }
+                let pngs = match plots::write_flight_plots(&flight.log, &out, &format!("{kind:?}, wind {wind}")) {
+                    Ok(p) => p,
+                    Err(e) => return fail(format!("plots: {e}"), 1),
+                };
+                let mut summary = flight.summary;
+                summary.crashed |= sim.crash.is_some();
+                let extra = serde_json::json!({
+                    "wind": wind,
+                    "tlog": out.join("flight.tlog").display().to_string(),
+                    "csv": csv.display().to_string(),
+                    "plots": pngs,
+                    "sim_time_s": sim.sim_time_s,
+                });
+                print_summary(&summary, json, &extra);
+                outcome(&summary)
+            })
+        }
+    }
 }

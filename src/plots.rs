@@ -1,0 +1,134 @@
+//! Flight plots (PNG, plotters with a bundled DejaVu Sans so no system font is needed).
+
+use crate::companion::LogRow;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// Picks (reference, actual) of one axis from a log row.
+type RefAndActual = fn(&LogRow) -> (f64, f64);
+
+const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+/// Position against the reference over time (N, E, up), and the horizontal track.
+pub fn write_flight_plots(rows: &[LogRow], dir: &Path, title: &str) -> Result<Vec<String>, String> {
+    register_font();
+    if rows.is_empty() {
+        return Ok(Vec::new());
+    }
+    let mut written = Vec::new();
+    let time_path = dir.join("position.png");
+    {
+        let root = BitMapBackend::new(&time_path, (1200, 900)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let parts = root.split_evenly((3, 1));
+        let t0 = rows[0].t;
+        let t1 = rows[rows.len() - 1].t;
+        let axes: [(&str, RefAndActual); 3] = [
+            ("north (m)", |r| (r.ref_n, r.n)),
+            ("east (m)", |r| (r.ref_e, r.e)),
+            ("up (m)", |r| (-r.ref_d, -r.d)),
+        ];
+        for (area, (label, get)) in parts.iter().zip(axes) {
+            let (lo, hi) = rows.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
+                let (a, b) = get(r);
+                (lo.min(a).min(b), hi.max(a).max(b))
+            });
+            let pad = ((hi - lo) * 0.1).max(0.2);
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{title}: {label}"), ("sans-serif", 18))
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(50)
+                .build_cartesian_2d(0.0..(t1 - t0).max(1e-3), (lo - pad)..(hi + pad))
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("time (s)")
+                .y_desc(label)
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new(rows.iter().map(|r| (r.t - t0, get(r).0)), &BLUE))
+                .map_err(err)?
+                .label("reference")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+            chart
+                .draw_series(LineSeries::new(rows.iter().map(|r| (r.t - t0, get(r).1)), &RED))
+                .map_err(err)?
+                .label("vehicle")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+    }
+    written.push(time_path.display().to_string());
+    let track_path = dir.join("track.png");
+    {
+        let root = BitMapBackend::new(&track_path, (800, 800)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let (lo, hi) = rows.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
+            (
+                lo.min(r.n).min(r.e).min(r.ref_n).min(r.ref_e),
+                hi.max(r.n).max(r.e).max(r.ref_n).max(r.ref_e),
+            )
+        });
+        let pad = ((hi - lo) * 0.1).max(0.5);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("{title}: horizontal track"), ("sans-serif", 20))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(50)
+            .build_cartesian_2d((lo - pad)..(hi + pad), (lo - pad)..(hi + pad))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("east (m)")
+            .y_desc("north (m)")
+            .draw()
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(rows.iter().map(|r| (r.ref_e, r.ref_n)), &BLUE))
+            .map_err(err)?
+            .label("reference")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE));
+        chart
+            .draw_series(LineSeries::new(rows.iter().map(|r| (r.e, r.n)), &RED))
+            .map_err(err)?
+            .label("vehicle")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    written.push(track_path.display().to_string());
+    Ok(written)
+}
+
+/// The log as CSV, one row per control step.
+pub fn write_csv(rows: &[LogRow], path: &Path) -> Result<(), String> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    for r in rows {
+        w.serialize(r).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    w.flush().map_err(|e| format!("{}: {e}", path.display()))
+}

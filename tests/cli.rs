@@ -1,0 +1,70 @@
+//! The `wind-driver` command line: bad input is one line and exit code 2; `demo --json` prints
+//! the summary object.
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+#[test]
+fn bad_input_is_one_line_with_exit_code_2() {
+    let dir = std::env::temp_dir().join(format!("wd-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let bad_mission = dir.join("m.toml");
+    std::fs::write(
+        &bad_mission,
+        "takeoff_altitude_m = 2.0\nhover_s = 1.0\nspeed_m_s = 100.0\n",
+    )
+    .unwrap();
+    let bad_config = dir.join("c.toml");
+    std::fs::write(&bad_config, "[vehicle]\nmass_kg = \"x\"\n").unwrap();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (vec!["fly".into(), "--connect".into(), "radio:1".into()], "--connect"),
+        (
+            vec!["fly".into(), "--mission".into(), bad_mission.display().to_string()],
+            "speed_m_s",
+        ),
+        (
+            vec!["fly".into(), "--config".into(), bad_config.display().to_string()],
+            "vehicle.mass_kg",
+        ),
+        (vec!["demo".into(), "--wind".into(), "gale".into()], "--wind"),
+        (vec!["demo".into(), "--speed".into(), "0".into()], "--speed"),
+        (vec!["demo".into(), "--autopilot".into(), "inav".into()], "--autopilot"),
+    ];
+    for (args, needle) in cases {
+        let a: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (code, _, err) = run(&a);
+        assert_eq!(code, 2, "{a:?}: {err}");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{a:?}: {err}");
+        assert!(lines[0].contains(needle), "{a:?}: {}", lines[0]);
+    }
+}
+
+#[test]
+fn demo_json_reports_a_completed_flight() {
+    let dir = std::env::temp_dir().join(format!("wd-demo-{}", std::process::id()));
+    let (code, out, err) = run(&["demo", "--json", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["completed"], true);
+    assert_eq!(v["crashed"], false);
+    assert!(v["rmse_m"].as_f64().unwrap() < 0.15);
+    assert!(v["max_error_m"].as_f64().unwrap() >= v["rmse_m"].as_f64().unwrap());
+    assert!(v["flight_time_s"].as_f64().unwrap() > 30.0);
+    for f in ["flight.tlog", "flight.csv", "position.png", "track.png"] {
+        let m = std::fs::metadata(dir.join(f)).unwrap();
+        assert!(m.len() > 1000, "{f}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
