@@ -29,6 +29,9 @@ pub struct FlyOptions {
     pub mission: Mission,
     /// Arm the vehicle (otherwise wait for someone else to).
     pub arm: bool,
+    /// After a failsafe, keep listening this long (wall s) for the link to come back, to report
+    /// it and re-request streams; the companion never re-engages by itself.
+    pub linger_after_fault_s: f64,
 }
 
 /// One logged control step.
@@ -69,6 +72,8 @@ pub struct FlightSummary {
     /// Messages from other systems, ignored.
     pub foreign_messages: u64,
     pub reconnects: u64,
+    /// After a failsafe the link came back (streams were requested again; no re-engagement).
+    pub link_restored: bool,
 }
 
 /// A finished flight.
@@ -187,7 +192,6 @@ impl Runtime {
                 }
             }
             MavMessage::ATTITUDE_QUATERNION(a) => {
-                self.vehicle_t = self.vehicle_t.max(f64::from(a.time_boot_ms) * 1e-3);
                 let ok = self.asm.on_attitude_quaternion(
                     a.time_boot_ms,
                     [a.q1, a.q2, a.q3, a.q4],
@@ -195,6 +199,8 @@ impl Runtime {
                     now,
                 );
                 if ok.is_ok() {
+                    // The vehicle clock advances only with accepted samples: a bad stamp cannot jump it.
+                    self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
                     self.control_step(link);
                 }
             }
@@ -390,6 +396,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
     };
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut user_stop = false;
+    let mut fault_at: Option<f64> = None;
     loop {
         tokio::select! {
             ev = link.events.recv() => match ev {
@@ -442,9 +449,25 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
                 rt.summary.completed = true;
                 break;
             }
-            Phase::Aborted(why) => {
+            Phase::Aborted(why) if !rt.eng.faulted => {
                 rt.summary.reason = Some(why.clone());
                 break;
+            }
+            Phase::Aborted(why) => {
+                // Failsafe: silent (no commands, no heartbeat) until the link is back or we give up.
+                let since = *fault_at.get_or_insert(wall);
+                rt.summary.reason = Some(why.clone());
+                let back = rt.last_hb_rx.is_some_and(|t| t > since) && rt.asm.fresh(wall);
+                if back {
+                    rt.request_streams(&link);
+                    rt.summary.link_restored = true;
+                    tracing::warn!("link restored; streams requested again; not re-engaging (run again to fly)");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    break;
+                }
+                if wall - since > rt.opts.linger_after_fault_s {
+                    break;
+                }
             }
             _ => {}
         }

@@ -47,8 +47,8 @@ fn free_udp_port() -> std::io::Result<u16> {
     Ok(UdpSocket::bind("127.0.0.1:0")?.local_addr()?.port())
 }
 
-/// Fly once against the bundled simulator; returns the companion's flight and the simulator's summary.
-pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String> {
+/// Start the bundled simulator sending to `to` (it answers whoever talks to it).
+pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server::RunningSitl, String> {
     let personality = match f.autopilot {
         AutopilotKind::Px4 => Personality::Px4,
         AutopilotKind::ArduPilot => Personality::ArduPilot,
@@ -65,29 +65,43 @@ pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String
             .set("GUID_OPTIONS", 8.0)
             .map_err(|e| e.to_string())?;
     }
-    let port = free_udp_port().map_err(|e| e.to_string())?;
-    let addr = format!("127.0.0.1:{port}");
-    let sitl = server::start(
-        vehicle,
-        ServerConfig {
-            links: vec![LinkSpec::UdpOut(addr.parse().expect("loopback address"))],
-            speed: f.speed,
-            record: f.record.clone(),
-            duration_s: None,
-            send_v1: false,
-        },
-    )
-    .await
-    .map_err(|e| e.to_string())?;
-    let opts = FlyOptions {
-        connect: format!("udpin:{addr}"),
+    let links = vec![LinkSpec::UdpOut(to)];
+    let cfg = ServerConfig {
+        links,
+        speed: f.speed,
+        record: f.record.clone(),
+        duration_s: None,
+        send_v1: false,
+    };
+    server::start(vehicle, cfg).await.map_err(|e| e.to_string())
+}
+
+/// The companion's options for a simulated flight listening on `listen`.
+pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
+    FlyOptions {
+        connect: format!("udpin:{listen}"),
         autopilot: None,
         config: f.config.clone(),
         mission: f.mission.clone(),
         arm: true,
-    };
+        linger_after_fault_s: 10.0,
+    }
+}
+
+/// A free loopback UDP address (bound and released; good enough for tests and the demo).
+pub fn free_loopback_addr() -> Result<std::net::SocketAddr, String> {
+    Ok(std::net::SocketAddr::from((
+        [127, 0, 0, 1],
+        free_udp_port().map_err(|e| e.to_string())?,
+    )))
+}
+
+/// Fly once against the bundled simulator; returns the companion's flight and the simulator's summary.
+pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String> {
+    let addr = free_loopback_addr()?;
+    let sitl = start_sim(f, addr).await?;
     let (_stop_tx, stop_rx) = watch::channel(false);
-    let flight = companion::fly(opts, stop_rx).await;
+    let flight = companion::fly(fly_options(f, addr), stop_rx).await;
     let sim = sitl.stop().await;
     Ok((flight?, sim))
 }

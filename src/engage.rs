@@ -100,6 +100,8 @@ pub struct Engagement {
     /// Whether the hover throttle must come from the autopilot.
     pub need_hover_param: bool,
     landed_since: Option<f64>,
+    /// The abort was a failsafe (link lost or state stale after engagement).
+    pub faulted: bool,
 }
 
 const RETRY_S: f64 = 1.0;
@@ -115,6 +117,7 @@ impl Engagement {
             arm,
             need_hover_param,
             landed_since: None,
+            faulted: false,
         }
     }
 
@@ -168,12 +171,14 @@ impl Engagement {
     pub fn tick(&mut self, o: &Observed) -> Vec<Action> {
         let now = o.now;
         if self.engaged() && !o.link_alive {
+            self.faulted = true;
             return self.abort(
                 now,
                 "link lost: stopped commanding, the autopilot's failsafe has control".into(),
             );
         }
         if self.engaged() && !o.state_fresh {
+            self.faulted = true;
             return self.abort(
                 now,
                 "state stale: stopped commanding, the autopilot's failsafe has control".into(),

@@ -178,6 +178,7 @@ fn main() -> ExitCode {
                 config,
                 mission,
                 arm: !no_arm,
+                linger_after_fault_s: 30.0,
             };
             rt.block_on(async move {
                 let (stop_tx, stop_rx) = watch::channel(false);

@@ -197,11 +197,12 @@ impl StateAssembler {
     /// when samples exist) if anything is missing or too old.
     pub fn current(&mut self, now: f64) -> Option<VehicleState> {
         let (a, p) = (self.attitude?, self.position?);
-        if !self.fresh(now) {
+        // Stale on the local clock, or attitude and position from different moments of the vehicle's.
+        if !self.fresh(now) || (a.t - p.t).abs() > self.max_age_s {
             self.rejected.stale += 1;
             return None;
         }
-        let dt = (a.t - p.t).clamp(-0.1, 0.1);
+        let dt = a.t - p.t;
         let (pos, vel) = p.value;
         Some(VehicleState {
             t: a.t,
