@@ -289,7 +289,8 @@ impl Runtime {
             self.ctrl.update(&s, &reference, &V3::zeros(), dt, integrate)
         };
         let (mass, hover) = (self.opts.config.vehicle.mass_kg, self.hover_throttle());
-        let time_ms = (wall * 1000.0) as u32;
+        // Stamp the command with the vehicle time of the sample it answers: logs can pair them.
+        let time_ms = (s.t * 1000.0).round() as u32;
         link.send(command::attitude_target(self.target, time_ms, &cmd, mass, hover));
         self.summary.commands_sent += 1;
         self.log_row(&s, &reference, &cmd, hover);

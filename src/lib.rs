@@ -7,6 +7,7 @@
 //!
 //! Frames: the companion works in the wire's own convention, local NED and body FRD.
 
+pub mod bench;
 pub mod command;
 pub mod companion;
 pub mod config;

@@ -53,6 +53,18 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Time one control cycle and the telemetry-to-command latency through loopback sockets.
+    Bench {
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Telemetry rate of the latency test (Hz).
+        #[arg(long, default_value_t = 250.0)]
+        rate_hz: f64,
+        /// Measured seconds of the latency test.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+    },
     /// Fly the default windy mission against the bundled simulator, in-process, faster than real time.
     Demo {
         #[arg(long, value_enum, default_value = "px4")]
@@ -195,6 +207,38 @@ fn main() -> ExitCode {
                     Err(e) => fail(e, 2),
                 }
             })
+        }
+        Command::Bench { json, rate_hz, seconds } => {
+            if !(rate_hz.is_finite() && (10.0..=1000.0).contains(&rate_hz)) {
+                return fail(format!("--rate-hz {rate_hz}: must be in [10, 1000]"), 2);
+            }
+            if !(seconds.is_finite() && seconds > 0.0 && seconds <= 600.0) {
+                return fail(format!("--seconds {seconds}: must be in (0, 600]"), 2);
+            }
+            let cycle = wind_driver::bench::control_cycle(100_000);
+            let latency = match rt.block_on(wind_driver::bench::link_latency(rate_hz, seconds)) {
+                Ok(l) => l,
+                Err(e) => return fail(e, 1),
+            };
+            let v = serde_json::json!({
+                "bench": "wind-driver",
+                "control_cycle": cycle,
+                "link_to_command": latency,
+                "telemetry_rate_hz": rate_hz,
+            });
+            if json {
+                println!("{v}");
+            } else {
+                println!(
+                    "control cycle:   p50 {:.2} us, p99 {:.2} us, max {:.1} us ({} cycles)",
+                    cycle.p50_us, cycle.p99_us, cycle.max_us, cycle.samples
+                );
+                println!(
+                    "link to command: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples at {rate_hz} Hz)",
+                    latency.p50_us, latency.p99_us, latency.max_us, latency.samples
+                );
+            }
+            ExitCode::SUCCESS
         }
         Command::Demo {
             autopilot,

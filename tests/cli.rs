@@ -68,3 +68,14 @@ fn demo_json_reports_a_completed_flight() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bench_prints_json_with_both_measurements() {
+    let (code, out, err) = run(&["bench", "--json", "--seconds", "1"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["control_cycle"]["samples"], 100_000);
+    // 1 s at 250 Hz after the warm-up: most samples must have been answered.
+    assert!(v["link_to_command"]["samples"].as_u64().unwrap() > 200, "{v}");
+    assert!(v["link_to_command"]["p99_us"].as_f64().unwrap() > 0.0);
+}

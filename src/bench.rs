@@ -1,0 +1,171 @@
+//! Benchmarks printed as JSON by `wind-driver bench`:
+//! one control cycle (state update -> controller -> encoded SET_ATTITUDE_TARGET), and the latency
+//! from a telemetry sample leaving a vehicle's socket to the command it caused arriving back,
+//! through the whole companion runtime on loopback UDP at 250 Hz.
+
+use crate::command;
+use crate::companion::{self, FlyOptions};
+use crate::config::CompanionConfig;
+use crate::control::{PositionController, Reference};
+use crate::mission::Mission;
+use crate::state::StateAssembler;
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+use nalgebra::Vector3;
+use std::collections::HashMap;
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+use tokio::sync::watch;
+use wind_sitl::link::{decode, encode, frames_in};
+
+/// Percentiles of a set of durations (µs).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Percentiles {
+    pub samples: usize,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+}
+
+fn percentiles(mut us: Vec<f64>) -> Percentiles {
+    us.sort_by(|a, b| a.total_cmp(b));
+    let at = |q: f64| {
+        us.get(((us.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    Percentiles {
+        samples: us.len(),
+        p50_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: us.last().copied().unwrap_or(f64::NAN),
+    }
+}
+
+/// One control cycle, timed `n` times.
+pub fn control_cycle(n: usize) -> Percentiles {
+    let cfg = CompanionConfig::bundled();
+    let mut asm = StateAssembler::new(1.0);
+    let mut ctrl = PositionController::new(cfg.control.clone(), cfg.vehicle.mass_kg);
+    let header = MavHeader {
+        system_id: 1,
+        component_id: 191,
+        sequence: 0,
+    };
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let t_ms = 1000 + 10 * k as u32;
+        let ph = k as f32 * 0.01;
+        let start = Instant::now();
+        let _ = asm.on_local_position(t_ms, [ph.sin(), ph.cos(), -2.0], [0.1, 0.0, 0.0], 0.0);
+        let _ = asm.on_attitude_quaternion(t_ms + 1, [0.999, 0.02, -0.03, 0.01], [0.01, 0.02, 0.0], 0.0);
+        if let Some(s) = asm.current(0.0) {
+            let r = Reference {
+                position: Vector3::new(0.0, 0.0, -2.0),
+                ..Default::default()
+            };
+            let c = ctrl.update(&s, &r, &Vector3::zeros(), 0.01, true);
+            let msg = command::attitude_target((1, 1), t_ms, &c, cfg.vehicle.mass_kg, 0.5);
+            std::hint::black_box(encode(header, &msg, false));
+        }
+        out.push(start.elapsed().as_secs_f64() * 1e6);
+    }
+    percentiles(out)
+}
+
+/// Latency through real sockets: a fake PX4 streams ATTITUDE_QUATERNION and LOCAL_POSITION_NED at
+/// `hz` to the running companion (which streams hold setpoints while it waits to be armed) and
+/// times each sample until its SET_ATTITUDE_TARGET comes back.
+pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> {
+    let vehicle = UdpSocket::bind("127.0.0.1:0").await.map_err(|e| e.to_string())?;
+    let port = crate::demo::free_loopback_addr()?;
+    let mut cfg = CompanionConfig::bundled();
+    cfg.vehicle.hover_throttle = Some(0.5);
+    let opts = FlyOptions {
+        connect: format!("udpin:{port}"),
+        autopilot: None,
+        config: cfg,
+        mission: Mission::default_mission(),
+        arm: false,
+        linger_after_fault_s: 0.0,
+    };
+    let (stop_tx, stop_rx) = watch::channel(false);
+    let companion = tokio::spawn(companion::fly(opts, stop_rx));
+    let me = MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+        custom_mode: crate::engage::PX4_OFFBOARD,
+        mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
+        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode: apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        system_status: apm::MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    });
+    let mut sent: HashMap<u32, Instant> = HashMap::new();
+    let mut lat = Vec::new();
+    let period = Duration::from_secs_f64(1.0 / hz);
+    let t0 = Instant::now();
+    let mut next = t0;
+    let mut k: u32 = 0;
+    let mut buf = vec![0u8; 65536];
+    let warmup = Duration::from_secs(3);
+    while t0.elapsed() < warmup + Duration::from_secs_f64(seconds) {
+        let now = Instant::now();
+        if now >= next {
+            next += period;
+            k += 1;
+            let t_ms = 10_000 + k * (1000.0 / hz) as u32;
+            if k % (hz as u32) == 1 {
+                let _ = vehicle.send_to(&encode(me, &hb, false), port).await;
+            }
+            let pos = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: t_ms,
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+            });
+            let _ = vehicle.send_to(&encode(me, &pos, false), port).await;
+            let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: t_ms,
+                q1: 1.0,
+                q2: 0.0,
+                q3: 0.0,
+                q4: 0.0,
+                rollspeed: 0.0,
+                pitchspeed: 0.0,
+                yawspeed: 0.0,
+                repr_offset_q: [0.0; 4],
+            });
+            let stamp = Instant::now();
+            let _ = vehicle.send_to(&encode(me, &att, false), port).await;
+            if t0.elapsed() > warmup {
+                sent.insert(t_ms, stamp);
+            }
+        }
+        let wait = next.saturating_duration_since(Instant::now());
+        if let Ok(Ok((n, _))) = tokio::time::timeout(wait, vehicle.recv_from(&mut buf)).await {
+            let arrived = Instant::now();
+            for raw in frames_in(&buf[..n]) {
+                let answered = match decode(&raw) {
+                    Some((_, MavMessage::SET_ATTITUDE_TARGET(c))) => sent.remove(&c.time_boot_ms),
+                    _ => None,
+                };
+                if let Some(t) = answered {
+                    lat.push((arrived - t).as_secs_f64() * 1e6);
+                }
+            }
+        }
+    }
+    let _ = stop_tx.send(true);
+    let _ = companion.await;
+    if lat.is_empty() {
+        return Err("the companion sent no setpoints".into());
+    }
+    Ok(percentiles(lat))
+}
