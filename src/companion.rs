@@ -143,6 +143,8 @@ struct Runtime {
     summary: FlightSummary,
     log: Vec<LogRow>,
     seen_local_position: bool,
+    /// ATTITUDE (Euler) is used only until an ATTITUDE_QUATERNION arrives.
+    seen_quaternion: bool,
     vehicle_t: f64,
 }
 
@@ -192,6 +194,7 @@ impl Runtime {
                 }
             }
             MavMessage::ATTITUDE_QUATERNION(a) => {
+                self.seen_quaternion = true;
                 let ok = self.asm.on_attitude_quaternion(
                     a.time_boot_ms,
                     [a.q1, a.q2, a.q3, a.q4],
@@ -200,6 +203,18 @@ impl Runtime {
                 );
                 if ok.is_ok() {
                     // The vehicle clock advances only with accepted samples: a bad stamp cannot jump it.
+                    self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
+                    self.control_step(link);
+                }
+            }
+            MavMessage::ATTITUDE(a) if !self.seen_quaternion => {
+                let ok = self.asm.on_attitude_euler(
+                    a.time_boot_ms,
+                    [a.roll, a.pitch, a.yaw],
+                    [a.rollspeed, a.pitchspeed, a.yawspeed],
+                    now,
+                );
+                if ok.is_ok() {
                     self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
                     self.control_step(link);
                 }
@@ -391,6 +406,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
         summary: FlightSummary::default(),
         log: Vec::new(),
         seen_local_position: false,
+        seen_quaternion: false,
         vehicle_t: 0.0,
         target,
         opts,
@@ -437,8 +453,13 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
             tokio::time::sleep(Duration::from_millis(200)).await;
             break;
         }
+        let before = phase_name(&rt.eng.phase);
         for a in rt.eng.tick(&rt.obs) {
             rt.act(a, &link);
+        }
+        let after = phase_name(&rt.eng.phase);
+        if after != before {
+            tracing::info!("phase {before} -> {after} (vehicle t = {:.1} s)", rt.vehicle_t);
         }
         let faulted = matches!(rt.eng.phase, Phase::Aborted(_));
         if !faulted && wall - rt.last_hb_tx >= 1.0 {

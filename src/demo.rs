@@ -27,6 +27,8 @@ pub struct SimFlight {
     pub config: CompanionConfig,
     /// Record the simulator's tlog here.
     pub record: Option<PathBuf>,
+    /// GUID_OPTIONS of the simulated ArduPilot (8: thrust is thrust, as the companion needs).
+    pub guid_options: f64,
 }
 
 impl SimFlight {
@@ -39,6 +41,7 @@ impl SimFlight {
             mission: Mission::default_mission(),
             config: CompanionConfig::bundled(),
             record: None,
+            guid_options: 8.0,
         }
     }
 }
@@ -62,7 +65,7 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
         vehicle
             .autopilot
             .params
-            .set("GUID_OPTIONS", 8.0)
+            .set("GUID_OPTIONS", f.guid_options)
             .map_err(|e| e.to_string())?;
     }
     let links = vec![LinkSpec::UdpOut(to)];

@@ -171,4 +171,49 @@ mod tests {
             );
         }
     }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn tcp_peer_drop_reconnects() {
+        use tokio::io::AsyncWriteExt;
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let me = MavHeader {
+            system_id: 1,
+            component_id: 191,
+            sequence: 0,
+        };
+        let mut link = open(&format!("tcpout:{addr}"), me).await.unwrap();
+        let hb = wind_sitl::link::encode(
+            MavHeader {
+                system_id: 1,
+                component_id: 1,
+                sequence: 0,
+            },
+            &crate::command::heartbeat(),
+            false,
+        );
+        // First peer: one heartbeat, then it goes away.
+        let (mut s, _) = listener.accept().await.unwrap();
+        s.write_all(&hb).await.unwrap();
+        drop(s);
+        // The link reports the loss, reconnects, and receives from the second peer.
+        let (mut s2, _) = tokio::time::timeout(Duration::from_secs(10), listener.accept())
+            .await
+            .unwrap()
+            .unwrap();
+        s2.write_all(&hb).await.unwrap();
+        let mut seen = Vec::new();
+        while seen.iter().filter(|e: &&&str| **e == "message").count() < 2 {
+            let ev = tokio::time::timeout(Duration::from_secs(10), link.events.recv())
+                .await
+                .unwrap()
+                .unwrap();
+            seen.push(match ev {
+                LinkEvent::Message(..) => "message",
+                LinkEvent::Lost(_) => "lost",
+                LinkEvent::Reconnected => "reconnected",
+            });
+        }
+        assert_eq!(seen, ["message", "lost", "reconnected", "message"]);
+    }
 }

@@ -46,3 +46,20 @@ fn ardupilot_in_5_m_s_wind_tracks_within_15_cm() {
     let s = run(SimFlight::new(AutopilotKind::ArduPilot, "const:5,0,0"));
     assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
 }
+
+#[test]
+fn ardupilot_without_guid_options_bit_3_is_refused_with_a_clear_reason() {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let mut f = SimFlight::new(AutopilotKind::ArduPilot, "calm");
+    f.guid_options = 0.0;
+    let (flight, sim) = rt.block_on(fly_simulated(&f)).unwrap();
+    let s = flight.summary;
+    assert!(!s.completed && sim.crash.is_none(), "{s:?}");
+    let why = s.reason.unwrap_or_default();
+    assert!(why.contains("GUID_OPTIONS") && why.contains("climb rate"), "{why}");
+    assert_eq!(s.commands_sent, 0, "nothing was commanded");
+}
