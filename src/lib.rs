@@ -16,6 +16,7 @@ pub mod demo;
 pub mod engage;
 pub mod link;
 pub mod mission;
+pub mod observer;
 pub mod plots;
 pub mod state;
 pub mod trajectory;

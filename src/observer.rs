@@ -1,0 +1,233 @@
+//! Wind observers: WSO (first order) and IWSO (n-th order with sliding-window integrals), pure.
+//!
+//! Discrete form (wind-driver-math.md §3.5), per axis, with Δt the control period:
+//! `I1 = m v − ξ`, `I_{j+1} += Δt (I_j − I_j[k − N_w])` (N_w = round(t_w/Δt); no window: no
+//! subtraction), `F̂ = Σ_j c_j I_j`, `ξ += Δt (u_n + F̂)`, with the known force
+//! `u_n = −T R e3 + m g e3 − R A Rᵀ v` (NED: thrust along −z body, gravity +z).
+//! With all roots at −λ the gains are `c_j = C(n, j) λ^j` (n = 3, λ = 0.5: 1.5, 0.75, 0.125).
+//! The applied thrust T is taken as commanded (through the thrust map): the observer then also
+//! absorbs any error of that map. The wind estimate is `v̂_w = R A⁻¹ Rᵀ F̂`.
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use serde::Deserialize;
+use std::collections::VecDeque;
+
+type V3 = Vector3<f64>;
+
+/// Which observer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ObserverKind {
+    None,
+    Wso,
+    Iwso,
+}
+
+/// The `[observer]` table.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverConfig {
+    pub kind: ObserverKind,
+    /// Order n (WSO is 1; IWSO 2..=7, the paper's is 3).
+    #[serde(default = "default_order")]
+    pub order: usize,
+    /// All error roots at −root_per_s (1/s); ignored when `gains` is given.
+    #[serde(default = "default_root")]
+    pub root_per_s: f64,
+    /// Explicit gains c_1..c_n of I_1..I_n (the paper's L_{n−1}..L_0).
+    pub gains: Option<Vec<f64>>,
+    /// Sliding window t_w (s); absent = unbounded integrals; 0 degenerates IWSO to WSO.
+    pub window_s: Option<f64>,
+    /// The companion's rotor-drag model A = diag(a_xy, a_xy, a_z) (N s/m).
+    pub drag_xy_n_s_per_m: f64,
+    pub drag_z_n_s_per_m: f64,
+}
+
+fn default_order() -> usize {
+    3
+}
+fn default_root() -> f64 {
+    0.5
+}
+
+impl ObserverConfig {
+    /// The paper's IWSO: order 3, roots −0.5, t_w = 3 s, A for the 1.5 kg default vehicle.
+    pub fn paper_iwso() -> Self {
+        ObserverConfig {
+            kind: ObserverKind::Iwso,
+            order: 3,
+            root_per_s: 0.5,
+            gains: None,
+            window_s: Some(3.0),
+            drag_xy_n_s_per_m: 0.615,
+            drag_z_n_s_per_m: 1.23,
+        }
+    }
+
+    /// The paper's WSO: L = 0.5.
+    pub fn paper_wso() -> Self {
+        ObserverConfig {
+            kind: ObserverKind::Wso,
+            order: 1,
+            root_per_s: 0.5,
+            window_s: None,
+            ..Self::paper_iwso()
+        }
+    }
+
+    /// The gains c_1..c_n.
+    pub fn gain_vector(&self) -> Vec<f64> {
+        if let Some(g) = &self.gains {
+            return g.clone();
+        }
+        let n = if self.kind == ObserverKind::Wso {
+            1
+        } else {
+            self.order.max(1)
+        };
+        (1..=n)
+            .map(|j| binomial(n, j) * self.root_per_s.powi(j as i32))
+            .collect()
+    }
+
+    /// Check ranges; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let g = self.gain_vector();
+        if !(1..=7).contains(&g.len()) {
+            return Err(format!("observer.order {}: must be 1..=7", g.len()));
+        }
+        if g.iter().any(|x| !x.is_finite() || *x < 0.0) {
+            return Err("observer.gains: must be finite and >= 0".into());
+        }
+        if !(self.root_per_s.is_finite() && self.root_per_s > 0.0 && self.root_per_s <= 50.0) {
+            return Err(format!("observer.root_per_s {}: must be in (0, 50]", self.root_per_s));
+        }
+        if self
+            .window_s
+            .is_some_and(|w| !(w.is_finite() && (0.0..=600.0).contains(&w)))
+        {
+            return Err("observer.window_s: must be in [0, 600] s".into());
+        }
+        if !(self.drag_xy_n_s_per_m > 0.0 && self.drag_z_n_s_per_m > 0.0) {
+            return Err("observer.drag_xy_n_s_per_m / drag_z_n_s_per_m: must be > 0".into());
+        }
+        Ok(())
+    }
+}
+
+fn binomial(n: usize, k: usize) -> f64 {
+    (1..=k).fold(1.0, |acc, i| acc * (n + 1 - i) as f64 / i as f64)
+}
+
+/// The observer's state.
+#[derive(Debug, Clone)]
+pub struct WindObserver {
+    gains: Vec<f64>,
+    window: Option<usize>,
+    mass: f64,
+    drag: Matrix3<f64>,
+    ints: Vec<V3>,
+    /// Past increments Δt·I_j of each integrated level, for the sliding window.
+    hist: Vec<VecDeque<V3>>,
+    xi: Option<V3>,
+    f_hat: V3,
+    /// Prior estimate the integrals correct (zero unless set): F̂ = prior + Σ c_j I_j.
+    prior: V3,
+}
+
+impl WindObserver {
+    /// Start from a prior estimate (e.g. a hover estimate) instead of zero, which keeps a
+    /// high-order observer's start-up transient small.
+    pub fn with_prior(mut self, f0: V3) -> Self {
+        self.prior = f0;
+        self.f_hat = f0;
+        self
+    }
+
+    /// `nominal_dt` (s) sets the window length in samples.
+    pub fn new(cfg: &ObserverConfig, mass_kg: f64, nominal_dt: f64) -> Self {
+        let gains = cfg.gain_vector();
+        let n = gains.len();
+        WindObserver {
+            window: cfg.window_s.map(|w| (w / nominal_dt).round() as usize),
+            gains,
+            mass: mass_kg,
+            drag: Matrix3::from_diagonal(&V3::new(
+                cfg.drag_xy_n_s_per_m,
+                cfg.drag_xy_n_s_per_m,
+                cfg.drag_z_n_s_per_m,
+            )),
+            ints: vec![V3::zeros(); n],
+            hist: vec![VecDeque::new(); n.saturating_sub(1)],
+            xi: None,
+            f_hat: V3::zeros(),
+            prior: V3::zeros(),
+        }
+    }
+
+    /// The latest disturbance-force estimate (NED, N).
+    pub fn force(&self) -> V3 {
+        self.f_hat
+    }
+
+    /// Wind estimate v̂_w = R A⁻¹ Rᵀ F̂ at attitude `q` (NED, m/s).
+    pub fn wind(&self, q: &UnitQuaternion<f64>) -> V3 {
+        let r = q.to_rotation_matrix();
+        let a_inv = self.drag.try_inverse().unwrap_or_else(Matrix3::zeros);
+        r * (a_inv * (r.inverse() * self.f_hat))
+    }
+
+    /// The known part of the force: thrust, gravity and the modelled self-induced drag.
+    pub fn known_force(&self, v: &V3, q: &UnitQuaternion<f64>, thrust_n: f64) -> V3 {
+        let r = q.to_rotation_matrix();
+        -thrust_n * (r * V3::z()) + V3::new(0.0, 0.0, self.mass * crate::control::GRAVITY)
+            - r * (self.drag * (r.inverse() * v))
+    }
+
+    /// Step 1 of a sample: the estimate F̂ (NED, N) from the velocity now. `dt` is the time since
+    /// the previous sample (it weights the window integrals).
+    pub fn estimate(&mut self, v: &V3, dt: f64) -> V3 {
+        let mv = self.mass * v;
+        let xi = *self.xi.get_or_insert(mv);
+        self.ints[0] = mv - xi;
+        for j in 1..self.ints.len() {
+            let inc = self.ints[j - 1] * dt;
+            self.ints[j] += inc;
+            if let Some(nw) = self.window {
+                let h = &mut self.hist[j - 1];
+                h.push_back(inc);
+                if h.len() > nw {
+                    self.ints[j] -= h.pop_front().unwrap_or_else(V3::zeros);
+                }
+            }
+        }
+        self.f_hat = self.prior + self.gains.iter().zip(&self.ints).map(|(c, i)| i * *c).sum::<V3>();
+        self.f_hat
+    }
+
+    /// Step 2, once the command is decided: predict the momentum over the next `dt` with the
+    /// known force `u_n` that command applies.
+    pub fn predict(&mut self, u_n: &V3, dt: f64) {
+        if let Some(xi) = self.xi.as_mut() {
+            *xi += (u_n + self.f_hat) * dt;
+        }
+    }
+
+    /// Step 2 with the known force built from the commanded thrust (N) at attitude `q`.
+    pub fn predict_with_thrust(&mut self, v: &V3, q: &UnitQuaternion<f64>, thrust_n: f64, dt: f64) {
+        let u_n = self.known_force(v, q, thrust_n);
+        self.predict(&u_n, dt);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_gains_are_the_repeated_root() {
+        let g = ObserverConfig::paper_iwso().gain_vector();
+        assert_eq!(g, vec![1.5, 0.75, 0.125]);
+        assert_eq!(ObserverConfig::paper_wso().gain_vector(), vec![0.5]);
+    }
+}
