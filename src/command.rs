@@ -76,3 +76,18 @@ pub fn heartbeat() -> MavMessage {
         mavlink_version: 3,
     })
 }
+
+/// WIND_COV: the wind estimate for the ground station (NED, m/s); variances unknown (NaN).
+pub fn wind_cov(vehicle_t: f64, wind_ned: &nalgebra::Vector3<f64>, altitude_m: f64) -> MavMessage {
+    MavMessage::WIND_COV(apm::WIND_COV_DATA {
+        time_usec: (vehicle_t.max(0.0) * 1e6) as u64,
+        wind_x: wind_ned.x as f32,
+        wind_y: wind_ned.y as f32,
+        wind_z: wind_ned.z as f32,
+        var_horiz: f32::NAN,
+        var_vert: f32::NAN,
+        wind_alt: altitude_m as f32,
+        horiz_accuracy: 0.0,
+        vert_accuracy: 0.0,
+    })
+}

@@ -6,6 +6,7 @@
 use crate::command;
 use crate::config::CompanionConfig;
 use crate::control::{AttitudeThrust, GRAVITY, PositionController, Reference};
+use crate::cycle::{ControlCycle, CycleOutput};
 use crate::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
 use crate::link::{self, LinkEvent};
 use crate::mission::Mission;
@@ -51,6 +52,13 @@ pub struct LogRow {
     pub vd: f64,
     pub thrust_n: f64,
     pub thrust_normalised: f64,
+    /// Disturbance-force estimate (NED, N), 0 while the observer is off.
+    pub force_n_est: f64,
+    pub force_e_est: f64,
+    pub force_d_est: f64,
+    /// Wind estimate (NED, m/s).
+    pub wind_n_est: f64,
+    pub wind_e_est: f64,
 }
 
 /// The flight's outcome (what `--json` prints).
@@ -128,8 +136,9 @@ struct Runtime {
     opts: FlyOptions,
     target: (u8, u8),
     asm: StateAssembler,
-    ctrl: PositionController,
+    cycle: ControlCycle,
     eng: Engagement,
+    last_wind_cov: f64,
     obs: Observed,
     t0_wall: Instant,
     last_hb_rx: Option<f64>,
@@ -295,23 +304,45 @@ impl Runtime {
             },
             Streaming::ZeroThrust | Streaming::Nothing => (hold, false),
         };
-        let cmd = if streaming == Streaming::ZeroThrust {
-            AttitudeThrust {
+        // The observer runs once airborne: from the end of the takeoff until the vehicle is down.
+        let airborne = match (&self.mission, streaming) {
+            (Some((_, t0, takeoff)), Streaming::Mission) => s.t - t0 >= *takeoff,
+            (_, Streaming::Land) => true,
+            _ => false,
+        };
+        if airborne && !self.cycle.observing() {
+            self.cycle.start_observer();
+        } else if !airborne && self.cycle.observing() {
+            self.cycle.stop_observer();
+        }
+        let out = if streaming == Streaming::ZeroThrust {
+            let command = AttitudeThrust {
                 attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
                 thrust_n: 0.0,
+            };
+            CycleOutput {
+                command,
+                force_estimate: V3::zeros(),
+                wind_estimate: V3::zeros(),
             }
         } else {
-            self.ctrl.update(&s, &reference, &V3::zeros(), dt, integrate)
+            self.cycle.step(&s, &reference, dt, integrate)
         };
+        let cmd = out.command;
+        if self.cycle.observing() && wall - self.last_wind_cov >= 0.2 {
+            self.last_wind_cov = wall;
+            link.send(command::wind_cov(s.t, &out.wind_estimate, -s.position.z));
+        }
         let (mass, hover) = (self.opts.config.vehicle.mass_kg, self.hover_throttle());
         // Stamp the command with the vehicle time of the sample it answers: logs can pair them.
         let time_ms = (s.t * 1000.0).round() as u32;
         link.send(command::attitude_target(self.target, time_ms, &cmd, mass, hover));
         self.summary.commands_sent += 1;
-        self.log_row(&s, &reference, &cmd, hover);
+        self.log_row(&s, &reference, &out, hover);
     }
 
-    fn log_row(&mut self, s: &VehicleState, r: &Reference, cmd: &AttitudeThrust, hover: f64) {
+    fn log_row(&mut self, s: &VehicleState, r: &Reference, out: &CycleOutput, hover: f64) {
+        let cmd = &out.command;
         self.log.push(LogRow {
             t: s.t,
             phase: phase_name(&self.eng.phase),
@@ -326,6 +357,11 @@ impl Runtime {
             vd: s.velocity.z,
             thrust_n: cmd.thrust_n,
             thrust_normalised: hover * cmd.thrust_n / (self.opts.config.vehicle.mass_kg * GRAVITY),
+            force_n_est: out.force_estimate.x,
+            force_e_est: out.force_estimate.y,
+            force_d_est: out.force_estimate.z,
+            wind_n_est: out.wind_estimate.x,
+            wind_e_est: out.wind_estimate.y,
         });
     }
 
@@ -345,7 +381,7 @@ impl Runtime {
             Action::StartMission => {
                 let (start, yaw) = self.start.unwrap_or((V3::zeros(), 0.0));
                 let (tr, takeoff) = self.opts.mission.flight(start, yaw);
-                self.ctrl.reset();
+                self.cycle.ctrl.reset();
                 self.mission = Some((tr, self.vehicle_t, takeoff));
                 tracing::info!(
                     "mission started ({:.1} s of reference)",
@@ -391,7 +427,13 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
     let target = (opts.config.link.target_system, opts.config.link.target_component);
     let mut rt = Runtime {
         asm: StateAssembler::new(opts.config.link.state_max_age_s),
-        ctrl: PositionController::new(opts.config.control.clone(), opts.config.vehicle.mass_kg),
+        cycle: ControlCycle::new(
+            PositionController::new(opts.config.control.clone(), opts.config.vehicle.mass_kg),
+            opts.config.observer.observer.clone(),
+            opts.config.observer.feedforward,
+            1.0 / opts.config.link.attitude_rate_hz,
+        ),
+        last_wind_cov: f64::NEG_INFINITY,
         eng: Engagement::new(opts.arm, opts.config.vehicle.hover_throttle.is_none()),
         obs: Observed::default(),
         t0_wall: Instant::now(),

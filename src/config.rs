@@ -2,6 +2,7 @@
 //! settings, controller gains. Every field carries its unit in its name.
 
 use crate::control::ControlGains;
+use crate::observer::ObserverConfig;
 use serde::Deserialize;
 use std::path::Path;
 use wind_sitl::config_file::{ConfigError, check_range, parse_toml};
@@ -43,6 +44,17 @@ pub struct CompanionConfig {
     pub vehicle: VehicleModel,
     pub link: LinkSettings,
     pub control: ControlGains,
+    pub observer: ObserverSettings,
+}
+
+/// The `[observer]` table: the observer and whether its estimate feeds the controller.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ObserverSettings {
+    /// Subtract the estimated disturbance force in the controller.
+    pub feedforward: bool,
+    #[serde(flatten)]
+    pub observer: ObserverConfig,
 }
 
 const DEFAULT_CONFIG: &str = include_str!("../config/companion.toml");
@@ -86,6 +98,15 @@ impl CompanionConfig {
         check_range(file, "control.tilt_max_deg", &[g.tilt_max_deg], 1.0, 80.0)?;
         check_range(file, "control.thrust_max_weights", &[g.thrust_max_weights], 1.05, 10.0)?;
         check_range(file, "control.integral_max_m_s2", &[g.integral_max_m_s2], 0.0, 20.0)?;
+        c.observer.observer.validate().map_err(|m| {
+            let field = m
+                .split_whitespace()
+                .next()
+                .unwrap_or("observer")
+                .trim_end_matches(':')
+                .to_string();
+            ConfigError::invalid(file, &field, m)
+        })?;
         Ok(c)
     }
 }

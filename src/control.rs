@@ -84,6 +84,14 @@ impl PositionController {
         }
     }
 
+    /// Hand the integrator's force over (N, NED: the disturbance it was cancelling) and clear it,
+    /// so an observer taking over the disturbance starts where the integrator was.
+    pub fn take_integral_force(&mut self) -> V3 {
+        let f = -self.mass_kg * self.integral;
+        self.integral = V3::zeros();
+        f
+    }
+
     /// Forget the integrator (before takeoff, after a failsafe).
     pub fn reset(&mut self) {
         self.integral = V3::zeros();

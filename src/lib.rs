@@ -12,6 +12,7 @@ pub mod command;
 pub mod companion;
 pub mod config;
 pub mod control;
+pub mod cycle;
 pub mod demo;
 pub mod engage;
 pub mod link;

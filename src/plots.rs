@@ -6,6 +6,8 @@ use std::path::Path;
 
 /// Picks (reference, actual) of one axis from a log row.
 type RefAndActual = fn(&LogRow) -> (f64, f64);
+/// Picks one value from a log row.
+type Pick = fn(&LogRow) -> f64;
 
 const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
 
@@ -121,6 +123,9 @@ pub fn write_flight_plots(rows: &[LogRow], dir: &Path, title: &str) -> Result<Ve
         root.present().map_err(err)?;
     }
     written.push(track_path.display().to_string());
+    let wind_path = dir.join("wind.png");
+    write_wind_plot(rows, &wind_path, title)?;
+    written.push(wind_path.display().to_string());
     Ok(written)
 }
 
@@ -131,4 +136,46 @@ pub fn write_csv(rows: &[LogRow], path: &Path) -> Result<(), String> {
         w.serialize(r).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     w.flush().map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The observer's wind estimate (north, east) over time.
+fn write_wind_plot(rows: &[LogRow], path: &Path, title: &str) -> Result<(), String> {
+    let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let t0 = rows[0].t;
+    let t1 = rows[rows.len() - 1].t;
+    let (lo, hi) = rows.iter().fold((-1.0f64, 1.0f64), |(lo, hi), r| {
+        (
+            lo.min(r.wind_n_est).min(r.wind_e_est),
+            hi.max(r.wind_n_est).max(r.wind_e_est),
+        )
+    });
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{title}: estimated wind"), ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..(t1 - t0).max(1e-3), (lo - 0.5)..(hi + 0.5))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time (s)")
+        .y_desc("air velocity (m/s)")
+        .draw()
+        .map_err(err)?;
+    let series: [(&str, Pick, RGBColor); 2] = [("north", |r| r.wind_n_est, BLUE), ("east", |r| r.wind_e_est, RED)];
+    for (label, get, color) in series {
+        chart
+            .draw_series(LineSeries::new(rows.iter().map(|r| (r.t - t0, get(r))), color))
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
 }

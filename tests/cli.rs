@@ -62,7 +62,7 @@ fn demo_json_reports_a_completed_flight() {
     assert!(v["rmse_m"].as_f64().unwrap() < 0.15);
     assert!(v["max_error_m"].as_f64().unwrap() >= v["rmse_m"].as_f64().unwrap());
     assert!(v["flight_time_s"].as_f64().unwrap() > 30.0);
-    for f in ["flight.tlog", "flight.csv", "position.png", "track.png"] {
+    for f in ["flight.tlog", "flight.csv", "position.png", "track.png", "wind.png"] {
         let m = std::fs::metadata(dir.join(f)).unwrap();
         assert!(m.len() > 1000, "{f}");
     }

@@ -63,3 +63,21 @@ fn ardupilot_without_guid_options_bit_3_is_refused_with_a_clear_reason() {
     assert!(why.contains("GUID_OPTIONS") && why.contains("climb rate"), "{why}");
     assert_eq!(s.commands_sent, 0, "nothing was commanded");
 }
+
+#[test]
+fn iwso_feedforward_beats_the_baseline_twice_in_r15_wind_at_6_m_s() {
+    let mut base = SimFlight::new(AutopilotKind::Px4, "r15:6");
+    base.config.observer.feedforward = false;
+    let baseline = run(base);
+    let iwso = run(SimFlight::new(AutopilotKind::Px4, "r15:6"));
+    println!(
+        "R15 6 m/s: baseline RMSE {:.4} m, IWSO-FF {:.4} m",
+        baseline.rmse_m, iwso.rmse_m
+    );
+    assert!(
+        baseline.rmse_m >= 2.0 * iwso.rmse_m,
+        "baseline {} vs IWSO-FF {}",
+        baseline.rmse_m,
+        iwso.rmse_m
+    );
+}

@@ -1,0 +1,96 @@
+//! One control cycle, shared by the flying companion and the headless experiments:
+//! observer estimate -> controller (with the estimate as force feed-forward when enabled) ->
+//! observer prediction with the thrust just commanded. Pure: values in, values out.
+
+use crate::control::{AttitudeThrust, PositionController, Reference};
+use crate::observer::{ObserverConfig, ObserverKind, WindObserver};
+use crate::state::VehicleState;
+use nalgebra::Vector3;
+
+type V3 = Vector3<f64>;
+
+/// What a cycle produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleOutput {
+    pub command: AttitudeThrust,
+    /// Disturbance-force estimate (NED, N); zero without an observer.
+    pub force_estimate: V3,
+    /// Wind estimate (NED, m/s); zero without an observer.
+    pub wind_estimate: V3,
+}
+
+/// Controller plus optional observer.
+#[derive(Debug, Clone)]
+pub struct ControlCycle {
+    pub ctrl: PositionController,
+    observer_cfg: ObserverConfig,
+    observer: Option<WindObserver>,
+    /// Subtract the estimate in the controller (IWSO-FF); false = baseline with the same gains.
+    pub feedforward: bool,
+    nominal_dt: f64,
+}
+
+impl ControlCycle {
+    pub fn new(ctrl: PositionController, observer_cfg: ObserverConfig, feedforward: bool, nominal_dt: f64) -> Self {
+        ControlCycle {
+            ctrl,
+            observer_cfg,
+            observer: None,
+            feedforward,
+            nominal_dt,
+        }
+    }
+
+    /// Start (or restart) the observer from zero: call once airborne, never on the ground, where
+    /// the ground's reaction would be taken for a disturbance.
+    /// With feed-forward, the observer starts from the force the integrator was holding (which is
+    /// then cleared), so the hand-over is bumpless.
+    pub fn start_observer(&mut self) {
+        self.observer = match self.observer_cfg.kind {
+            ObserverKind::None => None,
+            _ => {
+                let prior = if self.feedforward {
+                    self.ctrl.take_integral_force()
+                } else {
+                    V3::zeros()
+                };
+                Some(WindObserver::new(&self.observer_cfg, self.ctrl.mass_kg, self.nominal_dt).with_prior(prior))
+            }
+        };
+    }
+
+    pub fn stop_observer(&mut self) {
+        self.observer = None;
+    }
+
+    pub fn observing(&self) -> bool {
+        self.observer.is_some()
+    }
+
+    /// One cycle over `dt` (s since the previous sample).
+    pub fn step(&mut self, s: &VehicleState, r: &Reference, dt: f64, integrate: bool) -> CycleOutput {
+        let f_hat = match self.observer.as_mut() {
+            Some(o) => o.estimate(&s.velocity, dt),
+            None => V3::zeros(),
+        };
+        let ff = if self.feedforward { f_hat } else { V3::zeros() };
+        let command = self.ctrl.update(s, r, &ff, dt, integrate);
+        let wind = match self.observer.as_mut() {
+            Some(o) => {
+                o.predict_with_thrust(
+                    &s.velocity,
+                    &s.attitude,
+                    command.thrust_n,
+                    if dt > 0.0 { dt } else { self.nominal_dt },
+                );
+                o.wind(&s.attitude)
+            }
+            None => V3::zeros(),
+        };
+        CycleOutput {
+            command,
+            force_estimate: f_hat,
+            wind_estimate: wind,
+        }
+    }
+}
