@@ -59,6 +59,14 @@ impl ControlCycle {
         };
     }
 
+    /// Start the observer from an explicit prior estimate (NED, N).
+    pub fn start_observer_with_prior(&mut self, prior: V3) {
+        self.observer = match self.observer_cfg.kind {
+            ObserverKind::None => None,
+            _ => Some(WindObserver::new(&self.observer_cfg, self.ctrl.mass_kg, self.nominal_dt).with_prior(prior)),
+        };
+    }
+
     pub fn stop_observer(&mut self) {
         self.observer = None;
     }

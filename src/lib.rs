@@ -15,6 +15,7 @@ pub mod control;
 pub mod cycle;
 pub mod demo;
 pub mod engage;
+pub mod experiment;
 pub mod link;
 pub mod mission;
 pub mod observer;

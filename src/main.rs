@@ -65,6 +65,23 @@ enum Command {
         #[arg(long, default_value_t = 10.0)]
         seconds: f64,
     },
+    /// Run one of the paper's observer experiments headless (r4, r10, r7, delay).
+    Experiment {
+        /// r4 | r10 | r7 | delay
+        name: String,
+        /// Print one JSON object {"experiment": NAME, "rows": [...]}.
+        #[arg(long)]
+        json: bool,
+        /// Where to write NAME.csv.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Companion configuration whose [observer] and gains are used (default: bundled).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Seed of the wind noise.
+        #[arg(long, default_value_t = 3)]
+        seed: u64,
+    },
     /// Fly the default windy mission against the bundled simulator, in-process, faster than real time.
     Demo {
         #[arg(long, value_enum, default_value = "px4")]
@@ -207,6 +224,47 @@ fn main() -> ExitCode {
                     Err(e) => fail(e, 2),
                 }
             })
+        }
+        Command::Experiment {
+            name,
+            json,
+            out,
+            config,
+            seed,
+        } => {
+            let config = match config
+                .map(|p| CompanionConfig::load(&p))
+                .unwrap_or_else(|| Ok(CompanionConfig::bundled()))
+            {
+                Ok(c) => c,
+                Err(e) => return fail(e, 2),
+            };
+            let obs = config.observer.observer.clone();
+            let rows = match name.as_str() {
+                "r4" => wind_driver::experiment::r4(&obs, &config, seed),
+                "r10" => wind_driver::experiment::r10(&obs, &config, seed),
+                "r7" => Ok(wind_driver::experiment::r7()),
+                "delay" => wind_driver::experiment::delay(&config, seed),
+                other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay)"), 2),
+            };
+            let rows = match rows {
+                Ok(r) => r,
+                Err(e) => return fail(e, 1),
+            };
+            if let Err(e) = std::fs::create_dir_all(&out)
+                .map_err(|e| e.to_string())
+                .and_then(|_| plots::write_rows_csv(&rows, &out.join(format!("{name}.csv"))))
+            {
+                return fail(format!("--out {}: {e}", out.display()), 1);
+            }
+            if json {
+                println!("{}", serde_json::json!({ "experiment": name, "rows": rows }));
+            } else {
+                for r in &rows {
+                    println!("{r}");
+                }
+            }
+            ExitCode::SUCCESS
         }
         Command::Bench { json, rate_hz, seconds } => {
             if !(rate_hz.is_finite() && (10.0..=1000.0).contains(&rate_hz)) {

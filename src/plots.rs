@@ -179,3 +179,25 @@ fn write_wind_plot(rows: &[LogRow], path: &Path, title: &str) -> Result<(), Stri
         .map_err(err)?;
     root.present().map_err(err)
 }
+
+/// Experiment rows (flat JSON objects) as CSV with the first row's keys as header.
+pub fn write_rows_csv(rows: &[serde_json::Value], path: &Path) -> Result<(), String> {
+    let mut w = csv::Writer::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let keys: Vec<String> = rows
+        .first()
+        .and_then(|r| r.as_object())
+        .map(|o| o.keys().cloned().collect())
+        .unwrap_or_default();
+    w.write_record(&keys).map_err(|e| e.to_string())?;
+    for r in rows {
+        let rec: Vec<String> = keys
+            .iter()
+            .map(|k| match &r[k] {
+                serde_json::Value::String(s) => s.clone(),
+                v => v.to_string(),
+            })
+            .collect();
+        w.write_record(&rec).map_err(|e| e.to_string())?;
+    }
+    w.flush().map_err(|e| e.to_string())
+}

@@ -1,0 +1,321 @@
+//! Headless experiments of the paper (`wind-driver experiment NAME`): the bundled simulator as a
+//! library (no sockets), driven through the same path the companion flies: telemetry messages ->
+//! `StateAssembler` -> `ControlCycle` (observer + controller) -> SET_ATTITUDE_TARGET -> vehicle.
+//! Seeded: the same command prints the same numbers.
+
+use crate::command;
+use crate::config::CompanionConfig;
+use crate::control::{PositionController, Reference};
+use crate::cycle::ControlCycle;
+use crate::observer::{ObserverConfig, ObserverKind};
+use crate::state::StateAssembler;
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use nalgebra::Vector3;
+use wind_sitl::autopilot::{Mode, Personality};
+use wind_sitl::dynamics::GRAVITY;
+use wind_sitl::vehicle::{SimConfig, SimVehicle};
+use wind_sitl::wind::parse_wind_spec;
+
+type V3 = Vector3<f64>;
+
+/// One hover run's time series (NED; the paper's x is east, NED y).
+#[derive(Debug, Clone, Default)]
+pub struct HoverRun {
+    pub t: Vec<f64>,
+    /// The simulator's true wind-induced force (NED, N).
+    pub force_true: Vec<V3>,
+    /// The observer's estimate (NED, N).
+    pub force_est: Vec<V3>,
+    /// Position error against the hover point (m).
+    pub position_error: Vec<f64>,
+}
+
+impl HoverRun {
+    /// RMSE of the estimate of the paper's x (east) force over the run (N).
+    pub fn force_rmse_east(&self) -> f64 {
+        rms(self.force_true.iter().zip(&self.force_est).map(|(a, b)| a.y - b.y))
+    }
+
+    /// Position RMSE, R17 (m).
+    pub fn position_rmse(&self) -> f64 {
+        rms(self.position_error.iter().copied())
+    }
+}
+
+fn rms(it: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = it.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
+    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+}
+
+/// Settings of a hover run.
+#[derive(Debug, Clone)]
+pub struct HoverSetup {
+    pub wind: String,
+    pub seed: u64,
+    pub duration_s: f64,
+    pub observer: ObserverConfig,
+    pub feedforward: bool,
+    /// Prior of the observer (NED, N), e.g. the true force at t = 0 for high orders.
+    pub prior: V3,
+    pub config: CompanionConfig,
+}
+
+/// Hover at 2 m for `duration_s` in the given wind.
+pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
+    let mut cfg = SimConfig::new(Personality::Px4);
+    cfg.wind = parse_wind_spec(&setup.wind, setup.seed).map_err(|e| e.to_string())?;
+    cfg.seed = setup.seed;
+    cfg.autopilot.ekf_delay_s = 0.0;
+    cfg.start_position = V3::new(0.0, 0.0, 2.0);
+    let mut v = SimVehicle::new(cfg);
+    // Start already hovering in offboard: the experiments are about the air, not the takeoff.
+    let hover_speed = v.params.hover_rotor_speed(GRAVITY);
+    v.state.rotor_speeds = [hover_speed; 4];
+    v.autopilot.contact(0.0);
+    v.autopilot.armed = true;
+    v.autopilot.mode = Mode::Offboard;
+    let c = &setup.config;
+    let mut asm = StateAssembler::new(c.link.state_max_age_s);
+    let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
+    let dt_nominal = 1.0 / c.link.attitude_rate_hz;
+    let mut cycle = ControlCycle::new(ctrl, setup.observer.clone(), setup.feedforward, dt_nominal);
+    let hover_throttle = c
+        .vehicle
+        .hover_throttle
+        .unwrap_or_else(|| v.autopilot.params.value("MPC_THR_HOVER"));
+    let me = MavHeader {
+        system_id: 1,
+        component_id: 191,
+        sequence: 0,
+    };
+    let target = V3::new(0.0, 0.0, -2.0);
+    let reference = Reference {
+        position: target,
+        yaw: 0.0,
+        ..Default::default()
+    };
+    // A first level hover setpoint, so the offboard-loss failsafe sees a live stream from t = 0.
+    let level = crate::control::AttitudeThrust {
+        attitude: nalgebra::UnitQuaternion::identity(),
+        thrust_n: c.vehicle.mass_kg * GRAVITY,
+    };
+    v.handle(
+        &me,
+        &command::attitude_target((1, 1), 0, &level, c.vehicle.mass_kg, hover_throttle),
+    );
+    let mut run = HoverRun::default();
+    let mut last_t: Option<f64> = None;
+    let mut prior_set = false;
+    let steps = (setup.duration_s / v.dt()).round() as usize;
+    for _ in 0..steps {
+        v.step();
+        let now = v.time();
+        let msgs: Vec<MavMessage> = v.outbox.drain(..).collect();
+        for m in msgs {
+            match m {
+                MavMessage::LOCAL_POSITION_NED(p) => {
+                    let _ = asm.on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
+                }
+                MavMessage::ATTITUDE_QUATERNION(a) => {
+                    if asm
+                        .on_attitude_quaternion(
+                            a.time_boot_ms,
+                            [a.q1, a.q2, a.q3, a.q4],
+                            [a.rollspeed, a.pitchspeed, a.yawspeed],
+                            now,
+                        )
+                        .is_err()
+                    {
+                        continue;
+                    }
+                    let Some(s) = asm.current(now) else { continue };
+                    if !prior_set {
+                        cycle.start_observer_with_prior(setup.prior);
+                        prior_set = true;
+                    }
+                    let dt = last_t.map_or(dt_nominal, |t| s.t - t);
+                    last_t = Some(s.t);
+                    let out = cycle.step(&s, &reference, dt, true);
+                    let ms = (s.t * 1000.0).round() as u32;
+                    v.handle(
+                        &me,
+                        &command::attitude_target((1, 1), ms, &out.command, c.vehicle.mass_kg, hover_throttle),
+                    );
+                    let f = v.wind_force();
+                    run.t.push(s.t);
+                    run.force_true.push(V3::new(f.y, f.x, -f.z));
+                    run.force_est.push(out.force_estimate);
+                    run.position_error.push((s.position - target).norm());
+                }
+                _ => {}
+            }
+        }
+        if let Some(why) = v.crash() {
+            return Err(format!("the simulated vehicle crashed: {why}"));
+        }
+        if v.autopilot.mode != Mode::Offboard {
+            return Err(format!(
+                "the simulated autopilot left offboard at t = {:.2} s",
+                v.time()
+            ));
+        }
+    }
+    Ok(run)
+}
+
+/// The lag τ (s) that minimises RMS(F̂(t + τ) − F(t)) on the east axis, searched 0..3 s.
+pub fn best_delay(run: &HoverRun, dt: f64) -> f64 {
+    let n = run.t.len();
+    let (mut best, mut best_err) = (0.0, f64::MAX);
+    for lag in 0..((3.0 / dt) as usize).min(n.saturating_sub(1)) {
+        let e = rms((0..n - lag).map(|i| run.force_est[i + lag].y - run.force_true[i].y));
+        if e < best_err {
+            best_err = e;
+            best = lag as f64 * dt;
+        }
+    }
+    best
+}
+
+/// An observer config of a kind, order and window, with the paper's roots.
+pub fn observer(kind: ObserverKind, order: usize, root: f64, window_s: Option<f64>) -> ObserverConfig {
+    ObserverConfig {
+        kind,
+        order,
+        root_per_s: root,
+        gains: None,
+        window_s,
+        ..ObserverConfig::paper_iwso()
+    }
+}
+
+/// Errors F − F̂ of an observer on the idealised plant of the reference oracles
+/// (m v' = u + F, u = −F̂ − 2 m v, known force exact), for a disturbance F(t).
+pub fn idealised_errors(
+    cfg: &ObserverConfig,
+    dt: f64,
+    t_end: f64,
+    prior: f64,
+    force: impl Fn(f64) -> f64,
+) -> Vec<(f64, f64)> {
+    let m = 1.5;
+    let mut obs = crate::observer::WindObserver::new(cfg, m, dt).with_prior(V3::new(prior, 0.0, 0.0));
+    let mut v = 0.0;
+    let mut out = Vec::new();
+    for k in 0..(t_end / dt).round() as usize {
+        let t = k as f64 * dt;
+        let f = force(t);
+        let f_hat = obs.estimate(&V3::new(v, 0.0, 0.0), dt).x;
+        out.push((t, f - f_hat));
+        let u = -f_hat - 2.0 * m * v;
+        obs.predict(&V3::new(u, 0.0, 0.0), dt);
+        v += dt * (u + f) / m;
+    }
+    out
+}
+
+fn bar(n: usize, name: &str) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(n as u64);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    b.set_message(name.to_string());
+    b
+}
+
+/// Table R4: hover in R15 wind, RMSE of the east (paper x) force estimate, v_max 1..8.
+pub fn r4(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>, String> {
+    let b = bar(8, "r4");
+    let mut rows = Vec::new();
+    for vmax in 1..=8 {
+        let s = HoverSetup {
+            wind: format!("r15:{vmax}"),
+            seed,
+            duration_s: 25.0,
+            observer: obs.clone(),
+            feedforward: true,
+            prior: V3::zeros(),
+            config: config.clone(),
+        };
+        let run = hover(&s)?;
+        rows.push(serde_json::json!({ "v_w_max": vmax as f64, "rmse_force_n": run.force_rmse_east() }));
+        b.inc(1);
+    }
+    b.finish_and_clear();
+    Ok(rows)
+}
+
+/// Figs. R9/R10: position RMSE of the baseline and of IWSO feed-forward (same gains), v_max 1..8.
+pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>, String> {
+    let b = bar(16, "r10");
+    let mut rows = Vec::new();
+    for vmax in 1..=8 {
+        let mk = |ff| HoverSetup {
+            wind: format!("r15:{vmax}"),
+            seed,
+            duration_s: 25.0,
+            observer: obs.clone(),
+            feedforward: ff,
+            prior: V3::zeros(),
+            config: config.clone(),
+        };
+        let base = hover(&mk(false))?.position_rmse();
+        b.inc(1);
+        let ff = hover(&mk(true))?.position_rmse();
+        b.inc(1);
+        rows.push(serde_json::json!({ "v_w_max": vmax as f64, "rmse_baseline_m": base, "rmse_iwso_m": ff }));
+    }
+    b.finish_and_clear();
+    Ok(rows)
+}
+
+/// Figs. R6/R7: the R3 7th-degree disturbance seen by 6th- and 7th-order observers (roots −1,
+/// started at F(0)) on the idealised plant; `diverged` when the error still grows at the end.
+pub fn r7() -> Vec<serde_json::Value> {
+    let f = wind_sitl::wind::r3_polynomial;
+    [6usize, 7]
+        .iter()
+        .map(|&order| {
+            let e = idealised_errors(&observer(ObserverKind::Iwso, order, 1.0, None), 0.001, 25.0, f(0.0), f);
+            let late = |t: f64| e[(t / 0.001) as usize].1.abs();
+            let max_error = e.iter().filter(|(t, _)| *t >= 5.0).fold(0.0f64, |m, (_, x)| m.max(x.abs()));
+            let final_error = e.last().map_or(f64::NAN, |x| x.1);
+            // Bounded: settles to a constant bias; diverging: still grows over the last 5 s.
+            let diverged = final_error.abs() > 1.5 * late(20.0);
+            serde_json::json!({ "order": order, "max_error": max_error, "final_error": final_error, "diverged": diverged })
+        })
+        .collect()
+}
+
+/// Section VI.C: the delay (lag minimising the RMS error) of WSO and IWSO for several t_w, in
+/// R15 wind at 5 m/s on the simulator.
+pub fn delay(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>, String> {
+    let cases: Vec<(&str, ObserverKind, usize, Option<f64>)> = vec![
+        ("wso", ObserverKind::Wso, 1, None),
+        ("iwso", ObserverKind::Iwso, 3, Some(0.0)),
+        ("iwso", ObserverKind::Iwso, 3, Some(1.0)),
+        ("iwso", ObserverKind::Iwso, 3, Some(2.0)),
+        ("iwso", ObserverKind::Iwso, 3, Some(3.0)),
+        ("iwso", ObserverKind::Iwso, 3, Some(5.0)),
+    ];
+    let b = bar(cases.len(), "delay");
+    let mut rows = Vec::new();
+    for (name, kind, order, tw) in cases {
+        let s = HoverSetup {
+            wind: "r15:5".into(),
+            seed,
+            duration_s: 25.0,
+            observer: observer(kind, order, 0.5, tw),
+            feedforward: false,
+            prior: V3::zeros(),
+            config: config.clone(),
+        };
+        let run = hover(&s)?;
+        rows.push(serde_json::json!({ "observer": name, "t_w_s": tw, "delay_s": best_delay(&run, 1.0 / config.link.attitude_rate_hz) }));
+        b.inc(1);
+    }
+    b.finish_and_clear();
+    Ok(rows)
+}
