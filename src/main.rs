@@ -257,6 +257,15 @@ fn main() -> ExitCode {
             {
                 return fail(format!("--out {}: {e}", out.display()), 1);
             }
+            let x_key = match name.as_str() {
+                "r7" => "order",
+                "delay" => "t_w_s",
+                _ => "v_w_max",
+            };
+            let png = out.join(format!("{name}.png"));
+            if let Err(e) = plots::write_rows_plot(&rows, x_key, &png, &format!("experiment {name}")) {
+                return fail(format!("plot {}: {e}", png.display()), 1);
+            }
             if json {
                 println!("{}", serde_json::json!({ "experiment": name, "rows": rows }));
             } else {

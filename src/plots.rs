@@ -201,3 +201,53 @@ pub fn write_rows_csv(rows: &[serde_json::Value], path: &Path) -> Result<(), Str
     }
     w.flush().map_err(|e| e.to_string())
 }
+
+/// Experiment rows as a line chart: `x_key` against every other numeric column.
+pub fn write_rows_plot(rows: &[serde_json::Value], x_key: &str, path: &Path, title: &str) -> Result<(), String> {
+    register_font();
+    let Some(first) = rows.first().and_then(|r| r.as_object()) else {
+        return Ok(());
+    };
+    let keys: Vec<&String> = first
+        .keys()
+        .filter(|k| k.as_str() != x_key && first[*k].is_f64())
+        .collect();
+    let pts = |k: &str| -> Vec<(f64, f64)> {
+        rows.iter()
+            .filter_map(|r| Some((r[x_key].as_f64()?, r[k].as_f64()?)))
+            .collect()
+    };
+    let all: Vec<(f64, f64)> = keys.iter().flat_map(|k| pts(k)).collect();
+    if all.is_empty() {
+        return Ok(());
+    }
+    let (x0, x1) = all
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let y1 = all.iter().fold(0.0f64, |b, p| b.max(p.1)) * 1.1 + 1e-9;
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x0..x1.max(x0 + 1e-9), 0.0..y1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(x_key).draw().map_err(err)?;
+    for (i, k) in keys.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(pts(k), color.stroke_width(2)))
+            .map_err(err)?
+            .label(k.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}

@@ -79,3 +79,19 @@ fn bench_prints_json_with_both_measurements() {
     assert!(v["link_to_command"]["samples"].as_u64().unwrap() > 200, "{v}");
     assert!(v["link_to_command"]["p99_us"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn experiment_prints_rows_and_writes_csv_and_png() {
+    let dir = std::env::temp_dir().join(format!("wd-exp-{}", std::process::id()));
+    let (code, out, err) = run(&["experiment", "r7", "--json", "--out", dir.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["experiment"], "r7");
+    assert_eq!(v["rows"].as_array().unwrap().len(), 2);
+    assert!(std::fs::metadata(dir.join("r7.csv")).unwrap().len() > 20);
+    assert!(std::fs::metadata(dir.join("r7.png")).unwrap().len() > 1000);
+    let (code, _, err) = run(&["experiment", "r99"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("r99"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -3,6 +3,14 @@
 use wind_driver::demo::{SimFlight, fly_simulated};
 use wind_driver::engage::AutopilotKind;
 
+/// The baseline controller (with its integrator) and no observer, as the tracking targets ask.
+fn baseline(autopilot: AutopilotKind, wind: &str) -> SimFlight {
+    let mut f = SimFlight::new(autopilot, wind);
+    f.config.observer.observer.kind = wind_driver::observer::ObserverKind::None;
+    f.config.observer.feedforward = false;
+    f
+}
+
 fn run(f: SimFlight) -> wind_driver::companion::FlightSummary {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -25,25 +33,25 @@ fn run(f: SimFlight) -> wind_driver::companion::FlightSummary {
 
 #[test]
 fn px4_still_air_tracks_within_5_cm() {
-    let s = run(SimFlight::new(AutopilotKind::Px4, "calm"));
+    let s = run(baseline(AutopilotKind::Px4, "calm"));
     assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
 }
 
 #[test]
 fn px4_in_5_m_s_wind_tracks_within_15_cm() {
-    let s = run(SimFlight::new(AutopilotKind::Px4, "const:0,5,0"));
+    let s = run(baseline(AutopilotKind::Px4, "const:0,5,0"));
     assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
 }
 
 #[test]
 fn ardupilot_still_air_tracks_within_5_cm() {
-    let s = run(SimFlight::new(AutopilotKind::ArduPilot, "calm"));
+    let s = run(baseline(AutopilotKind::ArduPilot, "calm"));
     assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
 }
 
 #[test]
 fn ardupilot_in_5_m_s_wind_tracks_within_15_cm() {
-    let s = run(SimFlight::new(AutopilotKind::ArduPilot, "const:5,0,0"));
+    let s = run(baseline(AutopilotKind::ArduPilot, "const:5,0,0"));
     assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
 }
 
@@ -66,9 +74,7 @@ fn ardupilot_without_guid_options_bit_3_is_refused_with_a_clear_reason() {
 
 #[test]
 fn iwso_feedforward_beats_the_baseline_twice_in_r15_wind_at_6_m_s() {
-    let mut base = SimFlight::new(AutopilotKind::Px4, "r15:6");
-    base.config.observer.feedforward = false;
-    let baseline = run(base);
+    let baseline = run(baseline(AutopilotKind::Px4, "r15:6"));
     let iwso = run(SimFlight::new(AutopilotKind::Px4, "r15:6"));
     println!(
         "R15 6 m/s: baseline RMSE {:.4} m, IWSO-FF {:.4} m",
