@@ -133,6 +133,11 @@ fn print_summary(s: &FlightSummary, json: bool, extra: &serde_json::Value) {
     }
 }
 
+fn load_config(path: Option<PathBuf>) -> Result<CompanionConfig, String> {
+    path.map_or_else(|| Ok(CompanionConfig::bundled()), |p| CompanionConfig::load(&p))
+        .map_err(|e| e.to_string())
+}
+
 fn outcome(s: &FlightSummary) -> ExitCode {
     if s.completed {
         ExitCode::SUCCESS
@@ -179,10 +184,7 @@ fn main() -> ExitCode {
             no_arm,
             json,
         } => {
-            let config = match config
-                .map(|p| CompanionConfig::load(&p))
-                .unwrap_or_else(|| Ok(CompanionConfig::bundled()))
-            {
+            let config = match load_config(config) {
                 Ok(c) => c,
                 Err(e) => return fail(e, 2),
             };
@@ -232,10 +234,7 @@ fn main() -> ExitCode {
             config,
             seed,
         } => {
-            let config = match config
-                .map(|p| CompanionConfig::load(&p))
-                .unwrap_or_else(|| Ok(CompanionConfig::bundled()))
-            {
+            let config = match load_config(config) {
                 Ok(c) => c,
                 Err(e) => return fail(e, 2),
             };

@@ -2,26 +2,14 @@
 //! `highorder.py`) in the same idealised plant: m v' = u + F, u = −F̂ − 2 m v.
 
 use nalgebra::Vector3;
-use wind_driver::observer::{ObserverConfig, ObserverKind, WindObserver};
+use wind_driver::experiment::idealised_errors;
+use wind_driver::observer::{ObserverConfig, ObserverKind};
 use wind_sitl::wind::{R15Wind, WindField, r3_polynomial};
 
-const M: f64 = 1.5;
-
-/// Errors F − F̂ (x axis) over `t_end` seconds for a disturbance F(t).
-fn run(cfg: &ObserverConfig, dt: f64, t_end: f64, prior: f64, mut force: impl FnMut(f64) -> f64) -> Vec<(f64, f64)> {
-    let mut obs = WindObserver::new(cfg, M, dt).with_prior(Vector3::new(prior, 0.0, 0.0));
-    let mut v = 0.0;
-    let mut out = Vec::new();
-    for k in 0..(t_end / dt).round() as usize {
-        let t = k as f64 * dt;
-        let f = force(t);
-        let f_hat = obs.estimate(&Vector3::new(v, 0.0, 0.0), dt).x;
-        out.push((t, f - f_hat));
-        let u = -f_hat - 2.0 * M * v;
-        obs.predict(&Vector3::new(u, 0.0, 0.0), dt);
-        v += dt * (u + f) / M;
-    }
-    out
+/// Errors F − F̂ over `t_end` seconds for a disturbance F(t), on the oracles' idealised plant.
+fn run(cfg: &ObserverConfig, dt: f64, t_end: f64, prior: f64, force: impl FnMut(f64) -> f64) -> Vec<(f64, f64)> {
+    let force = std::cell::RefCell::new(force);
+    idealised_errors(cfg, dt, t_end, prior, |t| (force.borrow_mut())(t))
 }
 
 fn rmse(e: &[(f64, f64)]) -> f64 {
