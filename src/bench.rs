@@ -1,5 +1,5 @@
 //! Benchmarks printed as JSON by `wind-driver bench`:
-//! one control cycle (state update -> controller -> encoded SET_ATTITUDE_TARGET), and the latency
+//! one control cycle (state update -> IWSO + controller -> encoded SET_ATTITUDE_TARGET), and the latency
 //! from a telemetry sample leaving a vehicle's socket to the command it caused arriving back,
 //! through the whole companion runtime on loopback UDP at 250 Hz.
 
@@ -7,6 +7,7 @@ use crate::command;
 use crate::companion::{self, FlyOptions};
 use crate::config::CompanionConfig;
 use crate::control::{PositionController, Reference};
+use crate::cycle::ControlCycle;
 use crate::mission::Mission;
 use crate::state::StateAssembler;
 use mavlink::MavHeader;
@@ -42,11 +43,13 @@ fn percentiles(mut us: Vec<f64>) -> Percentiles {
     }
 }
 
-/// One control cycle, timed `n` times.
+/// One control cycle with the bundled IWSO running, timed `n` times.
 pub fn control_cycle(n: usize) -> Percentiles {
     let cfg = CompanionConfig::bundled();
     let mut asm = StateAssembler::new(1.0);
-    let mut ctrl = PositionController::new(cfg.control.clone(), cfg.vehicle.mass_kg);
+    let ctrl = PositionController::new(cfg.control.clone(), cfg.vehicle.mass_kg);
+    let mut cycle = ControlCycle::new(ctrl, cfg.observer.observer.clone(), cfg.observer.feedforward, 0.01);
+    cycle.start_observer();
     let header = MavHeader {
         system_id: 1,
         component_id: 191,
@@ -64,8 +67,8 @@ pub fn control_cycle(n: usize) -> Percentiles {
                 position: Vector3::new(0.0, 0.0, -2.0),
                 ..Default::default()
             };
-            let c = ctrl.update(&s, &r, &Vector3::zeros(), 0.01, true);
-            let msg = command::attitude_target((1, 1), t_ms, &c, cfg.vehicle.mass_kg, 0.5);
+            let out = cycle.step(&s, &r, 0.01, true);
+            let msg = command::attitude_target((1, 1), t_ms, &out.command, cfg.vehicle.mass_kg, 0.5);
             std::hint::black_box(encode(header, &msg, false));
         }
         out.push(start.elapsed().as_secs_f64() * 1e6);
