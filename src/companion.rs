@@ -33,6 +33,8 @@ pub struct FlyOptions {
     /// After a failsafe, keep listening this long (wall s) for the link to come back, to report
     /// it and re-request streams; the companion never re-engages by itself.
     pub linger_after_fault_s: f64,
+    /// Show a progress line on stderr (phase and mission progress; hidden when not a terminal).
+    pub progress: bool,
 }
 
 /// One logged control step.
@@ -456,6 +458,12 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut user_stop = false;
     let mut fault_at: Option<f64> = None;
+    let progress = if rt.opts.progress {
+        indicatif::ProgressBar::new_spinner()
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut last_progress = f64::NEG_INFINITY;
     loop {
         tokio::select! {
             ev = link.events.recv() => match ev {
@@ -503,6 +511,19 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
         if after != before {
             tracing::info!("phase {before} -> {after} (vehicle t = {:.1} s)", rt.vehicle_t);
         }
+        if wall - last_progress >= 0.2 {
+            last_progress = wall;
+            let done = rt
+                .mission
+                .as_ref()
+                .map_or(0.0, |(tr, t0, _)| ((rt.vehicle_t - t0) / tr.duration()).clamp(0.0, 1.0));
+            progress.set_message(format!(
+                "{after}: mission {:.0} %, vehicle t {:.1} s",
+                done * 100.0,
+                rt.vehicle_t
+            ));
+            progress.tick();
+        }
         let faulted = matches!(rt.eng.phase, Phase::Aborted(_));
         if !faulted && wall - rt.last_hb_tx >= 1.0 {
             link.send(command::heartbeat());
@@ -536,6 +557,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
             _ => {}
         }
     }
+    progress.finish_and_clear();
     if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s == 0.0) {
         rt.summary.flight_time_s = rt.vehicle_t - t;
     }

@@ -29,6 +29,8 @@ pub struct SimFlight {
     pub record: Option<PathBuf>,
     /// GUID_OPTIONS of the simulated ArduPilot (8: thrust is thrust, as the companion needs).
     pub guid_options: f64,
+    /// Show the companion's progress line.
+    pub progress: bool,
 }
 
 impl SimFlight {
@@ -42,6 +44,7 @@ impl SimFlight {
             config: CompanionConfig::bundled(),
             record: None,
             guid_options: 8.0,
+            progress: false,
         }
     }
 }
@@ -88,6 +91,7 @@ pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
         mission: f.mission.clone(),
         arm: true,
         linger_after_fault_s: 10.0,
+        progress: f.progress,
     }
 }
 

@@ -210,6 +210,7 @@ fn main() -> ExitCode {
                 mission,
                 arm: !no_arm,
                 linger_after_fault_s: 30.0,
+                progress: true,
             };
             rt.block_on(async move {
                 let (stop_tx, stop_rx) = watch::channel(false);
@@ -329,6 +330,7 @@ fn main() -> ExitCode {
             let mut f = SimFlight::new(kind, &wind);
             f.speed = speed;
             f.record = Some(out.join("flight.tlog"));
+            f.progress = true;
             rt.block_on(async move {
                 let (flight, sim) = match fly_simulated(&f).await {
                     Ok(x) => x,
