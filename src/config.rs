@@ -5,7 +5,7 @@ use crate::control::ControlGains;
 use crate::observer::ObserverConfig;
 use serde::Deserialize;
 use std::path::Path;
-use wind_sitl::config_file::{ConfigError, check_range, parse_toml};
+use wind_sitl::config_file::{ConfigError, check_range, load_with, parse_toml};
 
 /// The companion's belief about the vehicle (not the simulator's truth).
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -66,12 +66,7 @@ impl CompanionConfig {
     }
 
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
-            file: file.clone(),
-            msg: e.to_string(),
-        })?;
-        Self::from_toml(&file, &text)
+        load_with(path, Self::from_toml)
     }
 
     pub fn from_toml(file: &str, text: &str) -> Result<Self, ConfigError> {

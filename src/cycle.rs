@@ -46,17 +46,13 @@ impl ControlCycle {
     /// With feed-forward, the observer starts from the force the integrator was holding (which is
     /// then cleared), so the hand-over is bumpless.
     pub fn start_observer(&mut self) {
-        self.observer = match self.observer_cfg.kind {
-            ObserverKind::None => None,
-            _ => {
-                let prior = if self.feedforward {
-                    self.ctrl.take_integral_force()
-                } else {
-                    V3::zeros()
-                };
-                Some(WindObserver::new(&self.observer_cfg, self.ctrl.mass_kg, self.nominal_dt).with_prior(prior))
-            }
+        let takes_over = self.feedforward && self.observer_cfg.kind != ObserverKind::None;
+        let prior = if takes_over {
+            self.ctrl.take_integral_force()
+        } else {
+            V3::zeros()
         };
+        self.start_observer_with_prior(prior);
     }
 
     /// Start the observer from an explicit prior estimate (NED, N).

@@ -153,14 +153,7 @@ fn outcome(s: &FlightSummary) -> ExitCode {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) if e.use_stderr() => {
-            let text = e.to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("invalid arguments");
-            return fail(first.trim_start_matches("error: "), 2);
-        }
+        Err(e) if e.use_stderr() => return fail(wind_driver::sitl::cli_error::one_line(&e), 2),
         Err(e) => {
             let _ = e.print();
             return ExitCode::SUCCESS;

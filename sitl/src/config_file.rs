@@ -58,14 +58,19 @@ pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, Conf
     })
 }
 
-/// Read and parse a TOML file from disk.
-pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
+/// Read a file and hand its name and text to `parse` (which names the file in its errors).
+pub fn load_with<T>(path: &Path, parse: impl FnOnce(&str, &str) -> Result<T, ConfigError>) -> Result<T, ConfigError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
         file: file.clone(),
         msg: e.to_string(),
     })?;
-    parse_toml(&file, &text)
+    parse(&file, &text)
+}
+
+/// Read and parse a TOML file from disk.
+pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
+    load_with(path, parse_toml)
 }
 
 /// Check that every element of a numeric field is finite and inside `[lo, hi]`.

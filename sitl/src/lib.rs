@@ -7,6 +7,7 @@
 
 pub mod autopilot;
 pub mod bench;
+pub mod cli_error;
 pub mod config_file;
 pub mod dynamics;
 pub mod frames;

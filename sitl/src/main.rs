@@ -143,15 +143,7 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) if e.use_stderr() => {
-            // One line: what was wrong and with which flag (clap's usage block is for --help).
-            let text = e.to_string();
-            let first = text
-                .lines()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("invalid arguments");
-            return fail(first.trim_start_matches("error: "));
-        }
+        Err(e) if e.use_stderr() => return fail(wind_sitl::cli_error::one_line(&e)),
         Err(e) => {
             let _ = e.print();
             return ExitCode::SUCCESS;

@@ -1,6 +1,6 @@
 //! Physical parameters of a simulated quadrotor, loaded from `config/vehicles/*.toml`.
 
-use crate::config_file::{ConfigError, check_range, parse_toml};
+use crate::config_file::{ConfigError, check_range, load_with, parse_toml};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use std::path::Path;
@@ -54,14 +54,7 @@ impl VehicleParams {
         match name_or_path {
             "default" => Ok(Self::default_1_5kg()),
             "hummingbird" => Ok(Self::hummingbird()),
-            p => {
-                let path = Path::new(p);
-                let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read {
-                    file: p.to_string(),
-                    msg: e.to_string(),
-                })?;
-                Self::from_toml(p, &text)
-            }
+            p => load_with(Path::new(p), Self::from_toml),
         }
     }
 
