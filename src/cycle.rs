@@ -74,7 +74,7 @@ impl ControlCycle {
     /// One cycle over `dt` (s since the previous sample).
     pub fn step(&mut self, s: &VehicleState, r: &Reference, dt: f64, integrate: bool) -> CycleOutput {
         let f_hat = match self.observer.as_mut() {
-            Some(o) => o.estimate(&s.velocity, dt),
+            Some(o) => o.estimate(&s.velocity, &s.attitude, dt),
             None => V3::zeros(),
         };
         let ff = if self.feedforward { f_hat } else { V3::zeros() };

@@ -7,7 +7,7 @@ use crate::command;
 use crate::config::CompanionConfig;
 use crate::control::{PositionController, Reference};
 use crate::cycle::ControlCycle;
-use crate::observer::{ObserverConfig, ObserverKind};
+use crate::observer::{Coordinates, ObserverConfig, ObserverKind};
 use crate::state::StateAssembler;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
@@ -15,7 +15,7 @@ use nalgebra::Vector3;
 use wind_sitl::autopilot::{Mode, Personality};
 use wind_sitl::dynamics::GRAVITY;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
-use wind_sitl::wind::parse_wind_spec;
+use wind_sitl::wind::{R15Wind, parse_wind_spec};
 
 type V3 = Vector3<f64>;
 
@@ -23,18 +23,31 @@ type V3 = Vector3<f64>;
 #[derive(Debug, Clone, Default)]
 pub struct HoverRun {
     pub t: Vec<f64>,
-    /// The simulator's true wind-induced force (NED, N).
+    /// The simulator's true disturbance force, wind plus any push (NED, N).
     pub force_true: Vec<V3>,
     /// The observer's estimate (NED, N).
     pub force_est: Vec<V3>,
     /// Position error against the hover point (m).
     pub position_error: Vec<f64>,
+    /// The true force had the R15 wind no noise (NED, N); empty unless asked for.
+    pub force_smooth: Vec<V3>,
 }
 
 impl HoverRun {
     /// RMSE of the estimate of the paper's x (east) force over the run (N).
     pub fn force_rmse_east(&self) -> f64 {
         rms(self.force_true.iter().zip(&self.force_est).map(|(a, b)| a.y - b.y))
+    }
+
+    /// RMS of the white wind noise's share of the true east force: no causal estimator, which
+    /// only learns of a noise sample after it has acted, gets much below it (N).
+    pub fn noise_floor_east(&self) -> f64 {
+        rms(self.force_true.iter().zip(&self.force_smooth).map(|(a, b)| a.y - b.y))
+    }
+
+    /// RMSE of the east estimate against the noise-free truth (N).
+    pub fn force_rmse_east_smooth(&self) -> f64 {
+        rms(self.force_smooth.iter().zip(&self.force_est).map(|(a, b)| a.y - b.y))
     }
 
     /// Position RMSE, R17 (m).
@@ -58,7 +71,14 @@ pub struct HoverSetup {
     pub feedforward: bool,
     /// Prior of the observer (NED, N), e.g. the true force at t = 0 for high orders.
     pub prior: V3,
+    /// Start the observer from the simulator's true force at the first sample instead (as the
+    /// paper does for high orders), ignoring `prior`.
+    pub prior_is_truth: bool,
     pub config: CompanionConfig,
+    /// When the wind is `r15:V`, V: also record the true force without the wind noise.
+    pub r15_smooth_v_max: Option<f64>,
+    /// A disturbance force on the simulated vehicle besides the wind (world ENU, N, of time).
+    pub push: Option<fn(f64) -> V3>,
 }
 
 /// Hover at 2 m for `duration_s` in the given wind.
@@ -66,6 +86,7 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     let mut cfg = SimConfig::new(Personality::Px4);
     cfg.wind = parse_wind_spec(&setup.wind, setup.seed).map_err(|e| e.to_string())?;
     cfg.seed = setup.seed;
+    cfg.push = setup.push;
     cfg.autopilot.ekf_delay_s = 0.0;
     cfg.start_position = V3::new(0.0, 0.0, 2.0);
     let mut v = SimVehicle::new(cfg);
@@ -131,7 +152,9 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
                     }
                     let Some(s) = asm.current(now) else { continue };
                     if !prior_set {
-                        cycle.start_observer_with_prior(setup.prior);
+                        let f = v.disturbance_force();
+                        let truth = V3::new(f.y, f.x, -f.z);
+                        cycle.start_observer_with_prior(if setup.prior_is_truth { truth } else { setup.prior });
                         prior_set = true;
                     }
                     let dt = last_t.map_or(dt_nominal, |t| s.t - t);
@@ -142,7 +165,13 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
                         &me,
                         &command::attitude_target((1, 1), ms, &out.command, c.vehicle.mass_kg, hover_throttle),
                     );
-                    let f = v.wind_force();
+                    let f = v.disturbance_force();
+                    if let Some(vmax) = setup.r15_smooth_v_max {
+                        // The wind acting now was sampled at the start of the last physics step.
+                        let w = R15Wind::profile_x(vmax, v.time() - v.dt());
+                        let g = v.airframe.wind_force_world(&v.state, &V3::new(w, -w, 0.0));
+                        run.force_smooth.push(V3::new(g.y, g.x, -g.z));
+                    }
                     run.t.push(s.t);
                     run.force_true.push(V3::new(f.y, f.x, -f.z));
                     run.force_est.push(out.force_estimate);
@@ -206,11 +235,49 @@ pub fn idealised_errors(
     for k in 0..(t_end / dt).round() as usize {
         let t = k as f64 * dt;
         let f = force(t);
-        let f_hat = obs.estimate(&V3::new(v, 0.0, 0.0), dt).x;
+        let f_hat = obs
+            .estimate(&V3::new(v, 0.0, 0.0), &nalgebra::UnitQuaternion::identity(), dt)
+            .x;
         out.push((t, f - f_hat));
         let u = -f_hat - 2.0 * m * v;
         obs.predict(&V3::new(u, 0.0, 0.0), dt);
         v += dt * (u + f) / m;
+    }
+    out
+}
+
+/// The rows as a text table: `x_key` first, then the other columns in name order.
+pub fn table(rows: &[serde_json::Value], x_key: &str) -> String {
+    let mut keys: Vec<String> = vec![x_key.to_string()];
+    if let Some(obj) = rows.first().and_then(|r| r.as_object()) {
+        keys.extend(obj.keys().filter(|k| *k != x_key).cloned());
+    }
+    let cell = |v: &serde_json::Value| match v {
+        serde_json::Value::Number(n) if n.is_f64() => format!("{:.4}", n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Null => "-".into(),
+        other => other.to_string(),
+    };
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| keys.iter().map(|k| cell(&r[k.as_str()])).collect())
+        .collect();
+    let widths: Vec<usize> = keys
+        .iter()
+        .enumerate()
+        .map(|(i, k)| cells.iter().map(|c| c[i].len()).chain([k.len()]).max().unwrap_or(0))
+        .collect();
+    let line = |c: &[String]| {
+        c.iter()
+            .zip(&widths)
+            .map(|(s, w)| format!("{s:>w$}"))
+            .collect::<Vec<_>>()
+            .join("  ")
+    };
+    let mut out = line(&keys);
+    for c in &cells {
+        out.push('\n');
+        out.push_str(&line(c));
     }
     out
 }
@@ -225,11 +292,14 @@ fn bar(n: usize, name: &str) -> indicatif::ProgressBar {
     b
 }
 
+/// Table R4 of the supplementary: IWSO force-estimate RMSE (N) for v_max = 1..8 m/s.
+pub const PAPER_R4: [f64; 8] = [0.05, 0.09, 0.13, 0.17, 0.21, 0.25, 0.29, 0.33];
+
 /// Table R4: hover in R15 wind, RMSE of the east (paper x) force estimate, v_max 1..8.
 pub fn r4(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>, String> {
     let b = bar(8, "r4");
     let mut rows = Vec::new();
-    for vmax in 1..=8 {
+    for vmax in 1..=8usize {
         let s = HoverSetup {
             wind: format!("r15:{vmax}"),
             seed,
@@ -237,10 +307,19 @@ pub fn r4(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<V
             observer: obs.clone(),
             feedforward: true,
             prior: V3::zeros(),
+            prior_is_truth: false,
             config: config.clone(),
+            r15_smooth_v_max: Some(vmax as f64),
+            push: None,
         };
         let run = hover(&s)?;
-        rows.push(serde_json::json!({ "v_w_max": vmax as f64, "rmse_force_n": run.force_rmse_east() }));
+        rows.push(serde_json::json!({
+            "v_w_max": vmax as f64,
+            "paper_rmse_n": PAPER_R4[vmax - 1],
+            "rmse_force_n": run.force_rmse_east(),
+            "noise_floor_n": run.noise_floor_east(),
+            "rmse_noise_free_n": run.force_rmse_east_smooth(),
+        }));
         b.inc(1);
     }
     b.finish_and_clear();
@@ -259,7 +338,10 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
             observer: obs.clone(),
             feedforward: ff,
             prior: V3::zeros(),
+            prior_is_truth: false,
             config: config.clone(),
+            r15_smooth_v_max: None,
+            push: None,
         };
         let base = hover(&mk(false))?.position_rmse();
         b.inc(1);
@@ -272,22 +354,89 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
 }
 
 /// Figs. R6/R7: the R3 7th-degree disturbance seen by 6th- and 7th-order observers (roots −1,
-/// started at F(0)) on the idealised plant; `diverged` when the error still grows at the end.
-pub fn r7() -> Vec<serde_json::Value> {
-    let f = wind_sitl::wind::r3_polynomial;
-    [6usize, 7]
-        .iter()
-        .map(|&order| {
-            let e = idealised_errors(&observer(ObserverKind::Iwso, order, 1.0, None), 0.001, 25.0, f(0.0), f);
-            let late = |t: f64| e[(t / 0.001) as usize].1.abs();
-            let max_error = e.iter().filter(|(t, _)| *t >= 5.0).fold(0.0f64, |m, (_, x)| m.max(x.abs()));
+/// started at F(0)), on the idealised plant (force R3(t) N) and on the simulator hovering in
+/// calm air pushed east by R7_SITL_SCALE·R3(t) N (baseline control, no feed-forward; the
+/// observer in force coordinates, where the push is the polynomial).
+///
+/// An 8th-order observer, exact for degree 7, runs alongside as the reference: on the
+/// simulator every order shares an error it cannot remove (the velocity arrives a sample late
+/// while R3 steepens at the end), so an order's own effect is its excess error over the 8th.
+/// `diverged`: that excess still grows over the last 5 s (more than 1.5x from 20 s to 25 s).
+pub fn r7(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>, String> {
+    let b = bar(6, "r7");
+    let mut rows = Vec::new();
+    for plant in ["idealised", "sitl"] {
+        let mut errors = Vec::new();
+        for order in [8usize, 6, 7] {
+            errors.push((order, r7_errors(plant, order, config, seed)?));
+            b.inc(1);
+        }
+        let (dt, reference) = (errors[0].1.0, errors[0].1.1.clone());
+        let at = |e: &[(f64, f64)], t: f64| {
+            let t0 = e.first().map_or(0.0, |x| x.0);
+            e[(((t - t0) / dt).round() as usize).min(e.len() - 1)].1
+        };
+        for (order, (_, e)) in &errors[1..] {
+            let excess = |t: f64| at(e, t) - at(&reference, t);
+            let max_error = e
+                .iter()
+                .filter(|(t, _)| *t >= 5.0)
+                .fold(0.0f64, |m, (_, x)| m.max(x.abs()));
             let final_error = e.last().map_or(f64::NAN, |x| x.1);
-            // Bounded: settles to a constant bias; diverging: still grows over the last 5 s.
-            let diverged = final_error.abs() > 1.5 * late(20.0);
-            serde_json::json!({ "order": order, "max_error": max_error, "final_error": final_error, "diverged": diverged })
-        })
-        .collect()
+            let diverged = excess(25.0).abs() > 1.5 * excess(20.0).abs();
+            rows.push(serde_json::json!({
+                "plant": plant,
+                "order": order,
+                "max_error": max_error,
+                "final_error": final_error,
+                "excess_at_20s": excess(20.0),
+                "excess_final": excess(25.0),
+                "diverged": diverged,
+            }));
+        }
+    }
+    b.finish_and_clear();
+    Ok(rows)
 }
+
+/// The error F − F̂ (N) of an order-`order` observer over 25 s of R3, and its sample period (s).
+fn r7_errors(plant: &str, order: usize, config: &CompanionConfig, seed: u64) -> Result<(f64, Vec<(f64, f64)>), String> {
+    let f = wind_sitl::wind::r3_polynomial;
+    let obs = observer(ObserverKind::Iwso, order, 1.0, None);
+    if plant == "idealised" {
+        return Ok((0.001, idealised_errors(&obs, 0.001, 25.0, f(0.0), f)));
+    }
+    let run = hover(&HoverSetup {
+        wind: "calm".into(),
+        seed,
+        duration_s: 25.0,
+        observer: ObserverConfig {
+            coordinates: Coordinates::Force,
+            ..obs
+        },
+        feedforward: false,
+        prior: V3::zeros(),
+        prior_is_truth: true,
+        config: config.clone(),
+        r15_smooth_v_max: None,
+        push: Some(|t| {
+            V3::new(
+                R7_SITL_SCALE * wind_sitl::wind::r3_polynomial(t.clamp(0.0, 25.0)),
+                0.0,
+                0.0,
+            )
+        }),
+    })?;
+    let e = run.t.iter().zip(run.force_true.iter().zip(&run.force_est));
+    Ok((
+        1.0 / config.link.attitude_rate_hz,
+        e.map(|(t, (a, b))| (*t, a.y - b.y)).collect(),
+    ))
+}
+
+/// Scale of the R3 force pushing the simulated vehicle in `r7`: 0.9 … 3.2 N toward east, within
+/// the tilt limit of the 1.5 kg vehicle.
+pub const R7_SITL_SCALE: f64 = 0.3;
 
 /// Section VI.C: the delay (lag minimising the RMS error) of WSO and IWSO for several t_w, in
 /// R15 wind at 5 m/s on the simulator.
@@ -310,7 +459,10 @@ pub fn delay(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Valu
             observer: observer(kind, order, 0.5, tw),
             feedforward: false,
             prior: V3::zeros(),
+            prior_is_truth: false,
             config: config.clone(),
+            r15_smooth_v_max: None,
+            push: None,
         };
         let run = hover(&s)?;
         rows.push(serde_json::json!({ "observer": name, "t_w_s": tw, "delay_s": best_delay(&run, 1.0 / config.link.attitude_rate_hz) }));

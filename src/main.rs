@@ -236,7 +236,7 @@ fn main() -> ExitCode {
             let rows = match name.as_str() {
                 "r4" => wind_driver::experiment::r4(&obs, &config, seed),
                 "r10" => wind_driver::experiment::r10(&obs, &config, seed),
-                "r7" => Ok(wind_driver::experiment::r7()),
+                "r7" => wind_driver::experiment::r7(&config, seed),
                 "delay" => wind_driver::experiment::delay(&config, seed),
                 other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay)"), 2),
             };
@@ -262,9 +262,7 @@ fn main() -> ExitCode {
             if json {
                 println!("{}", serde_json::json!({ "experiment": name, "rows": rows }));
             } else {
-                for r in &rows {
-                    println!("{r}");
-                }
+                println!("{}", wind_driver::experiment::table(&rows, x_key));
             }
             ExitCode::SUCCESS
         }

@@ -7,6 +7,13 @@
 //! With all roots at −λ the gains are `c_j = C(n, j) λ^j` (n = 3, λ = 0.5: 1.5, 0.75, 0.125).
 //! The applied thrust T is taken as commanded (through the thrust map): the observer then also
 //! absorbs any error of that map. The wind estimate is `v̂_w = R A⁻¹ Rᵀ F̂`.
+//!
+//! Coordinates of the integrals (`coordinates`): with `"force"` the chain runs on I1 itself, so
+//! the error obeys `e⁽ⁿ⁾ + … + L0 e = F_w⁽ⁿ⁾`, and F_w = R A Rᵀ v_w varies with the attitude even
+//! in a smooth wind. With `"wind"` (default) each momentum increment ΔI1 = ∫R A Rᵀ ṽ_w dt is
+//! mapped back through the attitude it was measured at, J1 += (R A Rᵀ)⁻¹ ΔI1, the chain runs on
+//! J1 and the estimate is v̂_w = Σ c_j J_j, F̂ = R A Rᵀ v̂_w: the error then obeys the same
+//! polynomial driven by v_w⁽ⁿ⁾, whatever the tilt. Level (R constant) both are identical.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::Deserialize;
@@ -21,6 +28,17 @@ pub enum ObserverKind {
     None,
     Wso,
     Iwso,
+}
+
+/// What the observer's integrals are kept in (see the module comment).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Coordinates {
+    /// Integrate the force error: the reconstruction of wind-driver-math.md §3.3 as written.
+    Force,
+    /// Integrate the wind-speed error, mapped through the measured attitude.
+    #[default]
+    Wind,
 }
 
 /// The `[observer]` table.
@@ -41,6 +59,9 @@ pub struct ObserverConfig {
     /// The companion's rotor-drag model A = diag(a_xy, a_xy, a_z) (N s/m).
     pub drag_xy_n_s_per_m: f64,
     pub drag_z_n_s_per_m: f64,
+    /// What the integrals are kept in: "wind" (default) or "force".
+    #[serde(default)]
+    pub coordinates: Coordinates,
 }
 
 fn default_order() -> usize {
@@ -61,6 +82,7 @@ impl ObserverConfig {
             window_s: Some(3.0),
             drag_xy_n_s_per_m: 0.615,
             drag_z_n_s_per_m: 1.23,
+            coordinates: Coordinates::Wind,
         }
     }
 
@@ -126,13 +148,19 @@ pub struct WindObserver {
     window: Option<usize>,
     mass: f64,
     drag: Matrix3<f64>,
+    coordinates: Coordinates,
+    /// The integrals J_1..J_n (force or wind units, see `Coordinates`).
     ints: Vec<V3>,
+    /// I1 = m v − ξ at the previous sample (wind coordinates map its increments).
+    i1_prev: V3,
     /// Past increments Δt·I_j of each integrated level, for the sliding window.
     hist: Vec<VecDeque<V3>>,
     xi: Option<V3>,
     f_hat: V3,
-    /// Prior estimate the integrals correct (zero unless set): F̂ = prior + Σ c_j I_j.
+    /// Prior force estimate the integrals correct (zero unless set): F̂ = prior + Σ c_j I_j;
+    /// in wind coordinates it is mapped to a wind prior at the first sample's attitude.
     prior: V3,
+    prior_wind: Option<V3>,
 }
 
 impl WindObserver {
@@ -157,11 +185,14 @@ impl WindObserver {
                 cfg.drag_xy_n_s_per_m,
                 cfg.drag_z_n_s_per_m,
             )),
+            coordinates: cfg.coordinates,
             ints: vec![V3::zeros(); n],
+            i1_prev: V3::zeros(),
             hist: vec![VecDeque::new(); n.saturating_sub(1)],
             xi: None,
             f_hat: V3::zeros(),
             prior: V3::zeros(),
+            prior_wind: None,
         }
     }
 
@@ -172,9 +203,13 @@ impl WindObserver {
 
     /// Wind estimate v̂_w = R A⁻¹ Rᵀ F̂ at attitude `q` (NED, m/s).
     pub fn wind(&self, q: &UnitQuaternion<f64>) -> V3 {
+        self.world_drag(q).try_inverse().unwrap_or_else(Matrix3::zeros) * self.f_hat
+    }
+
+    /// R A Rᵀ: the world-frame drag of a unit airspeed at attitude `q` (N s/m).
+    fn world_drag(&self, q: &UnitQuaternion<f64>) -> Matrix3<f64> {
         let r = q.to_rotation_matrix();
-        let a_inv = self.drag.try_inverse().unwrap_or_else(Matrix3::zeros);
-        r * (a_inv * (r.inverse() * self.f_hat))
+        r.matrix() * self.drag * r.matrix().transpose()
     }
 
     /// The known part of the force: thrust, gravity and the modelled self-induced drag.
@@ -184,12 +219,21 @@ impl WindObserver {
             - r * (self.drag * (r.inverse() * v))
     }
 
-    /// Step 1 of a sample: the estimate F̂ (NED, N) from the velocity now. `dt` is the time since
-    /// the previous sample (it weights the window integrals).
-    pub fn estimate(&mut self, v: &V3, dt: f64) -> V3 {
+    /// Step 1 of a sample: the estimate F̂ (NED, N) from the velocity and attitude now. `dt` is
+    /// the time since the previous sample (it weights the window integrals).
+    pub fn estimate(&mut self, v: &V3, q: &UnitQuaternion<f64>, dt: f64) -> V3 {
         let mv = self.mass * v;
         let xi = *self.xi.get_or_insert(mv);
-        self.ints[0] = mv - xi;
+        let i1 = mv - xi;
+        let m = self.world_drag(q);
+        match self.coordinates {
+            Coordinates::Force => self.ints[0] = i1,
+            Coordinates::Wind => {
+                let m_inv = m.try_inverse().unwrap_or_else(Matrix3::zeros);
+                self.ints[0] += m_inv * (i1 - self.i1_prev);
+            }
+        }
+        self.i1_prev = i1;
         for j in 1..self.ints.len() {
             let inc = self.ints[j - 1] * dt;
             self.ints[j] += inc;
@@ -201,7 +245,16 @@ impl WindObserver {
                 }
             }
         }
-        self.f_hat = self.prior + self.gains.iter().zip(&self.ints).map(|(c, i)| i * *c).sum::<V3>();
+        let sum = self.gains.iter().zip(&self.ints).map(|(c, i)| i * *c).sum::<V3>();
+        self.f_hat = match self.coordinates {
+            Coordinates::Force => self.prior + sum,
+            Coordinates::Wind => {
+                let prior = *self
+                    .prior_wind
+                    .get_or_insert_with(|| m.try_inverse().unwrap_or_else(Matrix3::zeros) * self.prior);
+                m * (prior + sum)
+            }
+        };
         self.f_hat
     }
 

@@ -87,7 +87,7 @@ fn experiment_prints_rows_and_writes_csv_and_png() {
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["experiment"], "r7");
-    assert_eq!(v["rows"].as_array().unwrap().len(), 2);
+    assert_eq!(v["rows"].as_array().unwrap().len(), 4);
     assert!(std::fs::metadata(dir.join("r7.csv")).unwrap().len() > 20);
     assert!(std::fs::metadata(dir.join("r7.png")).unwrap().len() > 1000);
     let (code, _, err) = run(&["experiment", "r99"]);

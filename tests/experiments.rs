@@ -2,9 +2,8 @@
 //! path (`wind-driver experiment ...` prints the same rows).
 
 use wind_driver::config::CompanionConfig;
-use wind_driver::experiment::{delay, r4, r7, r10};
-
-const PAPER_R4: [f64; 8] = [0.05, 0.09, 0.13, 0.17, 0.21, 0.25, 0.29, 0.33];
+use wind_driver::experiment::{PAPER_R4, delay, r4, r7, r10};
+use wind_driver::observer::Coordinates;
 
 fn col(rows: &[serde_json::Value], key: &str) -> Vec<f64> {
     rows.iter().map(|r| r[key].as_f64().unwrap()).collect()
@@ -19,27 +18,48 @@ fn tuned() -> CompanionConfig {
 }
 
 #[test]
-fn r4_paper_gains_reproduce_table_r4_up_to_6_m_s() {
+fn r4_paper_gains_reproduce_table_r4() {
     let c = CompanionConfig::bundled();
     let rmse = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n");
     println!("r4 paper gains: {rmse:.3?}");
     for (i, (r, p)) in rmse.iter().zip(PAPER_R4).enumerate() {
-        if i < 6 {
-            assert!((r - p).abs() <= 0.2 * p, "v_max {}: {r} vs {p}", i + 1);
-        }
+        assert!((r - p).abs() <= 0.2 * p, "v_max {}: {r} vs {p}", i + 1);
     }
-    // It grows with the wind throughout (above 6 m/s faster than the paper's linear fit: the
-    // simulator's drag is not linear in the airspeed).
     assert!(rmse.windows(2).all(|w| w[1] > w[0]));
+}
+
+#[test]
+fn r4_wind_coordinates_undo_the_tilt_of_the_drag() {
+    // Tilted into 8 m/s wind, R A Rᵀ mixes the 2x larger axial drag into the horizontal force, so
+    // the force itself is not piecewise quadratic though the wind is.
+    let mut c = CompanionConfig::bundled();
+    let wind = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n")[7];
+    c.observer.observer.coordinates = Coordinates::Force;
+    let force = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n")[7];
+    println!("r4 8 m/s: wind coordinates {wind:.3} N, force coordinates {force:.3} N");
+    assert!(wind < 0.85 * force, "{wind} vs {force}");
+    assert!(force > 1.2 * PAPER_R4[7], "{force}");
 }
 
 #[test]
 fn r4_tuned_observer_beats_the_paper() {
     let c = tuned();
-    let rmse = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n");
-    println!("r4 tuned: {rmse:.3?}");
-    // v_max = 1: the truth carries 0.05 m/s white wind noise (0.031 N), which no observer tracks.
-    assert!(rmse[0] <= 0.7 * PAPER_R4[0], "{}", rmse[0]);
+    let rows = r4(&c.observer.observer, &c, 3).unwrap();
+    let (rmse, floor, smooth) = (
+        col(&rows, "rmse_force_n"),
+        col(&rows, "noise_floor_n"),
+        col(&rows, "rmse_noise_free_n"),
+    );
+    println!("r4 tuned: {rmse:.4?}\n  noise floor {floor:.4?}\n  vs noise-free truth {smooth:.4?}");
+    // v_max = 1: the truth carries the 0.05 m/s white wind noise, 0.031 N, itself above 0.6 x
+    // 0.05 N; the estimate comes within 10 % of that floor and is 0.6x against the smooth truth.
+    assert!(
+        floor[0] > 0.6 * PAPER_R4[0] && rmse[0] <= 1.1 * floor[0],
+        "{} vs {}",
+        rmse[0],
+        floor[0]
+    );
+    assert!(smooth.iter().zip(PAPER_R4).all(|(s, p)| *s <= 0.6 * p), "{smooth:?}");
     for (i, (r, p)) in rmse.iter().zip(PAPER_R4).enumerate().skip(1) {
         assert!(*r <= 0.6 * p, "v_max {}: {r} vs 0.6 x {p}", i + 1);
     }
@@ -62,11 +82,23 @@ fn r10_iwso_feedforward_is_under_a_third_of_the_baseline() {
 
 #[test]
 fn r7_sixth_order_diverges_seventh_is_bounded() {
-    let rows = r7();
-    assert_eq!(rows[0]["order"], 6);
+    let rows = r7(&CompanionConfig::bundled(), 3).unwrap();
+    let f = |i: usize, k: &str| rows[i][k].as_f64().unwrap();
+    assert_eq!((&rows[0]["plant"], &rows[0]["order"]), (&"idealised".into(), &6.into()));
     assert_eq!(rows[0]["diverged"], true);
     assert_eq!(rows[1]["diverged"], false);
-    assert!((rows[1]["final_error"].as_f64().unwrap() + 0.009776).abs() < 3e-4);
+    assert!((f(1, "final_error") + 0.009776).abs() < 3e-4);
+    // On the simulator pushed by 0.3 R3(t) N: against the exact 8th order, the 6th's excess
+    // error grows about 4x over the last 5 s, the 7th's stays put near 0.3 x -0.0098 N.
+    assert_eq!((&rows[2]["plant"], &rows[2]["order"]), (&"sitl".into(), &6.into()));
+    assert_eq!(rows[2]["diverged"], true);
+    assert!(
+        f(2, "excess_final").abs() > 3.0 * f(2, "excess_at_20s").abs(),
+        "{:?}",
+        rows[2]
+    );
+    assert_eq!(rows[3]["diverged"], false);
+    assert!(f(3, "excess_final").abs() < 0.004, "{:?}", rows[3]);
 }
 
 #[test]

@@ -162,11 +162,11 @@ impl Airframe {
         Matrix3::from_diagonal(&V3::new(s * self.k_d, s * self.k_d, s * self.k_z))
     }
 
-    fn derivative(&self, x: &Stage, wind: &V3, cmd: &[f64; 4]) -> Stage {
+    fn derivative(&self, x: &Stage, wind: &V3, push: &V3, cmd: &[f64; 4]) -> Stage {
         let rot = UnitQuaternion::new_normalize(x.q);
         let v_air_body = rot.inverse() * (x.v - wind);
         let wrench = self.body_wrench(&x.w, &x.r, &v_air_body);
-        let acc = rot * wrench.force / self.mass - V3::new(0.0, 0.0, GRAVITY);
+        let acc = (rot * wrench.force + push) / self.mass - V3::new(0.0, 0.0, GRAVITY);
         let w_dot = self.inertia_inv * (wrench.moment - x.w.cross(&(self.inertia * x.w)));
         let q_dot = x.q * Quaternion::new(0.0, x.w.x, x.w.y, x.w.z) * 0.5;
         let r_dot = std::array::from_fn(|i| {
@@ -183,6 +183,11 @@ impl Airframe {
 
     /// Advance `s` by `dt` with classical RK4, wind and rotor-speed commands held over the step.
     pub fn step_rk4(&self, s: &mut RigidState, wind: &V3, cmd: &[f64; 4], dt: f64) {
+        self.step_rk4_pushed(s, wind, &V3::zeros(), cmd, dt);
+    }
+
+    /// As `step_rk4`, with an extra force `push` (world, N) on the centre of mass held over the step.
+    pub fn step_rk4_pushed(&self, s: &mut RigidState, wind: &V3, push: &V3, cmd: &[f64; 4], dt: f64) {
         let x0 = Stage {
             p: s.position,
             v: s.velocity,
@@ -190,10 +195,10 @@ impl Airframe {
             w: s.body_rates,
             r: s.rotor_speeds,
         };
-        let k1 = self.derivative(&x0, wind, cmd);
-        let k2 = self.derivative(&x0.plus(&k1, 0.5 * dt), wind, cmd);
-        let k3 = self.derivative(&x0.plus(&k2, 0.5 * dt), wind, cmd);
-        let k4 = self.derivative(&x0.plus(&k3, dt), wind, cmd);
+        let k1 = self.derivative(&x0, wind, push, cmd);
+        let k2 = self.derivative(&x0.plus(&k1, 0.5 * dt), wind, push, cmd);
+        let k3 = self.derivative(&x0.plus(&k2, 0.5 * dt), wind, push, cmd);
+        let k4 = self.derivative(&x0.plus(&k3, dt), wind, push, cmd);
         let x = x0
             .plus(&k1, dt / 6.0)
             .plus(&k2, dt / 3.0)
@@ -259,5 +264,16 @@ mod tests {
         }
         // Parasitic drag at ~10 m/s slows it a little.
         assert!((s.velocity.z + GRAVITY).abs() < 0.3, "{}", s.velocity.z);
+    }
+
+    #[test]
+    fn a_push_accelerates_the_mass() {
+        let a = Airframe::new(&VehicleParams::default_1_5kg());
+        let mut s = RigidState::at_rest(V3::new(0.0, 0.0, 100.0), 0.0);
+        for _ in 0..1000 {
+            a.step_rk4_pushed(&mut s, &V3::zeros(), &V3::new(3.0, 0.0, 0.0), &[0.0; 4], 1e-3);
+        }
+        // 3 N on 1.5 kg for 1 s: 2 m/s, less the parasitic drag of also falling at up to 10 m/s.
+        assert!((s.velocity.x - 2.0).abs() < 0.05, "{}", s.velocity.x);
     }
 }

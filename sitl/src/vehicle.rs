@@ -34,6 +34,9 @@ pub struct SimConfig {
     /// Start position (ENU, m) and heading (rad from east; pi/2 faces north).
     pub start_position: V3,
     pub start_yaw: f64,
+    /// A force on the centre of mass that is not wind (world ENU, N) as a function of the time
+    /// (s): a disturbance given directly as a force, such as the R3 polynomial.
+    pub push: Option<fn(f64) -> V3>,
 }
 
 impl SimConfig {
@@ -48,6 +51,7 @@ impl SimConfig {
             seed: 1,
             start_position: V3::zeros(),
             start_yaw: std::f64::consts::FRAC_PI_2,
+            push: None,
         }
     }
 }
@@ -76,6 +80,8 @@ pub struct SimVehicle {
     on_ground: bool,
     crash: Option<String>,
     wind_now: V3,
+    push: Option<fn(f64) -> V3>,
+    push_now: V3,
     noise: StdRng,
     /// Messages waiting to be sent, in order.
     pub outbox: Vec<MavMessage>,
@@ -105,6 +111,8 @@ impl SimVehicle {
             dt: cfg.physics_dt_s,
             crash: None,
             wind_now: V3::zeros(),
+            push: cfg.push,
+            push_now: V3::zeros(),
             noise: StdRng::seed_from_u64(cfg.seed),
             outbox: Vec::new(),
             telemetry_enabled: true,
@@ -128,9 +136,15 @@ impl SimVehicle {
         self.wind_now
     }
 
-    /// The wind-induced force on the vehicle now (world ENU, N): the truth an observer estimates.
+    /// The wind-induced force on the vehicle now (world ENU, N).
     pub fn wind_force(&self) -> V3 {
         self.airframe.wind_force_world(&self.state, &self.wind_now)
+    }
+
+    /// Every external disturbance force now, wind plus `push` (world ENU, N): the truth an
+    /// observer estimates.
+    pub fn disturbance_force(&self) -> V3 {
+        self.wind_force() + self.push_now
     }
 
     pub fn on_ground(&self) -> bool {
@@ -153,7 +167,9 @@ impl SimVehicle {
             self.wind_now = self.wind.velocity(self.t, &self.state.position);
             let cmd = self.autopilot.control(self.t, &self.state, self.on_ground, dt);
             let impact_speed = -self.state.velocity.z;
-            self.airframe.step_rk4(&mut self.state, &self.wind_now, &cmd, dt);
+            self.push_now = self.push.map_or(V3::zeros(), |f| f(self.t));
+            self.airframe
+                .step_rk4_pushed(&mut self.state, &self.wind_now, &self.push_now, &cmd, dt);
             self.contact(impact_speed);
             self.autopilot.tick(self.t + dt, &self.state, self.on_ground);
         }
