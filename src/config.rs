@@ -15,6 +15,9 @@ pub struct VehicleModel {
     /// Normalised thrust that holds a hover; when absent it is read from the autopilot
     /// (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER).
     pub hover_throttle: Option<f64>,
+    /// Rotor-drag model A = diag(xy, xy, z), body frame (N s/m): the drag force is −R A Rᵀ v_air.
+    pub drag_xy_n_s_per_m: f64,
+    pub drag_z_n_s_per_m: f64,
 }
 
 /// Link and state settings.
@@ -70,11 +73,28 @@ impl CompanionConfig {
     }
 
     pub fn from_toml(file: &str, text: &str) -> Result<Self, ConfigError> {
-        let c: CompanionConfig = parse_toml(file, text)?;
+        let mut c: CompanionConfig = parse_toml(file, text)?;
         check_range(file, "vehicle.mass_kg", &[c.vehicle.mass_kg], 0.01, 1000.0)?;
         if let Some(h) = c.vehicle.hover_throttle {
             check_range(file, "vehicle.hover_throttle", &[h], 0.05, 0.95)?;
         }
+        check_range(
+            file,
+            "vehicle.drag_xy_n_s_per_m",
+            &[c.vehicle.drag_xy_n_s_per_m],
+            0.001,
+            100.0,
+        )?;
+        check_range(
+            file,
+            "vehicle.drag_z_n_s_per_m",
+            &[c.vehicle.drag_z_n_s_per_m],
+            0.001,
+            100.0,
+        )?;
+        // The observer works with the companion's vehicle model.
+        c.observer.observer.drag_xy_n_s_per_m = c.vehicle.drag_xy_n_s_per_m;
+        c.observer.observer.drag_z_n_s_per_m = c.vehicle.drag_z_n_s_per_m;
         check_range(file, "link.state_max_age_s", &[c.link.state_max_age_s], 0.01, 10.0)?;
         check_range(file, "link.attitude_rate_hz", &[c.link.attitude_rate_hz], 10.0, 1000.0)?;
         check_range(file, "link.position_rate_hz", &[c.link.position_rate_hz], 10.0, 1000.0)?;
@@ -117,5 +137,14 @@ mod tests {
         let text = DEFAULT_CONFIG.replace("tilt_max_deg = 35.0", "tilt_max_deg = 95.0");
         let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
         assert!(e.contains("control.tilt_max_deg") && !e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn the_drag_model_comes_from_the_vehicle_and_is_checked() {
+        let c = CompanionConfig::bundled();
+        assert_eq!(c.observer.observer.drag_matrix()[(2, 2)], c.vehicle.drag_z_n_s_per_m);
+        let text = DEFAULT_CONFIG.replace("drag_xy_n_s_per_m = 0.615", "drag_xy_n_s_per_m = -1");
+        let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
+        assert!(e.contains("vehicle.drag_xy_n_s_per_m") && !e.contains('\n'), "{e}");
     }
 }

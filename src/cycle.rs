@@ -28,12 +28,15 @@ pub struct ControlCycle {
     /// Subtract the estimate in the controller (IWSO-FF); false = baseline with the same gains.
     pub feedforward: bool,
     nominal_dt: f64,
+    /// The companion's rotor-drag model A (body, N s/m).
+    drag: nalgebra::Matrix3<f64>,
 }
 
 impl ControlCycle {
     pub fn new(ctrl: PositionController, observer_cfg: ObserverConfig, feedforward: bool, nominal_dt: f64) -> Self {
         ControlCycle {
             ctrl,
+            drag: observer_cfg.drag_matrix(),
             observer_cfg,
             observer: None,
             feedforward,
@@ -77,7 +80,10 @@ impl ControlCycle {
             Some(o) => o.estimate(&s.velocity, &s.attitude, dt),
             None => V3::zeros(),
         };
-        let ff = if self.feedforward { f_hat } else { V3::zeros() };
+        // The controller cancels the modelled self-induced drag always (§3.7: f_des = m(a + g) +
+        // R A Rᵀ v − F̂), and the estimated disturbance only with feed-forward.
+        let drag = crate::observer::self_drag(&self.drag, &s.attitude, &s.velocity);
+        let ff = drag + if self.feedforward { f_hat } else { V3::zeros() };
         let command = self.ctrl.update(s, r, &ff, dt, integrate);
         let wind = match self.observer.as_mut() {
             Some(o) => {
@@ -96,5 +102,44 @@ impl ControlCycle {
             force_estimate: f_hat,
             wind_estimate: wind,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::ControlGains;
+    use crate::observer::ObserverConfig;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn the_modelled_self_drag_is_cancelled_without_an_observer() {
+        let cfg = ObserverConfig {
+            kind: ObserverKind::None,
+            ..ObserverConfig::paper_iwso()
+        };
+        let mut cycle = ControlCycle::new(PositionController::new(ControlGains::default(), 1.5), cfg, false, 0.01);
+        // Level, flying north at 2 m/s exactly on the reference: only the drag needs a force.
+        let s = VehicleState {
+            t: 1.0,
+            position: V3::new(0.0, 0.0, -2.0),
+            velocity: V3::new(2.0, 0.0, 0.0),
+            attitude: UnitQuaternion::identity(),
+            body_rates: V3::zeros(),
+        };
+        let r = Reference {
+            position: s.position,
+            velocity: s.velocity,
+            ..Default::default()
+        };
+        let out = cycle.step(&s, &r, 0.01, false);
+        let force = out.command.attitude * V3::new(0.0, 0.0, -out.command.thrust_n);
+        // A_xy v = 0.615 x 2 N forward, and the weight upward (to within the projection of the
+        // thrust onto the still-level body axis, a 0.3 % cosine).
+        assert!((force.x - 1.23).abs() < 0.01, "{force}");
+        assert!(
+            (force.z + 1.5 * crate::control::GRAVITY).abs() < 0.005 * 1.5 * crate::control::GRAVITY,
+            "{force}"
+        );
     }
 }

@@ -100,7 +100,13 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     let mut asm = StateAssembler::new(c.link.state_max_age_s);
     let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
     let dt_nominal = 1.0 / c.link.attitude_rate_hz;
-    let mut cycle = ControlCycle::new(ctrl, setup.observer.clone(), setup.feedforward, dt_nominal);
+    // The observer works with the companion's vehicle model, as in flight.
+    let observer_cfg = ObserverConfig {
+        drag_xy_n_s_per_m: c.vehicle.drag_xy_n_s_per_m,
+        drag_z_n_s_per_m: c.vehicle.drag_z_n_s_per_m,
+        ..setup.observer.clone()
+    };
+    let mut cycle = ControlCycle::new(ctrl, observer_cfg, setup.feedforward, dt_nominal);
     let hover_throttle = c
         .vehicle
         .hover_throttle

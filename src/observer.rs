@@ -56,8 +56,11 @@ pub struct ObserverConfig {
     pub gains: Option<Vec<f64>>,
     /// Sliding window t_w (s); absent = unbounded integrals; 0 degenerates IWSO to WSO.
     pub window_s: Option<f64>,
-    /// The companion's rotor-drag model A = diag(a_xy, a_xy, a_z) (N s/m).
+    /// The companion's rotor-drag model A = diag(a_xy, a_xy, a_z) (N s/m); in a config file it
+    /// comes from `[vehicle]`.
+    #[serde(skip)]
     pub drag_xy_n_s_per_m: f64,
+    #[serde(skip)]
     pub drag_z_n_s_per_m: f64,
     /// What the integrals are kept in: "wind" (default) or "force".
     #[serde(default)]
@@ -97,6 +100,15 @@ impl ObserverConfig {
         }
     }
 
+    /// The rotor-drag model A (body frame, N s/m).
+    pub fn drag_matrix(&self) -> Matrix3<f64> {
+        Matrix3::from_diagonal(&V3::new(
+            self.drag_xy_n_s_per_m,
+            self.drag_xy_n_s_per_m,
+            self.drag_z_n_s_per_m,
+        ))
+    }
+
     /// The gains c_1..c_n.
     pub fn gain_vector(&self) -> Vec<f64> {
         if let Some(g) = &self.gains {
@@ -131,7 +143,7 @@ impl ObserverConfig {
             return Err("observer.window_s: must be in [0, 600] s".into());
         }
         if !(self.drag_xy_n_s_per_m > 0.0 && self.drag_z_n_s_per_m > 0.0) {
-            return Err("observer.drag_xy_n_s_per_m / drag_z_n_s_per_m: must be > 0".into());
+            return Err("vehicle.drag_xy_n_s_per_m / drag_z_n_s_per_m: must be > 0".into());
         }
         Ok(())
     }
@@ -139,6 +151,11 @@ impl ObserverConfig {
 
 fn binomial(n: usize, k: usize) -> f64 {
     (1..=k).fold(1.0, |acc, i| acc * (n + 1 - i) as f64 / i as f64)
+}
+
+/// The modelled self-induced rotor drag −R A Rᵀ v (NED, N) at velocity `v` and attitude `q`.
+pub fn self_drag(a: &Matrix3<f64>, q: &UnitQuaternion<f64>, v: &V3) -> V3 {
+    -(q * (a * (q.inverse() * v)))
 }
 
 /// The observer's state.
@@ -180,11 +197,7 @@ impl WindObserver {
             window: cfg.window_s.map(|w| (w / nominal_dt).round() as usize),
             gains,
             mass: mass_kg,
-            drag: Matrix3::from_diagonal(&V3::new(
-                cfg.drag_xy_n_s_per_m,
-                cfg.drag_xy_n_s_per_m,
-                cfg.drag_z_n_s_per_m,
-            )),
+            drag: cfg.drag_matrix(),
             coordinates: cfg.coordinates,
             ints: vec![V3::zeros(); n],
             i1_prev: V3::zeros(),
@@ -214,9 +227,7 @@ impl WindObserver {
 
     /// The known part of the force: thrust, gravity and the modelled self-induced drag.
     pub fn known_force(&self, v: &V3, q: &UnitQuaternion<f64>, thrust_n: f64) -> V3 {
-        let r = q.to_rotation_matrix();
-        -thrust_n * (r * V3::z()) + V3::new(0.0, 0.0, self.mass * crate::control::GRAVITY)
-            - r * (self.drag * (r.inverse() * v))
+        -thrust_n * (q * V3::z()) + V3::new(0.0, 0.0, self.mass * crate::control::GRAVITY) + self_drag(&self.drag, q, v)
     }
 
     /// Step 1 of a sample: the estimate F̂ (NED, N) from the velocity and attitude now. `dt` is

@@ -32,27 +32,27 @@ fn run(f: SimFlight) -> wind_driver::companion::FlightSummary {
 }
 
 #[test]
-fn px4_still_air_tracks_within_5_cm() {
+fn px4_still_air_tracks_within_2_cm() {
     let s = run(baseline(AutopilotKind::Px4, "calm"));
-    assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m <= 0.02, "rmse {}", s.rmse_m);
 }
 
 #[test]
-fn px4_in_5_m_s_wind_tracks_within_15_cm() {
+fn px4_in_5_m_s_wind_tracks_within_4_cm() {
     let s = run(baseline(AutopilotKind::Px4, "const:0,5,0"));
-    assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m <= 0.04, "rmse {}", s.rmse_m);
 }
 
 #[test]
-fn ardupilot_still_air_tracks_within_5_cm() {
+fn ardupilot_still_air_tracks_within_2_cm() {
     let s = run(baseline(AutopilotKind::ArduPilot, "calm"));
-    assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m <= 0.02, "rmse {}", s.rmse_m);
 }
 
 #[test]
-fn ardupilot_in_5_m_s_wind_tracks_within_15_cm() {
+fn ardupilot_in_5_m_s_wind_tracks_within_4_cm() {
     let s = run(baseline(AutopilotKind::ArduPilot, "const:5,0,0"));
-    assert!(s.rmse_m <= 0.15, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m <= 0.04, "rmse {}", s.rmse_m);
 }
 
 #[test]
