@@ -87,3 +87,33 @@ fn iwso_feedforward_beats_the_baseline_twice_in_r15_wind_at_6_m_s() {
         iwso.rmse_m
     );
 }
+
+#[test]
+fn the_wind_estimate_reaches_the_ground_station_as_wind_cov() {
+    use mavlink::Message;
+    use mavlink::dialects::ardupilotmega::MavMessage;
+    let tlog = std::env::temp_dir().join(format!("wd-windcov-{}.tlog", std::process::id()));
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
+    f.record = Some(tlog.clone());
+    let s = run(f);
+    let data = std::fs::read(&tlog).unwrap();
+    std::fs::remove_file(&tlog).ok();
+    let winds: Vec<_> = wind_sitl::tlog::read_tlog(&data)
+        .iter()
+        .filter(|r| r.raw.message_id() == 231)
+        .filter_map(|r| match MavMessage::parse(r.raw.version(), 231, r.raw.payload()) {
+            Ok(MavMessage::WIND_COV(w)) => Some(w),
+            _ => None,
+        })
+        .collect();
+    // 5 Hz of wall time while observing: the flight takes about 6 s at 10x.
+    println!("{} WIND_COV in {:.1} s of flight", winds.len(), s.flight_time_s);
+    assert!(winds.len() >= 15, "{}", winds.len());
+    // Mid-flight (hovering or on the square) the estimate reads the 5 m/s east wind (NED y).
+    let mid = &winds[winds.len() / 2];
+    assert!(
+        (mid.wind_y - 5.0).abs() < 0.6 && mid.wind_x.abs() < 0.6 && mid.wind_alt > 1.0,
+        "{mid:?}"
+    );
+    assert!(winds.windows(2).all(|w| w[0].time_usec < w[1].time_usec));
+}
