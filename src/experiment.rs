@@ -369,14 +369,34 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
 /// while R3 steepens at the end), so an order's own effect is its excess error over the 8th.
 /// `diverged`: that excess still grows over the last 5 s (more than 1.5x from 20 s to 25 s).
 pub fn r7(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>, String> {
+    Ok(r7_with_series(config, seed)?.0)
+}
+
+/// `r7`, with the error time series of every order from 5 s on (one panel a plant, sampled
+/// every 0.05 s) for the figure.
+pub fn r7_with_series(
+    config: &CompanionConfig,
+    seed: u64,
+) -> Result<(Vec<serde_json::Value>, Vec<crate::plots::Panel>), String> {
     let b = bar(6, "r7");
     let mut rows = Vec::new();
+    let mut panels = Vec::new();
     for plant in ["idealised", "sitl"] {
         let mut errors = Vec::new();
         for order in [8usize, 6, 7] {
             errors.push((order, r7_errors(plant, order, config, seed)?));
             b.inc(1);
         }
+        let curves = errors
+            .iter()
+            .map(|(order, (dt, e))| {
+                let every = ((0.05 / dt).round() as usize).max(1);
+                // From 5 s on, past the start-up transient, where the orders part ways.
+                let late = e.iter().step_by(every).filter(|p| p.0 >= 5.0).copied().collect();
+                (format!("order {order}"), late)
+            })
+            .collect();
+        panels.push((format!("{plant}: error F - F^ (N)"), curves));
         let (dt, reference) = (errors[0].1.0, errors[0].1.1.clone());
         let at = |e: &[(f64, f64)], t: f64| {
             let t0 = e.first().map_or(0.0, |x| x.0);
@@ -402,7 +422,7 @@ pub fn r7(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Value>,
         }
     }
     b.finish_and_clear();
-    Ok(rows)
+    Ok((rows, panels))
 }
 
 /// The error F − F̂ (N) of an order-`order` observer over 25 s of R3, and its sample period (s).

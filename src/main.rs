@@ -233,10 +233,14 @@ fn main() -> ExitCode {
                 Err(e) => return fail(e, 2),
             };
             let obs = config.observer.observer.clone();
+            let mut panels = None;
             let rows = match name.as_str() {
                 "r4" => wind_driver::experiment::r4(&obs, &config, seed),
                 "r10" => wind_driver::experiment::r10(&obs, &config, seed),
-                "r7" => wind_driver::experiment::r7(&config, seed),
+                "r7" => wind_driver::experiment::r7_with_series(&config, seed).map(|(rows, p)| {
+                    panels = Some(p);
+                    rows
+                }),
                 "delay" => wind_driver::experiment::delay(&config, seed),
                 other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay)"), 2),
             };
@@ -256,7 +260,12 @@ fn main() -> ExitCode {
                 _ => "v_w_max",
             };
             let png = out.join(format!("{name}.png"));
-            if let Err(e) = plots::write_rows_plot(&rows, x_key, &png, &format!("experiment {name}")) {
+            let title = format!("experiment {name}");
+            let plotted = match &panels {
+                Some(p) => plots::write_series_panels(p, &png, &title, "t (s)", "N"),
+                None => plots::write_rows_plot(&rows, x_key, &png, &title),
+            };
+            if let Err(e) = plotted {
                 return fail(format!("plot {}: {e}", png.display()), 1);
             }
             if json {

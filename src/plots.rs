@@ -251,3 +251,58 @@ pub fn write_rows_plot(rows: &[serde_json::Value], x_key: &str, path: &Path, tit
         .map_err(err)?;
     root.present().map_err(err)
 }
+
+/// Named curves (x, y) drawn in one panel.
+pub type Panel = (String, Vec<(String, Vec<(f64, f64)>)>);
+
+/// Time series in panels stacked vertically, y from the data (negative values allowed).
+pub fn write_series_panels(
+    panels: &[Panel],
+    path: &Path,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<(), String> {
+    register_font();
+    let root = BitMapBackend::new(path, (900, 300 * panels.len().max(1) as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
+    for (area, (name, curves)) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
+        let pts = curves.iter().flat_map(|(_, c)| c.iter());
+        let (x0, x1, y0, y1) = pts.fold((f64::MAX, f64::MIN, f64::MAX, f64::MIN), |(a, b, c, d), p| {
+            (a.min(p.0), b.max(p.0), c.min(p.1), d.max(p.1))
+        });
+        if x0 > x1 {
+            continue;
+        }
+        let pad = 0.05 * (y1 - y0) + 1e-9;
+        let mut chart = ChartBuilder::on(area)
+            .caption(name, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_desc)
+            .y_desc(y_desc)
+            .draw()
+            .map_err(err)?;
+        for (i, (label, c)) in curves.iter().enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            chart
+                .draw_series(LineSeries::new(c.iter().copied(), color.stroke_width(2)))
+                .map_err(err)?
+                .label(label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
+    }
+    root.present().map_err(err)
+}
