@@ -204,52 +204,21 @@ pub fn write_rows_csv(rows: &[serde_json::Value], path: &Path) -> Result<(), Str
 
 /// Experiment rows as a line chart: `x_key` against every other numeric column.
 pub fn write_rows_plot(rows: &[serde_json::Value], x_key: &str, path: &Path, title: &str) -> Result<(), String> {
-    register_font();
     let Some(first) = rows.first().and_then(|r| r.as_object()) else {
         return Ok(());
     };
-    let keys: Vec<&String> = first
+    let curves = first
         .keys()
         .filter(|k| k.as_str() != x_key && first[*k].is_f64())
+        .map(|k| {
+            let pts = rows
+                .iter()
+                .filter_map(|r| Some((r[x_key].as_f64()?, r[k.as_str()].as_f64()?)))
+                .collect();
+            (k.clone(), pts)
+        })
         .collect();
-    let pts = |k: &str| -> Vec<(f64, f64)> {
-        rows.iter()
-            .filter_map(|r| Some((r[x_key].as_f64()?, r[k].as_f64()?)))
-            .collect()
-    };
-    let all: Vec<(f64, f64)> = keys.iter().flat_map(|k| pts(k)).collect();
-    if all.is_empty() {
-        return Ok(());
-    }
-    let (x0, x1) = all
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-    let y1 = all.iter().fold(0.0f64, |b, p| b.max(p.1)) * 1.1 + 1e-9;
-    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(60)
-        .build_cartesian_2d(x0..x1.max(x0 + 1e-9), 0.0..y1)
-        .map_err(err)?;
-    chart.configure_mesh().x_desc(x_key).draw().map_err(err)?;
-    for (i, k) in keys.iter().enumerate() {
-        let color = Palette99::pick(i).to_rgba();
-        chart
-            .draw_series(LineSeries::new(pts(k), color.stroke_width(2)))
-            .map_err(err)?
-            .label(k.as_str())
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    root.present().map_err(err)
+    write_series_panels(&[(String::new(), curves)], path, title, x_key, "")
 }
 
 /// Named curves (x, y) drawn in one panel.
@@ -264,7 +233,12 @@ pub fn write_series_panels(
     y_desc: &str,
 ) -> Result<(), String> {
     register_font();
-    let root = BitMapBackend::new(path, (900, 300 * panels.len().max(1) as u32)).into_drawing_area();
+    let height = if panels.len() <= 1 {
+        600
+    } else {
+        300 * panels.len() as u32
+    };
+    let root = BitMapBackend::new(path, (900, height)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
     for (area, (name, curves)) in root.split_evenly((panels.len().max(1), 1)).iter().zip(panels) {
@@ -275,13 +249,18 @@ pub fn write_series_panels(
         if x0 > x1 {
             continue;
         }
+        // Non-negative data (RMSEs) keeps zero in view.
+        let y0 = if y0 >= 0.0 { 0.0 } else { y0 };
         let pad = 0.05 * (y1 - y0) + 1e-9;
         let mut chart = ChartBuilder::on(area)
             .caption(name, ("sans-serif", 16))
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
+            .build_cartesian_2d(
+                x0..x1.max(x0 + 1e-9),
+                (if y0 == 0.0 { 0.0 } else { y0 - pad })..(y1 + pad),
+            )
             .map_err(err)?;
         chart
             .configure_mesh()
