@@ -39,8 +39,8 @@ impl HoverRun {
         rms(self.force_true.iter().zip(&self.force_est).map(|(a, b)| a.y - b.y))
     }
 
-    /// RMS of the white wind noise's share of the true east force: no causal estimator, which
-    /// only learns of a noise sample after it has acted, gets much below it (N).
+    /// RMS of the white wind noise's share of the true east force (N). A new sample every 10 ms
+    /// is far beyond an observer slow enough to feed forward, so this is its floor.
     pub fn noise_floor_east(&self) -> f64 {
         rms(self.force_true.iter().zip(&self.force_smooth).map(|(a, b)| a.y - b.y))
     }

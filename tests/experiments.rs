@@ -3,7 +3,7 @@
 
 use wind_driver::config::CompanionConfig;
 use wind_driver::experiment::{PAPER_R4, delay, r4, r7, r10};
-use wind_driver::observer::Coordinates;
+use wind_driver::observer::{Coordinates, ObserverConfig};
 
 fn col(rows: &[serde_json::Value], key: &str) -> Vec<f64> {
     rows.iter().map(|r| r[key].as_f64().unwrap()).collect()
@@ -63,6 +63,22 @@ fn r4_tuned_observer_beats_the_paper() {
     for (i, (r, p)) in rmse.iter().zip(PAPER_R4).enumerate().skip(1) {
         assert!(*r <= 0.6 * p, "v_max {}: {r} vs 0.6 x {p}", i + 1);
     }
+}
+
+#[test]
+fn r4_faster_observers_do_not_get_under_the_noise_floor() {
+    // Raising the roots only passes more of the white noise (and, fed forward, destabilises).
+    let c = tuned();
+    let at = |root: f64| {
+        let obs = ObserverConfig {
+            root_per_s: root,
+            ..c.observer.observer.clone()
+        };
+        r4(&obs, &c, 3).unwrap()[0]["rmse_force_n"].as_f64().unwrap()
+    };
+    let (r3, r6, r10) = (at(3.0), at(6.0), at(10.0));
+    println!("r4 v_max 1, roots 3 / 6 / 10 per s: {r3:.4} / {r6:.4} / {r10:.4} N");
+    assert!(r6 > r3 && r10 > 2.0 * r3, "{r3} {r6} {r10}");
 }
 
 #[test]
