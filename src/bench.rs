@@ -91,6 +91,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         mission: Mission::default_mission(),
         arm: false,
         linger_after_fault_s: 0.0,
+        heartbeat_wait_s: 20.0,
         progress: false,
     };
     let (stop_tx, stop_rx) = watch::channel(false);

@@ -33,6 +33,9 @@ pub struct FlyOptions {
     /// After a failsafe, keep listening this long (wall s) for the link to come back, to report
     /// it and re-request streams; the companion never re-engages by itself.
     pub linger_after_fault_s: f64,
+    /// Give up when no autopilot HEARTBEAT has arrived this long (wall s) after start; 0 waits
+    /// for ever. A wrong port or address then ends with a reason instead of a silent wait.
+    pub heartbeat_wait_s: f64,
     /// Show a progress line on stderr (phase and mission progress; hidden when not a terminal).
     pub progress: bool,
 }
@@ -84,6 +87,10 @@ pub struct FlightSummary {
     pub reconnects: u64,
     /// After a failsafe the link came back (streams were requested again; no re-engagement).
     pub link_restored: bool,
+    /// Every message the link delivered, from anyone.
+    pub messages_received: u64,
+    /// The engagement phase the companion ended in.
+    pub final_phase: String,
 }
 
 /// A finished flight.
@@ -174,6 +181,7 @@ impl Runtime {
     }
 
     fn on_message(&mut self, h: &MavHeader, m: &MavMessage, at: Instant, link: &link::Link) {
+        self.summary.messages_received += 1;
         if h.system_id != u32::from(self.target.0) {
             self.summary.foreign_messages += 1;
             return;
@@ -529,6 +537,15 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
             link.send(command::heartbeat());
             rt.last_hb_tx = wall;
         }
+        let waiting = matches!(rt.eng.phase, Phase::WaitHeartbeat);
+        if waiting && rt.opts.heartbeat_wait_s > 0.0 && wall > rt.opts.heartbeat_wait_s {
+            rt.summary.reason = Some(format!(
+                "no autopilot HEARTBEAT on {} within {:.0} s ({} messages received)",
+                rt.opts.connect, rt.opts.heartbeat_wait_s, rt.summary.messages_received
+            ));
+            tracing::error!("{}", rt.summary.reason.as_deref().unwrap_or_default());
+            break;
+        }
         match &rt.eng.phase {
             Phase::Done => {
                 rt.summary.completed = true;
@@ -558,6 +575,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
         }
     }
     progress.finish_and_clear();
+    rt.summary.final_phase = phase_name(&rt.eng.phase).to_string();
     if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s == 0.0) {
         rt.summary.flight_time_s = rt.vehicle_t - t;
     }

@@ -91,6 +91,7 @@ pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
         mission: f.mission.clone(),
         arm: true,
         linger_after_fault_s: 10.0,
+        heartbeat_wait_s: 20.0,
         progress: f.progress,
     }
 }

@@ -52,6 +52,9 @@ enum Command {
         /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
+        /// Give up when no autopilot HEARTBEAT arrives within this many seconds; 0 waits for ever.
+        #[arg(long, default_value_t = 60.0)]
+        heartbeat_wait_s: f64,
     },
     /// Time one control cycle and the telemetry-to-command latency through loopback sockets.
     Bench {
@@ -176,7 +179,14 @@ fn main() -> ExitCode {
             mission,
             no_arm,
             json,
+            heartbeat_wait_s,
         } => {
+            if !(heartbeat_wait_s.is_finite() && (0.0..=86_400.0).contains(&heartbeat_wait_s)) {
+                return fail(
+                    format!("--heartbeat-wait-s {heartbeat_wait_s}: must be in [0, 86400]"),
+                    2,
+                );
+            }
             let config = match load_config(config) {
                 Ok(c) => c,
                 Err(e) => return fail(e, 2),
@@ -203,6 +213,7 @@ fn main() -> ExitCode {
                 mission,
                 arm: !no_arm,
                 linger_after_fault_s: 30.0,
+                heartbeat_wait_s,
                 progress: true,
             };
             rt.block_on(async move {

@@ -40,6 +40,10 @@ fn bad_input_is_one_line_with_exit_code_2() {
         (vec!["demo".into(), "--wind".into(), "gale".into()], "--wind"),
         (vec!["demo".into(), "--speed".into(), "0".into()], "--speed"),
         (vec!["demo".into(), "--autopilot".into(), "inav".into()], "--autopilot"),
+        (
+            vec!["fly".into(), "--heartbeat-wait-s".into(), "inf".into()],
+            "--heartbeat-wait-s",
+        ),
     ];
     for (args, needle) in cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -49,6 +53,27 @@ fn bad_input_is_one_line_with_exit_code_2() {
         assert_eq!(lines.len(), 1, "{a:?}: {err}");
         assert!(lines[0].contains(needle), "{a:?}: {}", lines[0]);
     }
+}
+
+#[test]
+fn fly_with_no_autopilot_gives_up_with_a_reason() {
+    // Nobody sends to this port: the companion says so after the wait, exit code 1.
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let url = format!("udpin:127.0.0.1:{port}");
+    let t0 = std::time::Instant::now();
+    let (code, out, err) = run(&["fly", "--connect", &url, "--heartbeat-wait-s", "1.5", "--json"]);
+    let took = t0.elapsed().as_secs_f64();
+    assert_eq!(code, 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["completed"], false);
+    let why = v["reason"].as_str().unwrap();
+    assert!(why.contains("no autopilot HEARTBEAT") && why.contains(&url), "{why}");
+    assert_eq!(v["commands_sent"], 0);
+    assert!((1.5..10.0).contains(&took), "{took}");
 }
 
 #[test]

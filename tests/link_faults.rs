@@ -297,11 +297,19 @@ async fn flies_over_a_serial_pseudo_terminal() {
         "127.0.0.1:9".parse().unwrap(),
     );
     opts.connect = format!("serial:{path}:921600");
-    let (_stop, stop_rx) = watch::channel(false);
-    let flight = tokio::time::timeout(Duration::from_secs(60), companion::fly(opts, stop_rx))
-        .await
-        .expect("returns")
-        .unwrap();
+    let (stop, stop_rx) = watch::channel(false);
+    let mut fly = tokio::spawn(companion::fly(opts, stop_rx));
+    let Ok(flight) = tokio::time::timeout(Duration::from_secs(60), &mut fly).await else {
+        // Say where it stood: the companion's phase and counts, and the simulator's frames.
+        let _ = stop.send(true);
+        let f = fly.await.unwrap().unwrap();
+        let sim = sitl.stop().await;
+        panic!(
+            "no end after 60 s over {path}: companion {:?}; simulator {sim:?}",
+            f.summary
+        );
+    };
+    let flight = flight.unwrap().unwrap();
     let sim = sitl.stop().await;
     println!("{:?}", flight.summary);
     assert!(flight.summary.completed && sim.crash.is_none(), "{:?}", flight.summary);
