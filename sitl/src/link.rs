@@ -256,7 +256,15 @@ async fn stream_link<R, W>(
                 Ok(raw) => {
                     let _ = inc.try_send(Incoming { link: id, raw });
                 }
-                Err(mavlink::error::MessageReadError::Io(e)) if e.kind() != std::io::ErrorKind::InvalidData => return,
+                Err(mavlink::error::MessageReadError::Io(e)) => {
+                    use std::io::ErrorKind::*;
+                    // A serial or pty read that would block, was interrupted or timed out is not
+                    // the peer going away: read on (after a breath) rather than silence the link.
+                    if !matches!(e.kind(), InvalidData | WouldBlock | Interrupted | TimedOut) {
+                        return;
+                    }
+                    tokio::time::sleep(std::time::Duration::from_millis(1)).await;
+                }
                 Err(_) => {}
             }
         }
@@ -264,7 +272,12 @@ async fn stream_link<R, W>(
     loop {
         tokio::select! {
             f = out.recv() => match f {
-                Ok(frame) => if w.write_all(&frame).await.is_err() { break },
+                // A failed write loses that frame only (as a serial line would): a pty can refuse
+                // writes for a moment while its other end is opened or reconfigured. The link ends
+                // when its reader does (the peer went away).
+                Ok(frame) => if w.write_all(&frame).await.is_err() {
+                    tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+                },
                 Err(broadcast::error::RecvError::Lagged(_)) => {}
                 Err(broadcast::error::RecvError::Closed) => break,
             },
