@@ -294,4 +294,43 @@ mod tests {
         assert_eq!(g, vec![1.5, 0.75, 0.125]);
         assert_eq!(ObserverConfig::paper_wso().gain_vector(), vec![0.5]);
     }
+
+    /// Worst east-force error over the last 10 s of 30 s in a steady 5 m/s east wind while the
+    /// vehicle rocks ±20° in roll at 0.5 Hz (m v' = u + R A Rᵀ v_w, u = −F̂ − 2 m v known).
+    fn rocking_error(coordinates: Coordinates) -> f64 {
+        let cfg = ObserverConfig {
+            coordinates,
+            ..ObserverConfig::paper_iwso()
+        };
+        let (m, dt) = (1.5, 0.01);
+        let mut obs = WindObserver::new(&cfg, m, dt);
+        let wind = V3::new(0.0, 5.0, 0.0);
+        let mut v = V3::zeros();
+        let mut worst = 0.0f64;
+        for k in 0..3000 {
+            let t = k as f64 * dt;
+            let q =
+                UnitQuaternion::from_euler_angles((20f64.to_radians()) * (std::f64::consts::PI * t).sin(), 0.0, 0.0);
+            let r = q.to_rotation_matrix();
+            let f = r.matrix() * cfg.drag_matrix() * r.matrix().transpose() * wind;
+            let f_hat = obs.estimate(&v, &q, dt);
+            if t >= 20.0 {
+                worst = worst.max((f - f_hat).y.abs());
+            }
+            let u = -f_hat - 2.0 * m * v;
+            obs.predict(&u, dt);
+            v += dt * (u + f) / m;
+        }
+        worst
+    }
+
+    #[test]
+    fn wind_coordinates_follow_a_steady_wind_through_a_changing_attitude() {
+        // The force swings with the roll (the axial drag is 2x the lateral), the wind does not.
+        let (wind, force) = (rocking_error(Coordinates::Wind), rocking_error(Coordinates::Force));
+        assert!(
+            wind < 0.02 && force > 0.15,
+            "wind coordinates {wind} N, force coordinates {force} N"
+        );
+    }
 }
