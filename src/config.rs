@@ -146,5 +146,11 @@ mod tests {
         let text = DEFAULT_CONFIG.replace("drag_xy_n_s_per_m = 0.615", "drag_xy_n_s_per_m = -1");
         let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
         assert!(e.contains("vehicle.drag_xy_n_s_per_m") && !e.contains('\n'), "{e}");
+        let text = DEFAULT_CONFIG.replace("coordinates = \"wind\"", "coordinates = \"sideways\"");
+        let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
+        assert!(
+            e.contains("observer.coordinates `sideways`") && !e.contains('\n'),
+            "{e}"
+        );
     }
 }

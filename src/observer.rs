@@ -31,7 +31,7 @@ pub enum ObserverKind {
 }
 
 /// What the observer's integrals are kept in (see the module comment).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Coordinates {
     /// Integrate the force error: the reconstruction of wind-driver-math.md §3.3 as written.
@@ -39,6 +39,20 @@ pub enum Coordinates {
     /// Integrate the wind-speed error, mapped through the measured attitude.
     #[default]
     Wind,
+}
+
+// By hand, so that a bad value names its field: `[observer]` is flattened into its table, and
+// serde then reports errors against `observer` only.
+impl<'de> Deserialize<'de> for Coordinates {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match String::deserialize(d)?.as_str() {
+            "wind" => Ok(Coordinates::Wind),
+            "force" => Ok(Coordinates::Force),
+            other => Err(serde::de::Error::custom(format!(
+                "observer.coordinates `{other}`: expected \"wind\" or \"force\""
+            ))),
+        }
+    }
 }
 
 /// The `[observer]` table.
