@@ -20,6 +20,18 @@ pub struct VehicleModel {
     pub drag_z_n_s_per_m: f64,
 }
 
+impl VehicleModel {
+    /// `obs` with this vehicle's drag model: the observer always works with the companion's
+    /// own model of the vehicle.
+    pub fn observer_with_drag(&self, obs: &ObserverConfig) -> ObserverConfig {
+        ObserverConfig {
+            drag_xy_n_s_per_m: self.drag_xy_n_s_per_m,
+            drag_z_n_s_per_m: self.drag_z_n_s_per_m,
+            ..obs.clone()
+        }
+    }
+}
+
 /// Link and state settings.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -92,9 +104,7 @@ impl CompanionConfig {
             0.001,
             100.0,
         )?;
-        // The observer works with the companion's vehicle model.
-        c.observer.observer.drag_xy_n_s_per_m = c.vehicle.drag_xy_n_s_per_m;
-        c.observer.observer.drag_z_n_s_per_m = c.vehicle.drag_z_n_s_per_m;
+        c.observer.observer = c.vehicle.observer_with_drag(&c.observer.observer);
         check_range(file, "link.state_max_age_s", &[c.link.state_max_age_s], 0.01, 10.0)?;
         check_range(file, "link.attitude_rate_hz", &[c.link.attitude_rate_hz], 10.0, 1000.0)?;
         check_range(file, "link.position_rate_hz", &[c.link.position_rate_hz], 10.0, 1000.0)?;

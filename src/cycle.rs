@@ -28,15 +28,12 @@ pub struct ControlCycle {
     /// Subtract the estimate in the controller (IWSO-FF); false = baseline with the same gains.
     pub feedforward: bool,
     nominal_dt: f64,
-    /// The companion's rotor-drag model A (body, N s/m).
-    drag: nalgebra::Matrix3<f64>,
 }
 
 impl ControlCycle {
     pub fn new(ctrl: PositionController, observer_cfg: ObserverConfig, feedforward: bool, nominal_dt: f64) -> Self {
         ControlCycle {
             ctrl,
-            drag: observer_cfg.drag_matrix(),
             observer_cfg,
             observer: None,
             feedforward,
@@ -82,7 +79,7 @@ impl ControlCycle {
         };
         // The controller cancels the modelled self-induced drag always (§3.7: f_des = m(a + g) +
         // R A Rᵀ v − F̂), and the estimated disturbance only with feed-forward.
-        let drag = crate::observer::self_drag(&self.drag, &s.attitude, &s.velocity);
+        let drag = crate::observer::self_drag(&self.observer_cfg.drag_matrix(), &s.attitude, &s.velocity);
         let ff = drag + if self.feedforward { f_hat } else { V3::zeros() };
         let command = self.ctrl.update(s, r, &ff, dt, integrate);
         let wind = match self.observer.as_mut() {

@@ -14,6 +14,7 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use nalgebra::Vector3;
 use wind_sitl::autopilot::{Mode, Personality};
 use wind_sitl::dynamics::GRAVITY;
+use wind_sitl::frames::enu_to_ned;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 use wind_sitl::wind::{R15Wind, parse_wind_spec};
 
@@ -101,11 +102,7 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
     let dt_nominal = 1.0 / c.link.attitude_rate_hz;
     // The observer works with the companion's vehicle model, as in flight.
-    let observer_cfg = ObserverConfig {
-        drag_xy_n_s_per_m: c.vehicle.drag_xy_n_s_per_m,
-        drag_z_n_s_per_m: c.vehicle.drag_z_n_s_per_m,
-        ..setup.observer.clone()
-    };
+    let observer_cfg = c.vehicle.observer_with_drag(&setup.observer);
     let mut cycle = ControlCycle::new(ctrl, observer_cfg, setup.feedforward, dt_nominal);
     let hover_throttle = c
         .vehicle
@@ -158,8 +155,7 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
                     }
                     let Some(s) = asm.current(now) else { continue };
                     if !prior_set {
-                        let f = v.disturbance_force();
-                        let truth = V3::new(f.y, f.x, -f.z);
+                        let truth = enu_to_ned(&v.disturbance_force());
                         cycle.start_observer_with_prior(if setup.prior_is_truth { truth } else { setup.prior });
                         prior_set = true;
                     }
@@ -171,15 +167,14 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
                         &me,
                         &command::attitude_target((1, 1), ms, &out.command, c.vehicle.mass_kg, hover_throttle),
                     );
-                    let f = v.disturbance_force();
                     if let Some(vmax) = setup.r15_smooth_v_max {
                         // The wind acting now was sampled at the start of the last physics step.
                         let w = R15Wind::profile_x(vmax, v.time() - v.dt());
                         let g = v.airframe.wind_force_world(&v.state, &V3::new(w, -w, 0.0));
-                        run.force_smooth.push(V3::new(g.y, g.x, -g.z));
+                        run.force_smooth.push(enu_to_ned(&g));
                     }
                     run.t.push(s.t);
-                    run.force_true.push(V3::new(f.y, f.x, -f.z));
+                    run.force_true.push(enu_to_ned(&v.disturbance_force()));
                     run.force_est.push(out.force_estimate);
                     run.position_error.push((s.position - target).norm());
                 }

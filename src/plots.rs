@@ -140,44 +140,19 @@ pub fn write_csv(rows: &[LogRow], path: &Path) -> Result<(), String> {
 
 /// The observer's wind estimate (north, east) over time.
 fn write_wind_plot(rows: &[LogRow], path: &Path, title: &str) -> Result<(), String> {
-    let root = BitMapBackend::new(path, (1200, 500)).into_drawing_area();
-    root.fill(&WHITE).map_err(err)?;
-    let t0 = rows[0].t;
-    let t1 = rows[rows.len() - 1].t;
-    let (lo, hi) = rows.iter().fold((-1.0f64, 1.0f64), |(lo, hi), r| {
-        (
-            lo.min(r.wind_n_est).min(r.wind_e_est),
-            hi.max(r.wind_n_est).max(r.wind_e_est),
-        )
-    });
-    let mut chart = ChartBuilder::on(&root)
-        .caption(format!("{title}: estimated wind"), ("sans-serif", 20))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0.0..(t1 - t0).max(1e-3), (lo - 0.5)..(hi + 0.5))
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("time (s)")
-        .y_desc("air velocity (m/s)")
-        .draw()
-        .map_err(err)?;
-    let series: [(&str, Pick, RGBColor); 2] = [("north", |r| r.wind_n_est, BLUE), ("east", |r| r.wind_e_est, RED)];
-    for (label, get, color) in series {
-        chart
-            .draw_series(LineSeries::new(rows.iter().map(|r| (r.t - t0, get(r))), color))
-            .map_err(err)?
-            .label(label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-    }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .draw()
-        .map_err(err)?;
-    root.present().map_err(err)
+    let t0 = rows.first().map_or(0.0, |r| r.t);
+    let series: [(&str, Pick); 2] = [("north", |r| r.wind_n_est), ("east", |r| r.wind_e_est)];
+    let curves = series
+        .iter()
+        .map(|(label, get)| (label.to_string(), rows.iter().map(|r| (r.t - t0, get(r))).collect()))
+        .collect();
+    write_series_panels(
+        &[(String::new(), curves)],
+        path,
+        &format!("{title}: estimated wind"),
+        "time (s)",
+        "air velocity (m/s)",
+    )
 }
 
 /// Experiment rows (flat JSON objects) as CSV with the first row's keys as header.
