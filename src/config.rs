@@ -2,7 +2,7 @@
 //! settings, controller gains. Every field carries its unit in its name.
 
 use crate::control::ControlGains;
-use crate::observer::ObserverConfig;
+use crate::estimation::observer::ObserverConfig;
 use serde::Deserialize;
 use std::path::Path;
 use wind_sitl::config_file::{ConfigError, check_range, load_with, parse_toml};

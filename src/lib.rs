@@ -1,26 +1,25 @@
 //! Wind-Driver: a MAVLink offboard companion that flies quadrotors precisely in strong wind.
 //!
-//! Data flows one way: link (MAVLink I/O) -> `state` -> (observer) -> `control` -> `command` -> link.
-//! `state`, `control`, `trajectory`, `mission` and `engage` are pure: values in, values out, no
-//! I/O and no clock, so `replay`, `experiment` and tests reuse them unchanged. `companion` is the
-//! async runtime around them; `demo` flies it against the bundled simulator (`wind_sitl`).
+//! The folders are the stages of the data flow, in order, each using only earlier ones:
+//! `link` (MAVLink I/O and message building) -> `estimation` (vehicle state, wind observers) ->
+//! `planning` (the wind-aware planner) -> `control` (references, position controller, the control
+//! cycle, the command for the wire) -> `flight` (engagement, missions, the async runtime) ->
+//! `cmd` (the subcommands). `frames` (NED/FRD, gravity) sits under all of them; `config` (the
+//! companion's TOML file) gathers the stages' settings for `flight` and `cmd`; `plots` draws logs.
+//! `estimation`, `planning` and `control` are pure: values in, values out, no I/O and no clock,
+//! so replay, the experiments and the tests reuse them unchanged. `tests/layout.rs` checks the
+//! order of imports.
 //!
 //! Frames: the companion works in the wire's own convention, local NED and body FRD.
 
-pub mod bench;
-pub mod command;
-pub mod companion;
+pub mod cmd;
 pub mod config;
 pub mod control;
-pub mod cycle;
-pub mod demo;
-pub mod engage;
-pub mod experiment;
+pub mod estimation;
+pub mod flight;
+pub mod frames;
 pub mod link;
-pub mod mission;
-pub mod observer;
+pub mod planning;
 pub mod plots;
-pub mod state;
-pub mod trajectory;
 
 pub use wind_sitl as sitl;

@@ -1,6 +1,6 @@
 //! Flight plots (PNG, plotters with a bundled DejaVu Sans so no system font is needed).
 
-use crate::companion::LogRow;
+use crate::flight::LogRow;
 use plotters::prelude::*;
 use std::path::Path;
 

@@ -1,17 +1,17 @@
 //! End-to-end: the companion flies the default mission against the simulator over loopback UDP.
 
-use wind_driver::demo::{SimFlight, fly_simulated};
-use wind_driver::engage::AutopilotKind;
+use wind_driver::cmd::demo::{SimFlight, fly_simulated};
+use wind_driver::flight::engage::AutopilotKind;
 
 /// The baseline controller (with its integrator) and no observer, as the tracking targets ask.
 fn baseline(autopilot: AutopilotKind, wind: &str) -> SimFlight {
     let mut f = SimFlight::new(autopilot, wind);
-    f.config.observer.observer.kind = wind_driver::observer::ObserverKind::None;
+    f.config.observer.observer.kind = wind_driver::estimation::observer::ObserverKind::None;
     f.config.observer.feedforward = false;
     f
 }
 
-fn run(f: SimFlight) -> wind_driver::companion::FlightSummary {
+fn run(f: SimFlight) -> wind_driver::flight::FlightSummary {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -98,7 +98,7 @@ fn the_wind_estimate_reaches_the_ground_station_as_wind_cov() {
     let s = run(f);
     let data = std::fs::read(&tlog).unwrap();
     std::fs::remove_file(&tlog).ok();
-    let winds: Vec<_> = wind_sitl::tlog::read_tlog(&data)
+    let winds: Vec<_> = wind_sitl::server::tlog::read_tlog(&data)
         .iter()
         .filter(|r| r.raw.message_id() == 231)
         .filter_map(|r| match MavMessage::parse(r.raw.version(), 231, r.raw.payload()) {

@@ -1,9 +1,9 @@
 //! The paper's observer experiments, headless on the simulator through the companion's own code
 //! path (`wind-driver experiment ...` prints the same rows).
 
+use wind_driver::cmd::experiment::{PAPER_R4, delay, r4, r7, r10};
 use wind_driver::config::CompanionConfig;
-use wind_driver::experiment::{PAPER_R4, delay, r4, r7, r10};
-use wind_driver::observer::{Coordinates, ObserverConfig};
+use wind_driver::estimation::observer::{Coordinates, ObserverConfig};
 
 fn col(rows: &[serde_json::Value], key: &str) -> Vec<f64> {
     rows.iter().map(|r| r[key].as_f64().unwrap()).collect()

@@ -9,10 +9,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
-use wind_driver::companion;
-use wind_driver::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
-use wind_driver::engage::AutopilotKind;
-use wind_sitl::link::{decode, encode, frames_in};
+use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
+use wind_driver::flight;
+use wind_driver::flight::engage::AutopilotKind;
+use wind_sitl::server::link::{decode, encode, frames_in};
 
 #[derive(Default)]
 struct Seen {
@@ -104,7 +104,7 @@ async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_holds() {
     let proxy = Proxy::start(sim_side, companion_side).await;
     let sitl = start_sim(&f, sim_side).await.unwrap();
     let (_stop, stop_rx) = watch::channel(false);
-    let flight = tokio::spawn(companion::fly(fly_options(&f, companion_side), stop_rx));
+    let flight = tokio::spawn(flight::fly(fly_options(&f, companion_side), stop_rx));
     // Wait until it has flown in offboard for a while (takeoff done).
     let deadline = Instant::now() + Duration::from_secs(60);
     let engaged_at = loop {
@@ -186,7 +186,7 @@ async fn spoofed_and_nan_telemetry_change_nothing() {
     let proxy = Arc::new(Proxy::start(sim_side, companion_side).await);
     let sitl = start_sim(&f, sim_side).await.unwrap();
     let (_stop, stop_rx) = watch::channel(false);
-    let flight = tokio::spawn(companion::fly(fly_options(&f, companion_side), stop_rx));
+    let flight = tokio::spawn(flight::fly(fly_options(&f, companion_side), stop_rx));
     // Inject once the companion flies on real telemetry (a forged first sample would be believed).
     let deadline = Instant::now() + Duration::from_secs(60);
     while !proxy
@@ -279,7 +279,7 @@ async fn spoofed_and_nan_telemetry_change_nothing() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn flies_over_a_serial_pseudo_terminal() {
-    use wind_sitl::link::LinkSpec;
+    use wind_sitl::server::link::LinkSpec;
     use wind_sitl::server::{self, ServerConfig};
     use wind_sitl::vehicle::{SimConfig, SimVehicle};
     let vehicle = SimVehicle::new(SimConfig::new(wind_sitl::autopilot::Personality::Px4));
@@ -298,7 +298,7 @@ async fn flies_over_a_serial_pseudo_terminal() {
     );
     opts.connect = format!("serial:{path}:921600");
     let (stop, stop_rx) = watch::channel(false);
-    let mut fly = tokio::spawn(companion::fly(opts, stop_rx));
+    let mut fly = tokio::spawn(flight::fly(opts, stop_rx));
     let Ok(flight) = tokio::time::timeout(Duration::from_secs(60), &mut fly).await else {
         // Say where it stood: the companion's phase and counts, and the simulator's frames.
         let _ = stop.send(true);

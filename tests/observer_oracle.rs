@@ -2,9 +2,9 @@
 //! `highorder.py`) in the same idealised plant: m v' = u + F, u = −F̂ − 2 m v.
 
 use nalgebra::Vector3;
-use wind_driver::experiment::idealised_errors;
-use wind_driver::observer::{ObserverConfig, ObserverKind};
-use wind_sitl::wind::{R15Wind, WindField, r3_polynomial};
+use wind_driver::cmd::experiment::idealised_errors;
+use wind_driver::estimation::observer::{ObserverConfig, ObserverKind};
+use wind_sitl::physics::wind::{R15Wind, WindField, r3_polynomial};
 
 /// Errors F − F̂ over `t_end` seconds for a disturbance F(t), on the oracles' idealised plant.
 fn run(cfg: &ObserverConfig, dt: f64, t_end: f64, prior: f64, force: impl FnMut(f64) -> f64) -> Vec<(f64, f64)> {

@@ -1,10 +1,10 @@
 //! Headless throughput: simulated seconds per wall second at 1 kHz with the full aero model.
 
 use crate::autopilot::{Mode, Personality};
-use crate::dynamics::{Airframe, GRAVITY, RigidState};
+use crate::physics::dynamics::{Airframe, GRAVITY, RigidState};
+use crate::physics::vehicle_params::VehicleParams;
+use crate::physics::wind::parse_wind_spec;
 use crate::vehicle::{SimConfig, SimVehicle};
-use crate::vehicle_params::VehicleParams;
-use crate::wind::parse_wind_spec;
 use nalgebra::Vector3;
 use std::time::Instant;
 

@@ -7,6 +7,12 @@
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
+/// Home (the origin of the local frame) as a geodetic position: telemetry reports it, the
+/// autopilot converts altitude setpoints with it.
+pub const HOME_LAT_DEG: f64 = 47.397_742;
+pub const HOME_LON_DEG: f64 = 8.545_594;
+pub const HOME_ALT_AMSL_M: f64 = 488.0;
+
 /// ENU world vector -> NED world vector (the swap is its own inverse).
 pub fn enu_to_ned(v: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(v.y, v.x, -v.z)

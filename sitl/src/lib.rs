@@ -1,21 +1,16 @@
 //! `wind-sitl`: a MAVLink-speaking quadrotor simulator with wind.
 //!
-//! Layers, each reaching only downward:
-//! `dynamics` (truth physics) <- `wind`, `world` <- `autopilot` (emulated PX4 / ArduPilot)
-//! <- `vehicle` (physics + autopilot + telemetry, no I/O) <- `server` (sockets, pacing, tlog).
-//! `headless` drives `vehicle` without sockets for batch runs and benchmarks.
+//! Folders, each reaching only downward (no import circles):
+//! `frames` (ENU/FLU inside, NED/FRD on the wire; home) <- `physics` (truth: rigid body, rotors,
+//! airframe, wind, world) <- `autopilot` (emulated PX4 / ArduPilot) <- `vehicle` (physics +
+//! autopilot + telemetry, no I/O) <- `server` (links, pacing, tlog) <- `main`.
+//! `bench` drives `vehicle` without sockets; `config_file` and `cli_error` are shared helpers.
 
 pub mod autopilot;
 pub mod bench;
 pub mod cli_error;
 pub mod config_file;
-pub mod dynamics;
 pub mod frames;
-pub mod link;
+pub mod physics;
 pub mod server;
-pub mod telemetry;
-pub mod tlog;
 pub mod vehicle;
-pub mod vehicle_params;
-pub mod wind;
-pub mod world;

@@ -4,12 +4,12 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use wind_sitl::autopilot::{AutopilotConfig, Personality};
-use wind_sitl::link::LinkSpec;
+use wind_sitl::physics::vehicle_params::VehicleParams;
+use wind_sitl::physics::wind::parse_wind_spec;
+use wind_sitl::physics::world::World;
+use wind_sitl::server::link::LinkSpec;
 use wind_sitl::server::{self, ServerConfig};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
-use wind_sitl::vehicle_params::VehicleParams;
-use wind_sitl::wind::parse_wind_spec;
-use wind_sitl::world::World;
 
 #[derive(Parser)]
 #[command(

@@ -5,8 +5,8 @@ use common::*;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult};
 use nalgebra::Vector3;
 use wind_sitl::autopilot::{Mode, Personality};
+use wind_sitl::physics::wind::ConstantWind;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
-use wind_sitl::wind::ConstantWind;
 
 fn vehicle(p: Personality) -> SimVehicle {
     let mut v = SimVehicle::new(SimConfig::new(p));
@@ -138,7 +138,7 @@ fn ardupilot_climb_rate_thrust_without_guid_options() {
 fn same_seed_gives_a_bit_identical_trajectory() {
     let fly = || {
         let mut cfg = SimConfig::new(Personality::Px4);
-        cfg.wind = wind_sitl::wind::parse_wind_spec("r15:6+ou:0,0,0,1,2", 7).unwrap();
+        cfg.wind = wind_sitl::physics::wind::parse_wind_spec("r15:6+ou:0,0,0,1,2", 7).unwrap();
         let mut v = SimVehicle::new(cfg);
         v.handle(&GCS, &MavMessage::HEARTBEAT(Default::default()));
         run(&mut v, 3.5);
@@ -156,13 +156,13 @@ fn same_seed_gives_a_bit_identical_trajectory() {
 
 #[test]
 fn flying_into_an_obstacle_is_a_reported_crash() {
-    let world: wind_sitl::world::WorldFile = wind_sitl::config_file::parse_toml(
+    let world: wind_sitl::physics::world::WorldFile = wind_sitl::config_file::parse_toml(
         "w.toml",
         "[[box]]\ncenter_m = [0.0, 4.0, 2.0]\nsize_m = [4.0, 1.0, 4.0]\n",
     )
     .unwrap();
     let mut cfg = SimConfig::new(Personality::Px4);
-    cfg.world = wind_sitl::world::World::from_file("w.toml", &world).unwrap();
+    cfg.world = wind_sitl::physics::world::World::from_file("w.toml", &world).unwrap();
     // 6 m/s wind toward north pushes the hovering vehicle into the wall 3.5 m north of it.
     cfg.wind = Box::new(ConstantWind(Vector3::new(0.0, 6.0, 0.0)));
     let mut v = SimVehicle::new(cfg);

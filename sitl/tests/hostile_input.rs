@@ -7,7 +7,7 @@ use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage};
 use proptest::prelude::*;
 use wind_sitl::autopilot::{Mode, Personality};
-use wind_sitl::link::{decode, encode, frames_in};
+use wind_sitl::server::link::{decode, encode, frames_in};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 /// A vehicle hovering in offboard at 2 m, fed a valid 50 Hz setpoint stream.

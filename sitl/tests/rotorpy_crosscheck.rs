@@ -3,8 +3,8 @@
 
 use nalgebra::{Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector3, Vector4};
 use serde_json::Value;
-use wind_sitl::dynamics::{Airframe, GRAVITY, RigidState};
-use wind_sitl::vehicle_params::VehicleParams;
+use wind_sitl::physics::dynamics::{Airframe, GRAVITY, RigidState};
+use wind_sitl::physics::vehicle_params::VehicleParams;
 
 fn v3(v: &Value) -> Vector3<f64> {
     Vector3::new(v[0].as_f64().unwrap(), v[1].as_f64().unwrap(), v[2].as_f64().unwrap())

@@ -7,9 +7,9 @@ use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use std::time::Duration;
 use tokio::net::UdpSocket;
 use wind_sitl::autopilot::Personality;
-use wind_sitl::link::{LinkSpec, decode, encode, frames_in};
+use wind_sitl::server::link::{LinkSpec, decode, encode, frames_in};
+use wind_sitl::server::tlog::read_tlog;
 use wind_sitl::server::{self, ServerConfig};
-use wind_sitl::tlog::read_tlog;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 async fn recv_until(sock: &UdpSocket, pred: impl Fn(&MavMessage) -> bool, within: Duration) -> Option<MavMessage> {

@@ -2,7 +2,7 @@
 //! position/velocity controller it uses for its own modes (hold, takeoff, land, failsafes).
 //! World ENU, body FLU, as in `dynamics`. Gains follow PX4's defaults in spirit, in SI units.
 
-use crate::dynamics::{Airframe, GRAVITY, RigidState};
+use crate::physics::dynamics::{Airframe, GRAVITY, RigidState};
 use nalgebra::{Matrix3, Matrix4, UnitQuaternion, Vector3, Vector4};
 
 type V3 = Vector3<f64>;
@@ -187,7 +187,7 @@ impl PositionController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vehicle_params::VehicleParams;
+    use crate::physics::vehicle_params::VehicleParams;
 
     #[test]
     fn attitude_controller_reaches_a_tilted_setpoint() {

@@ -2,7 +2,7 @@
 
 use super::control::{AttitudeSetpoint, acceleration_to_attitude};
 use super::{Autopilot, Mode, Personality, ardupilot, yaw_of};
-use crate::dynamics::{GRAVITY, RigidState};
+use crate::physics::dynamics::{GRAVITY, RigidState};
 use nalgebra::{UnitQuaternion, Vector3};
 
 type V3 = Vector3<f64>;

@@ -11,8 +11,8 @@ pub mod params;
 pub mod px4;
 mod setpoint;
 
-use crate::dynamics::{Airframe, GRAVITY, RigidState};
 use crate::frames;
+use crate::physics::dynamics::{Airframe, GRAVITY, RigidState};
 use control::{AttitudeController, AttitudeSetpoint, PositionController};
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavResult, MavSeverity};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -389,7 +389,7 @@ impl Autopilot {
         // PX4 takes param7 as AMSL altitude; ArduPilot as altitude above home. Home is at 0 AMSL
         // offset `HOME_ALT_AMSL_M` in this simulator.
         let rel = match self.cfg.personality {
-            Personality::Px4 => f64::from(alt_param) - crate::telemetry::HOME_ALT_AMSL_M,
+            Personality::Px4 => f64::from(alt_param) - frames::HOME_ALT_AMSL_M,
             Personality::ArduPilot => f64::from(alt_param),
         };
         self.takeoff_alt = if rel.is_finite() && rel > 0.5 && rel < 500.0 {

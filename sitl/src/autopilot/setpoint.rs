@@ -5,8 +5,8 @@
 
 use super::Personality;
 use super::control::AttitudeSetpoint;
-use crate::dynamics::RigidState;
 use crate::frames;
+use crate::physics::dynamics::RigidState;
 use mavlink::dialects::ardupilotmega as apm;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 

@@ -2,15 +2,13 @@
 //! Everything leaves in the wire convention (local NED, body FRD, w-x-y-z quaternions).
 
 use crate::autopilot::{Autopilot, Personality};
-use crate::dynamics::RigidState;
-use crate::frames::{enu_to_ned, euler_ned, flu_to_frd, q_enu_flu_to_ned_frd};
+use crate::frames::{
+    HOME_ALT_AMSL_M, HOME_LAT_DEG, HOME_LON_DEG, enu_to_ned, euler_ned, flu_to_frd, q_enu_flu_to_ned_frd,
+};
+use crate::physics::dynamics::RigidState;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::Vector3;
 
-/// Home (the local origin) as a geodetic position.
-pub const HOME_LAT_DEG: f64 = 47.397_742;
-pub const HOME_LON_DEG: f64 = 8.545_594;
-pub const HOME_ALT_AMSL_M: f64 = 488.0;
 const EARTH_RADIUS_M: f64 = 6_378_137.0;
 
 pub const ID_HEARTBEAT: u32 = 0;

@@ -2,14 +2,12 @@
 //! Pure: takes the state, the reference and an optional force feed-forward, returns a command.
 //! Frames: local NED, body FRD (gravity is +z, thrust pushes along -z body).
 
-use crate::state::VehicleState;
+use crate::estimation::state::VehicleState;
+use crate::frames::GRAVITY;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::Deserialize;
 
 type V3 = Vector3<f64>;
-
-/// Standard gravity (m/s^2).
-pub const GRAVITY: f64 = 9.81;
 
 /// Where the vehicle should be now (NED).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -35,8 +35,8 @@ pub struct VehicleParams {
     pub collision_radius_m: f64,
 }
 
-const DEFAULT_TOML: &str = include_str!("../../config/vehicles/default.toml");
-const HUMMINGBIRD_TOML: &str = include_str!("../../config/vehicles/hummingbird.toml");
+const DEFAULT_TOML: &str = include_str!("../../../config/vehicles/default.toml");
+const HUMMINGBIRD_TOML: &str = include_str!("../../../config/vehicles/hummingbird.toml");
 
 impl VehicleParams {
     /// The 1.5 kg default vehicle (compiled in, so the binary runs from any folder).

@@ -1,7 +1,7 @@
 //! Missions from `config/missions/*.toml`: takeoff, hover, waypoints with holds, landing.
 //! Waypoints are relative to the takeoff point: metres north and east of it, altitude above it.
 
-use crate::trajectory::Trajectory;
+use crate::control::trajectory::Trajectory;
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
@@ -53,7 +53,7 @@ fn default_true() -> bool {
     true
 }
 
-const DEFAULT_MISSION: &str = include_str!("../config/missions/default.toml");
+const DEFAULT_MISSION: &str = include_str!("../../config/missions/default.toml");
 
 impl Mission {
     /// The bundled default: takeoff to 2 m, hover 10 s, a square of four waypoints, land.

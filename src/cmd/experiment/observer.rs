@@ -1,22 +1,23 @@
-//! Headless experiments of the paper (`wind-driver experiment NAME`): the bundled simulator as a
+//! The observer experiments (r4, r10, r7, delay): the bundled simulator as a
 //! library (no sockets), driven through the same path the companion flies: telemetry messages ->
 //! `StateAssembler` -> `ControlCycle` (observer + controller) -> SET_ATTITUDE_TARGET -> vehicle.
 //! Seeded: the same command prints the same numbers.
 
-use crate::command;
+use super::bar;
 use crate::config::CompanionConfig;
+use crate::control::command;
+use crate::control::cycle::ControlCycle;
 use crate::control::{PositionController, Reference};
-use crate::cycle::ControlCycle;
-use crate::observer::{Coordinates, ObserverConfig, ObserverKind};
-use crate::state::StateAssembler;
+use crate::estimation::observer::{Coordinates, ObserverConfig, ObserverKind};
+use crate::estimation::state::StateAssembler;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use nalgebra::Vector3;
 use wind_sitl::autopilot::{Mode, Personality};
-use wind_sitl::dynamics::GRAVITY;
 use wind_sitl::frames::enu_to_ned;
+use wind_sitl::physics::dynamics::GRAVITY;
+use wind_sitl::physics::wind::{R15Wind, parse_wind_spec};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
-use wind_sitl::wind::{R15Wind, parse_wind_spec};
 
 type V3 = Vector3<f64>;
 
@@ -230,7 +231,7 @@ pub fn idealised_errors(
     force: impl Fn(f64) -> f64,
 ) -> Vec<(f64, f64)> {
     let m = 1.5;
-    let mut obs = crate::observer::WindObserver::new(cfg, m, dt).with_prior(V3::new(prior, 0.0, 0.0));
+    let mut obs = crate::estimation::observer::WindObserver::new(cfg, m, dt).with_prior(V3::new(prior, 0.0, 0.0));
     let mut v = 0.0;
     let mut out = Vec::new();
     for k in 0..(t_end / dt).round() as usize {
@@ -245,52 +246,6 @@ pub fn idealised_errors(
         v += dt * (u + f) / m;
     }
     out
-}
-
-/// The rows as a text table: `x_key` first, then the other columns in name order.
-pub fn table(rows: &[serde_json::Value], x_key: &str) -> String {
-    let mut keys: Vec<String> = vec![x_key.to_string()];
-    if let Some(obj) = rows.first().and_then(|r| r.as_object()) {
-        keys.extend(obj.keys().filter(|k| *k != x_key).cloned());
-    }
-    let cell = |v: &serde_json::Value| match v {
-        serde_json::Value::Number(n) if n.is_f64() => format!("{:.4}", n.as_f64().unwrap_or(f64::NAN)),
-        serde_json::Value::String(s) => s.clone(),
-        serde_json::Value::Null => "-".into(),
-        other => other.to_string(),
-    };
-    let cells: Vec<Vec<String>> = rows
-        .iter()
-        .map(|r| keys.iter().map(|k| cell(&r[k.as_str()])).collect())
-        .collect();
-    let widths: Vec<usize> = keys
-        .iter()
-        .enumerate()
-        .map(|(i, k)| cells.iter().map(|c| c[i].len()).chain([k.len()]).max().unwrap_or(0))
-        .collect();
-    let line = |c: &[String]| {
-        c.iter()
-            .zip(&widths)
-            .map(|(s, w)| format!("{s:>w$}"))
-            .collect::<Vec<_>>()
-            .join("  ")
-    };
-    let mut out = line(&keys);
-    for c in &cells {
-        out.push('\n');
-        out.push_str(&line(c));
-    }
-    out
-}
-
-fn bar(n: usize, name: &str) -> indicatif::ProgressBar {
-    let b = indicatif::ProgressBar::new(n as u64);
-    b.set_style(
-        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-    );
-    b.set_message(name.to_string());
-    b
 }
 
 /// Table R4 of the supplementary: IWSO force-estimate RMSE (N) for v_max = 1..8 m/s.
@@ -422,7 +377,7 @@ pub fn r7_with_series(
 
 /// The error F − F̂ (N) of an order-`order` observer over 25 s of R3, and its sample period (s).
 fn r7_errors(plant: &str, order: usize, config: &CompanionConfig, seed: u64) -> Result<(f64, Vec<(f64, f64)>), String> {
-    let f = wind_sitl::wind::r3_polynomial;
+    let f = wind_sitl::physics::wind::r3_polynomial;
     let obs = observer(ObserverKind::Iwso, order, 1.0, None);
     if plant == "idealised" {
         return Ok((0.001, idealised_errors(&obs, 0.001, 25.0, f(0.0), f)));
@@ -442,7 +397,7 @@ fn r7_errors(plant: &str, order: usize, config: &CompanionConfig, seed: u64) -> 
         r15_smooth_v_max: None,
         push: Some(|t| {
             V3::new(
-                R7_SITL_SCALE * wind_sitl::wind::r3_polynomial(t.clamp(0.0, 25.0)),
+                R7_SITL_SCALE * wind_sitl::physics::wind::r3_polynomial(t.clamp(0.0, 25.0)),
                 0.0,
                 0.0,
             )

@@ -241,7 +241,7 @@ impl WindObserver {
 
     /// The known part of the force: thrust, gravity and the modelled self-induced drag.
     pub fn known_force(&self, v: &V3, q: &UnitQuaternion<f64>, thrust_n: f64) -> V3 {
-        -thrust_n * (q * V3::z()) + V3::new(0.0, 0.0, self.mass * crate::control::GRAVITY) + self_drag(&self.drag, q, v)
+        -thrust_n * (q * V3::z()) + V3::new(0.0, 0.0, self.mass * crate::frames::GRAVITY) + self_drag(&self.drag, q, v)
     }
 
     /// Step 1 of a sample: the estimate F̂ (NED, N) from the velocity and attitude now. `dt` is

@@ -1,18 +1,21 @@
 //! The embedded default: the bundled simulator in-process, the companion flying the default
 //! mission against it over real loopback UDP, faster than real time.
 
-use crate::companion::{self, Flight, FlyOptions};
+use super::{AutopilotArg, fail, outcome, print_summary};
 use crate::config::CompanionConfig;
-use crate::engage::AutopilotKind;
-use crate::mission::Mission;
+use crate::flight::engage::AutopilotKind;
+use crate::flight::mission::Mission;
+use crate::flight::{self, Flight, FlyOptions};
+use crate::plots;
 use std::net::UdpSocket;
 use std::path::PathBuf;
+use std::process::ExitCode;
 use tokio::sync::watch;
 use wind_sitl::autopilot::Personality;
-use wind_sitl::link::LinkSpec;
+use wind_sitl::physics::wind::parse_wind_spec;
+use wind_sitl::server::link::LinkSpec;
 use wind_sitl::server::{self, RunSummary, ServerConfig};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
-use wind_sitl::wind::parse_wind_spec;
 
 /// How to run a simulated flight.
 #[derive(Debug, Clone)]
@@ -109,7 +112,78 @@ pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String
     let addr = free_loopback_addr()?;
     let sitl = start_sim(f, addr).await?;
     let (_stop_tx, stop_rx) = watch::channel(false);
-    let flight = companion::fly(fly_options(f, addr), stop_rx).await;
+    let flight = flight::fly(fly_options(f, addr), stop_rx).await;
     let sim = sitl.stop().await;
     Ok((flight?, sim))
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[arg(long, value_enum, default_value = "px4")]
+    autopilot: AutopilotArg,
+    /// Wind, as `wind-sitl --wind` takes it (air velocity in local NED, m/s).
+    #[arg(long, default_value = "const:0,5,0")]
+    wind: String,
+    /// Where to write the tlog, CSV and plots.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 10.0)]
+    speed: f64,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Fly the default windy mission against the bundled simulator; write the tlog, CSV and plots.
+pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
+    let Args {
+        autopilot,
+        wind,
+        out,
+        speed,
+        json,
+    } = a;
+    if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
+        return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
+    }
+    if let Err(e) = parse_wind_spec(&wind, 1) {
+        return fail(e, 2);
+    }
+    if let Err(e) = std::fs::create_dir_all(&out) {
+        return fail(format!("--out {}: {e}", out.display()), 2);
+    }
+    let kind = match autopilot {
+        AutopilotArg::Ardupilot => AutopilotKind::ArduPilot,
+        _ => AutopilotKind::Px4,
+    };
+    let mut f = SimFlight::new(kind, &wind);
+    f.speed = speed;
+    f.record = Some(out.join("flight.tlog"));
+    f.progress = true;
+    rt.block_on(async move {
+        let (flight, sim) = match fly_simulated(&f).await {
+            Ok(x) => x,
+            Err(e) => return fail(e, 1),
+        };
+        let csv = out.join("flight.csv");
+        if let Err(e) = plots::write_csv(&flight.log, &csv) {
+            return fail(e, 1);
+        }
+        let pngs = match plots::write_flight_plots(&flight.log, &out, &format!("{kind:?}, wind {wind}")) {
+            Ok(p) => p,
+            Err(e) => return fail(format!("plots: {e}"), 1),
+        };
+        let mut summary = flight.summary;
+        summary.crashed |= sim.crash.is_some();
+        let extra = serde_json::json!({
+            "wind": wind,
+            "tlog": out.join("flight.tlog").display().to_string(),
+            "csv": csv.display().to_string(),
+            "plots": pngs,
+            "sim_time_s": sim.sim_time_s,
+        });
+        print_summary(&summary, json, &extra);
+        outcome(&summary)
+    })
 }

@@ -3,21 +3,23 @@
 //! from a telemetry sample leaving a vehicle's socket to the command it caused arriving back,
 //! through the whole companion runtime on loopback UDP at 250 Hz.
 
-use crate::command;
-use crate::companion::{self, FlyOptions};
+use super::fail;
 use crate::config::CompanionConfig;
+use crate::control::command;
+use crate::control::cycle::ControlCycle;
 use crate::control::{PositionController, Reference};
-use crate::cycle::ControlCycle;
-use crate::mission::Mission;
-use crate::state::StateAssembler;
+use crate::estimation::state::StateAssembler;
+use crate::flight::mission::Mission;
+use crate::flight::{self, FlyOptions};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::Vector3;
 use std::collections::HashMap;
+use std::process::ExitCode;
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
-use wind_sitl::link::{decode, encode, frames_in};
+use wind_sitl::server::link::{decode, encode, frames_in};
 
 /// Percentiles of a set of durations (µs).
 #[derive(Debug, Clone, serde::Serialize)]
@@ -81,7 +83,7 @@ pub fn control_cycle(n: usize) -> Percentiles {
 /// times each sample until its SET_ATTITUDE_TARGET comes back.
 pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> {
     let vehicle = UdpSocket::bind("127.0.0.1:0").await.map_err(|e| e.to_string())?;
-    let port = crate::demo::free_loopback_addr()?;
+    let port = crate::cmd::demo::free_loopback_addr()?;
     let mut cfg = CompanionConfig::bundled();
     cfg.vehicle.hover_throttle = Some(0.5);
     let opts = FlyOptions {
@@ -95,14 +97,14 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         progress: false,
     };
     let (stop_tx, stop_rx) = watch::channel(false);
-    let companion = tokio::spawn(companion::fly(opts, stop_rx));
+    let companion = tokio::spawn(flight::fly(opts, stop_rx));
     let me = MavHeader {
         system_id: 1,
         component_id: 1,
         sequence: 0,
     };
     let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-        custom_mode: crate::engage::PX4_OFFBOARD,
+        custom_mode: crate::flight::engage::PX4_OFFBOARD,
         mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
         autopilot: apm::MavAutopilot::MAV_AUTOPILOT_PX4,
         base_mode: apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
@@ -173,4 +175,52 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         return Err("the companion sent no setpoints".into());
     }
     Ok(percentiles(lat))
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Telemetry rate of the latency test (Hz).
+    #[arg(long, default_value_t = 250.0)]
+    rate_hz: f64,
+    /// Measured seconds of the latency test.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+}
+
+/// Time the control cycle and the link-to-command latency; print them (or one JSON object).
+pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
+    let Args { json, rate_hz, seconds } = a;
+    if !(rate_hz.is_finite() && (10.0..=1000.0).contains(&rate_hz)) {
+        return fail(format!("--rate-hz {rate_hz}: must be in [10, 1000]"), 2);
+    }
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 600.0) {
+        return fail(format!("--seconds {seconds}: must be in (0, 600]"), 2);
+    }
+    let cycle = control_cycle(100_000);
+    let latency = match rt.block_on(link_latency(rate_hz, seconds)) {
+        Ok(l) => l,
+        Err(e) => return fail(e, 1),
+    };
+    let v = serde_json::json!({
+        "bench": "wind-driver",
+        "control_cycle": cycle,
+        "link_to_command": latency,
+        "telemetry_rate_hz": rate_hz,
+    });
+    if json {
+        println!("{v}");
+    } else {
+        println!(
+            "control cycle:   p50 {:.2} us, p99 {:.2} us, max {:.1} us ({} cycles)",
+            cycle.p50_us, cycle.p99_us, cycle.max_us, cycle.samples
+        );
+        println!(
+            "link to command: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples at {rate_hz} Hz)",
+            latency.p50_us, latency.p99_us, latency.max_us, latency.samples
+        );
+    }
+    ExitCode::SUCCESS
 }

@@ -183,13 +183,13 @@ mod tests {
             sequence: 0,
         };
         let mut link = open(&format!("tcpout:{addr}"), me).await.unwrap();
-        let hb = wind_sitl::link::encode(
+        let hb = wind_sitl::server::link::encode(
             MavHeader {
                 system_id: 1,
                 component_id: 1,
                 sequence: 0,
             },
-            &crate::command::heartbeat(),
+            &crate::link::messages::heartbeat(),
             false,
         );
         // First peer: one heartbeat, then it goes away.

@@ -1,15 +1,21 @@
 //! The simulator as a MAVLink vehicle on real links: paces the physics against the wall clock
 //! (times `speed`), feeds incoming frames to the vehicle between steps, and fans its frames out
 //! to every link and the tlog recorder.
+//!
+//! Holds the links (`link`: UDP, TCP, serial, pty) and the tlog writer (`tlog`). May use
+//! `vehicle`; nothing else in the simulator uses this folder (the vehicle has no I/O).
 
-use crate::link::{self, Incoming, LinkInfo, LinkSpec};
-use crate::tlog::{TlogWriter, frame_bytes};
+pub mod link;
+pub mod tlog;
+
 use crate::vehicle::SimVehicle;
+use link::{Incoming, LinkInfo, LinkSpec};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tlog::{TlogWriter, frame_bytes};
 use tokio::sync::{broadcast, mpsc, watch};
 use tokio::task::JoinHandle;
 

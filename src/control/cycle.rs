@@ -3,8 +3,8 @@
 //! observer prediction with the thrust just commanded. Pure: values in, values out.
 
 use crate::control::{AttitudeThrust, PositionController, Reference};
-use crate::observer::{ObserverConfig, ObserverKind, WindObserver};
-use crate::state::VehicleState;
+use crate::estimation::observer::{ObserverConfig, ObserverKind, WindObserver};
+use crate::estimation::state::VehicleState;
 use nalgebra::Vector3;
 
 type V3 = Vector3<f64>;
@@ -79,7 +79,7 @@ impl ControlCycle {
         };
         // The controller cancels the modelled self-induced drag always (§3.7: f_des = m(a + g) +
         // R A Rᵀ v − F̂), and the estimated disturbance only with feed-forward.
-        let drag = crate::observer::self_drag(&self.observer_cfg.drag_matrix(), &s.attitude, &s.velocity);
+        let drag = crate::estimation::observer::self_drag(&self.observer_cfg.drag_matrix(), &s.attitude, &s.velocity);
         let ff = drag + if self.feedforward { f_hat } else { V3::zeros() };
         let command = self.ctrl.update(s, r, &ff, dt, integrate);
         let wind = match self.observer.as_mut() {
@@ -106,7 +106,7 @@ impl ControlCycle {
 mod tests {
     use super::*;
     use crate::control::ControlGains;
-    use crate::observer::ObserverConfig;
+    use crate::estimation::observer::ObserverConfig;
     use nalgebra::UnitQuaternion;
 
     #[test]
@@ -135,7 +135,7 @@ mod tests {
         // thrust onto the still-level body axis, a 0.3 % cosine).
         assert!((force.x - 1.23).abs() < 0.01, "{force}");
         assert!(
-            (force.z + 1.5 * crate::control::GRAVITY).abs() < 0.005 * 1.5 * crate::control::GRAVITY,
+            (force.z + 1.5 * crate::frames::GRAVITY).abs() < 0.005 * 1.5 * crate::frames::GRAVITY,
             "{force}"
         );
     }

@@ -169,144 +169,34 @@ impl Engagement {
 
     /// Advance with what is known now.
     pub fn tick(&mut self, o: &Observed) -> Vec<Action> {
+        if let Some(out) = self.failsafe(o) {
+            return out;
+        }
         let now = o.now;
-        if self.engaged() && !o.link_alive {
-            self.faulted = true;
-            return self.abort(
-                now,
-                "link lost: stopped commanding, the autopilot's failsafe has control".into(),
-            );
-        }
-        if self.engaged() && !o.state_fresh {
-            self.faulted = true;
-            return self.abort(
-                now,
-                "state stale: stopped commanding, the autopilot's failsafe has control".into(),
-            );
-        }
-        let mut out = Vec::new();
         match self.phase.clone() {
-            Phase::WaitHeartbeat => {
-                if let Some(kind) = o.autopilot {
-                    out.push(Action::Say(format!("autopilot {kind:?} found; requesting streams")));
-                    out.push(Action::RequestStreams);
-                    self.go(Phase::WaitPosition, now);
-                }
-            }
-            Phase::WaitPosition => {
-                if o.state_fresh {
-                    self.go(Phase::ReadParams, now);
-                } else if self.retry(now).is_some() && self.tries.is_multiple_of(5) {
-                    out.push(Action::Say(
-                        "waiting for the autopilot's local position (estimator origin)".into(),
-                    ));
-                    out.push(Action::RequestStreams);
-                }
-            }
-            Phase::ReadParams => {
-                let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
-                let hover_ok = !self.need_hover_param || o.hover_throttle.is_some();
-                let guid_ok = kind == AutopilotKind::Px4 || o.guid_options.is_some();
-                if hover_ok && guid_ok {
-                    let lacks_thrust_bit = |g: &f64| (*g as u32) & GUID_OPTIONS_THRUST == 0;
-                    if let Some(g) = o
-                        .guid_options
-                        .filter(|g| kind == AutopilotKind::ArduPilot && lacks_thrust_bit(g))
-                    {
-                        return self.abort(
-                            now,
-                            format!("GUID_OPTIONS = {g} lacks bit 3 (8): thrust would be read as climb rate; set GUID_OPTIONS to include 8"),
-                        );
-                    }
-                    self.go(Phase::Prestream, now);
-                } else {
-                    match self.retry(now) {
-                        Some(true) => {
-                            if !hover_ok {
-                                out.push(Action::ReadParam(if kind == AutopilotKind::Px4 {
-                                    "MPC_THR_HOVER"
-                                } else {
-                                    "MOT_THST_HOVER"
-                                }));
-                            }
-                            if !guid_ok {
-                                out.push(Action::ReadParam("GUID_OPTIONS"));
-                            }
-                        }
-                        Some(false) => return self.abort(now, "the autopilot did not answer parameter reads".into()),
-                        None => {}
-                    }
-                }
-            }
+            Phase::WaitHeartbeat => self.wait_heartbeat(o),
+            Phase::WaitPosition => self.wait_position(o),
+            Phase::ReadParams => self.read_params(o),
             Phase::Prestream => {
                 // PX4 accepts OFFBOARD only after more than 1 s of setpoints.
                 if now - self.since > 1.5 {
                     self.go(Phase::SwitchMode, now);
                 }
+                Vec::new()
             }
-            Phase::SwitchMode => {
-                let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
-                let (want, cmd) = match kind {
-                    AutopilotKind::Px4 => (PX4_OFFBOARD, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-                    AutopilotKind::ArduPilot => (APM_GUIDED_NOGPS, [1.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
-                };
-                if o.custom_mode == want {
-                    self.go(if o.armed { Phase::SpoolUp } else { Phase::Arm }, now);
-                } else {
-                    match self.retry(now) {
-                        Some(true) => out.push(Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, cmd)),
-                        Some(false) => return self.abort(now, "the autopilot refused the offboard/guided mode".into()),
-                        None => {}
-                    }
-                }
-            }
-            Phase::Arm => {
-                if o.armed {
-                    self.go(Phase::SpoolUp, now);
-                } else if !self.arm {
-                    if self.retry(now).is_some() && self.tries % 5 == 1 {
-                        out.push(Action::Say(
-                            "waiting for the vehicle to be armed (run with --arm to arm it)".into(),
-                        ));
-                    }
-                } else {
-                    match self.retry(now) {
-                        Some(true) => out.push(Action::Command(
-                            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                        )),
-                        Some(false) => return self.abort(now, "the autopilot refused to arm".into()),
-                        None => {}
-                    }
-                }
-            }
-            Phase::SpoolUp => {
-                // ArduPilot ignores thrust for about 2 s after arming while the motors spool up.
-                let wait = if o.autopilot == Some(AutopilotKind::ArduPilot) {
-                    2.5
-                } else {
-                    0.5
-                };
-                if now - self.since >= wait {
-                    out.push(Action::StartMission);
-                    self.go(Phase::Mission, now);
-                }
-            }
+            Phase::SwitchMode => self.switch_mode(o),
+            Phase::Arm => self.arm_vehicle(o),
+            Phase::SpoolUp => self.spool_up(o),
             Phase::Mission => {
                 if o.mission_done {
-                    out.push(Action::StartLanding);
                     self.go(Phase::Land, now);
+                    return vec![Action::StartLanding];
                 }
+                Vec::new()
             }
             Phase::Land => {
-                if o.on_ground == Some(true) {
-                    let since = *self.landed_since.get_or_insert(now);
-                    if now - since >= 0.5 {
-                        self.go(Phase::Idle, now);
-                    }
-                } else {
-                    self.landed_since = None;
-                }
+                self.land(o);
+                Vec::new()
             }
             Phase::Idle => {
                 if !o.armed {
@@ -314,21 +204,169 @@ impl Engagement {
                 } else if now - self.since >= 1.0 {
                     self.go(Phase::Disarm, now);
                 }
+                Vec::new()
             }
-            Phase::Disarm => {
-                if !o.armed {
-                    self.go(Phase::Done, now);
-                } else {
-                    match self.retry(now) {
-                        Some(true) => out.push(Action::Command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])),
-                        Some(false) => return self.abort(now, "the autopilot refused to disarm".into()),
-                        None => {}
-                    }
+            Phase::Disarm => self.disarm(o),
+            Phase::Done | Phase::Aborted(_) => Vec::new(),
+        }
+    }
+
+    /// Once engaged, a lost link or stale state aborts at once: stop commanding and leave the
+    /// vehicle to the autopilot's own failsafe.
+    fn failsafe(&mut self, o: &Observed) -> Option<Vec<Action>> {
+        if !self.engaged() {
+            return None;
+        }
+        let why = if !o.link_alive {
+            "link lost: stopped commanding, the autopilot's failsafe has control"
+        } else if !o.state_fresh {
+            "state stale: stopped commanding, the autopilot's failsafe has control"
+        } else {
+            return None;
+        };
+        self.faulted = true;
+        Some(self.abort(o.now, why.into()))
+    }
+
+    fn wait_heartbeat(&mut self, o: &Observed) -> Vec<Action> {
+        let Some(kind) = o.autopilot else { return Vec::new() };
+        self.go(Phase::WaitPosition, o.now);
+        vec![
+            Action::Say(format!("autopilot {kind:?} found; requesting streams")),
+            Action::RequestStreams,
+        ]
+    }
+
+    fn wait_position(&mut self, o: &Observed) -> Vec<Action> {
+        if o.state_fresh {
+            self.go(Phase::ReadParams, o.now);
+        } else if self.retry(o.now).is_some() && self.tries.is_multiple_of(5) {
+            return vec![
+                Action::Say("waiting for the autopilot's local position (estimator origin)".into()),
+                Action::RequestStreams,
+            ];
+        }
+        Vec::new()
+    }
+
+    /// The hover throttle (unless configured) and, on ArduPilot, GUID_OPTIONS with bit 3.
+    fn read_params(&mut self, o: &Observed) -> Vec<Action> {
+        let now = o.now;
+        let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
+        let hover_ok = !self.need_hover_param || o.hover_throttle.is_some();
+        let guid_ok = kind == AutopilotKind::Px4 || o.guid_options.is_some();
+        if hover_ok && guid_ok {
+            let lacks_thrust_bit = |g: &f64| (*g as u32) & GUID_OPTIONS_THRUST == 0;
+            if let Some(g) = o
+                .guid_options
+                .filter(|g| kind == AutopilotKind::ArduPilot && lacks_thrust_bit(g))
+            {
+                return self.abort(
+                    now,
+                    format!("GUID_OPTIONS = {g} lacks bit 3 (8): thrust would be read as climb rate; set GUID_OPTIONS to include 8"),
+                );
+            }
+            self.go(Phase::Prestream, now);
+            return Vec::new();
+        }
+        let mut out = Vec::new();
+        match self.retry(now) {
+            Some(true) => {
+                if !hover_ok {
+                    out.push(Action::ReadParam(if kind == AutopilotKind::Px4 {
+                        "MPC_THR_HOVER"
+                    } else {
+                        "MOT_THST_HOVER"
+                    }));
+                }
+                if !guid_ok {
+                    out.push(Action::ReadParam("GUID_OPTIONS"));
                 }
             }
-            Phase::Done | Phase::Aborted(_) => {}
+            Some(false) => return self.abort(now, "the autopilot did not answer parameter reads".into()),
+            None => {}
         }
         out
+    }
+
+    fn switch_mode(&mut self, o: &Observed) -> Vec<Action> {
+        let now = o.now;
+        let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
+        let (want, cmd) = match kind {
+            AutopilotKind::Px4 => (PX4_OFFBOARD, [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+            AutopilotKind::ArduPilot => (APM_GUIDED_NOGPS, [1.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        };
+        if o.custom_mode == want {
+            self.go(if o.armed { Phase::SpoolUp } else { Phase::Arm }, now);
+            return Vec::new();
+        }
+        match self.retry(now) {
+            Some(true) => vec![Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, cmd)],
+            Some(false) => self.abort(now, "the autopilot refused the offboard/guided mode".into()),
+            None => Vec::new(),
+        }
+    }
+
+    fn arm_vehicle(&mut self, o: &Observed) -> Vec<Action> {
+        let now = o.now;
+        if o.armed {
+            self.go(Phase::SpoolUp, now);
+            return Vec::new();
+        }
+        if !self.arm {
+            if self.retry(now).is_some() && self.tries % 5 == 1 {
+                return vec![Action::Say(
+                    "waiting for the vehicle to be armed (run with --arm to arm it)".into(),
+                )];
+            }
+            return Vec::new();
+        }
+        match self.retry(now) {
+            Some(true) => vec![Action::Command(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )],
+            Some(false) => self.abort(now, "the autopilot refused to arm".into()),
+            None => Vec::new(),
+        }
+    }
+
+    fn spool_up(&mut self, o: &Observed) -> Vec<Action> {
+        // ArduPilot ignores thrust for about 2 s after arming while the motors spool up.
+        let wait = if o.autopilot == Some(AutopilotKind::ArduPilot) {
+            2.5
+        } else {
+            0.5
+        };
+        if o.now - self.since >= wait {
+            self.go(Phase::Mission, o.now);
+            return vec![Action::StartMission];
+        }
+        Vec::new()
+    }
+
+    /// Landed once the autopilot has said "on the ground" for half a second.
+    fn land(&mut self, o: &Observed) {
+        if o.on_ground == Some(true) {
+            let since = *self.landed_since.get_or_insert(o.now);
+            if o.now - since >= 0.5 {
+                self.go(Phase::Idle, o.now);
+            }
+        } else {
+            self.landed_since = None;
+        }
+    }
+
+    fn disarm(&mut self, o: &Observed) -> Vec<Action> {
+        if !o.armed {
+            self.go(Phase::Done, o.now);
+            return Vec::new();
+        }
+        match self.retry(o.now) {
+            Some(true) => vec![Action::Command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])],
+            Some(false) => self.abort(o.now, "the autopilot refused to disarm".into()),
+            None => Vec::new(),
+        }
     }
 }
 

@@ -1,20 +1,25 @@
 //! The simulated vehicle: truth physics + wind + world + emulated autopilot + telemetry.
 //! No sockets and no clock: `handle` takes a decoded message, `step` advances one physics
 //! step, and whatever the vehicle says waits in `outbox`. Same seed, same inputs -> same output.
+//!
+//! `telemetry` builds the vehicle's outgoing messages from the truth. May use `physics`,
+//! `autopilot`, `frames`; used by `server`, `bench` and library users, never by `autopilot`.
+
+pub mod telemetry;
 
 use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
-use crate::dynamics::{Airframe, RigidState};
 use crate::frames::flu_to_frd;
-use crate::telemetry::{self, StreamTable, TelemetryInput};
-use crate::vehicle_params::VehicleParams;
-use crate::wind::{Calm, WindField};
-use crate::world::World;
+use crate::physics::dynamics::{Airframe, RigidState};
+use crate::physics::vehicle_params::VehicleParams;
+use crate::physics::wind::{Calm, WindField};
+use crate::physics::world::World;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavParamType, MavResult, MavSeverity};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
+use telemetry::{StreamTable, TelemetryInput};
 
 type V3 = Vector3<f64>;
 

@@ -1,19 +1,19 @@
-//! Commands to the autopilot as MAVLink messages. SET_ATTITUDE_TARGET carries q = (w, x, y, z)
-//! of the FRD body in local NED (w >= 0) with type_mask 7 (attitude + thrust, rates ignored), and
-//! the normalised thrust `u = hover_throttle * T / (m g)` clamped to 0..1.
+//! MAVLink messages the companion sends, built from plain values. Pure: no I/O, no clock.
+//! SET_ATTITUDE_TARGET carries q = (w, x, y, z) of the FRD body in local NED (w >= 0) with
+//! type_mask 7 (attitude + thrust, rates ignored) and a normalised thrust in 0..1 (the controller's
+//! thrust map, `control::normalised_thrust`, makes it from newtons).
 
-use crate::control::{AttitudeThrust, normalised_thrust};
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage};
+use nalgebra::UnitQuaternion;
 
-/// Attitude + thrust setpoint.
+/// Attitude + normalised thrust setpoint.
 pub fn attitude_target(
     target: (u8, u8),
     time_boot_ms: u32,
-    cmd: &AttitudeThrust,
-    mass_kg: f64,
-    hover_throttle: f64,
+    attitude: &UnitQuaternion<f64>,
+    thrust_normalised: f64,
 ) -> MavMessage {
-    let q = cmd.attitude;
+    let q = attitude;
     let s = if q.w < 0.0 { -1.0 } else { 1.0 };
     MavMessage::SET_ATTITUDE_TARGET(apm::SET_ATTITUDE_TARGET_DATA {
         time_boot_ms,
@@ -21,7 +21,7 @@ pub fn attitude_target(
         body_roll_rate: 0.0,
         body_pitch_rate: 0.0,
         body_yaw_rate: 0.0,
-        thrust: normalised_thrust(cmd.thrust_n, mass_kg, hover_throttle) as f32,
+        thrust: thrust_normalised as f32,
         target_system: target.0,
         target_component: target.1,
         type_mask: apm::AttitudeTargetTypemask::from_bits_truncate(7),

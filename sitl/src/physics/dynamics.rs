@@ -8,7 +8,7 @@
 //! and parasitic drag `-|v_a| diag(c_D) v_a` on the body.
 //! Near hover the wind enters as `F_w = R A R^T v_w`, A = sum(w_i) diag(k_d, k_d, k_z).
 
-use crate::vehicle_params::VehicleParams;
+use crate::physics::vehicle_params::VehicleParams;
 use nalgebra::{Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector3};
 
 /// Standard gravity (m/s^2).

@@ -1,0 +1,10 @@
+//! The truth: the vehicle's rigid-body and rotor physics, its airframe parameters, the wind and
+//! the obstacle world. Inside this folder the frames are ENU world and FLU body.
+//!
+//! May use: `frames`, `config_file`. Must not use: `autopilot`, `vehicle`, `server` (the physics
+//! knows nothing of MAVLink or of who commands it).
+
+pub mod dynamics;
+pub mod vehicle_params;
+pub mod wind;
+pub mod world;

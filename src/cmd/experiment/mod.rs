@@ -1,0 +1,133 @@
+//! `wind-driver experiment NAME`: the paper's experiments, headless and seeded, each printing a
+//! table (or JSON) of its rows and writing NAME.csv and NAME.png. `observer` holds the observer
+//! experiments (r4, r10, r7, delay), flown on the simulator through the companion's own path.
+
+mod observer;
+
+pub use observer::*;
+
+use super::{fail, load_config};
+use crate::plots;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// r4 | r10 | r7 | delay
+    name: String,
+    /// Print one JSON object {"experiment": NAME, "rows": [...]}.
+    #[arg(long)]
+    json: bool,
+    /// Where to write NAME.csv.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Companion configuration whose [observer] and gains are used (default: bundled).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Seed of the wind noise.
+    #[arg(long, default_value_t = 3)]
+    seed: u64,
+}
+
+/// Run one experiment, write its CSV and PNG, print its rows.
+pub fn run(a: Args) -> ExitCode {
+    let Args {
+        name,
+        json,
+        out,
+        config,
+        seed,
+    } = a;
+    let config = match load_config(config) {
+        Ok(c) => c,
+        Err(e) => return fail(e, 2),
+    };
+    let obs = config.observer.observer.clone();
+    let mut panels = None;
+    let rows = match name.as_str() {
+        "r4" => r4(&obs, &config, seed),
+        "r10" => r10(&obs, &config, seed),
+        "r7" => r7_with_series(&config, seed).map(|(rows, p)| {
+            panels = Some(p);
+            rows
+        }),
+        "delay" => delay(&config, seed),
+        other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay)"), 2),
+    };
+    let rows = match rows {
+        Ok(r) => r,
+        Err(e) => return fail(e, 1),
+    };
+    if let Err(e) = std::fs::create_dir_all(&out)
+        .map_err(|e| e.to_string())
+        .and_then(|_| plots::write_rows_csv(&rows, &out.join(format!("{name}.csv"))))
+    {
+        return fail(format!("--out {}: {e}", out.display()), 1);
+    }
+    let x_key = match name.as_str() {
+        "r7" => "order",
+        "delay" => "t_w_s",
+        _ => "v_w_max",
+    };
+    let png = out.join(format!("{name}.png"));
+    let title = format!("experiment {name}");
+    let plotted = match &panels {
+        Some(p) => plots::write_series_panels(p, &png, &title, "t (s)", "N"),
+        None => plots::write_rows_plot(&rows, x_key, &png, &title),
+    };
+    if let Err(e) = plotted {
+        return fail(format!("plot {}: {e}", png.display()), 1);
+    }
+    if json {
+        println!("{}", serde_json::json!({ "experiment": name, "rows": rows }));
+    } else {
+        println!("{}", table(&rows, x_key));
+    }
+    ExitCode::SUCCESS
+}
+
+/// The rows as a text table: `x_key` first, then the other columns in name order.
+pub fn table(rows: &[serde_json::Value], x_key: &str) -> String {
+    let mut keys: Vec<String> = vec![x_key.to_string()];
+    if let Some(obj) = rows.first().and_then(|r| r.as_object()) {
+        keys.extend(obj.keys().filter(|k| *k != x_key).cloned());
+    }
+    let cell = |v: &serde_json::Value| match v {
+        serde_json::Value::Number(n) if n.is_f64() => format!("{:.4}", n.as_f64().unwrap_or(f64::NAN)),
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Null => "-".into(),
+        other => other.to_string(),
+    };
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| keys.iter().map(|k| cell(&r[k.as_str()])).collect())
+        .collect();
+    let widths: Vec<usize> = keys
+        .iter()
+        .enumerate()
+        .map(|(i, k)| cells.iter().map(|c| c[i].len()).chain([k.len()]).max().unwrap_or(0))
+        .collect();
+    let line = |c: &[String]| {
+        c.iter()
+            .zip(&widths)
+            .map(|(s, w)| format!("{s:>w$}"))
+            .collect::<Vec<_>>()
+            .join("  ")
+    };
+    let mut out = line(&keys);
+    for c in &cells {
+        out.push('\n');
+        out.push_str(&line(c));
+    }
+    out
+}
+
+pub(super) fn bar(n: usize, name: &str) -> indicatif::ProgressBar {
+    let b = indicatif::ProgressBar::new(n as u64);
+    b.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    b.set_message(name.to_string());
+    b
+}

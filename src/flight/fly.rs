@@ -1,0 +1,175 @@
+//! The flight loop: link events and a 50 Hz tick feed the runtime; after each, the engagement
+//! advances, the companion's HEARTBEAT goes out (not while faulted), and the loop decides whether
+//! the flight is over. Policy lives here, the maths in the stages.
+
+use super::engage::{AutopilotKind, Phase};
+use super::runtime::Runtime;
+use super::summary::{Flight, FlyOptions, phase_name};
+use crate::link::{self, LinkEvent, messages};
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::MavCmd;
+use std::ops::ControlFlow;
+use std::time::Duration;
+use tokio::sync::watch;
+
+/// Fly the mission over the link until it completes, aborts, or `stop` turns true.
+pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Flight, String> {
+    let header = MavHeader {
+        system_id: u32::from(opts.config.link.target_system),
+        component_id: opts.config.link.component_id,
+        sequence: 0,
+    };
+    let mut link = link::open(&opts.connect, header).await.map_err(|e| e.to_string())?;
+    let mut rt = Runtime::new(opts);
+    let mut tick = tokio::time::interval(Duration::from_millis(20));
+    let mut fault_at: Option<f64> = None;
+    let progress = if rt.opts.progress {
+        indicatif::ProgressBar::new_spinner()
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut last_progress = f64::NEG_INFINITY;
+    loop {
+        let mut user_stop = false;
+        tokio::select! {
+            ev = link.events.recv() => match ev {
+                Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, &link),
+                Some(LinkEvent::Lost(why)) => tracing::warn!("link error: {why}; reconnecting"),
+                Some(LinkEvent::Reconnected) => {
+                    rt.summary.reconnects += 1;
+                    rt.asm.reset();
+                    rt.request_streams(&link);
+                    tracing::info!("link reconnected; streams requested again");
+                }
+                None => break,
+            },
+            _ = tick.tick() => {}
+            _ = stop.changed() => { user_stop = true; }
+        }
+        observe(&mut rt);
+        if user_stop {
+            hand_back(&mut rt, &link).await;
+            break;
+        }
+        let before = phase_name(&rt.eng.phase);
+        for a in rt.eng.tick(&rt.obs) {
+            rt.act(a, &link);
+        }
+        let after = phase_name(&rt.eng.phase);
+        if after != before {
+            tracing::info!("phase {before} -> {after} (vehicle t = {:.1} s)", rt.vehicle_t);
+        }
+        let wall = rt.wall();
+        if wall - last_progress >= 0.2 {
+            last_progress = wall;
+            progress.set_message(format!(
+                "{after}: mission {:.0} %, vehicle t {:.1} s",
+                rt.mission_progress() * 100.0,
+                rt.vehicle_t
+            ));
+            progress.tick();
+        }
+        if !rt.faulted() && wall - rt.last_hb_tx >= 1.0 {
+            link.send(messages::heartbeat());
+            rt.last_hb_tx = wall;
+        }
+        if supervise(&mut rt, &link, &mut fault_at).await.is_break() {
+            break;
+        }
+    }
+    progress.finish_and_clear();
+    Ok(finish(rt))
+}
+
+/// What the engagement needs to know now, from the runtime's clocks and stores.
+fn observe(rt: &mut Runtime) {
+    let wall = rt.wall();
+    rt.obs.now = rt.vehicle_t;
+    rt.obs.state_fresh = rt.asm.fresh(wall);
+    rt.obs.link_alive = rt
+        .last_hb_rx
+        .is_some_and(|t| wall - t < rt.opts.config.link.heartbeat_timeout_s);
+    rt.obs.mission_done = rt
+        .mission
+        .as_ref()
+        .is_some_and(|(tr, t0, _)| rt.vehicle_t - t0 >= tr.duration());
+}
+
+/// Ctrl-C: hand the vehicle back (PX4 Hold, ArduPilot LAND) if we had it, then stop.
+async fn hand_back(rt: &mut Runtime, link: &link::Link) {
+    let p = match rt.obs.autopilot {
+        Some(AutopilotKind::ArduPilot) => [1.0, 9.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        _ => [1.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
+    };
+    if rt.eng.engaged() {
+        link.send(messages::command_long(rt.target, MavCmd::MAV_CMD_DO_SET_MODE, p));
+    }
+    rt.summary.reason = Some("stopped by the user".into());
+    tokio::time::sleep(Duration::from_millis(200)).await;
+}
+
+/// Whether the flight is over: done, aborted, no autopilot at all, or a failsafe that has
+/// lingered long enough (or seen the link come back).
+async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f64>) -> ControlFlow<()> {
+    let wall = rt.wall();
+    let waiting = matches!(rt.eng.phase, Phase::WaitHeartbeat);
+    if waiting && rt.opts.heartbeat_wait_s > 0.0 && wall > rt.opts.heartbeat_wait_s {
+        rt.summary.reason = Some(format!(
+            "no autopilot HEARTBEAT on {} within {:.0} s ({} messages received)",
+            rt.opts.connect, rt.opts.heartbeat_wait_s, rt.summary.messages_received
+        ));
+        tracing::error!("{}", rt.summary.reason.as_deref().unwrap_or_default());
+        return ControlFlow::Break(());
+    }
+    match &rt.eng.phase {
+        Phase::Done => {
+            rt.summary.completed = true;
+            ControlFlow::Break(())
+        }
+        Phase::Aborted(why) if !rt.eng.faulted => {
+            rt.summary.reason = Some(why.clone());
+            ControlFlow::Break(())
+        }
+        Phase::Aborted(why) => {
+            // Failsafe: silent (no commands, no heartbeat) until the link is back or we give up.
+            let since = *fault_at.get_or_insert(wall);
+            rt.summary.reason = Some(why.clone());
+            let back = rt.last_hb_rx.is_some_and(|t| t > since) && rt.asm.fresh(wall);
+            if back {
+                rt.request_streams(link);
+                rt.summary.link_restored = true;
+                tracing::warn!("link restored; streams requested again; not re-engaging (run again to fly)");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                return ControlFlow::Break(());
+            }
+            if wall - since > rt.opts.linger_after_fault_s {
+                return ControlFlow::Break(());
+            }
+            ControlFlow::Continue(())
+        }
+        _ => ControlFlow::Continue(()),
+    }
+}
+
+/// The summary's derived figures (flight time, RMSE, rejections) and the log.
+fn finish(mut rt: Runtime) -> Flight {
+    rt.summary.final_phase = phase_name(&rt.eng.phase).to_string();
+    if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s == 0.0) {
+        rt.summary.flight_time_s = rt.vehicle_t - t;
+    }
+    let n = rt.errors.len();
+    rt.summary.tracking_samples = n;
+    if n > 0 {
+        rt.summary.rmse_m = (rt.errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
+        rt.summary.max_error_m = rt.errors.iter().cloned().fold(0.0, f64::max);
+    }
+    rt.summary.rejected = rt.asm.rejected;
+    if rt.summary.crashed {
+        rt.summary.completed = false;
+        rt.summary.reason.get_or_insert_with(|| "the vehicle crashed".into());
+    }
+    Flight {
+        summary: rt.summary,
+        log: rt.log,
+    }
+}

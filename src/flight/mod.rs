@@ -1,0 +1,16 @@
+//! Stage 5, the flight: the engagement state machine from "nothing heard" to "landed and
+//! disarmed" (`engage`, pure), missions (`mission`, pure), and the async runtime that ties the
+//! link to the stages (`runtime`: per-message handling and the control step; `fly`: the loop,
+//! the heartbeat and the failsafe policy). `summary` holds what a flight is given and returns.
+//!
+//! May use every earlier stage (`link`, `estimation`, `planning`, `control`) and `config`;
+//! only `cmd` and `plots` use it.
+
+pub mod engage;
+mod fly;
+pub mod mission;
+mod runtime;
+pub mod summary;
+
+pub use fly::fly;
+pub use summary::{Flight, FlightSummary, FlyOptions, LogRow, explain_ack};

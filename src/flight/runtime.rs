@@ -1,0 +1,361 @@
+//! The companion's runtime state: what the control loop knows and what it does with each message.
+//! Commands go out from here, on each new attitude sample, never from a timer: when telemetry
+//! stops, commanding stops. `fly` drives it; this file owns no loop of its own.
+
+use super::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
+use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
+use crate::control::command;
+use crate::control::cycle::{ControlCycle, CycleOutput};
+use crate::control::trajectory::Trajectory;
+use crate::control::{AttitudeThrust, PositionController, Reference};
+use crate::estimation::state::{StateAssembler, VehicleState};
+use crate::frames::{GRAVITY, heading};
+use crate::link::{self, messages};
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::{self as apm, MavMessage, MavResult};
+use nalgebra::{UnitQuaternion, Vector3};
+use std::time::Instant;
+
+type V3 = Vector3<f64>;
+
+pub(super) struct Runtime {
+    pub opts: FlyOptions,
+    pub target: (u8, u8),
+    pub asm: StateAssembler,
+    cycle: ControlCycle,
+    pub eng: Engagement,
+    last_wind_cov: f64,
+    pub obs: Observed,
+    t0_wall: Instant,
+    pub last_hb_rx: Option<f64>,
+    pub last_hb_tx: f64,
+    last_state_t: Option<f64>,
+    start: Option<(V3, f64)>,
+    /// The mission reference, the vehicle time it started and the takeoff's duration (s).
+    pub mission: Option<(Trajectory, f64, f64)>,
+    landing: Option<(Trajectory, f64)>,
+    pub armed_at: Option<f64>,
+    /// Tracking errors judged after the takeoff settles (m).
+    pub errors: Vec<f64>,
+    pub summary: FlightSummary,
+    pub log: Vec<LogRow>,
+    seen_local_position: bool,
+    /// ATTITUDE (Euler) is used only until an ATTITUDE_QUATERNION arrives.
+    seen_quaternion: bool,
+    pub vehicle_t: f64,
+}
+
+impl Runtime {
+    pub fn new(opts: FlyOptions) -> Self {
+        let c = &opts.config;
+        Runtime {
+            target: (c.link.target_system, c.link.target_component),
+            asm: StateAssembler::new(c.link.state_max_age_s),
+            cycle: ControlCycle::new(
+                PositionController::new(c.control.clone(), c.vehicle.mass_kg),
+                c.observer.observer.clone(),
+                c.observer.feedforward,
+                1.0 / c.link.attitude_rate_hz,
+            ),
+            last_wind_cov: f64::NEG_INFINITY,
+            eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
+            obs: Observed::default(),
+            t0_wall: Instant::now(),
+            last_hb_rx: None,
+            last_hb_tx: f64::NEG_INFINITY,
+            last_state_t: None,
+            start: None,
+            mission: None,
+            landing: None,
+            armed_at: None,
+            errors: Vec::new(),
+            summary: FlightSummary::default(),
+            log: Vec::new(),
+            seen_local_position: false,
+            seen_quaternion: false,
+            vehicle_t: 0.0,
+            opts,
+        }
+    }
+
+    /// Local wall clock since start (s).
+    pub fn wall(&self) -> f64 {
+        self.t0_wall.elapsed().as_secs_f64()
+    }
+
+    fn hover_throttle(&self) -> f64 {
+        self.opts
+            .config
+            .vehicle
+            .hover_throttle
+            .or(self.obs.hover_throttle)
+            .unwrap_or(0.5)
+    }
+
+    pub fn on_message(&mut self, h: &MavHeader, m: &MavMessage, at: Instant, link: &link::Link) {
+        self.summary.messages_received += 1;
+        if h.system_id != u32::from(self.target.0) {
+            self.summary.foreign_messages += 1;
+            return;
+        }
+        let now = at.duration_since(self.t0_wall).as_secs_f64();
+        let autopilot_component = h.component_id == self.target.1;
+        match m {
+            MavMessage::HEARTBEAT(hb) if autopilot_component => self.on_heartbeat(hb, now),
+            MavMessage::ATTITUDE_QUATERNION(a) => {
+                self.seen_quaternion = true;
+                let ok = self.asm.on_attitude_quaternion(
+                    a.time_boot_ms,
+                    [a.q1, a.q2, a.q3, a.q4],
+                    [a.rollspeed, a.pitchspeed, a.yawspeed],
+                    now,
+                );
+                if ok.is_ok() {
+                    // The vehicle clock advances only with accepted samples: a bad stamp cannot jump it.
+                    self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
+                    self.control_step(link);
+                }
+            }
+            MavMessage::ATTITUDE(a) if !self.seen_quaternion => {
+                let ok = self.asm.on_attitude_euler(
+                    a.time_boot_ms,
+                    [a.roll, a.pitch, a.yaw],
+                    [a.rollspeed, a.pitchspeed, a.yawspeed],
+                    now,
+                );
+                if ok.is_ok() {
+                    self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
+                    self.control_step(link);
+                }
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                self.seen_local_position = true;
+                let _ = self
+                    .asm
+                    .on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
+            }
+            MavMessage::ODOMETRY(o) if !self.seen_local_position => {
+                let _ = self
+                    .asm
+                    .on_odometry(o.time_usec, [o.x, o.y, o.z], o.q, [o.vx, o.vy, o.vz], now);
+            }
+            MavMessage::EXTENDED_SYS_STATE(e) => {
+                self.obs.on_ground = Some(e.landed_state == apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND);
+            }
+            MavMessage::PARAM_VALUE(p) => self.on_param(p),
+            MavMessage::COMMAND_ACK(a)
+                if a.result != MavResult::MAV_RESULT_ACCEPTED && a.result != MavResult::MAV_RESULT_IN_PROGRESS =>
+            {
+                tracing::warn!("{}", explain_ack(a.command, a.result, self.obs.autopilot));
+            }
+            MavMessage::STATUSTEXT(s) => {
+                let text = s.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                if text.starts_with("Crash") {
+                    self.summary.crashed = true;
+                }
+                tracing::info!("autopilot: {text}");
+            }
+            _ => {}
+        }
+    }
+
+    /// The autopilot's HEARTBEAT: its type (once), armed state, mode, emergency.
+    fn on_heartbeat(&mut self, hb: &apm::HEARTBEAT_DATA, now: f64) {
+        self.last_hb_rx = Some(now);
+        if self.obs.autopilot.is_none() {
+            self.obs.autopilot = self.opts.autopilot.or(match hb.autopilot {
+                apm::MavAutopilot::MAV_AUTOPILOT_PX4 => Some(AutopilotKind::Px4),
+                apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA => Some(AutopilotKind::ArduPilot),
+                _ => None,
+            });
+            self.summary.autopilot = self.obs.autopilot;
+        }
+        let armed = hb.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        if armed && !self.obs.armed {
+            self.armed_at = Some(self.vehicle_t);
+        }
+        if let Some(t) = self.armed_at.filter(|_| !armed && self.obs.armed) {
+            self.summary.flight_time_s = self.vehicle_t - t;
+        }
+        self.obs.armed = armed;
+        self.obs.custom_mode = hb.custom_mode;
+        if hb.system_status == apm::MavState::MAV_STATE_EMERGENCY {
+            self.summary.crashed = true;
+        }
+    }
+
+    /// The parameters the engagement needs; implausible values are ignored.
+    fn on_param(&mut self, p: &apm::PARAM_VALUE_DATA) {
+        let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0');
+        let v = f64::from(p.param_value);
+        match name {
+            "MPC_THR_HOVER" | "MOT_THST_HOVER" if v.is_finite() && (0.05..=0.95).contains(&v) => {
+                self.obs.hover_throttle = Some(v)
+            }
+            "GUID_OPTIONS" if v.is_finite() => self.obs.guid_options = Some(v),
+            _ => {}
+        }
+    }
+
+    /// The reference for this sample and whether the controller integrates. Also records the
+    /// tracking error while the mission runs.
+    fn reference(&mut self, s: &VehicleState, streaming: Streaming, hold: Reference) -> (Reference, bool) {
+        match streaming {
+            Streaming::HoldStart => (hold, false),
+            Streaming::Mission => match &self.mission {
+                Some((tr, t0, takeoff)) => {
+                    let r = tr.sample(s.t - t0);
+                    // Judge tracking once the takeoff has settled, until the mission ends.
+                    let rel = s.t - t0;
+                    if rel > takeoff + 2.0 && rel <= tr.duration() {
+                        self.errors.push((s.position - r.position).norm());
+                    }
+                    (r, true)
+                }
+                None => (hold, false),
+            },
+            Streaming::Land => match &self.landing {
+                Some((tr, t0)) => (tr.sample(s.t - t0), true),
+                None => (hold, false),
+            },
+            Streaming::ZeroThrust | Streaming::Nothing => (hold, false),
+        }
+    }
+
+    /// The observer runs once airborne: from the end of the takeoff until the vehicle is down.
+    fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming) {
+        let airborne = match (&self.mission, streaming) {
+            (Some((_, t0, takeoff)), Streaming::Mission) => s.t - t0 >= *takeoff,
+            (_, Streaming::Land) => true,
+            _ => false,
+        };
+        if airborne && !self.cycle.observing() {
+            self.cycle.start_observer();
+        } else if !airborne && self.cycle.observing() {
+            self.cycle.stop_observer();
+        }
+    }
+
+    fn control_step(&mut self, link: &link::Link) {
+        let wall = self.wall();
+        let Some(s) = self.asm.current(wall) else { return };
+        let dt = self.last_state_t.map_or(0.0, |t| (s.t - t).clamp(0.0, 0.1));
+        self.last_state_t = Some(s.t);
+        let streaming = self.eng.streaming();
+        if streaming == Streaming::Nothing {
+            return;
+        }
+        let (start, yaw) = *self.start.get_or_insert_with(|| (s.position, heading(&s.attitude)));
+        let hold = Reference {
+            position: start,
+            yaw,
+            ..Default::default()
+        };
+        let (reference, integrate) = self.reference(&s, streaming, hold);
+        self.gate_observer(&s, streaming);
+        let out = if streaming == Streaming::ZeroThrust {
+            let command = AttitudeThrust {
+                attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+                thrust_n: 0.0,
+            };
+            CycleOutput {
+                command,
+                force_estimate: V3::zeros(),
+                wind_estimate: V3::zeros(),
+            }
+        } else {
+            self.cycle.step(&s, &reference, dt, integrate)
+        };
+        let cmd = out.command;
+        if self.cycle.observing() && wall - self.last_wind_cov >= 0.2 {
+            self.last_wind_cov = wall;
+            link.send(messages::wind_cov(s.t, &out.wind_estimate, -s.position.z));
+        }
+        let (mass, hover) = (self.opts.config.vehicle.mass_kg, self.hover_throttle());
+        // Stamp the command with the vehicle time of the sample it answers: logs can pair them.
+        let time_ms = (s.t * 1000.0).round() as u32;
+        link.send(command::attitude_target(self.target, time_ms, &cmd, mass, hover));
+        self.summary.commands_sent += 1;
+        self.log_row(&s, &reference, &out, hover);
+    }
+
+    fn log_row(&mut self, s: &VehicleState, r: &Reference, out: &CycleOutput, hover: f64) {
+        let cmd = &out.command;
+        self.log.push(LogRow {
+            t: s.t,
+            phase: phase_name(&self.eng.phase),
+            ref_n: r.position.x,
+            ref_e: r.position.y,
+            ref_d: r.position.z,
+            n: s.position.x,
+            e: s.position.y,
+            d: s.position.z,
+            vn: s.velocity.x,
+            ve: s.velocity.y,
+            vd: s.velocity.z,
+            thrust_n: cmd.thrust_n,
+            thrust_normalised: hover * cmd.thrust_n / (self.opts.config.vehicle.mass_kg * GRAVITY),
+            force_n_est: out.force_estimate.x,
+            force_e_est: out.force_estimate.y,
+            force_d_est: out.force_estimate.z,
+            wind_n_est: out.wind_estimate.x,
+            wind_e_est: out.wind_estimate.y,
+        });
+    }
+
+    pub fn request_streams(&self, link: &link::Link) {
+        let l = &self.opts.config.link;
+        link.send(messages::message_interval(self.target, 31, l.attitude_rate_hz));
+        link.send(messages::message_interval(self.target, 32, l.position_rate_hz));
+        link.send(messages::message_interval(self.target, 331, l.position_rate_hz));
+        link.send(messages::message_interval(self.target, 245, 5.0));
+    }
+
+    pub fn act(&mut self, a: Action, link: &link::Link) {
+        match a {
+            Action::RequestStreams => self.request_streams(link),
+            Action::ReadParam(name) => link.send(messages::param_read(self.target, name)),
+            Action::Command(cmd, p) => link.send(messages::command_long(self.target, cmd, p)),
+            Action::StartMission => {
+                let (start, yaw) = self.start.unwrap_or((V3::zeros(), 0.0));
+                let (tr, takeoff) = self.opts.mission.flight(start, yaw);
+                self.cycle.ctrl.reset();
+                self.mission = Some((tr, self.vehicle_t, takeoff));
+                tracing::info!(
+                    "mission started ({:.1} s of reference)",
+                    self.mission.as_ref().map_or(0.0, |m| m.0.duration())
+                );
+            }
+            Action::StartLanding => {
+                let (start, yaw) = self.start.unwrap_or((V3::zeros(), 0.0));
+                let from = self
+                    .mission
+                    .as_ref()
+                    .map_or(start, |(tr, _, _)| tr.sample(tr.duration() + 1.0).position);
+                let mut tr = Trajectory::new(from, yaw);
+                let m = &self.opts.mission;
+                // Aim half a metre below the takeoff point so the vehicle settles firmly.
+                tr.move_to(
+                    V3::new(start.x, start.y, start.z + 0.5),
+                    m.land_speed_m_s,
+                    m.accel_m_s2.min(0.5),
+                );
+                self.landing = Some((tr, self.vehicle_t));
+                tracing::info!("landing");
+            }
+            Action::Say(s) => tracing::info!("{s}"),
+        }
+    }
+
+    /// The mission's progress in 0..1 (0 before it starts).
+    pub fn mission_progress(&self) -> f64 {
+        self.mission.as_ref().map_or(0.0, |(tr, t0, _)| {
+            ((self.vehicle_t - t0) / tr.duration()).clamp(0.0, 1.0)
+        })
+    }
+
+    /// True when the engagement has aborted for a failsafe.
+    pub fn faulted(&self) -> bool {
+        matches!(self.eng.phase, Phase::Aborted(_))
+    }
+}

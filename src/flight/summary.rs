@@ -1,0 +1,129 @@
+//! What a flight is given and what it gives back: the options, the per-step log row, the
+//! summary `--json` prints, and plain words for the autopilot's refusals.
+
+use super::engage::{AutopilotKind, Phase};
+use super::mission::Mission;
+use crate::config::CompanionConfig;
+use crate::estimation::state::RejectionCounts;
+use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
+
+/// What to fly and how.
+#[derive(Debug, Clone)]
+pub struct FlyOptions {
+    pub connect: String,
+    /// Force the autopilot type instead of detecting it from its HEARTBEAT.
+    pub autopilot: Option<AutopilotKind>,
+    pub config: CompanionConfig,
+    pub mission: Mission,
+    /// Arm the vehicle (otherwise wait for someone else to).
+    pub arm: bool,
+    /// After a failsafe, keep listening this long (wall s) for the link to come back, to report
+    /// it and re-request streams; the companion never re-engages by itself.
+    pub linger_after_fault_s: f64,
+    /// Give up when no autopilot HEARTBEAT has arrived this long (wall s) after start; 0 waits
+    /// for ever. A wrong port or address then ends with a reason instead of a silent wait.
+    pub heartbeat_wait_s: f64,
+    /// Show a progress line on stderr (phase and mission progress; hidden when not a terminal).
+    pub progress: bool,
+}
+
+/// One logged control step.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct LogRow {
+    /// Vehicle clock (s).
+    pub t: f64,
+    pub phase: &'static str,
+    pub ref_n: f64,
+    pub ref_e: f64,
+    pub ref_d: f64,
+    pub n: f64,
+    pub e: f64,
+    pub d: f64,
+    pub vn: f64,
+    pub ve: f64,
+    pub vd: f64,
+    pub thrust_n: f64,
+    pub thrust_normalised: f64,
+    /// Disturbance-force estimate (NED, N), 0 while the observer is off.
+    pub force_n_est: f64,
+    pub force_e_est: f64,
+    pub force_d_est: f64,
+    /// Wind estimate (NED, m/s).
+    pub wind_n_est: f64,
+    pub wind_e_est: f64,
+}
+
+/// The flight's outcome (what `--json` prints).
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct FlightSummary {
+    pub completed: bool,
+    pub crashed: bool,
+    /// Position RMSE against the companion's own reference, after the takeoff settles (m).
+    pub rmse_m: f64,
+    pub max_error_m: f64,
+    /// From arming to disarming, vehicle clock (s).
+    pub flight_time_s: f64,
+    pub tracking_samples: usize,
+    pub commands_sent: u64,
+    pub autopilot: Option<AutopilotKind>,
+    /// Why the flight did not complete.
+    pub reason: Option<String>,
+    pub rejected: RejectionCounts,
+    /// Messages from other systems, ignored.
+    pub foreign_messages: u64,
+    pub reconnects: u64,
+    /// After a failsafe the link came back (streams were requested again; no re-engagement).
+    pub link_restored: bool,
+    /// Every message the link delivered, from anyone.
+    pub messages_received: u64,
+    /// The engagement phase the companion ended in.
+    pub final_phase: String,
+}
+
+/// A finished flight.
+pub struct Flight {
+    pub summary: FlightSummary,
+    pub log: Vec<LogRow>,
+}
+
+pub fn phase_name(p: &Phase) -> &'static str {
+    match p {
+        Phase::WaitHeartbeat => "wait-heartbeat",
+        Phase::WaitPosition => "wait-position",
+        Phase::ReadParams => "read-params",
+        Phase::Prestream => "prestream",
+        Phase::SwitchMode => "switch-mode",
+        Phase::Arm => "arm",
+        Phase::SpoolUp => "spool-up",
+        Phase::Mission => "mission",
+        Phase::Land => "land",
+        Phase::Idle => "idle",
+        Phase::Disarm => "disarm",
+        Phase::Done => "done",
+        Phase::Aborted(_) => "aborted",
+    }
+}
+
+/// Plain words for a refused command.
+pub fn explain_ack(cmd: MavCmd, result: MavResult, kind: Option<AutopilotKind>) -> String {
+    let what = match cmd {
+        MavCmd::MAV_CMD_DO_SET_MODE => match kind {
+            Some(AutopilotKind::ArduPilot) => "GUIDED_NOGPS refused",
+            _ => "offboard refused",
+        },
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => "arm/disarm refused",
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => "stream request refused",
+        _ => "command refused",
+    };
+    let why = match result {
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED if cmd == MavCmd::MAV_CMD_DO_SET_MODE => {
+            "no setpoint stream yet, or no position"
+        }
+        MavResult::MAV_RESULT_TEMPORARILY_REJECTED => "not now (temporarily rejected)",
+        MavResult::MAV_RESULT_DENIED => "denied by the autopilot's checks",
+        MavResult::MAV_RESULT_UNSUPPORTED => "not supported by this autopilot",
+        MavResult::MAV_RESULT_FAILED => "failed",
+        _ => "unexpected result",
+    };
+    format!("{what}: {why} ({cmd:?} -> {result:?})")
+}
