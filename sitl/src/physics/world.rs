@@ -23,6 +23,20 @@ pub struct WorldFile {
     /// Vertical cylinders standing on the ground.
     #[serde(default, rename = "cylinder")]
     pub cylinders: Vec<CylinderObstacle>,
+    /// The flyable box, for planners (the simulator itself does not enforce it). Without it a
+    /// planner takes the obstacles' extent plus a margin.
+    #[serde(default)]
+    pub bounds: Option<Bounds>,
+}
+
+/// An axis-aligned flyable box (ENU, m).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Bounds {
+    /// Lowest corner (ENU x, y, z, m).
+    pub min_m: [f64; 3],
+    /// Highest corner (ENU x, y, z, m).
+    pub max_m: [f64; 3],
 }
 
 /// An axis-aligned box.
@@ -72,6 +86,17 @@ impl World {
 
     /// Build from a parsed file (`file` names it in errors).
     pub fn from_file(file: &str, f: &WorldFile) -> Result<Self, ConfigError> {
+        if let Some(b) = &f.bounds {
+            check_range(file, "bounds.min_m", &b.min_m, -1e5, 1e5)?;
+            check_range(file, "bounds.max_m", &b.max_m, -1e5, 1e5)?;
+            if (0..3).any(|k| b.max_m[k] <= b.min_m[k]) {
+                return Err(ConfigError::invalid(
+                    file,
+                    "bounds.max_m",
+                    format!("{:?} must exceed bounds.min_m {:?} on every axis", b.max_m, b.min_m),
+                ));
+            }
+        }
         let mut obstacles = Vec::new();
         for (i, b) in f.boxes.iter().enumerate() {
             check_range(file, &format!("box[{i}].center_m"), &b.center_m, -1e5, 1e5)?;
@@ -158,6 +183,18 @@ mod tests {
         assert_eq!(w.collision(&Vector3::new(0.0, 10.6, 3.9), 0.15), Some("cylinder[0]"));
         assert_eq!(w.collision(&Vector3::new(0.0, 10.6, 4.2), 0.15), None);
         assert_eq!(w.collision(&Vector3::new(0.0, 10.0, 4.1), 0.15), Some("cylinder[0]"));
+    }
+
+    #[test]
+    fn bounds_are_read_and_an_empty_box_is_named() {
+        let ok: WorldFile =
+            crate::config_file::parse_toml("w.toml", "[bounds]\nmin_m = [0, 0, 0]\nmax_m = [10, 10, 4]\n").unwrap();
+        assert_eq!(ok.bounds.as_ref().map(|b| b.max_m), Some([10.0, 10.0, 4.0]));
+        assert!(World::from_file("w.toml", &ok).is_ok());
+        let bad: WorldFile =
+            crate::config_file::parse_toml("w.toml", "[bounds]\nmin_m = [0, 0, 0]\nmax_m = [10, 0, 4]\n").unwrap();
+        let e = World::from_file("w.toml", &bad).err().unwrap().to_string();
+        assert!(e.contains("bounds.max_m"), "{e}");
     }
 
     #[test]

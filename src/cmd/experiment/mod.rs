@@ -1,10 +1,13 @@
 //! `wind-driver experiment NAME`: the paper's experiments, headless and seeded, each printing a
 //! table (or JSON) of its rows and writing NAME.csv and NAME.png. `observer` holds the observer
-//! experiments (r4, r10, r7, delay), flown on the simulator through the companion's own path.
+//! experiments (r4, r10, r7, delay), flown on the simulator through the companion's own path;
+//! `planner` the planner experiments (r3, r6).
 
 mod observer;
+mod planner;
 
 pub use observer::*;
+pub use planner::{R6_PAIRS, r3, r6};
 
 use super::{fail, load_config};
 use crate::plots;
@@ -13,7 +16,7 @@ use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// r4 | r10 | r7 | delay
+    /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner)
     name: String,
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
@@ -52,7 +55,9 @@ pub fn run(a: Args) -> ExitCode {
             rows
         }),
         "delay" => delay(&config, seed),
-        other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay)"), 2),
+        "r3" => r3(),
+        "r6" => r6(seed),
+        other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay, r3, r6)"), 2),
     };
     let rows = match rows {
         Ok(r) => r,
@@ -67,6 +72,8 @@ pub fn run(a: Args) -> ExitCode {
     let x_key = match name.as_str() {
         "r7" => "order",
         "delay" => "t_w_s",
+        "r3" => "k5",
+        "r6" => "v_w_y",
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));

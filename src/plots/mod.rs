@@ -1,4 +1,9 @@
-//! Flight plots (PNG, plotters with a bundled DejaVu Sans so no system font is needed).
+//! Flight plots (PNG, plotters with a bundled DejaVu Sans so no system font is needed), and the
+//! planner's top view (`top_view`).
+
+mod top_view;
+
+pub use top_view::{TopView, write_top_view};
 
 use crate::flight::LogRow;
 use plotters::prelude::*;
@@ -9,16 +14,16 @@ type RefAndActual = fn(&LogRow) -> (f64, f64);
 /// Picks one value from a log row.
 type Pick = fn(&LogRow) -> f64;
 
-const FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
     });
 }
 
-fn err(e: impl std::fmt::Display) -> String {
+pub(crate) fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
 }
 

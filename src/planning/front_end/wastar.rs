@@ -1,0 +1,540 @@
+//! Wind-aware weighted A* front end (spec §5).
+//!
+//! Costs are in cell units: step = ‖Δidx‖ (1, √2, √3) plus the risk G(n') of
+//! the entered cell; h = tie_breaker · octile/3D-diagonal distance. Keeping
+//! the step in cells (not metres) is what makes Table R3 come out right.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use nalgebra::Vector3;
+
+use super::grid::{Cell, Grid};
+use crate::planning::obstacles::{ObstacleMap, Shape, fmt_p};
+
+/// Risk and heuristic parameters (Eq. 17). Defaults are the paper's experiment values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaStarParams {
+    pub k5: f64,
+    pub k6: f64,
+    pub k7: f64,
+    /// Heuristic weight ≥ 1; 1 gives an optimal search.
+    pub tie_breaker: f64,
+}
+
+impl Default for WaStarParams {
+    fn default() -> Self {
+        Self {
+            k5: 5.0,
+            k6: 0.001,
+            k7: 25.0,
+            tie_breaker: 1.0 + 1e-4,
+        }
+    }
+}
+
+impl WaStarParams {
+    fn validate(&self) -> Result<(), String> {
+        let ok = |v: f64| v.is_finite() && v >= 0.0;
+        if ok(self.k5) && ok(self.k6) && ok(self.k7) && self.tie_breaker.is_finite() && self.tie_breaker >= 1.0 {
+            Ok(())
+        } else {
+            Err(format!(
+                "W-A* parameters must be finite with k5, k6, k7 >= 0 and tie_breaker >= 1: {self:?}"
+            ))
+        }
+    }
+}
+
+/// Risk-band extents `(α₊, α₋)` in cells for a wind component `v` (m/s):
+/// α₊ = ⌈13|v|/8⌉ on the windward side, α₋ = −⌈3|v|/8⌉ on the lee side.
+/// The 1e-9 keeps exact multiples (e.g. 8 m/s → 13) from rounding up.
+pub fn alpha_extents(v: f64) -> (i64, i64) {
+    let a = v.abs();
+    if !a.is_finite() {
+        return (0, 0);
+    }
+    // `as` saturates, so absurd winds just give "the whole line".
+    (
+        (13.0 * a / 8.0 - 1e-9).ceil().max(0.0) as i64,
+        -((3.0 * a / 8.0 - 1e-9).ceil().max(0.0) as i64),
+    )
+}
+
+/// Per-cell risk G (cells of cost), computed from the grid and the wind.
+/// Buffers are kept between calls.
+#[derive(Clone, Debug, Default)]
+pub struct Risk {
+    cost: Vec<f64>,
+    dims: [usize; 3],
+    near: Vec<u32>,
+    last: Vec<u32>,
+}
+
+const NONE: u32 = u32::MAX;
+
+impl Risk {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Arbitrary non-negative per-cell costs (e.g. another cost layer or tests).
+    pub fn from_costs(grid: &Grid, cost: Vec<f64>) -> Result<Self, String> {
+        if cost.len() != grid.len() || !cost.iter().all(|c| c.is_finite() && *c >= 0.0) {
+            return Err(format!(
+                "risk needs {} finite non-negative costs, got {}",
+                grid.len(),
+                cost.len()
+            ));
+        }
+        Ok(Self {
+            cost,
+            dims: grid.dims(),
+            ..Self::default()
+        })
+    }
+
+    /// Fills G for `wind_xy = [v_x, v_y]` (m/s along the grid's x and y).
+    /// For each horizontal axis a free cell gets k5·e^(−k6|α|)+k7, where |α| is
+    /// its distance in cells to the nearest occupied cell on the same grid line
+    /// that lies within the band: ≤ α₊ downwind of it (the cell is windward),
+    /// or ≤ |α₋| upwind of it (the cell is on the lee side).
+    pub fn compute(&mut self, grid: &Grid, wind_xy: [f64; 2], p: &WaStarParams) -> Result<(), String> {
+        p.validate()?;
+        if !wind_xy.iter().all(|v| v.is_finite()) {
+            return Err(format!("wind ({:.2}, {:.2}) m/s is not finite", wind_xy[0], wind_xy[1]));
+        }
+        let dims = grid.dims();
+        self.dims = dims;
+        self.cost.clear();
+        self.cost.resize(grid.len(), 0.0);
+        let occ = grid.occupancy();
+        for (axis, &v) in wind_xy.iter().enumerate() {
+            let (ap, am) = alpha_extents(v);
+            if v == 0.0 || (ap == 0 && am == 0) {
+                continue;
+            }
+            let n = dims[axis];
+            let clamp = |x: i64| x.unsigned_abs().min(n as u64) as u32;
+            // For v > 0 (toward +index) an obstacle at a lower index is upwind,
+            // so the cell is in its lee band; one at a higher index is downwind,
+            // so the cell is windward of it (α > 0). v < 0 mirrors this.
+            let (lim_prev, lim_next) = if v > 0.0 {
+                (clamp(am), clamp(ap))
+            } else {
+                (clamp(ap), clamp(am))
+            };
+            let lim = lim_prev.max(lim_next) as usize;
+            let table: Vec<f64> = (0..=lim).map(|d| p.k5 * (-p.k6 * d as f64).exp() + p.k7).collect();
+            let stride: usize = dims[axis + 1..].iter().product();
+            let outer: usize = dims[..axis].iter().product();
+            self.near.resize(grid.len(), NONE);
+            self.last.resize(stride, NONE);
+            for o in 0..outer {
+                let base = o * n * stride;
+                // Forward: distance to the nearest occupied cell at a lower index.
+                self.last.fill(NONE);
+                for t in 0..n {
+                    let row = base + t * stride;
+                    for r in 0..stride {
+                        if occ[row + r] {
+                            self.last[r] = t as u32;
+                        } else {
+                            let d = if self.last[r] == NONE {
+                                NONE
+                            } else {
+                                t as u32 - self.last[r]
+                            };
+                            self.near[row + r] = if d <= lim_prev { d } else { NONE };
+                        }
+                    }
+                }
+                // Backward: the same toward higher indices, then take the nearer.
+                self.last.fill(NONE);
+                for t in (0..n).rev() {
+                    let row = base + t * stride;
+                    for r in 0..stride {
+                        if occ[row + r] {
+                            self.last[r] = t as u32;
+                            continue;
+                        }
+                        let mut d = self.near[row + r];
+                        if self.last[r] != NONE && self.last[r] - t as u32 <= lim_next {
+                            d = d.min(self.last[r] - t as u32);
+                        }
+                        if d != NONE {
+                            self.cost[row + r] += table[d as usize];
+                        }
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// G per cell in the grid's linear-index order.
+    pub fn costs(&self) -> &[f64] {
+        &self.cost
+    }
+}
+
+/// A found path. `cells[0]`/`cells[last]` hold `start`/`goal`.
+#[derive(Clone, Debug)]
+pub struct Path {
+    pub cells: Vec<Cell>,
+    /// Cell centres of `cells`.
+    pub positions: Vec<Vector3<f64>>,
+    /// The requested endpoints (not snapped to cell centres).
+    pub start: Vector3<f64>,
+    pub goal: Vector3<f64>,
+    /// g(goal) in cell units, risk included.
+    pub cost: f64,
+    /// Cells expanded (closed) by the search.
+    pub expansions: usize,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    f: f64,
+    g: f64,
+    idx: u32,
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    // Reversed so the max-heap pops the smallest (f, g, idx), as the oracle does.
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.f.total_cmp(&self.f)
+            .then(o.g.total_cmp(&self.g))
+            .then(o.idx.cmp(&self.idx))
+    }
+}
+
+/// Exact min-queue on (f, g, idx) built from buckets of width `1/INV_WIDTH`
+/// in f: only the lowest bucket is a binary heap, so heap operations touch a
+/// few thousand entries instead of the whole open list. Because the bucket
+/// number is monotone in f, the pop order is the same as one big heap's.
+#[derive(Clone, Debug, Default)]
+struct OpenList {
+    cur: BinaryHeap<Entry>,
+    cur_bucket: i64,
+    ring: Vec<Vec<Entry>>,
+    ring_len: usize,
+    /// Entries too far ahead for the ring (rare: huge risk costs).
+    far: BinaryHeap<Entry>,
+}
+
+const RING: usize = 4096;
+const INV_WIDTH: f64 = 16.0;
+
+fn bucket(f: f64) -> i64 {
+    (f * INV_WIDTH) as i64 // truncation is monotone (and saturating) too
+}
+
+impl OpenList {
+    fn clear(&mut self) {
+        self.cur.clear();
+        self.far.clear();
+        self.ring.resize_with(RING, Vec::new);
+        self.ring.iter_mut().for_each(Vec::clear);
+        self.ring_len = 0;
+        self.cur_bucket = i64::MIN;
+    }
+
+    fn push(&mut self, e: Entry) {
+        let b = bucket(e.f);
+        if b <= self.cur_bucket {
+            self.cur.push(e);
+        } else if b < self.cur_bucket.saturating_add(RING as i64) {
+            self.ring[(b as usize) & (RING - 1)].push(e);
+            self.ring_len += 1;
+        } else {
+            self.far.push(e);
+        }
+    }
+
+    /// `live` says whether an entry still holds its node's current g.
+    fn pop(&mut self, live: impl Fn(&Entry) -> bool) -> Option<Entry> {
+        loop {
+            if let Some(e) = self.cur.pop() {
+                return Some(e);
+            }
+            // Advance to the lowest non-empty bucket among the ring and `far`.
+            let mut next = self.far.peek().map(|e| bucket(e.f));
+            if self.ring_len > 0 {
+                let ring = (1..RING as i64)
+                    .map(|d| self.cur_bucket.saturating_add(d))
+                    .find(|&b| !self.ring[(b as usize) & (RING - 1)].is_empty());
+                next = next.into_iter().chain(ring).min();
+            }
+            self.cur_bucket = next?;
+            let end = self.cur_bucket.saturating_add(RING as i64);
+            while let Some(e) = self.far.peek().copied().filter(|e| bucket(e.f) < end) {
+                self.far.pop();
+                self.ring[(bucket(e.f) as usize) & (RING - 1)].push(e);
+                self.ring_len += 1;
+            }
+            let slot = (self.cur_bucket as usize) & (RING - 1);
+            let mut items = std::mem::take(&mut self.ring[slot]);
+            self.ring_len -= items.len();
+            // Most duplicates were superseded long before their bucket comes
+            // up; dropping them here keeps them out of the heap altogether.
+            items.retain(&live);
+            // Recycle the old heap's allocation as the slot's next vector.
+            let old = std::mem::replace(&mut self.cur, BinaryHeap::from(items));
+            self.ring[slot] = old.into_vec();
+        }
+    }
+}
+
+/// Per-cell search state, kept together so one cache line serves a visit.
+#[derive(Clone, Copy, Debug, Default)]
+struct Node {
+    g: f64,
+    parent: u32,
+    /// `generation` = open with valid g, `generation + 1` = closed, other = unseen.
+    stamp: u32,
+}
+
+/// Reusable W-A* search state: repeated queries on grids of the same size
+/// allocate nothing grid-sized.
+#[derive(Clone, Debug, Default)]
+pub struct WaStar {
+    pub params: WaStarParams,
+    nodes: Vec<Node>,
+    generation: u32,
+    open_list: OpenList,
+}
+
+const SQRT2: f64 = std::f64::consts::SQRT_2;
+const SQRT3: f64 = 1.732_050_807_568_877_2;
+
+/// Diagonal distance in cells: (Σd) + (√2−2)·d_mid + (√3−√2−1)·d_min. In 2D
+/// (d_min = 0) this is bit-for-bit the octile form (dx+dy)+(√2−2)·min.
+fn diagonal(a: Cell, b: Cell) -> f64 {
+    let d = |i: usize| a[i].abs_diff(b[i]);
+    let (x, y, z) = (d(0), d(1), d(2));
+    let lo = x.min(y).min(z);
+    let hi = x.max(y).max(z);
+    let mid = x + y + z - lo - hi;
+    (x + y + z) as f64 + (SQRT2 - 2.0) * mid as f64 + (SQRT3 - SQRT2 - 1.0) * lo as f64
+}
+
+impl WaStar {
+    pub fn new(params: WaStarParams) -> Self {
+        Self {
+            params,
+            ..Self::default()
+        }
+    }
+
+    /// Plans from `start` to `goal` (metres; a 2D grid ignores z).
+    pub fn plan(&mut self, grid: &Grid, risk: &Risk, start: Vector3<f64>, goal: Vector3<f64>) -> Result<Path, String> {
+        self.params.validate()?;
+        if risk.dims != grid.dims() || risk.cost.len() != grid.len() {
+            return Err(format!(
+                "risk was computed for a {:?} grid, not this {:?} one",
+                risk.dims,
+                grid.dims()
+            ));
+        }
+        let s = endpoint(grid, "start", &start)?;
+        let t = endpoint(grid, "goal", &goal)?;
+        let n = grid.len();
+        self.nodes.resize(n, Node::default());
+        if self.generation >= u32::MAX - 2 {
+            self.nodes.iter_mut().for_each(|nd| nd.stamp = 0);
+            self.generation = 0;
+        }
+        self.generation += 2;
+        let (open, closed) = (self.generation, self.generation + 1);
+        self.open_list.clear();
+
+        let [nx, ny, nz] = grid.dims();
+        let dz: &[i64] = if nz == 1 { &[0] } else { &[-1, 0, 1] };
+        let mut nbrs = Vec::with_capacity(26);
+        for di in -1..=1i64 {
+            for dj in -1..=1i64 {
+                for &dk in dz {
+                    if (di, dj, dk) != (0, 0, 0) {
+                        let step = ((di * di + dj * dj + dk * dk) as f64).sqrt();
+                        let off = (di * ny as i64 + dj) * nz as i64 + dk;
+                        nbrs.push((di, dj, dk, step, off));
+                    }
+                }
+            }
+        }
+        let (occ, cost, tb) = (grid.occupancy(), &risk.cost, self.params.tie_breaker);
+        let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
+        let nodes = &mut self.nodes;
+        nodes[si] = Node {
+            g: 0.0,
+            parent: NONE,
+            stamp: open,
+        };
+        self.open_list.push(Entry {
+            f: diagonal(s, t) * tb,
+            g: 0.0,
+            idx: si as u32,
+        });
+        let mut expansions = 0usize;
+        let mut found = false;
+        // An entry is live while its node is open with exactly the g it was pushed with.
+        while let Some(Entry { idx, .. }) = self
+            .open_list
+            .pop(|e| nodes[e.idx as usize].stamp == open && nodes[e.idx as usize].g == e.g)
+        {
+            let u = idx as usize;
+            if nodes[u].stamp == closed {
+                continue; // duplicate pushed after the bucket was loaded
+            }
+            if u == ti {
+                found = true;
+                break;
+            }
+            nodes[u].stamp = closed;
+            expansions += 1;
+            let gu = nodes[u].g;
+            let c = grid.cell(u);
+            // Interior cells skip the per-neighbour bounds test (2D has no z step).
+            let at = |a: usize, n: usize| c[a] == 0 || c[a] + 1 >= n;
+            let edge = at(0, nx) || at(1, ny) || (nz > 1 && at(2, nz));
+            for &(di, dj, dk, step, off) in &nbrs {
+                let (i, j, k) = (c[0] as i64 + di, c[1] as i64 + dj, c[2] as i64 + dk);
+                if edge && (i < 0 || j < 0 || k < 0 || i >= nx as i64 || j >= ny as i64 || k >= nz as i64) {
+                    continue;
+                }
+                let v = (u as i64 + off) as usize;
+                let nd = &mut nodes[v];
+                if occ[v] || nd.stamp == closed {
+                    continue;
+                }
+                let ng = gu + step + cost[v];
+                if nd.stamp != open || ng < nd.g {
+                    *nd = Node {
+                        g: ng,
+                        parent: idx,
+                        stamp: open,
+                    };
+                    let h = diagonal([i as usize, j as usize, k as usize], t);
+                    self.open_list.push(Entry {
+                        f: ng + h * tb,
+                        g: ng,
+                        idx: v as u32,
+                    });
+                }
+            }
+        }
+        if !found {
+            return Err(format!(
+                "goal {} m is unreachable from start {} m ({expansions} cells expanded)",
+                fmt_p(&goal),
+                fmt_p(&start)
+            ));
+        }
+        let mut cells = vec![t];
+        let mut cur = ti;
+        while nodes[cur].parent != NONE && cells.len() <= n {
+            cur = nodes[cur].parent as usize;
+            cells.push(grid.cell(cur));
+        }
+        cells.reverse();
+        let positions = cells.iter().map(|&c| grid.center(c)).collect();
+        Ok(Path {
+            cells,
+            positions,
+            start,
+            goal,
+            cost: nodes[ti].g,
+            expansions,
+        })
+    }
+}
+
+fn endpoint(grid: &Grid, what: &str, p: &Vector3<f64>) -> Result<Cell, String> {
+    let c = grid
+        .cell_of(p)
+        .ok_or_else(|| format!("{what} {} m is outside the grid ({grid})", fmt_p(p)))?;
+    if grid.is_free(c) {
+        Ok(c)
+    } else {
+        Err(format!(
+            "{what} {} m is inside an obstacle (inflated cell {c:?})",
+            fmt_p(p)
+        ))
+    }
+}
+
+/// Shortens a path to a few waypoints by greedy line-of-sight on the grid:
+/// a shortcut is taken only if it touches no occupied cell; otherwise the
+/// original grid step is kept (which never enters an occupied cell's interior).
+/// The first and last points are `path.start` and `path.goal`.
+pub fn prune(grid: &Grid, path: &Path) -> Vec<Vector3<f64>> {
+    let mut chain = Vec::with_capacity(path.positions.len() + 2);
+    chain.push(path.start);
+    chain.extend_from_slice(&path.positions);
+    chain.push(path.goal);
+    chain.dedup();
+    let mut out = vec![chain[0]];
+    let mut anchor = 0;
+    while anchor + 1 < chain.len() {
+        let mut next = anchor + 1;
+        while next + 1 < chain.len() && grid.segment_clear(&chain[anchor], &chain[next + 1]) {
+            next += 1;
+        }
+        out.push(chain[next]);
+        anchor = next;
+    }
+    out
+}
+
+/// A planning problem: `(grid, wind_xy m/s, start, goal)`.
+pub type Scenario = (Grid, [f64; 2], Vector3<f64>, Vector3<f64>);
+
+/// Benchmark scenario: 20 m × 20 m × 5 m at 0.1 m (200×200×50 cells), 60
+/// seeded full-height pillars of radius 0.3 m inflated by 0.3 m, wind 8 m/s at
+/// 30° from +x, start and goal in opposite corners.
+pub fn bench_pillars_3d(seed: u64) -> Result<Scenario, String> {
+    let mut state = seed;
+    let mut next = move || {
+        // splitmix64: tiny, seedable, no dependency.
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (start, goal) = (Vector3::new(0.25, 0.25, 0.25), Vector3::new(19.75, 19.75, 4.75));
+    let mut shapes = Vec::with_capacity(60);
+    while shapes.len() < 60 {
+        let xy = [0.5 + 19.0 * next(), 0.5 + 19.0 * next()];
+        let clear = |p: &Vector3<f64>| (xy[0] - p.x).hypot(xy[1] - p.y) > 1.5;
+        if clear(&start) && clear(&goal) {
+            shapes.push(Shape::Cylinder {
+                center_xy: xy,
+                radius: 0.3,
+                z_min: 0.0,
+                z_max: 5.0,
+            });
+        }
+    }
+    let bounds = (Vector3::zeros(), Vector3::new(20.0, 20.0, 5.0));
+    let map = ObstacleMap::new(shapes, Some(bounds), 0.0)?;
+    let grid = Grid::build(&map, 0.1, 0.3, None)?;
+    let a = 30f64.to_radians();
+    Ok((grid, [8.0 * a.cos(), 8.0 * a.sin()], start, goal))
+}
+
+#[cfg(test)]
+#[path = "wastar_tests.rs"]
+mod tests;
