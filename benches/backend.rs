@@ -1,9 +1,16 @@
 //! Back-end timing: one Clarabel solve of the Table R3 scenario (26 control points, target ≤ 3 ms)
-//! and a full min-time plan (bisection with re-linearisation) of the same scenario.
+//! and a full min-time plan (bisection with re-linearisation) of the same scenario; and a whole
+//! replan (W-A* + receding-horizon back end) with the companion's `Planner` on the Table R3 world.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Vector3;
 use std::hint::black_box;
-use wind_driver::planning::back_end::{BackendConfig, TimeAllocation, bench_scenario, plan};
+use wind_driver::cmd::experiment::TABLE_R3_WORLD;
+use wind_driver::planning::back_end::{BackendConfig, EndState, TimeAllocation, bench_scenario, plan};
+use wind_driver::planning::planner::{Planner, PlannerConfig};
+use wind_driver::planning::world::obstacle_map;
+use wind_sitl::config_file::parse_toml;
+use wind_sitl::physics::world::WorldFile;
 
 fn single_solve(c: &mut Criterion) {
     let (req, map, cfg) = bench_scenario();
@@ -29,5 +36,21 @@ fn min_time_plan(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single_solve, min_time_plan);
+/// From rest at paper (2, 4) to (8, 5) (NED (4, 2) to (5, 8)) at NED z = −1, 8 m/s toward paper +y.
+fn replan(c: &mut Criterion) {
+    let w: WorldFile = parse_toml("table_r3.toml", TABLE_R3_WORLD).unwrap();
+    let map = obstacle_map(&w, 1.0, 4.0).unwrap();
+    let mut planner = Planner::new(map, &PlannerConfig::default(), -1.0, 0.41, 1.8, 35.0).unwrap();
+    let (start, goal) = (Vector3::new(4.0, 2.0, -1.0), Vector3::new(5.0, 8.0, -1.0));
+    let wind = Vector3::new(8.0, 0.0, 0.0);
+    let p = planner.plan(EndState::rest(start), goal, wind).unwrap();
+    let mut g = c.benchmark_group("planner");
+    g.sample_size(20);
+    g.bench_function(format!("replan R3 ({} solves)", p.plan.stats.solves), |b| {
+        b.iter(|| planner.plan(black_box(EndState::rest(start)), goal, wind).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, single_solve, min_time_plan, replan);
 criterion_main!(benches);

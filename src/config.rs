@@ -3,9 +3,11 @@
 
 use crate::control::ControlGains;
 use crate::estimation::observer::ObserverConfig;
+use crate::planning::planner::PlannerConfig;
 use serde::Deserialize;
 use std::path::Path;
 use wind_sitl::config_file::{ConfigError, check_range, load_with, parse_toml};
+use wind_sitl::physics::world::{World, WorldFile};
 
 /// The companion's belief about the vehicle (not the simulator's truth).
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -60,6 +62,9 @@ pub struct CompanionConfig {
     pub link: LinkSettings,
     pub control: ControlGains,
     pub observer: ObserverSettings,
+    /// The planner, used when a world is given (`fly --world`, `demo --world`).
+    #[serde(default)]
+    pub planner: PlannerConfig,
 }
 
 /// The `[observer]` table: the observer and whether its estimate feeds the controller.
@@ -123,6 +128,43 @@ impl CompanionConfig {
         check_range(file, "control.tilt_max_deg", &[g.tilt_max_deg], 1.0, 80.0)?;
         check_range(file, "control.thrust_max_weights", &[g.thrust_max_weights], 1.05, 10.0)?;
         check_range(file, "control.integral_max_m_s2", &[g.integral_max_m_s2], 0.0, 20.0)?;
+        let p = &c.planner;
+        check_range(file, "planner.resolution_m", &[p.resolution_m], 0.02, 2.0)?;
+        check_range(file, "planner.vehicle_radius_m", &[p.vehicle_radius_m], 0.01, 5.0)?;
+        check_range(file, "planner.margin_m", &[p.margin_m], 0.0, 5.0)?;
+        check_range(file, "planner.world_margin_m", &[p.world_margin_m], 0.0, 100.0)?;
+        check_range(file, "planner.k5", &[p.k5], 0.0, 1e3)?;
+        check_range(file, "planner.k6", &[p.k6], 0.0, 10.0)?;
+        check_range(file, "planner.k7", &[p.k7], 0.0, 1e3)?;
+        check_range(file, "planner.k_e", &[p.k_e], 0.0, 1e4)?;
+        check_range(file, "planner.k_f", &[p.k_f], 0.0, 1e4)?;
+        check_range(file, "planner.k_c", &[p.k_c], 0.0, 1e4)?;
+        check_range(file, "planner.a_max_m_s2", &[p.a_max_m_s2], 0.1, 30.0)?;
+        check_range(file, "planner.v_max_m_s", &[p.v_max_m_s], 0.2, 30.0)?;
+        check_range(file, "planner.horizon_m", &[p.horizon_m], 1.0, 1000.0)?;
+        check_range(file, "planner.replan_hz", &[p.replan_hz], 0.1, 50.0)?;
+        check_range(
+            file,
+            "planner.replan_wind_change_m_s",
+            &[p.replan_wind_change_m_s],
+            0.05,
+            20.0,
+        )?;
+        check_range(
+            file,
+            "planner.replan_tracking_error_m",
+            &[p.replan_tracking_error_m],
+            0.05,
+            20.0,
+        )?;
+        check_range(file, "planner.switch_margin", &[p.switch_margin], 0.0, 1.0)?;
+        check_range(
+            file,
+            "planner.solver_time_limit_s",
+            &[p.solver_time_limit_s],
+            0.001,
+            10.0,
+        )?;
         c.observer.observer.validate().map_err(|m| {
             let field = m
                 .split_whitespace()
@@ -134,6 +176,14 @@ impl CompanionConfig {
         })?;
         Ok(c)
     }
+}
+
+/// A world file (obstacles and bounds, ENU relative to the takeoff point), checked as the
+/// simulator checks it; a bad field is named.
+pub fn load_world(path: &Path) -> Result<WorldFile, String> {
+    let w: WorldFile = wind_sitl::config_file::load_toml(path).map_err(|e| e.to_string())?;
+    World::from_file(&path.display().to_string(), &w).map_err(|e| e.to_string())?;
+    Ok(w)
 }
 
 #[cfg(test)]

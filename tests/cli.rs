@@ -103,6 +103,16 @@ fn bench_prints_json_with_both_measurements() {
     // 1 s at 250 Hz after the warm-up: most samples must have been answered.
     assert!(v["link_to_command"]["samples"].as_u64().unwrap() > 200, "{v}");
     assert!(v["link_to_command"]["p99_us"].as_f64().unwrap() > 0.0);
+    // The planner's timings sit at the top level.
+    for k in ["wastar_r3", "wastar_3d", "pathfinding_3d", "backend", "replan"] {
+        assert!(v[k]["p50_ms"].as_f64().is_some_and(|t| t > 0.0), "{k}: {v}");
+        assert!(v[k]["samples"].as_u64().is_some_and(|n| n > 0), "{k}: {v}");
+    }
+    let (ours, theirs) = (
+        v["wastar_3d"]["cost_cells"].as_f64(),
+        v["wastar_3d"]["pathfinding_cost_cells"].as_f64(),
+    );
+    assert!((ours.unwrap() - theirs.unwrap()).abs() < 1e-6 * theirs.unwrap(), "{v}");
 }
 
 #[test]

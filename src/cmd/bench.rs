@@ -2,6 +2,7 @@
 //! one control cycle (state update -> IWSO + controller -> encoded SET_ATTITUDE_TARGET), and the latency
 //! from a telemetry sample leaving a vehicle's socket to the command it caused arriving back,
 //! through the whole companion runtime on loopback UDP at 250 Hz.
+//! The planner's timings (`bench_planner`) join the JSON at its top level.
 
 use super::fail;
 use crate::config::CompanionConfig;
@@ -95,6 +96,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         linger_after_fault_s: 0.0,
         heartbeat_wait_s: 20.0,
         progress: false,
+        world: None,
     };
     let (stop_tx, stop_rx) = watch::channel(false);
     let companion = tokio::spawn(flight::fly(opts, stop_rx));
@@ -200,16 +202,23 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         return fail(format!("--seconds {seconds}: must be in (0, 600]"), 2);
     }
     let cycle = control_cycle(100_000);
+    let planner = match super::bench_planner::planner_benches() {
+        Ok(p) => p,
+        Err(e) => return fail(e, 1),
+    };
     let latency = match rt.block_on(link_latency(rate_hz, seconds)) {
         Ok(l) => l,
         Err(e) => return fail(e, 1),
     };
-    let v = serde_json::json!({
+    let mut v = serde_json::json!({
         "bench": "wind-driver",
         "control_cycle": cycle,
         "link_to_command": latency,
         "telemetry_rate_hz": rate_hz,
     });
+    if let (Some(o), Some(p)) = (v.as_object_mut(), planner.as_object()) {
+        o.extend(p.clone()); // wastar_r3, wastar_3d, pathfinding_3d, backend, replan
+    }
     if json {
         println!("{v}");
     } else {
@@ -221,6 +230,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             "link to command: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples at {rate_hz} Hz)",
             latency.p50_us, latency.p99_us, latency.max_us, latency.samples
         );
+        for (k, b) in planner.as_object().into_iter().flatten() {
+            let p50 = b["p50_ms"].as_f64().unwrap_or(f64::NAN);
+            println!("{:<16} p50 {p50:.3} ms ({} samples)", format!("{k}:"), b["samples"]);
+        }
     }
     ExitCode::SUCCESS
 }

@@ -13,6 +13,7 @@ use std::process::ExitCode;
 use tokio::sync::watch;
 use wind_sitl::autopilot::Personality;
 use wind_sitl::physics::wind::parse_wind_spec;
+use wind_sitl::physics::world::{World, WorldFile};
 use wind_sitl::server::link::LinkSpec;
 use wind_sitl::server::{self, RunSummary, ServerConfig};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
@@ -34,6 +35,8 @@ pub struct SimFlight {
     pub guid_options: f64,
     /// Show the companion's progress line.
     pub progress: bool,
+    /// Obstacles: the simulator's truth and the companion's map (the same file).
+    pub world: Option<WorldFile>,
 }
 
 impl SimFlight {
@@ -48,6 +51,7 @@ impl SimFlight {
             record: None,
             guid_options: 8.0,
             progress: false,
+            world: None,
         }
     }
 }
@@ -65,6 +69,9 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
     let mut cfg = SimConfig::new(personality);
     cfg.wind = parse_wind_spec(&f.wind, f.seed).map_err(|e| e.to_string())?;
     cfg.seed = f.seed;
+    if let Some(w) = &f.world {
+        cfg.world = World::from_file("world", w).map_err(|e| e.to_string())?;
+    }
     let mut vehicle = SimVehicle::new(cfg);
     if f.autopilot == AutopilotKind::ArduPilot {
         // The simulated ArduPilot is set up as a real one must be for thrust control.
@@ -96,6 +103,7 @@ pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
         linger_after_fault_s: 10.0,
         heartbeat_wait_s: 20.0,
         progress: f.progress,
+        world: f.world.clone(),
     }
 }
 
@@ -133,6 +141,16 @@ pub struct Args {
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
+    /// World file: the simulator's obstacles and the companion's map; the planner connects the
+    /// mission's waypoints (a top view `top.png` is drawn).
+    #[arg(long)]
+    world: Option<PathBuf>,
+    /// Mission file (default: the bundled config/missions/default.toml).
+    #[arg(long)]
+    mission: Option<PathBuf>,
+    /// Companion configuration (default: the bundled config/companion.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
 }
 
 /// Fly the default windy mission against the bundled simulator; write the tlog, CSV and plots.
@@ -143,6 +161,9 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         out,
         speed,
         json,
+        world,
+        mission,
+        config,
     } = a;
     if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
         return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
@@ -158,6 +179,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         _ => AutopilotKind::Px4,
     };
     let mut f = SimFlight::new(kind, &wind);
+    match prepare(&mut f, world, mission, config) {
+        Ok(()) => {}
+        Err(e) => return fail(e, 2),
+    }
     f.speed = speed;
     f.record = Some(out.join("flight.tlog"));
     f.progress = true;
@@ -174,6 +199,13 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             Ok(p) => p,
             Err(e) => return fail(format!("plots: {e}"), 1),
         };
+        let mut pngs = pngs;
+        if let Some(w) = &f.world {
+            match top_view(&flight, w, &f, &out.join("top.png")) {
+                Ok(()) => pngs.push(out.join("top.png").display().to_string()),
+                Err(e) => return fail(format!("top view: {e}"), 1),
+            }
+        }
         let mut summary = flight.summary;
         summary.crashed |= sim.crash.is_some();
         let extra = serde_json::json!({
@@ -186,4 +218,60 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         print_summary(&summary, json, &extra);
         outcome(&summary)
     })
+}
+
+/// Read the optional files into the flight, and plan the route once so that a world that cannot
+/// be flown is refused before the simulator starts.
+fn prepare(
+    f: &mut SimFlight,
+    world: Option<PathBuf>,
+    mission: Option<PathBuf>,
+    config: Option<PathBuf>,
+) -> Result<(), String> {
+    f.config = super::load_config(config)?;
+    if let Some(p) = mission {
+        f.mission = Mission::load(&p).map_err(|e| e.to_string())?;
+    }
+    if let Some(p) = world {
+        let w = crate::config::load_world(&p)?;
+        crate::flight::route::Route::plan(&w, &f.mission, &f.config)?;
+        f.world = Some(w);
+    }
+    Ok(())
+}
+
+/// The top view of a flight over a world: obstacles, the risk cells of the last wind estimate,
+/// every plan and the flown track.
+fn top_view(flight: &Flight, world: &WorldFile, f: &SimFlight, png: &std::path::Path) -> Result<(), String> {
+    let mut planner = crate::flight::route::planner_for(world, &f.mission, &f.config)?;
+    let wind = flight
+        .log
+        .iter()
+        .rev()
+        .find(|r| r.phase == "mission")
+        .map_or(nalgebra::Vector3::zeros(), |r| {
+            nalgebra::Vector3::new(r.wind_n_est, r.wind_e_est, 0.0)
+        });
+    let o = flight.origin;
+    let view = plots::TopView {
+        shapes: planner.map().shapes().to_vec(),
+        bounds: planner.map().bounds(),
+        risk_cells: planner.risk_cells(wind)?,
+        cell_m: planner.grid().res(),
+        plans: flight.route.as_ref().map_or(Vec::new(), |r| {
+            r.history
+                .iter()
+                .enumerate()
+                .map(|(i, p)| (format!("plan {i}"), p.clone()))
+                .collect()
+        }),
+        track: flight
+            .log
+            .iter()
+            .filter(|r| r.phase == "mission")
+            .map(|r| nalgebra::Vector3::new(r.n - o.x, r.e - o.y, r.d - o.z))
+            .collect(),
+    };
+    let title = format!("top view, wind estimate ({:.1}, {:.1}) m/s N, E", wind.x, wind.y);
+    plots::write_top_view(&view, png, &title)
 }

@@ -1,6 +1,7 @@
 //! `wind-driver fly`: fly a mission on a real (or simulated) autopilot over MAVLink.
 
 use super::{AutopilotArg, fail, load_config, outcome, print_summary};
+use crate::config::load_world;
 use crate::flight::mission::Mission;
 use crate::flight::{self, Flight, FlyOptions};
 use std::path::PathBuf;
@@ -21,6 +22,10 @@ pub struct Args {
     /// Mission file (default: the bundled config/missions/default.toml).
     #[arg(long)]
     mission: Option<PathBuf>,
+    /// World file (obstacles, bounds; ENU relative to the takeoff point): the planner connects the
+    /// mission's waypoints around its obstacles. Without it the mission flies straight lines.
+    #[arg(long)]
+    world: Option<PathBuf>,
     /// Do not arm: wait for the pilot to arm the vehicle.
     #[arg(long)]
     no_arm: bool,
@@ -66,6 +71,7 @@ fn options(a: Args) -> Result<FlyOptions, String> {
         Some(p) => Mission::load(&p).map_err(|e| e.to_string())?,
         None => Mission::default_mission(),
     };
+    let world = a.world.as_deref().map(load_world).transpose()?;
     crate::link::check_url(&a.connect).map_err(|e| e.to_string())?;
     Ok(FlyOptions {
         connect: a.connect,
@@ -76,5 +82,6 @@ fn options(a: Args) -> Result<FlyOptions, String> {
         linger_after_fault_s: 30.0,
         heartbeat_wait_s,
         progress: true,
+        world,
     })
 }

@@ -7,6 +7,7 @@
 //! May use everything in the crate; nothing in the crate uses `cmd` except `main.rs`.
 
 pub mod bench;
+pub mod bench_planner;
 pub mod demo;
 pub mod experiment;
 pub mod fly;

@@ -19,8 +19,20 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
         component_id: opts.config.link.component_id,
         sequence: 0,
     };
-    let mut link = link::open(&opts.connect, header).await.map_err(|e| e.to_string())?;
-    let mut rt = Runtime::new(opts);
+    // Plan first: a world that cannot be flown stops here, before anything is sent.
+    let world_given = opts.world.is_some();
+    let mut rt = Runtime::new(opts)?;
+    if world_given {
+        tracing::info!(
+            "route planned: {} legs, {:.1} s of flight",
+            rt.route.as_ref().map_or(0, |r| r.legs.len()),
+            rt.route
+                .as_ref()
+                .map_or(0.0, |r| r.legs.iter().map(|l| l.planned.plan.duration).sum::<f64>())
+        );
+    }
+    let mut link = link::open(&rt.opts.connect, header).await.map_err(|e| e.to_string())?;
+    rt.restart_clock();
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut fault_at: Option<f64> = None;
     let progress = if rt.opts.progress {
@@ -69,6 +81,9 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
             ));
             progress.tick();
         }
+        if !rt.faulted() {
+            rt.replan_step();
+        }
         if !rt.faulted() && wall - rt.last_hb_tx >= 1.0 {
             link.send(messages::heartbeat());
             rt.last_hb_tx = wall;
@@ -112,6 +127,11 @@ async fn hand_back(rt: &mut Runtime, link: &link::Link) {
 /// lingered long enough (or seen the link come back).
 async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f64>) -> ControlFlow<()> {
     let wall = rt.wall();
+    if rt.summary.crashed {
+        // The autopilot reported a crash: nothing to command any more, and no landing will come.
+        rt.summary.reason.get_or_insert_with(|| "the vehicle crashed".into());
+        return ControlFlow::Break(());
+    }
     let waiting = matches!(rt.eng.phase, Phase::WaitHeartbeat);
     if waiting && rt.opts.heartbeat_wait_s > 0.0 && wall > rt.opts.heartbeat_wait_s {
         rt.summary.reason = Some(format!(
@@ -164,6 +184,13 @@ fn finish(mut rt: Runtime) -> Flight {
         rt.summary.max_error_m = rt.errors.iter().cloned().fold(0.0, f64::max);
     }
     rt.summary.rejected = rt.asm.rejected;
+    let mut ms = std::mem::take(&mut rt.replan_ms);
+    ms.sort_by(f64::total_cmp);
+    rt.summary.replan_ms_p50 = ms.get(ms.len() / 2).copied();
+    rt.summary.replan_ms_max = ms.last().copied();
+    let (length, energy) = flown_length_and_energy(&rt.log);
+    rt.summary.path_length_m = length;
+    rt.summary.energy_j = energy;
     if rt.summary.crashed {
         rt.summary.completed = false;
         rt.summary.reason.get_or_insert_with(|| "the vehicle crashed".into());
@@ -171,5 +198,24 @@ fn finish(mut rt: Runtime) -> Flight {
     Flight {
         summary: rt.summary,
         log: rt.log,
+        route: rt.route,
+        origin: rt.origin,
     }
+}
+
+/// Horizontal distance flown in the mission phase (m) and the propulsion energy of the commanded
+/// thrust while airborne (J), from the control log.
+fn flown_length_and_energy(log: &[super::LogRow]) -> (f64, f64) {
+    let energy_model = crate::planning::back_end::EnergyConfig::default();
+    let (mut length, mut energy) = (0.0, 0.0);
+    for w in log.windows(2) {
+        let dt = (w[1].t - w[0].t).clamp(0.0, 0.1);
+        if w[1].phase == "mission" && w[0].phase == "mission" {
+            length += ((w[1].n - w[0].n).powi(2) + (w[1].e - w[0].e).powi(2)).sqrt();
+        }
+        if matches!(w[1].phase, "mission" | "land") {
+            energy += energy_model.power(w[1].thrust_n) * dt;
+        }
+    }
+    (length, energy)
 }

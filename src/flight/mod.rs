@@ -2,6 +2,8 @@
 //! disarmed" (`engage`, pure), missions (`mission`, pure), and the async runtime that ties the
 //! link to the stages (`runtime`: per-message handling and the control step; `fly`: the loop,
 //! the heartbeat and the failsafe policy). `summary` holds what a flight is given and returns.
+//! Over a known world, `route` plans the mission's legs before takeoff and runs the replanner
+//! thread; `replan` is the in-flight policy of when to replan and what to keep.
 //!
 //! May use every earlier stage (`link`, `estimation`, `planning`, `control`) and `config`;
 //! only `cmd` and `plots` use it.
@@ -9,6 +11,8 @@
 pub mod engage;
 mod fly;
 pub mod mission;
+mod replan;
+pub mod route;
 mod runtime;
 pub mod summary;
 

@@ -3,6 +3,7 @@
 //! stops, commanding stops. `fly` drives it; this file owns no loop of its own.
 
 use super::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
+use super::route::{Replanner, Route};
 use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
 use crate::control::command;
 use crate::control::cycle::{ControlCycle, CycleOutput};
@@ -43,12 +44,48 @@ pub(super) struct Runtime {
     /// ATTITUDE (Euler) is used only until an ATTITUDE_QUATERNION arrives.
     seen_quaternion: bool,
     pub vehicle_t: f64,
+    /// The planned route over the world, its replanner, and when each leg starts (mission s).
+    pub route: Option<Route>,
+    pub replanner: Option<Replanner>,
+    pub leg_starts: Vec<f64>,
+    /// The observer's last wind estimate (NED, m/s) and whether it is running.
+    pub wind_estimate: V3,
+    pub observing: bool,
+    /// The last tracking error (m).
+    pub tracking_error: f64,
+    pub last_replan_wall: f64,
+    /// Vehicle seconds between a replan request and its switch time; grows when answers come late.
+    pub replan_lead_s: f64,
+    pub replan_ms: Vec<f64>,
+    /// The mission's start in local NED (the route is relative to it).
+    pub origin: V3,
+    /// The last state used by the control loop: position, velocity (NED).
+    last_pv: Option<(V3, V3)>,
 }
 
 impl Runtime {
-    pub fn new(opts: FlyOptions) -> Self {
+    /// A runtime for `opts`; with a world, the route is planned first (Err: nothing is flown).
+    pub fn new(opts: FlyOptions) -> Result<Self, String> {
+        let (route, replanner) = match &opts.world {
+            Some(w) => {
+                let (route, planner) = Route::plan(w, &opts.mission, &opts.config)?;
+                (Some(route), Some(Replanner::start(planner)))
+            }
+            None => (None, None),
+        };
         let c = &opts.config;
-        Runtime {
+        Ok(Runtime {
+            route,
+            replanner,
+            leg_starts: Vec::new(),
+            wind_estimate: V3::zeros(),
+            observing: false,
+            tracking_error: 0.0,
+            last_replan_wall: f64::NEG_INFINITY,
+            replan_lead_s: 1.0,
+            replan_ms: Vec::new(),
+            origin: V3::zeros(),
+            last_pv: None,
             target: (c.link.target_system, c.link.target_component),
             asm: StateAssembler::new(c.link.state_max_age_s),
             cycle: ControlCycle::new(
@@ -75,7 +112,12 @@ impl Runtime {
             seen_quaternion: false,
             vehicle_t: 0.0,
             opts,
-        }
+        })
+    }
+
+    /// Start the local wall clock now (when the link is open).
+    pub fn restart_clock(&mut self) {
+        self.t0_wall = Instant::now();
     }
 
     /// Local wall clock since start (s).
@@ -207,8 +249,9 @@ impl Runtime {
                     let r = tr.sample(s.t - t0);
                     // Judge tracking once the takeoff has settled, until the mission ends.
                     let rel = s.t - t0;
+                    self.tracking_error = (s.position - r.position).norm();
                     if rel > takeoff + 2.0 && rel <= tr.duration() {
-                        self.errors.push((s.position - r.position).norm());
+                        self.errors.push(self.tracking_error);
                     }
                     (r, true)
                 }
@@ -241,6 +284,7 @@ impl Runtime {
         let Some(s) = self.asm.current(wall) else { return };
         let dt = self.last_state_t.map_or(0.0, |t| (s.t - t).clamp(0.0, 0.1));
         self.last_state_t = Some(s.t);
+        self.last_pv = Some((s.position, s.velocity));
         let streaming = self.eng.streaming();
         if streaming == Streaming::Nothing {
             return;
@@ -267,6 +311,13 @@ impl Runtime {
             self.cycle.step(&s, &reference, dt, integrate)
         };
         let cmd = out.command;
+        self.observing = self.cycle.observing();
+        self.wind_estimate = out.wind_estimate;
+        if let Some(route) = self.route.as_ref().filter(|_| streaming != Streaming::HoldStart) {
+            let d = route.map.distance(&(s.position - self.origin));
+            let c = self.summary.min_clearance_m.get_or_insert(d);
+            *c = c.min(d);
+        }
         if self.cycle.observing() && wall - self.last_wind_cov >= 0.2 {
             self.last_wind_cov = wall;
             link.send(messages::wind_cov(s.t, &out.wind_estimate, -s.position.z));
@@ -318,7 +369,15 @@ impl Runtime {
             Action::Command(cmd, p) => link.send(messages::command_long(self.target, cmd, p)),
             Action::StartMission => {
                 let (start, yaw) = self.start.unwrap_or((V3::zeros(), 0.0));
-                let (tr, takeoff) = self.opts.mission.flight(start, yaw);
+                self.origin = start;
+                let (tr, takeoff) = match &self.route {
+                    Some(route) => {
+                        let (tr, takeoff, starts) = route.flight(&self.opts.mission, start, yaw);
+                        self.leg_starts = starts;
+                        (tr, takeoff)
+                    }
+                    None => self.opts.mission.flight(start, yaw),
+                };
                 self.cycle.ctrl.reset();
                 self.mission = Some((tr, self.vehicle_t, takeoff));
                 tracing::info!(
@@ -334,16 +393,29 @@ impl Runtime {
                     .map_or(start, |(tr, _, _)| tr.sample(tr.duration() + 1.0).position);
                 let mut tr = Trajectory::new(from, yaw);
                 let m = &self.opts.mission;
-                // Aim half a metre below the takeoff point so the vehicle settles firmly.
-                tr.move_to(
-                    V3::new(start.x, start.y, start.z + 0.5),
-                    m.land_speed_m_s,
-                    m.accel_m_s2.min(0.5),
-                );
+                // Over a world the vehicle lands below its last waypoint (a straight line home
+                // could cross obstacles); otherwise where it took off. Aim half a metre below the
+                // ground so it settles firmly.
+                let (x, y) = if self.route.is_some() {
+                    (from.x, from.y)
+                } else {
+                    (start.x, start.y)
+                };
+                tr.move_to(V3::new(x, y, start.z + 0.5), m.land_speed_m_s, m.accel_m_s2.min(0.5));
                 self.landing = Some((tr, self.vehicle_t));
                 tracing::info!("landing");
             }
             Action::Say(s) => tracing::info!("{s}"),
+        }
+    }
+
+    /// The measured state relative to the mission's start, at rest in acceleration.
+    pub fn measured_relative(&self) -> crate::planning::back_end::EndState {
+        let (p, v) = self.last_pv.unwrap_or((self.origin, V3::zeros()));
+        crate::planning::back_end::EndState {
+            p: p - self.origin,
+            v,
+            a: V3::zeros(),
         }
     }
 

@@ -6,6 +6,7 @@ use super::mission::Mission;
 use crate::config::CompanionConfig;
 use crate::estimation::state::RejectionCounts;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
+use wind_sitl::physics::world::WorldFile;
 
 /// What to fly and how.
 #[derive(Debug, Clone)]
@@ -25,6 +26,8 @@ pub struct FlyOptions {
     pub heartbeat_wait_s: f64,
     /// Show a progress line on stderr (phase and mission progress; hidden when not a terminal).
     pub progress: bool,
+    /// The known obstacles: with a world the planner connects the mission's waypoints.
+    pub world: Option<WorldFile>,
 }
 
 /// One logged control step.
@@ -78,12 +81,29 @@ pub struct FlightSummary {
     pub messages_received: u64,
     /// The engagement phase the companion ended in.
     pub final_phase: String,
+    /// Smallest distance from a measured position to an obstacle once airborne (m; with a world).
+    pub min_clearance_m: Option<f64>,
+    /// Plans that replaced the flown one in flight, and replans that failed or came too late.
+    pub replans: u64,
+    pub plan_failures: u64,
+    /// Wall time of the in-flight replans (ms): median and worst.
+    pub replan_ms_p50: Option<f64>,
+    pub replan_ms_max: Option<f64>,
+    /// Horizontal distance flown during the mission (m).
+    pub path_length_m: f64,
+    /// Propulsion energy from the commanded thrust while airborne (J; momentum theory, see
+    /// `planning::back_end::energy`).
+    pub energy_j: f64,
 }
 
 /// A finished flight.
 pub struct Flight {
     pub summary: FlightSummary,
     pub log: Vec<LogRow>,
+    /// The route over the world, with every plan flown or replaced (takeoff-relative NED).
+    pub route: Option<super::route::Route>,
+    /// Where the mission started (local NED): the route's origin.
+    pub origin: nalgebra::Vector3<f64>,
 }
 
 pub fn phase_name(p: &Phase) -> &'static str {

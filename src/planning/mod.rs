@@ -13,6 +13,7 @@
 pub mod back_end;
 pub mod front_end;
 pub mod obstacles;
+pub mod planner;
 pub mod world;
 
 impl back_end::Clearance for obstacles::ObstacleMap {

@@ -2,11 +2,15 @@
 //! table (or JSON) of its rows and writing NAME.csv and NAME.png. `observer` holds the observer
 //! experiments (r4, r10, r7, delay), flown on the simulator through the companion's own path;
 //! `planner` the planner experiments (r3, r6).
+//! `backend` holds the back-end experiments (r1, r2, r5), on the Table R3 lee path and a tailwind.
 
+mod backend;
 mod observer;
 mod planner;
 
+pub use backend::{r1, r2, r5};
 pub use observer::*;
+pub use planner::TABLE_R3_WORLD;
 pub use planner::{R6_PAIRS, r3, r6};
 
 use super::{fail, load_config};
@@ -16,7 +20,7 @@ use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner)
+    /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner); r1 | r2 | r5 (back end)
     name: String,
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
@@ -57,7 +61,10 @@ pub fn run(a: Args) -> ExitCode {
         "delay" => delay(&config, seed),
         "r3" => r3(),
         "r6" => r6(seed),
-        other => return fail(format!("experiment `{other}`: unknown (r4, r10, r7, delay, r3, r6)"), 2),
+        "r1" => r1(),
+        "r2" => r2(),
+        "r5" => r5(),
+        other => return fail(format!("experiment `{other}`: unknown (r1 .. r7, r10, delay)"), 2),
     };
     let rows = match rows {
         Ok(r) => r,
@@ -74,6 +81,9 @@ pub fn run(a: Args) -> ExitCode {
         "delay" => "t_w_s",
         "r3" => "k5",
         "r6" => "v_w_y",
+        "r1" => "k_e",
+        "r2" => "k_f",
+        "r5" => "v_w_x",
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));

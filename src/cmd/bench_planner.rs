@@ -1,0 +1,182 @@
+//! Planner timings for `wind-driver bench`: a W-A* query on the Table R3 map, W-A* on the 3D
+//! pillar world against the `pathfinding` crate's A* on the same graph and costs, one back-end
+//! solve, and a whole replan (front end + back end) on the Table R3 world. The planning modules
+//! never read the clock; this application layer does.
+
+use super::experiment::TABLE_R3_WORLD;
+use crate::frames::enu_to_ned;
+use crate::planning::back_end::{EndState, bench_scenario, plan};
+use crate::planning::front_end::grid::Grid;
+use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams, bench_pillars_3d};
+use crate::planning::planner::{Planner, PlannerConfig};
+use crate::planning::world::obstacle_map;
+use nalgebra::Vector3;
+use serde_json::{Value, json};
+use std::hint::black_box;
+use std::time::Instant;
+use wind_sitl::config_file::parse_toml;
+use wind_sitl::physics::world::WorldFile;
+
+type V3 = Vector3<f64>;
+
+/// Planner altitude (NED z, m) of the R3 queries.
+const ALT_Z: f64 = -1.0;
+
+/// Cells are scaled to integers for `pathfinding` (which needs `Ord` costs).
+const SCALE: f64 = 1e9;
+
+/// A paper (x, y) point at the planner altitude, in NED.
+fn paper(x: f64, y: f64) -> V3 {
+    enu_to_ned(&V3::new(x, y, -ALT_Z))
+}
+
+/// Times `f` `n` times; `{"p50_ms", "min_ms", "max_ms", "samples", "target_ms"}` and its last result.
+fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, String>) -> Result<(Value, T), String> {
+    let mut ms = Vec::with_capacity(n);
+    let mut last = None;
+    for _ in 0..n.max(1) {
+        let t0 = Instant::now();
+        let r = black_box(f()?);
+        ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        last = Some(r);
+    }
+    ms.sort_by(f64::total_cmp);
+    let v = json!({
+        "p50_ms": ms[(ms.len() - 1) / 2],
+        "min_ms": ms[0],
+        "max_ms": ms[ms.len() - 1],
+        "samples": ms.len(),
+        "target_ms": target_ms,
+    });
+    Ok((v, last.ok_or("no sample")?))
+}
+
+/// Adds `extra`'s fields to the object `v`.
+fn with(mut v: Value, extra: Value) -> Value {
+    if let (Some(o), Value::Object(e)) = (v.as_object_mut(), extra) {
+        o.extend(e);
+    }
+    v
+}
+
+/// Octile (3D diagonal) distance in cells: admissible for the unit-step graph.
+fn octile(a: [usize; 3], b: [usize; 3]) -> f64 {
+    let mut d = [0, 1, 2].map(|k| a[k].abs_diff(b[k]) as f64);
+    d.sort_by(f64::total_cmp);
+    d[2] + (2f64.sqrt() - 1.0) * d[1] + (3f64.sqrt() - 2f64.sqrt()) * d[0]
+}
+
+/// `pathfinding::astar` over the planner's graph (26- or 8-neighbourhood, step length in cells
+/// plus the entered cell's risk); the path cost in cells.
+fn pathfinding_cost(grid: &Grid, risk: &Risk, start: V3, goal: V3) -> Result<f64, String> {
+    let cell = |p: &V3| grid.cell_of(p).and_then(|c| grid.index(c).map(|i| (c, i)));
+    let ((_, si), (tc, ti)) = cell(&start).zip(cell(&goal)).ok_or("start or goal off the grid")?;
+    let dims = grid.dims().map(|d| d as i64);
+    let layers: &[i64] = if dims[2] == 1 { &[0] } else { &[-1, 0, 1] };
+    let mut steps = Vec::new();
+    for di in -1..=1i64 {
+        for dj in -1..=1i64 {
+            for &dk in layers {
+                if (di, dj, dk) != (0, 0, 0) {
+                    steps.push(([di, dj, dk], ((di * di + dj * dj + dk * dk) as f64).sqrt()));
+                }
+            }
+        }
+    }
+    let (occ, cost) = (grid.occupancy(), risk.costs());
+    let successors = |&u: &usize| {
+        let c = grid.cell(u);
+        steps.iter().filter_map(move |&(d, len)| {
+            let n = [0, 1, 2].map(|k| c[k] as i64 + d[k]);
+            if (0..3).any(|k| n[k] < 0 || n[k] >= dims[k]) {
+                return None;
+            }
+            let v = ((n[0] * dims[1] + n[1]) * dims[2] + n[2]) as usize;
+            (!occ[v]).then(|| (v, ((len + cost[v]) * SCALE).round() as u64))
+        })
+    };
+    let h = |&u: &usize| (octile(grid.cell(u), tc) * SCALE).floor() as u64;
+    pathfinding::prelude::astar(&si, successors, h, |&u| u == ti)
+        .map(|(_, c)| c as f64 / SCALE)
+        .ok_or_else(|| "pathfinding found no path".into())
+}
+
+/// The five planner benchmarks as `{"wastar_r3", "wastar_3d", "pathfinding_3d", "backend",
+/// "replan"}`, each with `p50_ms` and `samples`. Errs if the two 3D costs disagree.
+pub fn planner_benches() -> Result<Value, String> {
+    let w: WorldFile = parse_toml("config/worlds/table_r3.toml", TABLE_R3_WORLD).map_err(|e| e.to_string())?;
+    let map = obstacle_map(&w, 1.0, 4.0)?;
+    let (start, goal) = (paper(2.0, 4.0), paper(8.0, 5.0));
+    let wind = V3::new(8.0, 0.0, 0.0); // toward paper +y (NED north)
+
+    // W-A* on the R3 grid (0.1 m, no inflation), the risk computed once.
+    let grid = Grid::build(&map, 0.1, 0.0, Some(ALT_Z))?;
+    let params = WaStarParams::default();
+    let mut risk = Risk::new();
+    risk.compute(&grid, [wind.x, wind.y], &params)?;
+    let mut search = WaStar::new(params);
+    let (wastar_r3, path) = time(200, Some(0.5), || search.plan(&grid, &risk, start, goal))?;
+    let wastar_r3 = with(
+        wastar_r3,
+        json!({ "cost_cells": path.cost, "expansions": path.expansions }),
+    );
+
+    // The pillar world: our optimal W-A* (tie breaker 1) and pathfinding's A*, same costs.
+    let (grid3, wind3, s3, g3) = bench_pillars_3d(7)?;
+    risk.compute(&grid3, wind3, &params)?;
+    let mut exact = WaStar::new(WaStarParams {
+        tie_breaker: 1.0,
+        ..params
+    });
+    let (ours, path3) = time(3, Some(100.0), || exact.plan(&grid3, &risk, s3, g3))?;
+    let (theirs, cost3) = time(2, None, || pathfinding_cost(&grid3, &risk, s3, g3))?;
+    if (path3.cost - cost3).abs() > 1e-6 * cost3.abs().max(1.0) {
+        return Err(format!(
+            "bench: W-A* cost {:.9} and pathfinding cost {cost3:.9} cells disagree",
+            path3.cost
+        ));
+    }
+    let mut weighted = WaStar::new(params);
+    let (tb, _) = time(3, None, || weighted.plan(&grid3, &risk, s3, g3))?;
+    let ratio = theirs["p50_ms"].as_f64().unwrap_or(f64::NAN) / ours["p50_ms"].as_f64().unwrap_or(f64::NAN);
+    let dims = grid3.dims();
+    let wastar_3d = with(
+        ours,
+        json!({
+            "cost_cells": path3.cost,
+            "pathfinding_cost_cells": cost3,
+            "speedup_vs_pathfinding": ratio,
+            "expansions": path3.expansions,
+            "tie_breaker_default_p50_ms": tb["p50_ms"],
+            "cells": dims,
+        }),
+    );
+    let pathfinding_3d = with(theirs, json!({ "cost_cells": cost3 }));
+
+    // One Clarabel solve of the bench scenario.
+    let (req, boxes, cfg) = bench_scenario();
+    let (backend, p) = time(50, Some(3.0), || plan(&req, &cfg, &boxes).map_err(|e| e.to_string()))?;
+    let backend = with(
+        backend,
+        json!({ "control_points": p.control_points().len(), "solves": p.stats.solves }),
+    );
+
+    // A whole replan from rest at (2, 4) to (8, 5) in the R3 world.
+    let mut planner = Planner::new(map, &PlannerConfig::default(), ALT_Z, 0.41, 1.8, 35.0)?;
+    let (replan, planned) = time(5, None, || planner.plan(EndState::rest(start), goal, wind))?;
+    let replan = with(
+        replan,
+        json!({
+            "waypoints": planned.waypoints.len(),
+            "solves": planned.plan.stats.solves,
+            "duration_s": planned.plan.duration,
+        }),
+    );
+    Ok(json!({
+        "wastar_r3": wastar_r3,
+        "wastar_3d": wastar_3d,
+        "pathfinding_3d": pathfinding_3d,
+        "backend": backend,
+        "replan": replan,
+    }))
+}

@@ -1,0 +1,150 @@
+//! Replanning policy in flight: when to ask the replanner thread for a new leg, and whether its
+//! answer replaces the flown one. Called from the flight loop; never waits.
+//!
+//! - Ask (at most `replan_hz`) when the wind estimate has moved `replan_wind_change_m_s` from the
+//!   one the current leg was planned for, or the tracking error exceeds `replan_tracking_error_m`
+//!   (then the new plan starts from the measured state instead of the reference).
+//! - The new leg takes over at a switch time `replan_lead_s` ahead, from the reference state
+//!   there, so position, velocity and acceleration are continuous. A leg not yet started is
+//!   replaced whole, from rest at its first waypoint.
+//! - Hysteresis: the wind must move a full `replan_wind_change_m_s` from the wind of the plan in
+//!   use before another wind replan; a tracking replan replaces the plan only when it is shorter by
+//!   `switch_margin`. A failed plan keeps the current one (which ends at rest at its waypoint, a
+//!   hover, if nothing better comes). A late answer is dropped and the lead doubles.
+
+use super::route::ReplanRequest;
+use super::runtime::Runtime;
+use crate::planning::back_end::EndState;
+use nalgebra::Vector3;
+
+type V3 = Vector3<f64>;
+
+impl Runtime {
+    /// One look at the replanner: take an answer if there is one, ask if needed.
+    pub fn replan_step(&mut self) {
+        self.take_replan();
+        self.ask_replan();
+    }
+
+    fn take_replan(&mut self) {
+        let Some(res) = self.replanner.as_mut().and_then(|r| r.poll()) else {
+            return;
+        };
+        self.replan_ms.push(res.took_ms);
+        let Some((tr, t0, takeoff)) = self.mission.clone() else {
+            return;
+        };
+        let rel = self.vehicle_t - t0;
+        let r = &res.request;
+        let planned = match res.planned {
+            Ok(p) => p,
+            Err(e) => {
+                self.summary.plan_failures += 1;
+                tracing::warn!("replan of leg {} failed, keeping the current plan: {e}", r.leg);
+                return;
+            }
+        };
+        if r.t_switch <= rel {
+            self.summary.plan_failures += 1;
+            self.replan_lead_s = (self.replan_lead_s * 2.0).min(8.0);
+            tracing::warn!(
+                "replan of leg {} came {:.2} s late; lead now {:.1} s",
+                r.leg,
+                rel - r.t_switch,
+                self.replan_lead_s
+            );
+            return;
+        }
+        let Some(route) = self.route.as_mut() else { return };
+        let Some(leg) = route.legs.get(r.leg) else { return };
+        let wind_replan = (r.wind - leg.planned.wind).xy().norm() >= self.opts.config.planner.replan_wind_change_m_s;
+        if !wind_replan {
+            // A tracking replan: only if it is clearly shorter than what remains of the leg.
+            let remaining = self.leg_starts.get(r.leg).copied().unwrap_or(0.0) + leg.planned.plan.duration - r.t_switch;
+            if planned.plan.duration > remaining * (1.0 - self.opts.config.planner.switch_margin) {
+                return;
+            }
+        }
+        let new = route.respliced(&tr, r.leg, r.t_switch, &planned, self.origin);
+        // Later legs start earlier or later by the change in this leg's end time.
+        let old_end = self.leg_starts.get(r.leg).copied().unwrap_or(0.0) + leg.planned.plan.duration;
+        let shift = r.t_switch + planned.plan.duration - old_end;
+        for s in self.leg_starts.iter_mut().skip(r.leg + 1) {
+            *s += shift;
+        }
+        if r.t_switch > self.leg_starts.get(r.leg).copied().unwrap_or(f64::INFINITY) {
+            // Mid-leg: the leg now "starts" where the new plan does, so its duration stays the plan's.
+            self.leg_starts[r.leg] = r.t_switch;
+        }
+        route.history.push(planned.plan.samples.iter().map(|s| s.p).collect());
+        route.legs[r.leg].planned = planned;
+        self.mission = Some((new, t0, takeoff));
+        self.summary.replans += 1;
+        tracing::info!(
+            "leg {} replanned for wind ({:.1}, {:.1}) m/s in {:.0} ms",
+            r.leg,
+            r.wind.x,
+            r.wind.y,
+            res.took_ms
+        );
+    }
+
+    fn ask_replan(&mut self) {
+        let wall = self.wall();
+        let cfg = &self.opts.config.planner;
+        if !self.observing || wall - self.last_replan_wall < 1.0 / cfg.replan_hz {
+            return;
+        }
+        let (Some(route), Some((tr, t0, _))) = (self.route.as_ref(), self.mission.as_ref()) else {
+            return;
+        };
+        if self.replanner.as_ref().is_none_or(|r| r.busy) {
+            return;
+        }
+        let rel = self.vehicle_t - t0;
+        let at = rel + self.replan_lead_s;
+        // The leg running at `at`, or the next one to start.
+        let Some(k) = (0..route.legs.len()).find(|&k| {
+            let start = self.leg_starts.get(k).copied().unwrap_or(f64::INFINITY);
+            at < start + route.legs[k].planned.plan.duration
+        }) else {
+            return;
+        };
+        let leg = &route.legs[k];
+        let start_t = self.leg_starts.get(k).copied().unwrap_or(f64::INFINITY);
+        let wind_moved = (self.wind_estimate - leg.planned.wind).xy().norm() >= cfg.replan_wind_change_m_s;
+        let running = at > start_t;
+        let lost = running && self.tracking_error > cfg.replan_tracking_error_m;
+        if !(wind_moved || lost) {
+            return;
+        }
+        let (t_switch, start) = if !running {
+            (start_t, EndState::rest(leg.from))
+        } else if lost {
+            let s = self.measured_relative();
+            (at, s)
+        } else {
+            let r = tr.sample(at);
+            (
+                at,
+                EndState {
+                    p: r.position - self.origin,
+                    v: r.velocity,
+                    a: r.acceleration,
+                },
+            )
+        };
+        let request = ReplanRequest {
+            leg: k,
+            t_switch,
+            start,
+            goal: leg.goal,
+            wind: V3::new(self.wind_estimate.x, self.wind_estimate.y, 0.0),
+        };
+        if let Some(r) = self.replanner.as_mut()
+            && r.request(request)
+        {
+            self.last_replan_wall = wall;
+        }
+    }
+}

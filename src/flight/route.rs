@@ -1,0 +1,219 @@
+//! A mission over a known world: each waypoint becomes a goal the planner connects, before takeoff
+//! (every leg must plan, or nothing is flown) and again in flight when the wind estimate changes
+//! (the replanner thread; the control loop never waits for it).
+//!
+//! Frames: the world file and the mission are relative to the takeoff point, so the route is too
+//! (local NED less the position where the mission started); the runtime adds that offset back.
+
+use super::mission::Mission;
+use crate::config::CompanionConfig;
+use crate::control::trajectory::Trajectory;
+use crate::planning::back_end::EndState;
+use crate::planning::obstacles::ObstacleMap;
+use crate::planning::planner::{Planned, Planner};
+use crate::planning::world::obstacle_map;
+use nalgebra::Vector3;
+use std::sync::mpsc;
+use std::time::Instant;
+use wind_sitl::physics::world::WorldFile;
+
+type V3 = Vector3<f64>;
+
+/// One leg: from the previous waypoint (or the top of the climb) to a waypoint, at rest at both ends.
+#[derive(Debug, Clone)]
+pub struct Leg {
+    pub from: V3,
+    pub goal: V3,
+    pub hold_s: f64,
+    pub planned: Planned,
+}
+
+/// The planned mission, relative to the takeoff point.
+#[derive(Debug, Clone)]
+pub struct Route {
+    pub map: ObstacleMap,
+    pub legs: Vec<Leg>,
+    /// NED z of the planning layer (negative up).
+    pub altitude_z: f64,
+    /// Every plan made for this route in flight order, for plots (takeoff-relative NED).
+    pub history: Vec<Vec<V3>>,
+}
+
+/// The planner for a mission's world, with the companion's vehicle limits.
+pub fn planner_for(world: &WorldFile, mission: &Mission, config: &CompanionConfig) -> Result<Planner, String> {
+    let p = &config.planner;
+    let map = obstacle_map(world, p.world_margin_m, mission.takeoff_altitude_m + 1.0)?;
+    let drag_per_mass = config.vehicle.drag_xy_n_s_per_m / config.vehicle.mass_kg;
+    Planner::new(
+        map,
+        p,
+        -mission.takeoff_altitude_m,
+        drag_per_mass,
+        config.control.thrust_max_weights,
+        config.control.tilt_max_deg,
+    )
+}
+
+impl Route {
+    /// Plan every leg in still air (the wind is not known before takeoff); one line says which leg
+    /// failed and why.
+    pub fn plan(world: &WorldFile, mission: &Mission, config: &CompanionConfig) -> Result<(Route, Planner), String> {
+        let mut planner = planner_for(world, mission, config)?;
+        let z = -mission.takeoff_altitude_m;
+        if mission.waypoints.is_empty() {
+            return Err("the mission has no waypoints for the planner to connect".into());
+        }
+        let mut from = V3::new(0.0, 0.0, z);
+        if !planner.map().inside_bounds(&from) {
+            return Err("the takeoff point is outside the world's bounds".into());
+        }
+        let mut legs = Vec::new();
+        for (i, w) in mission.waypoints.iter().enumerate() {
+            if (w.alt_m - mission.takeoff_altitude_m).abs() > 1e-6 {
+                return Err(format!(
+                    "waypoint[{i}].alt_m = {} m: over a world every waypoint must be at takeoff_altitude_m = {} m (the planner flies one layer)",
+                    w.alt_m, mission.takeoff_altitude_m
+                ));
+            }
+            let goal = V3::new(w.north_m, w.east_m, z);
+            let planned = planner
+                .plan(EndState::rest(from), goal, V3::zeros())
+                .map_err(|e| format!("waypoint[{i}]: {e}"))?;
+            legs.push(Leg {
+                from,
+                goal,
+                hold_s: w.hold_s,
+                planned,
+            });
+            from = goal;
+        }
+        let history = legs.iter().map(|l| samples_path(&l.planned)).collect();
+        let route = Route {
+            map: planner.map().clone(),
+            legs,
+            altitude_z: z,
+            history,
+        };
+        Ok((route, planner))
+    }
+
+    /// The mission's reference from `start` (local NED of the takeoff point) at heading `yaw`: the
+    /// mission's own climb and hover, then the planned legs with their holds. Also returns when
+    /// the climb ends and when each leg starts (s from the mission's start).
+    pub fn flight(&self, mission: &Mission, start: V3, yaw: f64) -> (Trajectory, f64, Vec<f64>) {
+        let mut t = Trajectory::new(start, yaw);
+        t.move_to(
+            start + V3::new(0.0, 0.0, self.altitude_z),
+            mission.speed_m_s.min(1.0),
+            mission.accel_m_s2,
+        );
+        let takeoff_done = t.duration();
+        t.hold(mission.hover_s);
+        let mut starts = Vec::new();
+        for leg in &self.legs {
+            starts.push(t.duration());
+            t.follow(&shifted(&leg.planned, start), step_of(&leg.planned));
+            t.hold(leg.hold_s);
+        }
+        (t, takeoff_done, starts)
+    }
+
+    /// `current` with leg `k` replaced from time `t_switch` by `planned` (which starts from the
+    /// reference state there), the later legs unchanged but later or earlier in time.
+    pub fn respliced(&self, current: &Trajectory, k: usize, t_switch: f64, planned: &Planned, start: V3) -> Trajectory {
+        let mut t = current.truncated(t_switch);
+        t.follow(&shifted(planned, start), step_of(planned));
+        for (i, leg) in self.legs.iter().enumerate().skip(k) {
+            if i > k {
+                t.follow(&shifted(&leg.planned, start), step_of(&leg.planned));
+            }
+            t.hold(leg.hold_s);
+        }
+        t
+    }
+}
+
+/// A plan's samples as (p, v, a), moved by `offset`.
+fn shifted(p: &Planned, offset: V3) -> Vec<(V3, V3, V3)> {
+    p.plan.samples.iter().map(|s| (s.p + offset, s.v, s.a)).collect()
+}
+
+fn step_of(p: &Planned) -> f64 {
+    match p.plan.samples.as_slice() {
+        [a, b, ..] => b.t - a.t,
+        _ => 0.01,
+    }
+}
+
+/// The positions of a plan (takeoff-relative).
+pub fn samples_path(p: &Planned) -> Vec<V3> {
+    p.plan.samples.iter().map(|s| s.p).collect()
+}
+
+/// A replan: leg `leg` from `start` (takeoff-relative) in the wind `wind`, to take over at
+/// mission time `t_switch`.
+#[derive(Debug, Clone)]
+pub struct ReplanRequest {
+    pub leg: usize,
+    pub t_switch: f64,
+    pub start: EndState,
+    pub goal: V3,
+    pub wind: V3,
+}
+
+/// The answer, with how long the planner took (wall ms).
+pub struct ReplanResult {
+    pub request: ReplanRequest,
+    pub planned: Result<Planned, String>,
+    pub took_ms: f64,
+}
+
+/// The replanner: a thread of its own owning a `Planner`, fed one request at a time.
+pub struct Replanner {
+    tx: mpsc::Sender<ReplanRequest>,
+    rx: mpsc::Receiver<ReplanResult>,
+    pub busy: bool,
+}
+
+impl Replanner {
+    pub fn start(mut planner: Planner) -> Self {
+        let (tx, requests) = mpsc::channel::<ReplanRequest>();
+        let (answers, rx) = mpsc::channel();
+        std::thread::spawn(move || {
+            for r in requests {
+                let t0 = Instant::now();
+                let planned = planner.plan(r.start, r.goal, r.wind);
+                let took_ms = t0.elapsed().as_secs_f64() * 1e3;
+                if answers
+                    .send(ReplanResult {
+                        request: r,
+                        planned,
+                        took_ms,
+                    })
+                    .is_err()
+                {
+                    break;
+                }
+            }
+        });
+        Replanner { tx, rx, busy: false }
+    }
+
+    /// Queue a request unless one is in flight.
+    pub fn request(&mut self, r: ReplanRequest) -> bool {
+        if self.busy {
+            return false;
+        }
+        self.busy = self.tx.send(r).is_ok();
+        self.busy
+    }
+
+    /// A finished replan, if any (never blocks).
+    pub fn poll(&mut self) -> Option<ReplanResult> {
+        let r = self.rx.try_recv().ok();
+        if r.is_some() {
+            self.busy = false;
+        }
+        r
+    }
+}

@@ -1,0 +1,237 @@
+//! The whole planner, front end to back end, as the companion uses it: W-A* over the map with the
+//! wind estimate's risk band, pruned to a few waypoints, then the B-spline optimiser (min time,
+//! wind-aware feasibility, hard thrust limit), sampled for the controller. One `Planner` keeps its
+//! grid, risk and search buffers between replans, so a replan allocates nothing grid-sized.
+
+use super::back_end::{
+    self, BackendConfig, EndState, Plan, PlanRequest, RecedingConfig, TerminalCondition, TimeAllocation, Wind,
+};
+use super::front_end::grid::Grid;
+use super::front_end::wastar::{Risk, WaStar, WaStarParams, prune};
+use super::obstacles::{ObstacleMap, fmt_p};
+use nalgebra::Vector3;
+use serde::Deserialize;
+
+type V3 = Vector3<f64>;
+
+/// `[planner]` of the companion's configuration.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// Grid cell size (m).
+    pub resolution_m: f64,
+    /// The vehicle's radius (m): cells closer than radius + margin to an obstacle are occupied.
+    pub vehicle_radius_m: f64,
+    /// Extra clearance on top of the radius in the grid (m).
+    pub margin_m: f64,
+    /// Margin around the obstacles of a world without bounds (m).
+    pub world_margin_m: f64,
+    /// Risk weights G1 = k5 e^(-k6 |alpha|) + k7 (cells of cost).
+    pub k5: f64,
+    pub k6: f64,
+    pub k7: f64,
+    /// Back-end weights: jerk, feasibility slack, clearance slack.
+    pub k_e: f64,
+    pub k_f: f64,
+    pub k_c: f64,
+    /// Soft limit on the thrust-produced acceleration |a - F_w/m| (m/s^2).
+    pub a_max_m_s2: f64,
+    /// Fastest nominal speed the time allocation tries (m/s).
+    pub v_max_m_s: f64,
+    /// Length of one receding-horizon piece (m); its end velocity is free except at the goal.
+    pub horizon_m: f64,
+    /// Replan at most this often (Hz).
+    pub replan_hz: f64,
+    /// Replan when the wind estimate has moved this far from the one planned with (m/s).
+    pub replan_wind_change_m_s: f64,
+    /// Replan from the measured state when tracking is worse than this (m).
+    pub replan_tracking_error_m: f64,
+    /// A new plan replaces the current one only if its duration is shorter by this share
+    /// (or the current one became unsafe): no flipping between two sides.
+    pub switch_margin: f64,
+    /// Clarabel's time limit per solve (s).
+    pub solver_time_limit_s: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            resolution_m: 0.1,
+            vehicle_radius_m: 0.35,
+            margin_m: 0.15,
+            world_margin_m: 1.0,
+            k5: 5.0,
+            k6: 0.001,
+            k7: 25.0,
+            k_e: 2.5,
+            k_f: 2.0,
+            k_c: 1.0,
+            a_max_m_s2: 3.0,
+            v_max_m_s: 3.0,
+            horizon_m: 50.0,
+            replan_hz: 2.0,
+            replan_wind_change_m_s: 1.0,
+            replan_tracking_error_m: 0.5,
+            switch_margin: 0.1,
+            solver_time_limit_s: 0.05,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// The back end's settings for a vehicle with these thrust and tilt limits.
+    pub fn backend(&self, thrust_max_weights: f64, tilt_max_deg: f64) -> BackendConfig {
+        BackendConfig {
+            k_e: self.k_e,
+            k_f: self.k_f,
+            k_c: self.k_c,
+            a_max: self.a_max_m_s2,
+            vehicle_radius_m: self.vehicle_radius_m,
+            hard_clearance_m: self.vehicle_radius_m + 0.05,
+            soft_clearance_m: (self.vehicle_radius_m + self.margin_m).max(0.5),
+            thrust_max_weights,
+            tilt_max_deg,
+            v_nom_max: self.v_max_m_s,
+            time_limit_s: self.solver_time_limit_s,
+            ..BackendConfig::default()
+        }
+    }
+}
+
+/// A planned trajectory with what it came from.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    /// The W-A* path's pruned waypoints (NED, m).
+    pub waypoints: Vec<V3>,
+    /// The W-A* path's cost (cells, risk included).
+    pub search_cost: f64,
+    /// The optimised trajectory (samples at the back end's rate, t from 0).
+    pub plan: Plan,
+    /// The wind it was planned for (NED, m/s).
+    pub wind: V3,
+}
+
+/// The planner over one map, at one flight altitude.
+pub struct Planner {
+    map: ObstacleMap,
+    grid: Grid,
+    risk: Risk,
+    search: WaStar,
+    params: WaStarParams,
+    backend: BackendConfig,
+    receding: RecedingConfig,
+    /// The rotor-drag model over the mass, A/m (1/s), for the wind's force.
+    drag_per_mass: f64,
+    altitude_z: f64,
+}
+
+impl Planner {
+    /// A planner at NED height `altitude_z` (negative up) with the vehicle's limits.
+    pub fn new(
+        map: ObstacleMap,
+        cfg: &PlannerConfig,
+        altitude_z: f64,
+        drag_per_mass: f64,
+        thrust_max_weights: f64,
+        tilt_max_deg: f64,
+    ) -> Result<Self, String> {
+        let (lo, hi) = map.bounds();
+        if !(altitude_z > lo.z && altitude_z < hi.z) {
+            return Err(format!(
+                "flight altitude {:.2} m (NED z {altitude_z:.2}) is outside the world's bounds z {:.2} .. {:.2}",
+                -altitude_z, lo.z, hi.z
+            ));
+        }
+        let grid = Grid::build(
+            &map,
+            cfg.resolution_m,
+            cfg.vehicle_radius_m + cfg.margin_m,
+            Some(altitude_z),
+        )?;
+        let params = WaStarParams {
+            k5: cfg.k5,
+            k6: cfg.k6,
+            k7: cfg.k7,
+            ..WaStarParams::default()
+        };
+        Ok(Planner {
+            map,
+            grid,
+            risk: Risk::new(),
+            search: WaStar::new(params),
+            params,
+            backend: cfg.backend(thrust_max_weights, tilt_max_deg),
+            receding: RecedingConfig {
+                horizon_m: cfg.horizon_m,
+                ..RecedingConfig::default()
+            },
+            drag_per_mass,
+            altitude_z,
+        })
+    }
+
+    pub fn map(&self) -> &ObstacleMap {
+        &self.map
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Cells with a risk in the wind `wind` (NED centres), for plots.
+    pub fn risk_cells(&mut self, wind: V3) -> Result<Vec<V3>, String> {
+        self.risk.compute(&self.grid, [wind.x, wind.y], &self.params)?;
+        Ok(self
+            .risk
+            .costs()
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c > 0.0)
+            .map(|(i, _)| self.grid.center(self.grid.cell(i)))
+            .collect())
+    }
+
+    /// Plan from `start` to rest at `goal` (both at the planner's altitude) in the wind `wind`
+    /// (NED, m/s). Errors say what was wrong in one line.
+    pub fn plan(&mut self, start: EndState, goal: V3, wind: V3) -> Result<Planned, String> {
+        let flat = |p: V3| V3::new(p.x, p.y, self.altitude_z);
+        let (from, to) = (flat(start.p), flat(goal));
+        if !self.map.inside_bounds(&to) {
+            return Err(format!("goal {} m is outside the world's bounds", fmt_p(&goal)));
+        }
+        self.risk.compute(&self.grid, [wind.x, wind.y], &self.params)?;
+        let path = self.search.plan(&self.grid, &self.risk, from, to)?;
+        let mut waypoints = prune(&self.grid, &path);
+        if let Some(first) = waypoints.first_mut() {
+            *first = from;
+        }
+        if waypoints.len() < 2 || (to - from).norm() < 1e-3 {
+            return Err(format!(
+                "start {} and goal {} m are the same point",
+                fmt_p(&from),
+                fmt_p(&to)
+            ));
+        }
+        let flat_wind = V3::new(wind.x, wind.y, 0.0);
+        let req = PlanRequest {
+            path: waypoints.clone(),
+            start: EndState {
+                p: from,
+                v: V3::new(start.v.x, start.v.y, 0.0),
+                a: V3::new(start.a.x, start.a.y, 0.0),
+            },
+            terminal: TerminalCondition::Rest,
+            time: TimeAllocation::MinTime,
+            wind: Wind::with_self_drag(flat_wind, self.drag_per_mass),
+            initial_yaw: 0.0,
+        };
+        let plan =
+            back_end::plan_receding(&req, &self.backend, &self.receding, &self.map).map_err(|e| e.to_string())?;
+        Ok(Planned {
+            waypoints,
+            search_cost: path.cost,
+            plan,
+            wind,
+        })
+    }
+}
