@@ -1,0 +1,97 @@
+//! End to end over loopback UDP: the companion plans through the forest world and flies it against
+//! the simulator, which has the same world as truth, in a 6 m/s lateral wind from either side. The
+//! companion is given no wind: it plans the legs in still air before takeoff and replans them from
+//! its own online IWSO estimate once airborne.
+
+use nalgebra::Vector3;
+use wind_driver::cmd::demo::{SimFlight, fly_simulated};
+use wind_driver::config::load_world;
+use wind_driver::flight::Flight;
+use wind_driver::flight::engage::AutopilotKind;
+use wind_driver::flight::mission::Mission;
+
+fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn fly_forest(wind: &str) -> Flight {
+    let mut f = SimFlight::new(AutopilotKind::Px4, wind);
+    f.world = Some(load_world(&root().join("config/worlds/forest.toml")).unwrap());
+    f.mission = Mission::load(&root().join("config/missions/forest.toml")).unwrap();
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (flight, sim) = rt.block_on(fly_simulated(&f)).unwrap();
+    assert!(sim.crash.is_none(), "{:?}", sim.crash);
+    flight
+}
+
+/// Trees as (north, east) of their axes: the world file's ENU (east, north) swapped.
+fn trees() -> Vec<(f64, f64)> {
+    let w = load_world(&root().join("config/worlds/forest.toml")).unwrap();
+    w.cylinders
+        .iter()
+        .map(|c| (c.center_xy_m[1], c.center_xy_m[0]))
+        .collect()
+}
+
+/// For every tree, the mean east offset of the flown track while level with it (north within
+/// 0.5 m), relative to the tree: its sign says the side.
+fn east_offsets(flight: &Flight) -> Vec<f64> {
+    let o = flight.origin;
+    trees()
+        .iter()
+        .map(|&(n, e)| {
+            let beside: Vec<f64> = flight
+                .log
+                .iter()
+                .filter(|r| r.phase == "mission" && (r.n - o.x - n).abs() < 0.5)
+                .map(|r| r.e - o.y - e)
+                .collect();
+            assert!(!beside.is_empty(), "the track never passes the tree at ({n}, {e})");
+            beside.iter().sum::<f64>() / beside.len() as f64
+        })
+        .collect()
+}
+
+fn check(flight: &Flight, lee_sign: f64) {
+    let s = &flight.summary;
+    println!(
+        "completed {} clearance {:?} m replans {} failures {} replan p50 {:?} ms path {:.1} m energy {:.0} J rmse {:.3} m",
+        s.completed,
+        s.min_clearance_m,
+        s.replans,
+        s.plan_failures,
+        s.replan_ms_p50,
+        s.path_length_m,
+        s.energy_j,
+        s.rmse_m
+    );
+    assert!(s.completed && !s.crashed, "{s:?}");
+    let clearance = s.min_clearance_m.expect("a world was given");
+    assert!(clearance >= 0.3, "min clearance {clearance} m");
+    // The still-air plan was replaced from the observer's estimate.
+    assert!(s.replans >= 1, "{s:?}");
+    let offsets = east_offsets(flight);
+    println!("east offsets from each tree while level with it (m): {offsets:.2?}");
+    for (i, d) in offsets.iter().enumerate() {
+        assert!(
+            d * lee_sign > 0.0,
+            "tree {i} passed on its windward side ({d:.2} m east)"
+        );
+    }
+    // The flown track ends at the goal, 12 m north.
+    let last = flight.log.iter().rev().find(|r| r.phase == "mission").unwrap();
+    let end = Vector3::new(last.n, last.e, 0.0) - Vector3::new(flight.origin.x, flight.origin.y, 0.0);
+    assert!((end - Vector3::new(12.0, 0.0, 0.0)).norm() < 0.3, "{end}");
+}
+
+#[test]
+fn through_the_forest_in_6_m_s_wind_toward_east_passes_every_tree_on_its_east_lee_side() {
+    let flight = fly_forest("const:0,6,0");
+    check(&flight, 1.0);
+}
+
+#[test]
+fn through_the_forest_in_6_m_s_wind_toward_west_passes_every_tree_on_its_west_lee_side() {
+    let flight = fly_forest("const:0,-6,0");
+    check(&flight, -1.0);
+}
