@@ -117,7 +117,7 @@ impl Trajectory {
             let mut seg = seg.clone();
             if seg.t0 + seg.duration > t {
                 if !seg.samples.is_empty() {
-                    let keep = (((t - seg.t0) / seg.step).floor().max(0.0) as usize + 1).min(seg.samples.len());
+                    let keep = (((t - seg.t0) / seg.step + 1e-9).floor().max(0.0) as usize + 1).min(seg.samples.len());
                     seg.samples = Arc::from(seg.samples[..keep].to_vec());
                     seg.duration = seg.step * (keep - 1) as f64;
                     seg.end = seg.samples[keep - 1].0;

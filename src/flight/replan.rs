@@ -118,6 +118,7 @@ impl Runtime {
         if !(wind_moved || lost) {
             return;
         }
+        let at = route.snap(k, start_t, at);
         let (t_switch, start) = if !running {
             (start_t, EndState::rest(leg.from))
         } else if lost {

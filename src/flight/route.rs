@@ -118,6 +118,16 @@ impl Route {
         (t, takeoff_done, starts)
     }
 
+    /// The first time at or after `t` on leg `k`'s sample grid, the leg having started at
+    /// `leg_start`: a switch there cuts the flown plan exactly at one of its samples.
+    pub fn snap(&self, k: usize, leg_start: f64, t: f64) -> f64 {
+        let step = self.legs.get(k).map_or(0.01, |l| step_of(&l.planned));
+        if t <= leg_start {
+            return leg_start;
+        }
+        leg_start + ((t - leg_start) / step - 1e-9).ceil() * step
+    }
+
     /// `current` with leg `k` replaced from time `t_switch` by `planned` (which starts from the
     /// reference state there), the later legs unchanged but later or earlier in time.
     pub fn respliced(&self, current: &Trajectory, k: usize, t_switch: f64, planned: &Planned, start: V3) -> Trajectory {
@@ -215,5 +225,91 @@ impl Replanner {
             self.busy = false;
         }
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wind_sitl::config_file::parse_toml;
+
+    fn forest() -> (WorldFile, Mission, CompanionConfig) {
+        let w: WorldFile = parse_toml("forest.toml", include_str!("../../config/worlds/forest.toml")).unwrap();
+        let m = Mission::from_toml("forest.toml", include_str!("../../config/missions/forest.toml")).unwrap();
+        (w, m, CompanionConfig::bundled())
+    }
+
+    #[test]
+    fn a_mid_leg_replan_is_continuous_in_position_velocity_and_acceleration() {
+        let (w, m, c) = forest();
+        let (mut route, mut planner) = Route::plan(&w, &m, &c).unwrap();
+        let origin = V3::new(1.0, -2.0, 0.0);
+        // The leg as planned for a 6 m/s east wind (round the lee side of the forest).
+        let windy = planner
+            .plan(
+                EndState::rest(route.legs[0].from),
+                route.legs[0].goal,
+                V3::new(0.0, 6.0, 0.0),
+            )
+            .unwrap();
+        route.legs[0].planned = windy;
+        let (tr, _, starts) = route.flight(&m, origin, 0.0);
+        // Half-way through the leg the estimate reads 4.5 m/s: replan from the reference state.
+        let t_switch = route.snap(0, starts[0], starts[0] + route.legs[0].planned.plan.duration / 2.0);
+        let r = tr.sample(t_switch);
+        let start = EndState {
+            p: r.position - origin,
+            v: r.velocity,
+            a: r.acceleration,
+        };
+        let planned = planner.plan(start, route.legs[0].goal, V3::new(0.0, 4.5, 0.0)).unwrap();
+        let new = route.respliced(&tr, 0, t_switch, &planned, origin);
+        let (before, after) = (new.sample(t_switch - 1e-6), new.sample(t_switch + 0.011));
+        assert!(
+            (before.position - r.position).norm() < 1e-3,
+            "{:?} vs {:?}",
+            before.position,
+            r.position
+        );
+        assert!((after.position - before.position).norm() < 0.05, "{after:?} {before:?}");
+        assert!((after.velocity - before.velocity).norm() < 0.1, "{after:?} {before:?}");
+        assert!(
+            (after.acceleration - before.acceleration).norm() < 0.5,
+            "{after:?} {before:?}"
+        );
+        // It still ends at rest at the goal, then holds.
+        let end = new.sample(new.duration() + 1.0);
+        assert!(
+            (end.position - origin - route.legs[0].goal).norm() < 1e-6,
+            "{:?}",
+            end.position
+        );
+        assert!(new.sample(new.duration() - 0.5).velocity.norm() < 1e-9);
+    }
+
+    #[test]
+    fn without_wind_the_route_threads_the_forest_and_in_wind_it_goes_round_the_lee_side() {
+        let (w, m, c) = forest();
+        let (route, mut planner) = Route::plan(&w, &m, &c).unwrap();
+        let still = &route.legs[0].planned;
+        let windy = planner
+            .plan(
+                EndState::rest(route.legs[0].from),
+                route.legs[0].goal,
+                V3::new(0.0, 6.0, 0.0),
+            )
+            .unwrap();
+        let widest = |p: &Planned| p.plan.samples.iter().map(|s| s.p.y).fold(f64::MIN, f64::max);
+        assert!(
+            widest(still) < 1.5,
+            "still air: straight through, {:.2} m east at most",
+            widest(still)
+        );
+        assert!(
+            widest(&windy) > 2.9,
+            "6 m/s east: east of every tree, {:.2} m",
+            widest(&windy)
+        );
+        assert!(still.plan.min_clearance >= 0.35 && windy.plan.min_clearance >= 0.35);
     }
 }
