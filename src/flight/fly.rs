@@ -23,13 +23,18 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
     let world_given = opts.world.is_some();
     let mut rt = Runtime::new(opts)?;
     if world_given {
-        tracing::info!(
-            "route planned: {} legs, {:.1} s of flight",
-            rt.route.as_ref().map_or(0, |r| r.legs.len()),
-            rt.route
-                .as_ref()
-                .map_or(0.0, |r| r.legs.iter().map(|l| l.planned.plan.duration).sum::<f64>())
-        );
+        for (i, leg) in rt.route.iter().flat_map(|r| r.legs.iter()).enumerate() {
+            let p = &leg.planned.plan;
+            tracing::info!(
+                "leg {i} planned in still air: {:.1} s, clearance {:.2} m, max |a - F_w/m| {:.2} m/s^2 (soft), \
+                 max thrust acceleration {:.2} m/s^2 at {:.1} deg tilt (hard limit)",
+                p.duration,
+                p.min_clearance,
+                p.max_ctrl_acc,
+                p.max_thrust_acc,
+                p.max_tilt_deg
+            );
+        }
     }
     let mut link = link::open(&rt.opts.connect, header).await.map_err(|e| e.to_string())?;
     rt.restart_clock();

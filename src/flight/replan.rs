@@ -80,12 +80,18 @@ impl Runtime {
         route.legs[r.leg].planned = planned;
         self.mission = Some((new, t0, takeoff));
         self.summary.replans += 1;
+        let p = &route.legs[r.leg].planned.plan;
         tracing::info!(
-            "leg {} replanned for wind ({:.1}, {:.1}) m/s in {:.0} ms",
+            "leg {} replanned for wind ({:.1}, {:.1}) m/s in {:.0} ms: {:.1} s, max |a - F_w/m| {:.2} m/s^2 (soft), \
+             max thrust acceleration {:.2} m/s^2 at {:.1} deg tilt (hard limit)",
             r.leg,
             r.wind.x,
             r.wind.y,
-            res.took_ms
+            res.took_ms,
+            p.duration,
+            p.max_ctrl_acc,
+            p.max_thrust_acc,
+            p.max_tilt_deg
         );
     }
 
