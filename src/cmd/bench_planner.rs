@@ -30,7 +30,8 @@ fn paper(x: f64, y: f64) -> V3 {
     enu_to_ned(&V3::new(x, y, -ALT_Z))
 }
 
-/// Times `f` `n` times; `{"p50_ms", "min_ms", "max_ms", "samples", "target_ms"}` and its last result.
+/// Times `f` `n` times: `{"p50_ms", "min_ms", "max_ms", "samples"}` (and `target_ms` if given)
+/// with `f`'s last result.
 fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, String>) -> Result<(Value, T), String> {
     let mut ms = Vec::with_capacity(n);
     let mut last = None;
@@ -41,13 +42,15 @@ fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, St
         last = Some(r);
     }
     ms.sort_by(f64::total_cmp);
-    let v = json!({
+    let mut v = json!({
         "p50_ms": ms[(ms.len() - 1) / 2],
         "min_ms": ms[0],
         "max_ms": ms[ms.len() - 1],
         "samples": ms.len(),
-        "target_ms": target_ms,
     });
+    if let Some(t) = target_ms {
+        v = with(v, json!({ "target_ms": t }));
+    }
     Ok((v, last.ok_or("no sample")?))
 }
 
@@ -137,7 +140,7 @@ pub fn planner_benches() -> Result<Value, String> {
         ));
     }
     let mut weighted = WaStar::new(params);
-    let (tb, _) = time(3, None, || weighted.plan(&grid3, &risk, s3, g3))?;
+    let (tb, _) = time(2, None, || weighted.plan(&grid3, &risk, s3, g3))?;
     let ratio = theirs["p50_ms"].as_f64().unwrap_or(f64::NAN) / ours["p50_ms"].as_f64().unwrap_or(f64::NAN);
     let dims = grid3.dims();
     let wastar_3d = with(
@@ -163,13 +166,15 @@ pub fn planner_benches() -> Result<Value, String> {
 
     // A whole replan from rest at (2, 4) to (8, 5) in the R3 world.
     let mut planner = Planner::new(map, &PlannerConfig::default(), ALT_Z, 0.41, 1.8, 35.0)?;
-    let (replan, planned) = time(5, None, || planner.plan(EndState::rest(start), goal, wind))?;
+    let (replan, planned) = time(3, None, || planner.plan(EndState::rest(start), goal, wind))?;
     let replan = with(
         replan,
         json!({
             "waypoints": planned.waypoints.len(),
             "solves": planned.plan.stats.solves,
             "duration_s": planned.plan.duration,
+            "soft_feasible": planned.plan.soft_feasible,
+            "v_nom": planned.plan.stats.v_nom,
         }),
     );
     Ok(json!({

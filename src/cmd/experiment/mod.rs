@@ -11,7 +11,7 @@ mod planner;
 pub use backend::{r1, r2, r5};
 pub use observer::*;
 pub use planner::TABLE_R3_WORLD;
-pub use planner::{R6_PAIRS, r3, r6};
+pub use planner::{R6_PAIRS, r3, r3_top_view, r6};
 
 use super::{fail, load_config};
 use crate::plots;
@@ -90,6 +90,8 @@ pub fn run(a: Args) -> ExitCode {
     let title = format!("experiment {name}");
     let plotted = match &panels {
         Some(p) => plots::write_series_panels(p, &png, &title, "t (s)", "N"),
+        // r3's picture is the map: the obstacle, the risk band and both sides' paths.
+        None if name == "r3" => r3_top_view(&png),
         None => plots::write_rows_plot(&rows, x_key, &png, &title),
     };
     if let Err(e) = plotted {

@@ -173,6 +173,41 @@ pub fn r6(seed: u64) -> Result<Vec<serde_json::Value>, String> {
     Ok(rows)
 }
 
+/// The top view of r3 in 8 m/s wind: the obstacle, the risk cells and the paths of k5 = 5
+/// (lee) and k5 = 30 (windward), with k6 = 0.4, k7 = 30 - k5.
+pub fn r3_top_view(png: &std::path::Path) -> Result<(), String> {
+    let (map, grid) = world_grid("config/worlds/table_r3.toml", TABLE_R3_WORLD)?;
+    let mut plans = Vec::new();
+    let mut risk = Risk::new();
+    let mut cells = Vec::new();
+    for k5 in [5.0, 30.0] {
+        let params = WaStarParams {
+            k5,
+            k6: 0.4,
+            k7: 30.0 - k5,
+            ..WaStarParams::default()
+        };
+        risk.compute(&grid, [8.0, 0.0], &params)?;
+        let path = WaStar::new(params).plan(&grid, &risk, paper(2.0, 4.0), paper(8.0, 5.0))?;
+        plans.push((format!("k5 = {k5}"), path.positions));
+        if cells.is_empty() {
+            cells = (0..grid.len())
+                .filter(|&i| risk.costs()[i] > 0.0)
+                .map(|i| grid.center(grid.cell(i)))
+                .collect();
+        }
+    }
+    let view = crate::plots::TopView {
+        shapes: map.shapes().to_vec(),
+        bounds: map.bounds(),
+        risk_cells: cells,
+        cell_m: grid.res(),
+        plans,
+        track: Vec::new(),
+    };
+    crate::plots::write_top_view(&view, png, "r3: W-A* in 8 m/s wind toward north (paper +y)")
+}
+
 /// A small seeded generator (SplitMix64): the experiment's pairs are the same on every machine.
 struct SplitMix(u64);
 

@@ -120,83 +120,100 @@ pub fn planar_hard_radius(cfg: &BackendConfig, wind: &Wind) -> Result<f64, PlanE
     Ok(tilt.min((tmax * tmax - up * up).sqrt()))
 }
 
-/// Assemble and solve. Any status other than `Solved` is an error (`AlmostSolved` too: its
-/// reduced tolerances could hide a violated hard limit).
-pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanError> {
-    let n = sp.q0.len();
-    if n < 6 || sp.point_planes.len() != n {
-        return Err(PlanError::InvalidInput(format!(
-            "sub-problem needs ≥ 6 control points, got {n}"
-        )));
-    }
-    let d = if cfg.planar { 2 } else { 3 };
-    let (nq, ns) = (n * d, n - 2);
-    let nx = nq + ns + n;
-    let iq = |i: usize, k: usize| i * d + k;
-    let (is, isg) = (|i: usize| nq + i, |i: usize| nq + ns + i);
-    let eps = cfg.regulariser;
+/// Where each variable sits in x = [Q (n x d); s (n - 2 acceleration slacks); sigma (n clearance slacks)].
+#[derive(Clone, Copy)]
+struct Layout {
+    n: usize,
+    d: usize,
+    nq: usize,
+    ns: usize,
+    nx: usize,
+}
 
-    // Cost (upper triangle of P; duplicate triplets are summed by Clarabel).
+impl Layout {
+    fn q(&self, i: usize, k: usize) -> usize {
+        i * self.d + k
+    }
+    fn s(&self, i: usize) -> usize {
+        self.nq + i
+    }
+    fn sigma(&self, i: usize) -> usize {
+        self.nq + self.ns + i
+    }
+}
+
+/// The cost's upper-triangular P as triplets (duplicates are summed by Clarabel) and q:
+/// k_e ||D3 Q||^2 + k_f ||s||^2 + k_c ||sigma||^2 + eps ||x - x0||^2.
+fn cost(sp: &Subproblem, cfg: &BackendConfig, l: Layout) -> (Vec<usize>, Vec<usize>, Vec<f64>, Vec<f64>) {
     let (mut pi, mut pj, mut pv) = (vec![], vec![], vec![]);
-    let mut q = vec![0.0; nx];
+    let mut q = vec![0.0; l.nx];
+    let eps = cfg.regulariser;
     const D3: [f64; 4] = [-1.0, 3.0, -3.0, 1.0];
-    for w in 0..n.saturating_sub(3) {
-        for k in 0..d {
+    for w in 0..l.n.saturating_sub(3) {
+        for k in 0..l.d {
             for (a, ca) in D3.iter().enumerate() {
                 for (b, cb) in D3.iter().enumerate().skip(a) {
-                    pi.push(iq(w + a, k));
-                    pj.push(iq(w + b, k));
+                    pi.push(l.q(w + a, k));
+                    pj.push(l.q(w + b, k));
                     pv.push(2.0 * cfg.k_e * ca * cb);
                 }
             }
         }
     }
-    for i in 0..n {
-        for k in 0..d {
-            pi.push(iq(i, k));
-            pj.push(iq(i, k));
+    for i in 0..l.n {
+        for k in 0..l.d {
+            pi.push(l.q(i, k));
+            pj.push(l.q(i, k));
             pv.push(2.0 * eps);
-            q[iq(i, k)] = -2.0 * eps * sp.q0[i][k];
+            q[l.q(i, k)] = -2.0 * eps * sp.q0[i][k];
         }
-        pi.push(isg(i));
-        pj.push(isg(i));
+        pi.push(l.sigma(i));
+        pj.push(l.sigma(i));
         pv.push(2.0 * (cfg.k_c + eps));
     }
-    for i in 0..ns {
-        pi.push(is(i));
-        pj.push(is(i));
+    for i in 0..l.ns {
+        pi.push(l.s(i));
+        pj.push(l.s(i));
         pv.push(2.0 * (cfg.k_f + eps));
     }
+    (pi, pj, pv, q)
+}
 
-    let mut rows = Rows::default();
-    let mut cones: Vec<SupportedConeT<f64>> = vec![];
-    // Zero cone: end conditions.
+/// Zero cone (end conditions) and nonnegative cone (slacks, hard curve half-spaces, soft point
+/// half-spaces: b - A x >= 0).
+fn linear_rows(
+    sp: &Subproblem,
+    cfg: &BackendConfig,
+    l: Layout,
+    rows: &mut Rows,
+    cones: &mut Vec<SupportedConeT<f64>>,
+) -> Result<(), PlanError> {
+    let (n, d) = (l.n, l.d);
     for &(i, p) in sp.fixed {
         if i >= n {
             return Err(PlanError::InvalidInput(format!("fixed index {i} out of range")));
         }
         for k in 0..d {
-            rows.push(&[(iq(i, k), 1.0)], p[k]);
+            rows.push(&[(l.q(i, k), 1.0)], p[k]);
         }
     }
     if let Some(p) = sp.end_position {
         for k in 0..d {
             let e = [
-                (iq(n - 3, k), 1.0 / 6.0),
-                (iq(n - 2, k), 4.0 / 6.0),
-                (iq(n - 1, k), 1.0 / 6.0),
+                (l.q(n - 3, k), 1.0 / 6.0),
+                (l.q(n - 2, k), 4.0 / 6.0),
+                (l.q(n - 1, k), 1.0 / 6.0),
             ];
             rows.push(&e, p[k]);
         }
     }
     cones.push(SupportedConeT::ZeroConeT(rows.b.len()));
-    // Nonnegative cone: slacks and obstacle half-spaces (b − A x ≥ 0).
     let nn0 = rows.b.len();
-    for i in 0..ns {
-        rows.push(&[(is(i), -1.0)], 0.0);
+    for i in 0..l.ns {
+        rows.push(&[(l.s(i), -1.0)], 0.0);
     }
     for i in 0..n {
-        rows.push(&[(isg(i), -1.0)], 0.0);
+        rows.push(&[(l.sigma(i), -1.0)], 0.0);
     }
     for &(j, u, h) in sp.curve_planes {
         if j + 3 >= n {
@@ -204,23 +221,34 @@ pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanEr
         }
         let w = basis(u);
         let e: Vec<(usize, f64)> = (0..4)
-            .flat_map(|m| (0..d).map(move |k| (iq(j + m, k), -w[m] * h.n[k])))
+            .flat_map(|m| (0..d).map(move |k| (l.q(j + m, k), -w[m] * h.n[k])))
             .collect();
         rows.push(&e, -(h.c + cfg.hard_clearance_m));
     }
     for (i, h) in sp.point_planes.iter().enumerate() {
         let Some(h) = h else { continue };
-        let mut e: Vec<(usize, f64)> = (0..d).map(|k| (iq(i, k), -h.n[k])).collect();
-        e.push((isg(i), -1.0));
+        let mut e: Vec<(usize, f64)> = (0..d).map(|k| (l.q(i, k), -h.n[k])).collect();
+        e.push((l.sigma(i), -1.0));
         rows.push(&e, -(h.c + cfg.soft_clearance_m));
     }
     cones.push(SupportedConeT::NonnegativeConeT(rows.b.len() - nn0));
+    Ok(())
+}
 
-    // Second-order cones on the thrust-produced knot accelerations.
-    let c = ctrl_acc_coeffs(sp.dt, sp.wind);
+/// Second-order cones on the thrust-produced knot accelerations (soft at a_max, hard at the
+/// vehicle's tilt and thrust limits) and, if asked, on the velocity control points.
+fn cone_rows(
+    sp: &Subproblem,
+    cfg: &BackendConfig,
+    l: Layout,
+    c: &[f64; 3],
+    rows: &mut Rows,
+    cones: &mut Vec<SupportedConeT<f64>>,
+) -> Result<(), PlanError> {
+    let d = l.d;
     let w = sp.wind.acc;
     let lin =
-        |i: usize, k: usize, sign: f64| -> Vec<(usize, f64)> { (0..3).map(|j| (iq(i + j, k), sign * c[j])).collect() };
+        |i: usize, k: usize, sign: f64| -> Vec<(usize, f64)> { (0..3).map(|j| (l.q(i + j, k), sign * c[j])).collect() };
     let shrink = 1.0 - cfg.hard_margin;
     let tan = cfg.tilt_max_deg.to_radians().tan();
     let planar_r = if cfg.planar {
@@ -229,9 +257,9 @@ pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanEr
         0.0
     };
     let tmax = cfg.thrust_max_weights * cfg.gravity * shrink;
-    for i in 0..ns {
+    for i in 0..l.ns {
         // Soft: ‖a_c‖ ≤ a_max + s_i.
-        rows.push(&[(is(i), -1.0)], cfg.a_max);
+        rows.push(&[(l.s(i), -1.0)], cfg.a_max);
         for k in 0..d {
             rows.push(&lin(i, k, -1.0), -w[k]);
         }
@@ -261,15 +289,27 @@ pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanEr
     }
     if let Some(vmax) = cfg.v_max {
         // ‖V_i‖ ≤ v_max on the velocity control points bounds the whole curve (convex hull).
-        for i in 0..n - 1 {
+        for i in 0..l.n - 1 {
             rows.push(&[], vmax);
             for k in 0..d {
-                rows.push(&[(iq(i + 1, k), -1.0 / sp.dt), (iq(i, k), 1.0 / sp.dt)], 0.0);
+                rows.push(&[(l.q(i + 1, k), -1.0 / sp.dt), (l.q(i, k), 1.0 / sp.dt)], 0.0);
             }
             cones.push(SupportedConeT::SecondOrderConeT(1 + d));
         }
     }
+    Ok(())
+}
 
+/// Run Clarabel quietly within the time limit; its internal asserts must not take the planner
+/// down. Returns the status, x and Clarabel's own solve time (s).
+fn run_clarabel(
+    p: (Vec<usize>, Vec<usize>, Vec<f64>, Vec<f64>),
+    rows: Rows,
+    cones: &[SupportedConeT<f64>],
+    nx: usize,
+    cfg: &BackendConfig,
+) -> Result<(SolverStatus, Vec<f64>, f64), PlanError> {
+    let (pi, pj, pv, q) = p;
     if !pv.iter().chain(&q).chain(&rows.v).chain(&rows.b).all(|x| x.is_finite()) {
         return Err(PlanError::InvalidInput("non-finite number in the conic problem".into()));
     }
@@ -282,17 +322,43 @@ pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanEr
         .max_iter(cfg.solver_max_iter)
         .build()
         .map_err(|e| PlanError::InvalidInput(format!("solver settings: {e}")))?;
-    // Clarabel asserts internally; a panic there must not take the planner down.
     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        let mut s = DefaultSolver::new(&p_mat, &q, &a_mat, &rows.b, &cones, settings)
+        let mut s = DefaultSolver::new(&p_mat, &q, &a_mat, &rows.b, cones, settings)
             .map_err(|e| PlanError::Solver(format!("setup: {e}")))?;
         s.solve();
         Ok::<_, PlanError>((s.solution.status, s.solution.x, s.solution.solve_time))
     }));
-    let (status, x, solve_time_s) = match run {
-        Ok(r) => r?,
-        Err(_) => return Err(PlanError::Solver("Clarabel panicked".into())),
+    match run {
+        Ok(r) => r,
+        Err(_) => Err(PlanError::Solver("Clarabel panicked".into())),
+    }
+}
+
+/// Assemble and solve. Any status other than `Solved` is an error (`AlmostSolved` too: its
+/// reduced tolerances could hide a violated hard limit).
+pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanError> {
+    let n = sp.q0.len();
+    if n < 6 || sp.point_planes.len() != n {
+        return Err(PlanError::InvalidInput(format!(
+            "sub-problem needs ≥ 6 control points, got {n}"
+        )));
+    }
+    let d = if cfg.planar { 2 } else { 3 };
+    let l = Layout {
+        n,
+        d,
+        nq: n * d,
+        ns: n - 2,
+        nx: n * d + (n - 2) + n,
     };
+    let (ns, iq) = (l.ns, |i: usize, k: usize| l.q(i, k));
+    let mut rows = Rows::default();
+    let mut cones: Vec<SupportedConeT<f64>> = vec![];
+    linear_rows(sp, cfg, l, &mut rows, &mut cones)?;
+    let c = ctrl_acc_coeffs(sp.dt, sp.wind);
+    let w = sp.wind.acc;
+    cone_rows(sp, cfg, l, &c, &mut rows, &mut cones)?;
+    let (status, x, solve_time_s) = run_clarabel(cost(sp, cfg, l), rows, &cones, l.nx, cfg)?;
     if status != SolverStatus::Solved {
         return Err(PlanError::Solver(format!(
             "Clarabel status {status:?} (dt {:.4} s)",
