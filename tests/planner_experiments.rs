@@ -24,12 +24,12 @@ fn r1_sweeps_k_e_on_the_lee_path() {
 }
 
 #[test]
-fn r2_max_acc_does_not_grow_with_k_f() {
+fn r2_max_acc_falls_with_k_f_and_stays_above_the_soft_limit() {
     let rows = r2().unwrap();
     assert_eq!(col(&rows, "k_f"), [0.5, 1.0, 1.5, 2.0, 2.5]);
     let a = col(&rows, "max_acc");
     assert!(a.iter().all(|a| *a > 3.0), "the soft limit is exceeded: {a:?}");
-    assert!(a.windows(2).all(|w| w[1] <= w[0] + 0.05), "{a:?}");
+    assert!(a.windows(2).all(|w| w[1] < w[0]), "falls as k_f grows: {a:?}");
     assert!(col(&rows, "max_distance_m").iter().all(|d| *d > 0.0));
 }
 

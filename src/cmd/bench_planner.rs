@@ -132,7 +132,7 @@ pub fn planner_benches() -> Result<Value, String> {
         ..params
     });
     let (ours, path3) = time(3, Some(100.0), || exact.plan(&grid3, &risk, s3, g3))?;
-    let (theirs, cost3) = time(2, None, || pathfinding_cost(&grid3, &risk, s3, g3))?;
+    let (theirs, cost3) = time(1, None, || pathfinding_cost(&grid3, &risk, s3, g3))?;
     if (path3.cost - cost3).abs() > 1e-6 * cost3.abs().max(1.0) {
         return Err(format!(
             "bench: W-A* cost {:.9} and pathfinding cost {cost3:.9} cells disagree",

@@ -29,6 +29,10 @@ const LAYER_ALT_M: f64 = 1.0;
 
 /// The default vehicle's horizontal rotor drag over its mass, A/m (1/s).
 const DRAG_PER_MASS: f64 = 0.41;
+/// r2's fixed nominal speed (m/s): just fast enough that the R3 lee path needs more than a_max,
+/// so k_f decides how much the soft limit gives. From 2.5 m/s on the hard clearance sets the
+/// acceleration (3.64 m/s^2 at 2.5, 6.11 at 3) and k_f changes nothing.
+const R2_SPEED_M_S: f64 = 2.2;
 
 /// The paper's Table R1 distances (m) for k_e = 0, 0.5, ..., 3.5.
 const PAPER_R1_DIST: [f64; 8] = [1.08, 0.78, 0.86, 0.67, 0.69, 0.79, 0.53, 0.49];
@@ -151,13 +155,13 @@ pub fn r1() -> Result<Vec<serde_json::Value>, String> {
     Ok(rows)
 }
 
-/// Table R2: k_e = 2.5, k_c = 1, k_f = 0.5, ..., 2.5 at v_nom = 3 m/s (a_max = 3 is soft, so
+/// Table R2: k_e = 2.5, k_c = 1, k_f = 0.5, ..., 2.5 at `R2_SPEED_M_S` (a_max = 3 is soft, so
 /// max |a| stays above it and falls as k_f grows).
 pub fn r2() -> Result<Vec<serde_json::Value>, String> {
     let (map, path) = r3_lee_path()?;
     let mut rows = Vec::new();
     for (k_f, paper_a, paper_d) in PAPER_R2 {
-        let (p, ms) = r3_solve(&map, &path, 2.5, k_f, 3.0)?;
+        let (p, ms) = r3_solve(&map, &path, 2.5, k_f, R2_SPEED_M_S)?;
         let (d, _) = lee_figures(&p)?;
         rows.push(json!({
             "k_f": k_f,
