@@ -7,10 +7,13 @@
 //! - The new leg takes over at a switch time `replan_lead_s` ahead, from the reference state
 //!   there, so position, velocity and acceleration are continuous. A leg not yet started is
 //!   replaced whole, from rest at its first waypoint.
-//! - Hysteresis: the wind must move a full `replan_wind_change_m_s` from the wind of the plan in
-//!   use before another wind replan; a tracking replan replaces the plan only when it is shorter by
-//!   `switch_margin`. A failed plan keeps the current one (which ends at rest at its waypoint, a
-//!   hover, if nothing better comes). A late answer is dropped and the lead doubles.
+//! - Hysteresis: a candidate replaces the flown plan only if its W-A* cost under the new wind's
+//!   risk (steps and risk cells, `Planner::trajectory_cost`) is lower by `switch_margin` than what
+//!   the flown plan still has to fly, or the flown plan has become unsafe; a tracking replan must
+//!   also be shorter by the margin. A kept plan takes the new wind as its own, so the wind must move
+//!   a full `replan_wind_change_m_s` again before the next ask. A failed plan keeps the current one
+//!   (which ends at rest at its waypoint, a hover, if nothing better comes). A late answer is
+//!   dropped and the lead doubles.
 
 use super::route::ReplanRequest;
 use super::runtime::Runtime;
@@ -57,13 +60,22 @@ impl Runtime {
         }
         let Some(route) = self.route.as_mut() else { return };
         let Some(leg) = route.legs.get(r.leg) else { return };
-        let wind_replan = (r.wind - leg.planned.wind).xy().norm() >= self.opts.config.planner.replan_wind_change_m_s;
-        if !wind_replan {
-            // A tracking replan: only if it is clearly shorter than what remains of the leg.
-            let remaining = self.leg_starts.get(r.leg).copied().unwrap_or(0.0) + leg.planned.plan.duration - r.t_switch;
-            if planned.plan.duration > remaining * (1.0 - self.opts.config.planner.switch_margin) {
-                return;
+        // Hysteresis: the candidate must be cheaper by the margin under the new wind's risk, or
+        // the flown plan must have become unsafe (through an inflated obstacle: infinite cost).
+        let margin = self.opts.config.planner.switch_margin;
+        if res.current_cost.is_finite() && res.candidate_cost >= res.current_cost * (1.0 - margin) {
+            tracing::info!(
+                "replan of leg {} kept the flown plan: {:.1} cells against {:.1} (margin {:.0} %)",
+                r.leg,
+                res.candidate_cost,
+                res.current_cost,
+                margin * 100.0
+            );
+            if let Some(l) = route.legs.get_mut(r.leg) {
+                // The flown plan is good for this wind too: do not ask again until it moves.
+                l.planned.wind = r.wind;
             }
+            return;
         }
         let new = route.respliced(&tr, r.leg, r.t_switch, &planned, self.origin);
         // Later legs start earlier or later by the change in this leg's end time.
@@ -141,12 +153,23 @@ impl Runtime {
                 },
             )
         };
+        // The rest of the flown plan from the switch, takeoff-relative, every 5 cm or so.
+        let end = start_t + leg.planned.plan.duration;
+        let steps = ((end - t_switch) / 0.02).ceil().max(1.0) as usize;
+        let current = (0..=steps)
+            .map(|i| {
+                tr.sample(t_switch + (end - t_switch) * i as f64 / steps as f64)
+                    .position
+                    - self.origin
+            })
+            .collect();
         let request = ReplanRequest {
             leg: k,
             t_switch,
             start,
             goal: leg.goal,
             wind: V3::new(self.wind_estimate.x, self.wind_estimate.y, 0.0),
+            current,
         };
         if let Some(r) = self.replanner.as_mut()
             && r.request(request)

@@ -169,13 +169,18 @@ pub struct ReplanRequest {
     pub start: EndState,
     pub goal: V3,
     pub wind: V3,
+    /// What the flown plan still has to fly from `t_switch` (takeoff-relative positions).
+    pub current: Vec<V3>,
 }
 
-/// The answer, with how long the planner took (wall ms).
+/// The answer, with how long the planner took (wall ms) and both costs under the request's wind
+/// (cells, `Planner::trajectory_cost`): the candidate's and the rest of the flown plan's.
 pub struct ReplanResult {
     pub request: ReplanRequest,
     pub planned: Result<Planned, String>,
     pub took_ms: f64,
+    pub candidate_cost: f64,
+    pub current_cost: f64,
 }
 
 /// The replanner: a thread of its own owning a `Planner`, fed one request at a time.
@@ -193,12 +198,21 @@ impl Replanner {
             for r in requests {
                 let t0 = Instant::now();
                 let planned = planner.plan(r.start, r.goal, r.wind);
+                let cost =
+                    |planner: &mut Planner, pts: &[V3]| planner.trajectory_cost(pts, r.wind).unwrap_or(f64::INFINITY);
+                let candidate_cost = match &planned {
+                    Ok(p) => cost(&mut planner, &samples_path(p)),
+                    Err(_) => f64::INFINITY,
+                };
+                let current_cost = cost(&mut planner, &r.current);
                 let took_ms = t0.elapsed().as_secs_f64() * 1e3;
                 if answers
                     .send(ReplanResult {
                         request: r,
                         planned,
                         took_ms,
+                        candidate_cost,
+                        current_cost,
                     })
                     .is_err()
                 {
@@ -311,5 +325,19 @@ mod tests {
             widest(&windy)
         );
         assert!(still.plan.min_clearance >= 0.35 && windy.plan.min_clearance >= 0.35);
+        // The hysteresis' measure: in the wind the lee route is much cheaper than the still-air
+        // one (which crosses the windward bands); in still air it is the other way round.
+        let east = V3::new(0.0, 6.0, 0.0);
+        let cost = |planner: &mut Planner, p: &Planned, w: V3| planner.trajectory_cost(&samples_path(p), w).unwrap();
+        let (still_in_wind, windy_in_wind) = (cost(&mut planner, still, east), cost(&mut planner, &windy, east));
+        let (still_calm, windy_calm) = (
+            cost(&mut planner, still, V3::zeros()),
+            cost(&mut planner, &windy, V3::zeros()),
+        );
+        println!(
+            "in wind: still {still_in_wind:.1} windy {windy_in_wind:.1}; calm: still {still_calm:.1} windy {windy_calm:.1}"
+        );
+        assert!(windy_in_wind < 0.9 * still_in_wind);
+        assert!(still_calm < 0.9 * windy_calm);
     }
 }

@@ -123,6 +123,7 @@ pub struct Planner {
     /// The rotor-drag model over the mass, A/m (1/s), for the wind's force.
     drag_per_mass: f64,
     altitude_z: f64,
+    vehicle_radius_m: f64,
 }
 
 impl Planner {
@@ -167,6 +168,7 @@ impl Planner {
             },
             drag_per_mass,
             altitude_z,
+            vehicle_radius_m: cfg.vehicle_radius_m,
         })
     }
 
@@ -189,6 +191,30 @@ impl Planner {
             .filter(|(_, c)| **c > 0.0)
             .map(|(i, _)| self.grid.center(self.grid.cell(i)))
             .collect())
+    }
+
+    /// The W-A* cost (cells, risk included) of flying through `points` (at the planner's
+    /// altitude) in the wind `wind`: a step per change of cell plus the risk of each cell entered.
+    /// Infinite if a point is outside the grid or closer to an obstacle than the vehicle's radius. Both the flown plan and
+    /// a candidate are measured this way, so the two compare like with like.
+    pub fn trajectory_cost(&mut self, points: &[V3], wind: V3) -> Result<f64, String> {
+        self.risk.compute(&self.grid, [wind.x, wind.y], &self.params)?;
+        let mut cost = 0.0;
+        let mut last: Option<[usize; 3]> = None;
+        for p in points {
+            let Some(c) = self.grid.cell_of(&V3::new(p.x, p.y, self.altitude_z)) else {
+                return Ok(f64::INFINITY);
+            };
+            if self.map.distance(p) < self.vehicle_radius_m {
+                return Ok(f64::INFINITY);
+            }
+            if let Some(l) = last.filter(|l| *l != c) {
+                let step = (0..3).map(|a| (l[a] as f64 - c[a] as f64).powi(2)).sum::<f64>().sqrt();
+                cost += step + self.grid.index(c).map_or(0.0, |i| self.risk.costs()[i]);
+            }
+            last = Some(c);
+        }
+        Ok(cost)
     }
 
     /// Plan from `start` to rest at `goal` (both at the planner's altitude) in the wind `wind`
