@@ -52,5 +52,10 @@ fn replan(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, single_solve, min_time_plan, replan);
+criterion_group! {
+    name = benches;
+    // No plots: criterion's charts need system fonts this project does not require.
+    config = Criterion::default().without_plots();
+    targets = single_solve, min_time_plan, replan
+}
 criterion_main!(benches);

@@ -128,5 +128,10 @@ fn bench_pillars(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_r3, bench_pillars);
+criterion_group! {
+    name = benches;
+    // No plots: criterion's charts need system fonts this project does not require.
+    config = Criterion::default().without_plots();
+    targets = bench_r3, bench_pillars
+}
 criterion_main!(benches);

@@ -2,8 +2,10 @@
 //! answer replaces the flown one. Called from the flight loop; never waits.
 //!
 //! - Ask (at most `replan_hz`) when the wind estimate has moved `replan_wind_change_m_s` from the
-//!   one the current leg was planned for, or the tracking error exceeds `replan_tracking_error_m`
-//!   (then the new plan starts from the measured state instead of the reference).
+//!   one the current leg was planned for, or the tracking error exceeds `replan_tracking_error_m`,
+//!   or the measured position is nearer an obstacle than the vehicle's radius plus half the grid
+//!   margin (the path became unsafe); in the last two cases the new plan starts from the measured
+//!   state instead of the reference.
 //! - The new leg takes over at a switch time `replan_lead_s` ahead, from the reference state
 //!   there, so position, velocity and acceleration are continuous. A leg not yet started is
 //!   replaced whole, from rest at its first waypoint.
@@ -61,9 +63,11 @@ impl Runtime {
         let Some(route) = self.route.as_mut() else { return };
         let Some(leg) = route.legs.get(r.leg) else { return };
         // Hysteresis: the candidate must be cheaper by the margin under the new wind's risk, or
-        // the flown plan must have become unsafe (through an inflated obstacle: infinite cost).
+        // the flown plan must have become unsafe (nearer than the vehicle's radius: infinite
+        // cost), or no longer be followed (a plan from the measured state).
         let margin = self.opts.config.planner.switch_margin;
-        if res.current_cost.is_finite() && res.candidate_cost >= res.current_cost * (1.0 - margin) {
+        let keep = res.current_cost.is_finite() && res.candidate_cost >= res.current_cost * (1.0 - margin);
+        if keep && !r.from_measured {
             tracing::info!(
                 "replan of leg {} kept the flown plan: {:.1} cells against {:.1} (margin {:.0} %)",
                 r.leg,
@@ -132,11 +136,15 @@ impl Runtime {
         let start_t = self.leg_starts.get(k).copied().unwrap_or(f64::INFINITY);
         let wind_moved = (self.wind_estimate - leg.planned.wind).xy().norm() >= cfg.replan_wind_change_m_s;
         let running = at > start_t;
-        let lost = running && self.tracking_error > cfg.replan_tracking_error_m;
+        // Lost: tracking too poor, or the vehicle nearer an obstacle than the grid's inflation
+        // (the plan in use no longer keeps it safe): replan from where it really is.
+        let too_close = self.clearance < cfg.vehicle_radius_m + cfg.margin_m / 2.0;
+        let lost = running && (self.tracking_error > cfg.replan_tracking_error_m || too_close);
         if !(wind_moved || lost) {
             return;
         }
         let at = route.snap(k, start_t, at);
+        let from_measured = lost && running;
         let (t_switch, start) = if !running {
             (start_t, EndState::rest(leg.from))
         } else if lost {
@@ -170,6 +178,7 @@ impl Runtime {
             goal: leg.goal,
             wind: V3::new(self.wind_estimate.x, self.wind_estimate.y, 0.0),
             current,
+            from_measured,
         };
         if let Some(r) = self.replanner.as_mut()
             && r.request(request)

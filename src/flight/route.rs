@@ -171,6 +171,9 @@ pub struct ReplanRequest {
     pub wind: V3,
     /// What the flown plan still has to fly from `t_switch` (takeoff-relative positions).
     pub current: Vec<V3>,
+    /// The start is the measured state (tracking lost or too close): take the answer whatever
+    /// it costs.
+    pub from_measured: bool,
 }
 
 /// The answer, with how long the planner took (wall ms) and both costs under the request's wind

@@ -51,8 +51,9 @@ pub(super) struct Runtime {
     /// The observer's last wind estimate (NED, m/s) and whether it is running.
     pub wind_estimate: V3,
     pub observing: bool,
-    /// The last tracking error (m).
+    /// The last tracking error (m), and the measured distance to the nearest obstacle (m).
     pub tracking_error: f64,
+    pub clearance: f64,
     pub last_replan_wall: f64,
     /// Vehicle seconds between a replan request and its switch time; grows when answers come late.
     pub replan_lead_s: f64,
@@ -81,6 +82,7 @@ impl Runtime {
             wind_estimate: V3::zeros(),
             observing: false,
             tracking_error: 0.0,
+            clearance: f64::INFINITY,
             last_replan_wall: f64::NEG_INFINITY,
             replan_lead_s: 1.0,
             replan_ms: Vec::new(),
@@ -315,6 +317,7 @@ impl Runtime {
         self.wind_estimate = out.wind_estimate;
         if let Some(route) = self.route.as_ref().filter(|_| streaming != Streaming::HoldStart) {
             let d = route.map.distance(&(s.position - self.origin));
+            self.clearance = d;
             let c = self.summary.min_clearance_m.get_or_insert(d);
             *c = c.min(d);
         }
