@@ -187,3 +187,88 @@ impl Runtime {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::CompanionConfig;
+    use crate::flight::mission::Mission;
+    use crate::flight::summary::FlyOptions;
+    use wind_sitl::config_file::parse_toml;
+
+    fn forest_runtime() -> Runtime {
+        let opts = FlyOptions {
+            connect: "udpin:127.0.0.1:9".into(),
+            autopilot: None,
+            config: CompanionConfig::bundled(),
+            mission: Mission::from_toml("forest.toml", include_str!("../../config/missions/forest.toml")).unwrap(),
+            arm: true,
+            linger_after_fault_s: 1.0,
+            heartbeat_wait_s: 1.0,
+            progress: false,
+            world: Some(parse_toml("forest.toml", include_str!("../../config/worlds/forest.toml")).unwrap()),
+        };
+        let mut rt = Runtime::new(opts).unwrap();
+        let route = rt.route.clone().unwrap();
+        let (tr, takeoff, starts) = route.flight(&rt.opts.mission, V3::zeros(), 0.0);
+        rt.mission = Some((tr, 0.0, takeoff));
+        rt.vehicle_t = starts[0] + 1.0; // a second into the leg
+        rt.leg_starts = starts;
+        rt.observing = true;
+        rt
+    }
+
+    fn settle(rt: &mut Runtime) {
+        for _ in 0..500 {
+            if !rt.replanner.as_ref().is_some_and(|r| r.busy) {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            rt.take_replan();
+        }
+        panic!("the replanner did not answer in 5 s");
+    }
+
+    #[test]
+    fn nothing_to_replan_in_steady_conditions() {
+        let mut rt = forest_runtime();
+        rt.replan_step();
+        assert!(!rt.replanner.as_ref().unwrap().busy, "no trigger, no request");
+        assert_eq!(rt.summary.replans, 0);
+    }
+
+    #[test]
+    fn too_close_to_a_tree_replans_from_the_measured_state_whatever_the_cost() {
+        let mut rt = forest_runtime();
+        rt.clearance = 0.3; // under the 0.35 m radius + half the 0.15 m margin
+        rt.replan_step();
+        assert!(rt.replanner.as_ref().unwrap().busy, "a request is in flight");
+        settle(&mut rt);
+        assert_eq!(
+            (rt.summary.replans, rt.summary.plan_failures),
+            (1, 0),
+            "{:?}",
+            rt.summary
+        );
+    }
+
+    #[test]
+    fn a_wind_change_before_the_leg_replaces_it_and_a_small_one_does_not_ask() {
+        let mut rt = forest_runtime();
+        rt.vehicle_t = rt.leg_starts[0] - 3.0; // hovering before the leg
+        rt.wind_estimate = V3::new(0.0, 0.6, 0.0);
+        rt.replan_step();
+        assert!(
+            !rt.replanner.as_ref().unwrap().busy,
+            "0.6 m/s is under the 1 m/s threshold"
+        );
+        rt.wind_estimate = V3::new(0.0, 6.0, 0.0);
+        rt.replan_step();
+        settle(&mut rt);
+        assert_eq!(rt.summary.replans, 1, "{:?}", rt.summary);
+        let leg = &rt.route.as_ref().unwrap().legs[0];
+        assert_eq!(leg.planned.wind, V3::new(0.0, 6.0, 0.0));
+        // Round the lee (east) side of the forest now.
+        assert!(leg.planned.plan.samples.iter().any(|s| s.p.y > 2.9));
+    }
+}
