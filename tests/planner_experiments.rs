@@ -17,8 +17,10 @@ fn r1_sweeps_k_e_on_the_lee_path() {
     assert!(col(&rows, "max_acc").iter().all(|a| a.is_finite() && *a > 0.0));
     let d = col(&rows, "max_distance_m");
     assert!(d.iter().all(|d| *d > 0.0 && *d < 2.0), "lee side, near the face: {d:?}");
-    // Distance falls for k_e > 2.5; the acceleration gets smoother with k_e.
-    assert!(d[6] < d[5] && d[7] < d[6], "{d:?}");
+    // Table R1: from k_e = 0.5 on the distance falls with k_e, by a fifth or more over the sweep
+    // (the paper: 0.78 -> 0.49 m); the acceleration gets smoother with k_e.
+    assert!(d[1..].windows(2).all(|w| w[1] < w[0]), "{d:?}");
+    assert!(d[7] < 0.8 * d[1], "{d:?}");
     let jerk = col(&rows, "mean_sq_jerk");
     assert!(jerk.windows(2).all(|w| w[1] < w[0]), "{jerk:?}");
 }

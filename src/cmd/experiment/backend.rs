@@ -29,6 +29,13 @@ const LAYER_ALT_M: f64 = 1.0;
 
 /// The default vehicle's horizontal rotor drag over its mass, A/m (1/s).
 const DRAG_PER_MASS: f64 = 0.41;
+/// The jerk weight's scale in r1 and r2. With EGO's unscaled differences (scale 1, the flying
+/// default) k_e hardly competes with the clearance term and Table R1's trend all but vanishes
+/// (0.902 -> 0.898 m); weighing the physical jerk (scale 1/dt^6, about 9e5 here) drowns the
+/// clearance term instead. The paper's scaling is unknown; at 120 the distance falls with k_e as
+/// in Table R1 (0.81 -> 0.56 m against the paper's 0.78 -> 0.49) and max |a| with k_f as in R2.
+const TABLE_JERK_SCALE: f64 = 120.0;
+
 /// r2's fixed nominal speed (m/s): just fast enough that the R3 lee path needs more than a_max,
 /// so k_f decides how much the soft limit gives. From 2.5 m/s on the hard clearance sets the
 /// acceleration (3.64 m/s^2 at 2.5, 6.11 at 3) and k_f changes nothing.
@@ -118,6 +125,7 @@ fn r3_solve(map: &ObstacleMap, path: &[V3], k_e: f64, k_f: f64, v_nom: f64) -> R
         k_f,
         k_c: 1.0,
         relinearise: 0,
+        jerk_scale: TABLE_JERK_SCALE,
         ..BackendConfig::default()
     };
     let req = PlanRequest {

@@ -15,6 +15,9 @@ pub struct BackendConfig {
     pub k_c: f64,
     /// ε of ε‖Q−Q⁰‖² (and on the slacks): keeps k_e = 0 bounded.
     pub regulariser: f64,
+    /// Multiplies the jerk term: 1 weighs EGO's unscaled third differences; Δt⁻⁶ would weigh the
+    /// physical jerk (m/s³) and drown the clearance term.
+    pub jerk_scale: f64,
     /// Soft limit on the thrust-produced acceleration ‖a − F̂_w/m‖, m/s².
     pub a_max: f64,
     /// Control-point spacing of the initial guess, m (Δt = ds / v_nom).
@@ -68,6 +71,7 @@ impl Default for BackendConfig {
             k_f: 2.0,
             k_c: 1.0,
             regulariser: 1e-6,
+            jerk_scale: 1.0,
             a_max: 3.0,
             ds: 0.3,
             soft_clearance_m: 0.5,
@@ -101,7 +105,7 @@ impl BackendConfig {
         let pos = [("ds", self.ds), ("a_max", self.a_max), ("gravity", self.gravity), ("v_nom_min", self.v_nom_min),
             ("time_limit_s", self.time_limit_s), ("sample_rate_hz", self.sample_rate_hz),
             ("tilt_max_deg", self.tilt_max_deg), ("clearance_query_m", self.clearance_query_m),
-            ("soft_clearance_m", self.soft_clearance_m)];
+            ("soft_clearance_m", self.soft_clearance_m), ("jerk_scale", self.jerk_scale)];
         for (name, v) in pos {
             if !(v.is_finite() && v > 0.0) {
                 return invalid(format!("{name} must be finite and > 0, got {v}"));

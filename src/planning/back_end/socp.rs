@@ -155,7 +155,7 @@ fn cost(sp: &Subproblem, cfg: &BackendConfig, l: Layout) -> (Vec<usize>, Vec<usi
                 for (b, cb) in D3.iter().enumerate().skip(a) {
                     pi.push(l.q(w + a, k));
                     pj.push(l.q(w + b, k));
-                    pv.push(2.0 * cfg.k_e * ca * cb);
+                    pv.push(2.0 * cfg.k_e * cfg.jerk_scale * ca * cb);
                 }
             }
         }
