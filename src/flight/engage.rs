@@ -105,6 +105,10 @@ pub struct Engagement {
 }
 
 const RETRY_S: f64 = 1.0;
+/// Vehicle seconds of descent after which a landing the autopilot never confirms ends the flight:
+/// the companion stops commanding and leaves the vehicle to the autopilot, instead of pushing
+/// down for ever (a default descent takes about 5 s).
+pub const LAND_TIMEOUT_S: f64 = 60.0;
 const MAX_TRIES: u32 = 6;
 
 impl Engagement {
@@ -194,10 +198,7 @@ impl Engagement {
                 }
                 Vec::new()
             }
-            Phase::Land => {
-                self.land(o);
-                Vec::new()
-            }
+            Phase::Land => self.land(o),
             Phase::Idle => {
                 if !o.armed {
                     self.go(Phase::Done, now);
@@ -345,8 +346,9 @@ impl Engagement {
         Vec::new()
     }
 
-    /// Landed once the autopilot has said "on the ground" for half a second.
-    fn land(&mut self, o: &Observed) {
+    /// Landed once the autopilot has said "on the ground" for half a second; given up after
+    /// `LAND_TIMEOUT_S` without it.
+    fn land(&mut self, o: &Observed) -> Vec<Action> {
         if o.on_ground == Some(true) {
             let since = *self.landed_since.get_or_insert(o.now);
             if o.now - since >= 0.5 {
@@ -354,7 +356,16 @@ impl Engagement {
             }
         } else {
             self.landed_since = None;
+            if o.now - self.since > LAND_TIMEOUT_S {
+                return self.abort(
+                    o.now,
+                    format!(
+                        "the autopilot did not report the landing within {LAND_TIMEOUT_S:.0} s: stopped commanding, the autopilot has control"
+                    ),
+                );
+            }
         }
+        Vec::new()
     }
 
     fn disarm(&mut self, o: &Observed) -> Vec<Action> {
@@ -373,6 +384,35 @@ impl Engagement {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_landing_never_confirmed_ends_after_the_timeout() {
+        let mut e = Engagement::new(true, false);
+        e.go(Phase::Land, 100.0);
+        let mut o = Observed {
+            now: 100.0,
+            autopilot: Some(AutopilotKind::Px4),
+            armed: true,
+            state_fresh: true,
+            link_alive: true,
+            on_ground: Some(false),
+            ..Default::default()
+        };
+        for t in [110.0, 150.0, 159.9] {
+            o.now = t;
+            assert!(e.tick(&o).is_empty(), "still descending at {t}");
+            assert_eq!(e.phase, Phase::Land);
+        }
+        o.now = 160.1;
+        let said = e.tick(&o);
+        assert!(
+            matches!(&e.phase, Phase::Aborted(why) if why.contains("did not report the landing")),
+            "{:?}",
+            e.phase
+        );
+        assert!(!e.faulted, "not a link failsafe: the flight ends at once");
+        assert_eq!(said.len(), 1);
+    }
 
     #[test]
     fn walks_through_a_px4_engagement_and_aborts_on_stale_state() {
