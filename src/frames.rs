@@ -16,11 +16,9 @@ pub fn heading(q: &UnitQuaternion<f64>) -> f64 {
     x.y.atan2(x.x)
 }
 
-/// An ENU point or vector (x east, y north, z up) in NED (x north, y east, z down). The swap is
-/// its own inverse.
-pub fn enu_to_ned(v: &Vector3<f64>) -> Vector3<f64> {
-    Vector3::new(v.y, v.x, -v.z)
-}
+/// An ENU point or vector (x east, y north, z up) in NED (x north, y east, z down): the
+/// simulator's own conversion, so a world file means the same to both.
+pub use wind_sitl::frames::enu_to_ned;
 
 #[cfg(test)]
 mod tests {

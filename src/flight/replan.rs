@@ -114,7 +114,7 @@ impl Runtime {
     fn ask_replan(&mut self) {
         let wall = self.wall();
         let cfg = &self.opts.config.planner;
-        if !self.observing || wall - self.last_replan_wall < 1.0 / cfg.replan_hz {
+        if !self.observing() || wall - self.last_replan_wall < 1.0 / cfg.replan_hz {
             return;
         }
         let (Some(route), Some((tr, t0, _))) = (self.route.as_ref(), self.mission.as_ref()) else {
@@ -214,7 +214,7 @@ mod tests {
         rt.mission = Some((tr, 0.0, takeoff));
         rt.vehicle_t = starts[0] + 1.0; // a second into the leg
         rt.leg_starts = starts;
-        rt.observing = true;
+        rt.start_observer();
         rt
     }
 

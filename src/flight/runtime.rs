@@ -48,9 +48,8 @@ pub(super) struct Runtime {
     pub route: Option<Route>,
     pub replanner: Option<Replanner>,
     pub leg_starts: Vec<f64>,
-    /// The observer's last wind estimate (NED, m/s) and whether it is running.
+    /// The observer's last wind estimate (NED, m/s).
     pub wind_estimate: V3,
-    pub observing: bool,
     /// The last tracking error (m), and the measured distance to the nearest obstacle (m).
     pub tracking_error: f64,
     pub clearance: f64,
@@ -80,7 +79,6 @@ impl Runtime {
             replanner,
             leg_starts: Vec::new(),
             wind_estimate: V3::zeros(),
-            observing: false,
             tracking_error: 0.0,
             clearance: f64::INFINITY,
             last_replan_wall: f64::NEG_INFINITY,
@@ -115,6 +113,17 @@ impl Runtime {
             vehicle_t: 0.0,
             opts,
         })
+    }
+
+    /// Whether the wind observer runs (airborne).
+    pub fn observing(&self) -> bool {
+        self.cycle.observing()
+    }
+
+    /// Start the wind observer as if airborne (policy tests).
+    #[cfg(test)]
+    pub fn start_observer(&mut self) {
+        self.cycle.start_observer();
     }
 
     /// Start the local wall clock now (when the link is open).
@@ -313,7 +322,6 @@ impl Runtime {
             self.cycle.step(&s, &reference, dt, integrate)
         };
         let cmd = out.command;
-        self.observing = self.cycle.observing();
         self.wind_estimate = out.wind_estimate;
         if let Some(route) = self.route.as_ref().filter(|_| streaming != Streaming::HoldStart) {
             let d = route.map.distance(&(s.position - self.origin));

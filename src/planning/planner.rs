@@ -46,8 +46,9 @@ pub struct PlannerConfig {
     pub replan_wind_change_m_s: f64,
     /// Replan from the measured state when tracking is worse than this (m).
     pub replan_tracking_error_m: f64,
-    /// A new plan replaces the current one only if its duration is shorter by this share
-    /// (or the current one became unsafe): no flipping between two sides.
+    /// A new plan replaces the flown one only if its W-A* cost under the new wind is lower by
+    /// this share (or the flown one became unsafe or is no longer followed): no flipping
+    /// between two sides.
     pub switch_margin: f64,
     /// Clarabel's time limit per solve (s).
     pub solver_time_limit_s: f64,
@@ -116,6 +117,8 @@ pub struct Planner {
     map: ObstacleMap,
     grid: Grid,
     risk: Risk,
+    /// The wind `risk` was computed for: replans and costs in the same wind reuse it.
+    risk_wind: Option<[f64; 2]>,
     search: WaStar,
     params: WaStarParams,
     backend: BackendConfig,
@@ -159,6 +162,7 @@ impl Planner {
             map,
             grid,
             risk: Risk::new(),
+            risk_wind: None,
             search: WaStar::new(params),
             params,
             backend: cfg.backend(thrust_max_weights, tilt_max_deg),
@@ -180,9 +184,20 @@ impl Planner {
         &self.grid
     }
 
+    /// The risk layer for `wind`, computed only when the wind differs from the last one.
+    fn risk_for(&mut self, wind: V3) -> Result<(), String> {
+        let w = [wind.x, wind.y];
+        if self.risk_wind != Some(w) {
+            self.risk_wind = None;
+            self.risk.compute(&self.grid, w, &self.params)?;
+            self.risk_wind = Some(w);
+        }
+        Ok(())
+    }
+
     /// Cells with a risk in the wind `wind` (NED centres), for plots.
     pub fn risk_cells(&mut self, wind: V3) -> Result<Vec<V3>, String> {
-        self.risk.compute(&self.grid, [wind.x, wind.y], &self.params)?;
+        self.risk_for(wind)?;
         Ok(self
             .risk
             .costs()
@@ -198,7 +213,7 @@ impl Planner {
     /// Infinite if a point is outside the grid or closer to an obstacle than the vehicle's radius. Both the flown plan and
     /// a candidate are measured this way, so the two compare like with like.
     pub fn trajectory_cost(&mut self, points: &[V3], wind: V3) -> Result<f64, String> {
-        self.risk.compute(&self.grid, [wind.x, wind.y], &self.params)?;
+        self.risk_for(wind)?;
         let mut cost = 0.0;
         let mut last: Option<[usize; 3]> = None;
         for p in points {
@@ -225,7 +240,7 @@ impl Planner {
         if !self.map.inside_bounds(&to) {
             return Err(format!("goal {} m is outside the world's bounds", fmt_p(&goal)));
         }
-        self.risk.compute(&self.grid, [wind.x, wind.y], &self.params)?;
+        self.risk_for(wind)?;
         let path = self.search.plan(&self.grid, &self.risk, from, to)?;
         let mut waypoints = prune(&self.grid, &path);
         if let Some(first) = waypoints.first_mut() {
