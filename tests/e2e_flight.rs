@@ -34,25 +34,25 @@ fn run(f: SimFlight) -> wind_driver::flight::FlightSummary {
 #[test]
 fn px4_still_air_tracks_within_2_cm() {
     let s = run(baseline(AutopilotKind::Px4, "calm"));
-    assert!(s.rmse_m <= 0.02, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m.unwrap() <= 0.02, "rmse {}", s.rmse_m.unwrap());
 }
 
 #[test]
 fn px4_in_5_m_s_wind_tracks_within_4_cm() {
     let s = run(baseline(AutopilotKind::Px4, "const:0,5,0"));
-    assert!(s.rmse_m <= 0.04, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m.unwrap() <= 0.04, "rmse {}", s.rmse_m.unwrap());
 }
 
 #[test]
 fn ardupilot_still_air_tracks_within_2_cm() {
     let s = run(baseline(AutopilotKind::ArduPilot, "calm"));
-    assert!(s.rmse_m <= 0.02, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m.unwrap() <= 0.02, "rmse {}", s.rmse_m.unwrap());
 }
 
 #[test]
 fn ardupilot_in_5_m_s_wind_tracks_within_4_cm() {
     let s = run(baseline(AutopilotKind::ArduPilot, "const:5,0,0"));
-    assert!(s.rmse_m <= 0.04, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m.unwrap() <= 0.04, "rmse {}", s.rmse_m.unwrap());
 }
 
 #[test]
@@ -78,13 +78,14 @@ fn iwso_feedforward_beats_the_baseline_twice_in_r15_wind_at_6_m_s() {
     let iwso = run(SimFlight::new(AutopilotKind::Px4, "r15:6"));
     println!(
         "R15 6 m/s: baseline RMSE {:.4} m, IWSO-FF {:.4} m",
-        baseline.rmse_m, iwso.rmse_m
+        baseline.rmse_m.unwrap(),
+        iwso.rmse_m.unwrap()
     );
     assert!(
-        baseline.rmse_m >= 2.0 * iwso.rmse_m,
+        baseline.rmse_m.unwrap() >= 2.0 * iwso.rmse_m.unwrap(),
         "baseline {} vs IWSO-FF {}",
-        baseline.rmse_m,
-        iwso.rmse_m
+        baseline.rmse_m.unwrap(),
+        iwso.rmse_m.unwrap()
     );
 }
 
@@ -107,7 +108,11 @@ fn the_wind_estimate_reaches_the_ground_station_as_wind_cov() {
         })
         .collect();
     // 5 Hz of wall time while observing: the flight takes about 6 s at 10x.
-    println!("{} WIND_COV in {:.1} s of flight", winds.len(), s.flight_time_s);
+    println!(
+        "{} WIND_COV in {:.1} s of flight",
+        winds.len(),
+        s.flight_time_s.unwrap()
+    );
     assert!(winds.len() >= 15, "{}", winds.len());
     // Mid-flight (hovering or on the square) the estimate reads the 5 m/s east wind (NED y).
     let mid = &winds[winds.len() / 2];

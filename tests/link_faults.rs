@@ -270,7 +270,7 @@ async fn spoofed_and_nan_telemetry_change_nothing() {
     let s = flight.summary;
     println!("{s:?}");
     assert!(s.completed && sim.crash.is_none(), "{s:?}");
-    assert!(s.rmse_m <= 0.05, "rmse {}", s.rmse_m);
+    assert!(s.rmse_m.unwrap() <= 0.05, "rmse {}", s.rmse_m.unwrap());
     assert!(
         s.foreign_messages > 100 && s.rejected.non_finite > 100 && s.rejected.out_of_order > 100,
         "{s:?}"
@@ -313,5 +313,9 @@ async fn flies_over_a_serial_pseudo_terminal() {
     let sim = sitl.stop().await;
     println!("{:?}", flight.summary);
     assert!(flight.summary.completed && sim.crash.is_none(), "{:?}", flight.summary);
-    assert!(flight.summary.rmse_m <= 0.05, "rmse {}", flight.summary.rmse_m);
+    assert!(
+        flight.summary.rmse_m.unwrap() <= 0.05,
+        "rmse {}",
+        flight.summary.rmse_m.unwrap()
+    );
 }

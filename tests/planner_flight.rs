@@ -14,7 +14,12 @@ fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// One forest flight at a time: each replans on a thread of its own, and two at once on a
+/// 2-core CI machine starve the simulated vehicle and the companion alike.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn fly_forest(wind: &str) -> Flight {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let mut f = SimFlight::new(AutopilotKind::Px4, wind);
     f.world = Some(load_world(&root().join("config/worlds/forest.toml")).unwrap());
     f.mission = Mission::load(&root().join("config/missions/forest.toml")).unwrap();
@@ -63,7 +68,7 @@ fn check(flight: &Flight, lee_sign: f64) {
         s.replan_ms_p50,
         s.path_length_m,
         s.energy_j,
-        s.rmse_m
+        s.rmse_m.unwrap()
     );
     assert!(s.completed && !s.crashed, "{s:?}");
     let clearance = s.min_clearance_m.expect("a world was given");

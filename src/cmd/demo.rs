@@ -37,6 +37,8 @@ pub struct SimFlight {
     pub progress: bool,
     /// Obstacles: the simulator's truth and the companion's map (the same file).
     pub world: Option<WorldFile>,
+    /// Also serve a ground station at this address (tests: a GCS that switches modes).
+    pub gcs: Option<std::net::SocketAddr>,
 }
 
 impl SimFlight {
@@ -52,6 +54,7 @@ impl SimFlight {
             guid_options: 8.0,
             progress: false,
             world: None,
+            gcs: None,
         }
     }
 }
@@ -81,7 +84,8 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
             .set("GUID_OPTIONS", f.guid_options)
             .map_err(|e| e.to_string())?;
     }
-    let links = vec![LinkSpec::UdpOut(to)];
+    let mut links = vec![LinkSpec::UdpOut(to)];
+    links.extend(f.gcs.map(LinkSpec::UdpOut));
     let cfg = ServerConfig {
         links,
         speed: f.speed,

@@ -55,12 +55,17 @@ pub fn print_summary(s: &FlightSummary, json: bool, extra: &serde_json::Value) {
     }
     println!("completed:      {}", s.completed);
     println!("crashed:        {}", s.crashed);
+    let metres = |v: Option<f64>| v.map_or("not measured".to_string(), |v| format!("{v:.3} m"));
     println!(
-        "position RMSE:  {:.3} m over {} samples (after takeoff)",
-        s.rmse_m, s.tracking_samples
+        "position RMSE:  {} over {} samples (from 2 s after the takeoff to the mission's end)",
+        metres(s.rmse_m),
+        s.tracking_samples
     );
-    println!("max error:      {:.3} m", s.max_error_m);
-    println!("flight time:    {:.1} s", s.flight_time_s);
+    println!("max error:      {}", metres(s.max_error_m));
+    match s.flight_time_s {
+        Some(t) => println!("flight time:    {t:.1} s"),
+        None => println!("flight time:    never armed"),
+    }
     if let Some(r) = &s.reason {
         println!("reason:         {r}");
     }
@@ -77,15 +82,11 @@ pub fn load_config(path: Option<PathBuf>) -> Result<CompanionConfig, String> {
         .map_err(|e| e.to_string())
 }
 
-/// Exit code of a flight: 0 only when the mission completed.
+/// Exit code of a flight: 0 only when the mission completed (the reason is in the summary).
 pub fn outcome(s: &FlightSummary) -> ExitCode {
     if s.completed {
         ExitCode::SUCCESS
     } else {
-        eprintln!(
-            "wind-driver: mission not completed: {}",
-            s.reason.as_deref().unwrap_or("unknown reason")
-        );
         ExitCode::from(1)
     }
 }

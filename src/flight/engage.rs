@@ -9,6 +9,14 @@
 
 use mavlink::dialects::ardupilotmega::MavCmd;
 
+/// The operator's name of a mode of this autopilot.
+pub fn mode_name(kind: AutopilotKind, custom_mode: u32) -> String {
+    match kind {
+        AutopilotKind::Px4 => crate::link::modes::px4_mode_name(custom_mode),
+        AutopilotKind::ArduPilot => crate::link::modes::copter_mode_name(custom_mode),
+    }
+}
+
 /// The autopilot on the other end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub enum AutopilotKind {
@@ -86,6 +94,8 @@ pub enum Action {
     /// Start the landing descent now.
     StartLanding,
     Say(String),
+    /// The flight ends here, for this reason (logged once, at WARN).
+    Abort(String),
 }
 
 /// The state machine.
@@ -102,6 +112,8 @@ pub struct Engagement {
     landed_since: Option<f64>,
     /// The abort was a failsafe (link lost or state stale after engagement).
     pub faulted: bool,
+    /// The mode the companion engaged (custom_mode), once the autopilot reported it.
+    engaged_mode: Option<u32>,
 }
 
 const RETRY_S: f64 = 1.0;
@@ -122,6 +134,7 @@ impl Engagement {
             need_hover_param,
             landed_since: None,
             faulted: false,
+            engaged_mode: None,
         }
     }
 
@@ -168,12 +181,12 @@ impl Engagement {
 
     fn abort(&mut self, now: f64, why: String) -> Vec<Action> {
         self.go(Phase::Aborted(why.clone()), now);
-        vec![Action::Say(why)]
+        vec![Action::Abort(why)]
     }
 
     /// Advance with what is known now.
     pub fn tick(&mut self, o: &Observed) -> Vec<Action> {
-        if let Some(out) = self.failsafe(o) {
+        if let Some(out) = self.failsafe(o).or_else(|| self.takeover(o)) {
             return out;
         }
         let now = o.now;
@@ -227,6 +240,35 @@ impl Engagement {
         };
         self.faulted = true;
         Some(self.abort(o.now, why.into()))
+    }
+
+    /// Once the engaged mode is reported, any other mode, or a disarm the companion did not ask
+    /// for while airborne, is someone else taking the vehicle (a pilot's switch, a ground station,
+    /// the autopilot's own failsafe): stop commanding at once and never take it back.
+    fn takeover(&mut self, o: &Observed) -> Option<Vec<Action>> {
+        let want = self.engaged_mode?;
+        let airborne = match self.phase {
+            Phase::SpoolUp | Phase::Mission => true,
+            Phase::Land => o.on_ground != Some(true),
+            Phase::Arm => false,
+            // After touchdown a disarm is the landing's end; a mode change while armed is not.
+            Phase::Idle | Phase::Disarm if !o.armed => return None,
+            Phase::Idle | Phase::Disarm => false,
+            _ => return None,
+        };
+        let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
+        let why = if o.custom_mode != want {
+            format!(
+                "operator took over: mode {} (the autopilot left {}; a pilot, a ground station or its own failsafe switched it): stopped commanding",
+                mode_name(kind, o.custom_mode),
+                mode_name(kind, want)
+            )
+        } else if airborne && !o.armed && self.phase != Phase::SpoolUp {
+            "operator took over: disarmed in flight (the companion did not ask): stopped commanding".to_string()
+        } else {
+            return None;
+        };
+        Some(self.abort(o.now, why))
     }
 
     fn wait_heartbeat(&mut self, o: &Observed) -> Vec<Action> {
@@ -298,6 +340,7 @@ impl Engagement {
             AutopilotKind::ArduPilot => (APM_GUIDED_NOGPS, [1.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         };
         if o.custom_mode == want {
+            self.engaged_mode = Some(want);
             self.go(if o.armed { Phase::SpoolUp } else { Phase::Arm }, now);
             return Vec::new();
         }
@@ -382,85 +425,5 @@ impl Engagement {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_landing_never_confirmed_ends_after_the_timeout() {
-        let mut e = Engagement::new(true, false);
-        e.go(Phase::Land, 100.0);
-        let mut o = Observed {
-            now: 100.0,
-            autopilot: Some(AutopilotKind::Px4),
-            armed: true,
-            state_fresh: true,
-            link_alive: true,
-            on_ground: Some(false),
-            ..Default::default()
-        };
-        for t in [110.0, 150.0, 159.9] {
-            o.now = t;
-            assert!(e.tick(&o).is_empty(), "still descending at {t}");
-            assert_eq!(e.phase, Phase::Land);
-        }
-        o.now = 160.1;
-        let said = e.tick(&o);
-        assert!(
-            matches!(&e.phase, Phase::Aborted(why) if why.contains("did not report the landing")),
-            "{:?}",
-            e.phase
-        );
-        assert!(!e.faulted, "not a link failsafe: the flight ends at once");
-        assert_eq!(said.len(), 1);
-    }
-
-    #[test]
-    fn walks_through_a_px4_engagement_and_aborts_on_stale_state() {
-        let mut e = Engagement::new(true, true);
-        let mut o = Observed {
-            autopilot: Some(AutopilotKind::Px4),
-            link_alive: true,
-            ..Default::default()
-        };
-        assert!(e.tick(&o).contains(&Action::RequestStreams));
-        o.state_fresh = true;
-        e.tick(&o);
-        assert_eq!(e.phase, Phase::ReadParams);
-        assert!(e.tick(&o).contains(&Action::ReadParam("MPC_THR_HOVER")));
-        o.hover_throttle = Some(0.5);
-        e.tick(&o);
-        assert_eq!(e.streaming(), Streaming::HoldStart);
-        o.now = 1.6;
-        e.tick(&o);
-        assert!(matches!(
-            e.tick(&o)[..],
-            [Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, _)]
-        ));
-        o.custom_mode = PX4_OFFBOARD;
-        e.tick(&o);
-        assert_eq!(e.phase, Phase::Arm);
-        o.state_fresh = false;
-        e.tick(&o);
-        assert!(matches!(e.phase, Phase::Aborted(_)));
-        assert_eq!(e.streaming(), Streaming::Nothing);
-    }
-
-    #[test]
-    fn refuses_ardupilot_without_thrust_bit() {
-        let mut e = Engagement::new(true, false);
-        let o = Observed {
-            autopilot: Some(AutopilotKind::ArduPilot),
-            link_alive: true,
-            state_fresh: true,
-            guid_options: Some(0.0),
-            ..Default::default()
-        };
-        for _ in 0..4 {
-            e.tick(&o);
-        }
-        match &e.phase {
-            Phase::Aborted(why) => assert!(why.contains("GUID_OPTIONS"), "{why}"),
-            p => panic!("{p:?}"),
-        }
-    }
-}
+#[path = "engage_tests.rs"]
+mod tests;

@@ -179,14 +179,14 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
 /// The summary's derived figures (flight time, RMSE, rejections) and the log.
 fn finish(mut rt: Runtime) -> Flight {
     rt.summary.final_phase = phase_name(&rt.eng.phase).to_string();
-    if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s == 0.0) {
-        rt.summary.flight_time_s = rt.vehicle_t - t;
+    if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s.is_none()) {
+        rt.summary.flight_time_s = Some(rt.vehicle_t - t);
     }
     let n = rt.errors.len();
     rt.summary.tracking_samples = n;
     if n > 0 {
-        rt.summary.rmse_m = (rt.errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
-        rt.summary.max_error_m = rt.errors.iter().cloned().fold(0.0, f64::max);
+        rt.summary.rmse_m = Some((rt.errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt());
+        rt.summary.max_error_m = Some(rt.errors.iter().cloned().fold(0.0, f64::max));
     }
     rt.summary.rejected = rt.asm.rejected;
     let mut ms = std::mem::take(&mut rt.replan_ms);

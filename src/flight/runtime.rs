@@ -228,7 +228,7 @@ impl Runtime {
             self.armed_at = Some(self.vehicle_t);
         }
         if let Some(t) = self.armed_at.filter(|_| !armed && self.obs.armed) {
-            self.summary.flight_time_s = self.vehicle_t - t;
+            self.summary.flight_time_s = Some(self.vehicle_t - t);
         }
         self.obs.armed = armed;
         self.obs.custom_mode = hb.custom_mode;
@@ -417,6 +417,7 @@ impl Runtime {
                 tracing::info!("landing");
             }
             Action::Say(s) => tracing::info!("{s}"),
+            Action::Abort(why) => tracing::warn!("abort: {why}"),
         }
     }
 

@@ -61,11 +61,15 @@ pub struct LogRow {
 pub struct FlightSummary {
     pub completed: bool,
     pub crashed: bool,
-    /// Position RMSE against the companion's own reference, after the takeoff settles (m).
-    pub rmse_m: f64,
-    pub max_error_m: f64,
-    /// From arming to disarming, vehicle clock (s).
-    pub flight_time_s: f64,
+    /// Position RMSE against the companion's own reference (m), judged from 2 s after the
+    /// takeoff's end to the mission's end: the takeoff climb and the landing are left out.
+    /// `null` when no sample was judged (nothing flew).
+    pub rmse_m: Option<f64>,
+    /// The largest of the same errors (m); `null` likewise.
+    pub max_error_m: Option<f64>,
+    /// From arming to disarming (or to the companion's end while still armed), vehicle clock
+    /// (s); `null` if the vehicle was never armed.
+    pub flight_time_s: Option<f64>,
     pub tracking_samples: usize,
     pub commands_sent: u64,
     pub autopilot: Option<AutopilotKind>,

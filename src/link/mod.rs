@@ -1,11 +1,12 @@
 //! Stage 1, the wire: the MAVLink connection to the autopilot and the messages the companion
 //! builds for it (later also tlog I/O and signing).
 //!
-//! `messages` is pure (plain values in, `MavMessage` out) and any stage may use it.
+//! `messages` and `modes` are pure (plain values in, `MavMessage` out) and any stage may use it.
 //! `connection` is runtime (tokio sockets, serial, reconnection): only `flight` and `cmd` use it,
 //! never the pure stages. This folder uses nothing else of the crate.
 
 pub mod connection;
 pub mod messages;
+pub mod modes;
 
 pub use connection::{Link, LinkEvent, check_url, open};

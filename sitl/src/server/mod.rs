@@ -60,6 +60,9 @@ pub struct RunSummary {
     pub crash: Option<String>,
     pub foreign: u64,
     pub rejected_setpoints: u64,
+    /// Wall time the host could not keep pace with, in simulated seconds: the clock slipped
+    /// instead of running them in one burst.
+    pub slipped_s: f64,
 }
 
 /// A simulator serving its links in the background.
@@ -111,6 +114,14 @@ pub async fn start(vehicle: SimVehicle, cfg: ServerConfig) -> std::io::Result<Ru
     })
 }
 
+/// The most simulated time run in one burst. A host that stalls (a loaded CI machine, a
+/// debugger) slows the simulated clock instead of jumping it: a burst of seconds would look to
+/// the vehicle like a link that went silent, and trip its offboard-loss failsafe on a companion
+/// that did nothing wrong.
+/// Bounded below by 10 ms of wall time so that fast runs (`--speed 50`) still reach their speed.
+const MAX_BACKLOG_S: f64 = 0.1;
+const MAX_BACKLOG_WALL_S: f64 = 0.01;
+
 struct Sender {
     seq: u8,
     header: MavHeader,
@@ -156,6 +167,8 @@ async fn vehicle_loop(
     let mut summary = RunSummary::default();
     let dt = v.dt();
     let mut last_flush = Instant::now();
+    // Simulated seconds dropped because the host fell behind (see MAX_BACKLOG_S).
+    let mut slipped = 0.0;
     loop {
         if *shutdown.borrow() {
             break;
@@ -163,9 +176,14 @@ async fn vehicle_loop(
         if cfg.duration_s.is_some_and(|d| v.time() - t0 >= d) {
             break;
         }
-        let target = t0 + start.elapsed().as_secs_f64() * cfg.speed;
+        let mut target = t0 + start.elapsed().as_secs_f64() * cfg.speed - slipped;
+        let backlog = MAX_BACKLOG_S.max(MAX_BACKLOG_WALL_S * cfg.speed);
+        if target - v.time() > backlog {
+            slipped += target - v.time() - backlog;
+            target = v.time() + backlog;
+        }
         let mut steps = 0;
-        while v.time() + 0.5 * dt < target && steps < 2000 {
+        while v.time() + 0.5 * dt < target {
             while let Ok(m) = inc.try_recv() {
                 summary.frames_received += 1;
                 if let Some(r) = recorder.as_mut() {
@@ -208,6 +226,7 @@ async fn vehicle_loop(
         let _ = r.flush();
     }
     summary.sim_time_s = v.time() - t0;
+    summary.slipped_s = slipped;
     summary.crash = v.crash().map(str::to_string);
     summary.foreign = v.counters.foreign;
     summary.rejected_setpoints = v.autopilot.rejected_setpoints;

@@ -1,0 +1,142 @@
+//! The engagement's unit tests: each phase's transitions, the failsafes and the takeovers.
+
+use super::*;
+
+#[test]
+fn a_landing_never_confirmed_ends_after_the_timeout() {
+    let mut e = Engagement::new(true, false);
+    e.go(Phase::Land, 100.0);
+    let mut o = Observed {
+        now: 100.0,
+        autopilot: Some(AutopilotKind::Px4),
+        armed: true,
+        state_fresh: true,
+        link_alive: true,
+        on_ground: Some(false),
+        ..Default::default()
+    };
+    for t in [110.0, 150.0, 159.9] {
+        o.now = t;
+        assert!(e.tick(&o).is_empty(), "still descending at {t}");
+        assert_eq!(e.phase, Phase::Land);
+    }
+    o.now = 160.1;
+    let said = e.tick(&o);
+    assert!(
+        matches!(&e.phase, Phase::Aborted(why) if why.contains("did not report the landing")),
+        "{:?}",
+        e.phase
+    );
+    assert!(!e.faulted, "not a link failsafe: the flight ends at once");
+    assert_eq!(said.len(), 1);
+}
+
+#[test]
+fn walks_through_a_px4_engagement_and_aborts_on_stale_state() {
+    let mut e = Engagement::new(true, true);
+    let mut o = Observed {
+        autopilot: Some(AutopilotKind::Px4),
+        link_alive: true,
+        ..Default::default()
+    };
+    assert!(e.tick(&o).contains(&Action::RequestStreams));
+    o.state_fresh = true;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::ReadParams);
+    assert!(e.tick(&o).contains(&Action::ReadParam("MPC_THR_HOVER")));
+    o.hover_throttle = Some(0.5);
+    e.tick(&o);
+    assert_eq!(e.streaming(), Streaming::HoldStart);
+    o.now = 1.6;
+    e.tick(&o);
+    assert!(matches!(
+        e.tick(&o)[..],
+        [Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, _)]
+    ));
+    o.custom_mode = PX4_OFFBOARD;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::Arm);
+    o.state_fresh = false;
+    e.tick(&o);
+    assert!(matches!(e.phase, Phase::Aborted(_)));
+    assert_eq!(e.streaming(), Streaming::Nothing);
+}
+
+#[test]
+fn refuses_ardupilot_without_thrust_bit() {
+    let mut e = Engagement::new(true, false);
+    let o = Observed {
+        autopilot: Some(AutopilotKind::ArduPilot),
+        link_alive: true,
+        state_fresh: true,
+        guid_options: Some(0.0),
+        ..Default::default()
+    };
+    for _ in 0..4 {
+        e.tick(&o);
+    }
+    match &e.phase {
+        Phase::Aborted(why) => assert!(why.contains("GUID_OPTIONS"), "{why}"),
+        p => panic!("{p:?}"),
+    }
+}
+
+/// Airborne in the mission, as the engagement sees it after a PX4 engagement.
+fn px4_in_mission() -> (Engagement, Observed) {
+    let mut e = Engagement::new(true, false);
+    let mut o = Observed {
+        autopilot: Some(AutopilotKind::Px4),
+        link_alive: true,
+        state_fresh: true,
+        custom_mode: PX4_OFFBOARD,
+        armed: true,
+        on_ground: Some(false),
+        ..Default::default()
+    };
+    e.go(Phase::SwitchMode, 0.0);
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::SpoolUp);
+    o.now = 1.0;
+    assert_eq!(e.tick(&o), vec![Action::StartMission]);
+    (e, o)
+}
+
+#[test]
+fn a_mode_switch_by_someone_else_ends_the_commanding() {
+    let (mut e, mut o) = px4_in_mission();
+    o.now = 5.0;
+    o.custom_mode = (4 << 16) | (3 << 24);
+    let out = e.tick(&o);
+    match &out[..] {
+        [Action::Abort(why)] => assert!(why.starts_with("operator took over: mode Hold"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(e.streaming(), Streaming::Nothing);
+    assert!(!e.faulted, "a takeover is not a link failsafe: the flight ends at once");
+    // Back in offboard: the companion never takes the vehicle back by itself.
+    o.custom_mode = PX4_OFFBOARD;
+    assert!(e.tick(&o).is_empty());
+    assert_eq!(e.streaming(), Streaming::Nothing);
+}
+
+#[test]
+fn a_disarm_in_flight_is_a_takeover_but_one_after_touchdown_is_the_landing() {
+    let (mut e, mut o) = px4_in_mission();
+    o.armed = false;
+    match &e.tick(&o)[..] {
+        [Action::Abort(why)] => assert!(why.contains("disarmed in flight"), "{why}"),
+        other => panic!("{other:?}"),
+    }
+    // PX4 disarms by itself after its land detector fires: that ends the flight normally.
+    let (mut e, mut o) = px4_in_mission();
+    o.mission_done = true;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::Land);
+    o.on_ground = Some(true);
+    o.armed = false;
+    for t in [10.0, 10.3, 10.6, 10.7] {
+        o.now = t;
+        e.tick(&o);
+    }
+    assert_eq!(e.phase, Phase::Done);
+}

@@ -1,0 +1,139 @@
+//! A small ground station for the end-to-end tests: it listens where the simulator sends its
+//! second link, records what the vehicle does (mode, armed, position, texts) and sends commands,
+//! as QGC or MAVProxy would. What a test asserts about the vehicle comes from here, not from the
+//! companion's own report.
+#![allow(dead_code)]
+
+use mavlink::MavHeader;
+use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage};
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+use wind_sitl::server::link::{decode, encode, frames_in};
+
+/// One HEARTBEAT of the vehicle as the ground station saw it.
+#[derive(Debug, Clone, Copy)]
+pub struct Beat {
+    pub at: Instant,
+    /// Vehicle clock of the last attitude before it (s).
+    pub vehicle_t: f64,
+    pub custom_mode: u32,
+    pub armed: bool,
+}
+
+#[derive(Debug, Default, Clone)]
+pub struct Seen {
+    pub beats: Vec<Beat>,
+    /// (arrival, vehicle s, NED position m) of every LOCAL_POSITION_NED.
+    pub positions: Vec<(Instant, f64, [f32; 3])>,
+    pub texts: Vec<String>,
+    pub acks: Vec<(MavCmd, apm::MavResult)>,
+    /// Vehicle clock of the last ATTITUDE_QUATERNION (s).
+    pub vehicle_t: f64,
+}
+
+impl Seen {
+    pub fn last_beat(&self) -> Option<Beat> {
+        self.beats.last().copied()
+    }
+    /// The first heartbeat in `mode` after one in `engaged` and armed (the switch away from it).
+    pub fn switched(&self, engaged: u32, mode: u32) -> Option<Beat> {
+        let i = self.beats.iter().position(|b| b.custom_mode == engaged && b.armed)?;
+        self.beats[i..].iter().find(|b| b.custom_mode == mode).copied()
+    }
+}
+
+pub struct Gcs {
+    sock: Arc<UdpSocket>,
+    pub seen: Arc<Mutex<Seen>>,
+    vehicle: Arc<Mutex<Option<SocketAddr>>>,
+}
+
+impl Gcs {
+    pub async fn bind(addr: SocketAddr) -> Gcs {
+        let sock = Arc::new(UdpSocket::bind(addr).await.unwrap());
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        let vehicle = Arc::new(Mutex::new(None));
+        let (s, seen2, v) = (sock.clone(), seen.clone(), vehicle.clone());
+        tokio::spawn(async move {
+            let mut buf = vec![0u8; 65536];
+            while let Ok((n, from)) = s.recv_from(&mut buf).await {
+                *v.lock().unwrap() = Some(from);
+                let mut seen = seen2.lock().unwrap();
+                for raw in frames_in(&buf[..n]) {
+                    match decode(&raw) {
+                        Some((_, MavMessage::HEARTBEAT(h))) => {
+                            let beat = Beat {
+                                at: Instant::now(),
+                                vehicle_t: seen.vehicle_t,
+                                custom_mode: h.custom_mode,
+                                armed: h.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+                            };
+                            seen.beats.push(beat);
+                        }
+                        Some((_, MavMessage::ATTITUDE_QUATERNION(a))) => {
+                            seen.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
+                        }
+                        Some((_, MavMessage::LOCAL_POSITION_NED(p))) => {
+                            let t = f64::from(p.time_boot_ms) * 1e-3;
+                            seen.positions.push((Instant::now(), t, [p.x, p.y, p.z]));
+                        }
+                        Some((_, MavMessage::STATUSTEXT(t))) => {
+                            let text = t.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                            seen.texts.push(text);
+                        }
+                        Some((_, MavMessage::COMMAND_ACK(a))) => seen.acks.push((a.command, a.result)),
+                        _ => {}
+                    }
+                }
+            }
+        });
+        Gcs { sock, seen, vehicle }
+    }
+
+    pub fn snapshot(&self) -> Seen {
+        self.seen.lock().unwrap().clone()
+    }
+
+    /// Wait (wall time) until `pred` holds; false on timeout.
+    pub async fn wait_for(&self, timeout: Duration, pred: impl Fn(&Seen) -> bool) -> bool {
+        let deadline = Instant::now() + timeout;
+        while Instant::now() < deadline {
+            if pred(&self.seen.lock().unwrap()) {
+                return true;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        false
+    }
+
+    /// A COMMAND_LONG from system 255 (a ground station) to the vehicle.
+    pub async fn command(&self, command: MavCmd, p: [f32; 7]) {
+        let to = self.vehicle.lock().unwrap().expect("the vehicle has not been heard");
+        let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
+            target_system: 1,
+            target_component: 1,
+            command,
+            confirmation: 0,
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+        });
+        let h = MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        };
+        let _ = self.sock.send_to(&encode(h, &msg, false), to).await;
+    }
+}
+
+pub const PX4_OFFBOARD: u32 = 6 << 16;
+pub const PX4_HOLD: u32 = (4 << 16) | (3 << 24);
+pub const APM_GUIDED_NOGPS: u32 = 20;
+pub const APM_LAND: u32 = 9;
