@@ -54,6 +54,36 @@ pub struct LinkSettings {
     pub heartbeat_timeout_s: f64,
 }
 
+/// The `[safety]` table: where the vehicle goes when the companion lets go, and the geofence.
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetySettings {
+    /// Mode PX4 is handed back to on SIGINT/SIGTERM/SIGHUP or a fence breach, as QGC names it
+    /// (Hold, Land, Return, Position, Altitude).
+    pub hand_back_px4: String,
+    /// The same for ArduCopter (LAND, LOITER, RTL, BRAKE, POSHOLD, ALT_HOLD, SMART_RTL).
+    pub hand_back_ardupilot: String,
+    /// Largest horizontal distance from the takeoff point (m).
+    pub fence_max_distance_m: f64,
+    /// Highest altitude above the takeoff point (m).
+    pub fence_max_altitude_m: f64,
+    /// Lowest altitude above the takeoff point for a waypoint, and in flight once the takeoff
+    /// has climbed past it until the landing begins (m).
+    pub fence_min_altitude_m: f64,
+}
+
+impl Default for SafetySettings {
+    fn default() -> Self {
+        SafetySettings {
+            hand_back_px4: "Hold".into(),
+            hand_back_ardupilot: "LAND".into(),
+            fence_max_distance_m: 100.0,
+            fence_max_altitude_m: 30.0,
+            fence_min_altitude_m: 0.5,
+        }
+    }
+}
+
 /// The whole file.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -65,6 +95,8 @@ pub struct CompanionConfig {
     /// The planner, used when a world is given (`fly --world`, `demo --world`).
     #[serde(default)]
     pub planner: PlannerConfig,
+    #[serde(default)]
+    pub safety: SafetySettings,
 }
 
 /// The `[observer]` table: the observer and whether its estimate feeds the controller.
@@ -164,6 +196,48 @@ impl CompanionConfig {
             &[p.solver_time_limit_s],
             0.001,
             10.0,
+        )?;
+        let s = &c.safety;
+        if crate::link::modes::px4_mode_by_name(&s.hand_back_px4).is_none() {
+            return Err(ConfigError::invalid(
+                file,
+                "safety.hand_back_px4",
+                format!(
+                    "`{}` is not a mode to hand back to (Hold, Land, Return, Position, Altitude)",
+                    s.hand_back_px4
+                ),
+            ));
+        }
+        if crate::link::modes::copter_mode_by_name(&s.hand_back_ardupilot).is_none() {
+            return Err(ConfigError::invalid(
+                file,
+                "safety.hand_back_ardupilot",
+                format!(
+                    "`{}` is not a mode to hand back to (LAND, LOITER, RTL, BRAKE, POSHOLD, ALT_HOLD, SMART_RTL)",
+                    s.hand_back_ardupilot
+                ),
+            ));
+        }
+        check_range(
+            file,
+            "safety.fence_max_distance_m",
+            &[s.fence_max_distance_m],
+            1.0,
+            100_000.0,
+        )?;
+        check_range(
+            file,
+            "safety.fence_max_altitude_m",
+            &[s.fence_max_altitude_m],
+            1.0,
+            10_000.0,
+        )?;
+        check_range(
+            file,
+            "safety.fence_min_altitude_m",
+            &[s.fence_min_altitude_m],
+            0.0,
+            s.fence_max_altitude_m,
         )?;
         c.observer.observer.validate().map_err(|m| {
             let field = m

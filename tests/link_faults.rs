@@ -103,7 +103,7 @@ async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_holds() {
     let (sim_side, companion_side) = (free_loopback_addr().unwrap(), free_loopback_addr().unwrap());
     let proxy = Proxy::start(sim_side, companion_side).await;
     let sitl = start_sim(&f, sim_side).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(false);
+    let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&f, companion_side), stop_rx));
     // Wait until it has flown in offboard for a while (takeoff done).
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -185,7 +185,7 @@ async fn spoofed_and_nan_telemetry_change_nothing() {
     let (sim_side, companion_side) = (free_loopback_addr().unwrap(), free_loopback_addr().unwrap());
     let proxy = Arc::new(Proxy::start(sim_side, companion_side).await);
     let sitl = start_sim(&f, sim_side).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(false);
+    let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&f, companion_side), stop_rx));
     // Inject once the companion flies on real telemetry (a forged first sample would be believed).
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -297,11 +297,11 @@ async fn flies_over_a_serial_pseudo_terminal() {
         "127.0.0.1:9".parse().unwrap(),
     );
     opts.connect = format!("serial:{path}:921600");
-    let (stop, stop_rx) = watch::channel(false);
+    let (stop, stop_rx) = watch::channel(None);
     let mut fly = tokio::spawn(flight::fly(opts, stop_rx));
     let Ok(flight) = tokio::time::timeout(Duration::from_secs(60), &mut fly).await else {
         // Say where it stood: the companion's phase and counts, and the simulator's frames.
-        let _ = stop.send(true);
+        let _ = stop.send(Some("the test timed out".into()));
         let f = fly.await.unwrap().unwrap();
         let sim = sitl.stop().await;
         panic!(

@@ -26,7 +26,7 @@ async fn fly_and_switch(
     let gcs = Gcs::bind(gcs_addr).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(false);
+    let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&f, companion), stop_rx));
     let airborne = gcs
         .wait_for(Duration::from_secs(60), |s| {

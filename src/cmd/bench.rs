@@ -98,7 +98,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         progress: false,
         world: None,
     };
-    let (stop_tx, stop_rx) = watch::channel(false);
+    let (stop_tx, stop_rx) = watch::channel(None);
     let companion = tokio::spawn(flight::fly(opts, stop_rx));
     let me = MavHeader {
         system_id: 1,
@@ -171,7 +171,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
             }
         }
     }
-    let _ = stop_tx.send(true);
+    let _ = stop_tx.send(Some("the bench is done".into()));
     let _ = companion.await;
     if lat.is_empty() {
         return Err("the companion sent no setpoints".into());

@@ -123,7 +123,7 @@ pub fn free_loopback_addr() -> Result<std::net::SocketAddr, String> {
 pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String> {
     let addr = free_loopback_addr()?;
     let sitl = start_sim(f, addr).await?;
-    let (_stop_tx, stop_rx) = watch::channel(false);
+    let (_stop_tx, stop_rx) = watch::channel(None);
     let flight = flight::fly(fly_options(f, addr), stop_rx).await;
     let sim = sitl.stop().await;
     Ok((flight?, sim))

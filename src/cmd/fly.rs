@@ -45,11 +45,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         Err(e) => return fail(e, 2),
     };
     rt.block_on(async move {
-        let (stop_tx, stop_rx) = watch::channel(false);
+        let (stop_tx, stop_rx) = watch::channel(None);
         tokio::spawn(async move {
-            if tokio::signal::ctrl_c().await.is_ok() {
-                let _ = stop_tx.send(true);
-            }
+            let name = stop_signal().await;
+            let _ = stop_tx.send(Some(name.to_string()));
         });
         match flight::fly(opts, stop_rx).await {
             Ok(Flight { summary, .. }) => {
@@ -59,6 +58,29 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             Err(e) => fail(e, 2),
         }
     })
+}
+
+/// The first of SIGINT (Ctrl-C), SIGTERM (systemd stop, `kill`) and SIGHUP (an SSH hang-up):
+/// each hands the vehicle back the same way.
+async fn stop_signal() -> &'static str {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        let (Ok(mut term), Ok(mut hup)) = (signal(SignalKind::terminate()), signal(SignalKind::hangup())) else {
+            let _ = tokio::signal::ctrl_c().await;
+            return "SIGINT";
+        };
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => "SIGINT",
+            _ = term.recv() => "SIGTERM",
+            _ = hup.recv() => "SIGHUP",
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+        "Ctrl-C"
+    }
 }
 
 fn options(a: Args) -> Result<FlyOptions, String> {

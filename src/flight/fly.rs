@@ -5,7 +5,7 @@
 use super::engage::{AutopilotKind, Phase};
 use super::runtime::Runtime;
 use super::summary::{Flight, FlyOptions, phase_name};
-use crate::link::{self, LinkEvent, messages};
+use crate::link::{self, LinkEvent, messages, modes};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavCmd;
 use std::ops::ControlFlow;
@@ -13,7 +13,8 @@ use std::time::Duration;
 use tokio::sync::watch;
 
 /// Fly the mission over the link until it completes, aborts, or `stop` turns true.
-pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Flight, String> {
+/// `stop` turning `Some(why)` (a signal's name) hands the vehicle back to the autopilot.
+pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) -> Result<Flight, String> {
     let header = MavHeader {
         system_id: u32::from(opts.config.link.target_system),
         component_id: opts.config.link.component_id,
@@ -47,7 +48,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
     };
     let mut last_progress = f64::NEG_INFINITY;
     loop {
-        let mut user_stop = false;
+        let mut user_stop = None;
         tokio::select! {
             ev = link.events.recv() => match ev {
                 Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, &link),
@@ -61,11 +62,13 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<bool>) -> Result<Fl
                 None => break,
             },
             _ = tick.tick() => {}
-            _ = stop.changed() => { user_stop = true; }
+            _ = stop.changed() => { user_stop = stop.borrow().clone(); }
         }
         observe(&mut rt);
-        if user_stop {
-            hand_back(&mut rt, &link).await;
+        if let Some(why) = user_stop {
+            let how = hand_back(&mut rt, &mut link).await;
+            rt.summary.reason = Some(format!("stopped by {why}: {how}"));
+            tracing::warn!("abort: stopped by {why}: {how}");
             break;
         }
         let before = phase_name(&rt.eng.phase);
@@ -115,17 +118,51 @@ fn observe(rt: &mut Runtime) {
         .is_some_and(|(tr, t0, _)| rt.vehicle_t - t0 >= tr.duration());
 }
 
-/// Ctrl-C: hand the vehicle back (PX4 Hold, ArduPilot LAND) if we had it, then stop.
-async fn hand_back(rt: &mut Runtime, link: &link::Link) {
-    let p = match rt.obs.autopilot {
-        Some(AutopilotKind::ArduPilot) => [1.0, 9.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        _ => [1.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0],
-    };
-    if rt.eng.engaged() {
-        link.send(messages::command_long(rt.target, MavCmd::MAV_CMD_DO_SET_MODE, p));
+/// Hand the vehicle back to the autopilot (the `[safety]` mode: PX4 Hold, ArduPilot LAND by
+/// default) if the companion had it, and say how that went. The control loop keeps answering
+/// telemetry until the autopilot reports the new mode (so PX4 does not see its offboard stream
+/// stop first and run its own failsafe); the request is repeated each 0.5 s, for 3 s at most.
+pub(super) async fn hand_back(rt: &mut Runtime, link: &mut link::Link) -> String {
+    if !rt.eng.engaged() {
+        return "the companion had not taken control; nothing to hand back".into();
     }
-    rt.summary.reason = Some("stopped by the user".into());
-    tokio::time::sleep(Duration::from_millis(200)).await;
+    let kind = rt.obs.autopilot.unwrap_or(AutopilotKind::Px4);
+    let s = &rt.opts.config.safety;
+    let (params, want, name) = match kind {
+        AutopilotKind::ArduPilot => {
+            let m = modes::copter_mode_by_name(&s.hand_back_ardupilot).unwrap_or(9);
+            ([1.0, m as f32, 0.0, 0.0, 0.0, 0.0, 0.0], m, modes::copter_mode_name(m))
+        }
+        AutopilotKind::Px4 => {
+            let (main, sub) = modes::px4_mode_by_name(&s.hand_back_px4).unwrap_or((4, 3));
+            let cm = modes::px4_custom_mode(main, sub);
+            (
+                [1.0, main as f32, sub as f32, 0.0, 0.0, 0.0, 0.0],
+                cm,
+                modes::px4_mode_name(cm),
+            )
+        }
+    };
+    let deadline = rt.wall() + 3.0;
+    let mut last_sent = f64::NEG_INFINITY;
+    while rt.wall() < deadline {
+        if rt.obs.custom_mode == want {
+            return format!("handed back to the autopilot in {name} (confirmed)");
+        }
+        if rt.wall() - last_sent >= 0.5 {
+            link.send(messages::command_long(rt.target, MavCmd::MAV_CMD_DO_SET_MODE, params));
+            last_sent = rt.wall();
+        }
+        tokio::select! {
+            ev = link.events.recv() => match ev {
+                Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, link),
+                None => break,
+                _ => {}
+            },
+            _ = tokio::time::sleep(Duration::from_millis(20)) => {}
+        }
+    }
+    format!("asked the autopilot for {name}, not confirmed within 3 s: stopped commanding, its failsafe has control")
 }
 
 /// Whether the flight is over: done, aborted, no autopilot at all, or a failsafe that has

@@ -58,6 +58,39 @@ pub fn copter_mode_name(custom_mode: u32) -> String {
     name.to_string()
 }
 
+/// PX4 (main mode, sub mode) for DO_SET_MODE's param2 and param3, by the name QGC shows
+/// (case does not matter). Only the modes a companion may hand the vehicle back to.
+pub fn px4_mode_by_name(name: &str) -> Option<(u32, u32)> {
+    Some(match name.to_ascii_lowercase().as_str() {
+        "hold" | "loiter" => (4, 3),
+        "land" => (4, 6),
+        "return" | "rtl" => (4, 5),
+        "position" | "posctl" => (3, 0),
+        "altitude" | "altctl" => (2, 0),
+        _ => return None,
+    })
+}
+
+/// ArduCopter's mode number by name (case does not matter), for the modes a companion may hand
+/// the vehicle back to.
+pub fn copter_mode_by_name(name: &str) -> Option<u32> {
+    Some(match name.to_ascii_uppercase().as_str() {
+        "LAND" => 9,
+        "LOITER" => 5,
+        "RTL" => 6,
+        "BRAKE" => 17,
+        "POSHOLD" => 16,
+        "ALT_HOLD" => 2,
+        "SMART_RTL" => 21,
+        _ => return None,
+    })
+}
+
+/// PX4's HEARTBEAT custom_mode of (main, sub).
+pub fn px4_custom_mode(main: u32, sub: u32) -> u32 {
+    (main << 16) | (sub << 24)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -71,5 +104,11 @@ mod tests {
         assert_eq!(copter_mode_name(20), "GUIDED_NOGPS");
         assert_eq!(copter_mode_name(9), "LAND");
         assert_eq!(copter_mode_name(8), "mode 8");
+        assert_eq!(
+            px4_mode_by_name("Hold").map(|(m, s)| px4_custom_mode(m, s)),
+            Some((4 << 16) | (3 << 24))
+        );
+        assert_eq!(copter_mode_by_name("land"), Some(9));
+        assert_eq!(px4_mode_by_name("offboard"), None);
     }
 }

@@ -1,0 +1,116 @@
+//! The operating system stops the companion mid-mission (systemd's SIGTERM, an SSH hang-up's
+//! SIGHUP): the real `wind-driver fly` process hands the vehicle back to the autopilot, says so,
+//! and exits 1. Asserted from a ground station's view of the vehicle afterwards.
+
+mod common;
+
+use common::{APM_GUIDED_NOGPS, APM_LAND, Gcs, PX4_HOLD, PX4_OFFBOARD};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use wind_driver::cmd::demo::{SimFlight, free_loopback_addr, start_sim};
+use wind_driver::flight::engage::AutopilotKind;
+
+struct Stopped {
+    code: Option<i32>,
+    summary: serde_json::Value,
+    gcs: Gcs,
+    sitl: wind_sitl::server::RunningSitl,
+}
+
+/// Fly the default mission with the `wind-driver` binary; once airborne, send it `signal`.
+async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stopped {
+    let mut f = SimFlight::new(kind, "const:0,3,0");
+    f.speed = 2.0;
+    let gcs_addr = free_loopback_addr().unwrap();
+    f.gcs = Some(gcs_addr);
+    let gcs = Gcs::bind(gcs_addr).await;
+    let companion = free_loopback_addr().unwrap();
+    let sitl = start_sim(&f, companion).await.unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+        .args(["fly", "--json", "--heartbeat-wait-s", "20", "--connect"])
+        .arg(format!("udpin:{companion}"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let airborne = gcs
+        .wait_for(Duration::from_secs(60), |s| {
+            s.last_beat().is_some_and(|b| b.custom_mode == engaged && b.armed)
+                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
+        })
+        .await;
+    assert!(airborne, "never airborne: {:?}", gcs.snapshot().last_beat());
+    let sent = Command::new("kill")
+        .args([format!("-{signal}"), child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let t = Instant::now();
+    let out = tokio::task::spawn_blocking(move || child.wait_with_output())
+        .await
+        .unwrap()
+        .unwrap();
+    println!("exited {:.2} s after {signal}", t.elapsed().as_secs_f64());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    println!("stderr:\n{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("summary is not JSON ({e}): {stdout}"));
+    assert!(t.elapsed() < Duration::from_secs(5), "took {:?}", t.elapsed());
+    Stopped {
+        code: out.status.code(),
+        summary,
+        gcs,
+        sitl,
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_hands_px4_back_in_hold() {
+    let s = fly_and_signal(AutopilotKind::Px4, PX4_OFFBOARD, "TERM").await;
+    let why = s.summary["reason"].as_str().unwrap_or_default();
+    assert_eq!(s.code, Some(1), "{why}");
+    assert!(
+        why.starts_with("stopped by SIGTERM: handed back to the autopilot in Hold (confirmed)"),
+        "{why}"
+    );
+    // The vehicle afterwards: in Hold, armed, holding its altitude (not falling, not steered).
+    let n0 = s.gcs.snapshot().positions.len();
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let after = s.gcs.snapshot();
+    let b = after.last_beat().unwrap();
+    assert_eq!((b.custom_mode, b.armed), (PX4_HOLD, true), "{b:?}");
+    assert!(
+        !after.texts.iter().any(|t| t.contains("offboard signal lost")),
+        "PX4 ran its failsafe instead of the hand-back: {:?}",
+        after.texts
+    );
+    let z: Vec<f32> = after.positions[n0..].iter().map(|p| p.2[2]).collect();
+    let (lo, hi) = z.iter().fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+    println!("altitude afterwards {:.2}..{:.2} m over {} samples", -hi, -lo, z.len());
+    assert!(z.len() > 50 && hi - lo < 0.3 && hi < -1.0, "{lo}..{hi}");
+    assert!(s.sitl.stop().await.crash.is_none());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sighup_hands_ardupilot_back_in_land_and_it_lands() {
+    let s = fly_and_signal(AutopilotKind::ArduPilot, APM_GUIDED_NOGPS, "HUP").await;
+    let why = s.summary["reason"].as_str().unwrap_or_default();
+    assert_eq!(s.code, Some(1), "{why}");
+    assert!(
+        why.starts_with("stopped by SIGHUP: handed back to the autopilot in LAND (confirmed)"),
+        "{why}"
+    );
+    let landed = s
+        .gcs
+        .wait_for(Duration::from_secs(30), |g| {
+            g.switched(APM_GUIDED_NOGPS, APM_LAND).is_some() && g.last_beat().is_some_and(|b| !b.armed)
+        })
+        .await;
+    let after = s.gcs.snapshot();
+    assert!(landed, "not landed and disarmed: {:?}", after.last_beat());
+    let z = after.positions.last().unwrap().2[2];
+    println!("disarmed at altitude {:.2} m", -z);
+    assert!(z > -0.3, "disarmed in the air at {z} m");
+    assert!(s.sitl.stop().await.crash.is_none());
+}
