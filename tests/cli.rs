@@ -130,3 +130,45 @@ fn experiment_prints_rows_and_writes_csv_and_png() {
     assert!(err.contains("r99"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_mission_outside_the_geofence_is_refused_before_anything_is_sent() {
+    let dir = std::env::temp_dir().join(format!("wd-fence-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let head = "takeoff_altitude_m = 2.0\nhover_s = 1.0\nspeed_m_s = 1.0\naccel_m_s2 = 1.0\nland_speed_m_s = 0.5\nland = true\n";
+    let far = dir.join("far.toml");
+    std::fs::write(
+        &far,
+        format!("{head}[[waypoint]]\nnorth_m = 4000.0\neast_m = 0.0\nalt_m = 2.0\nhold_s = 1.0\n"),
+    )
+    .unwrap();
+    let high = dir.join("high.toml");
+    std::fs::write(
+        &high,
+        format!("{head}[[waypoint]]\nnorth_m = 1.0\neast_m = 0.0\nalt_m = 500.0\nhold_s = 1.0\n"),
+    )
+    .unwrap();
+    // A vehicle would listen here; it must hear nothing.
+    let vehicle = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    vehicle
+        .set_read_timeout(Some(std::time::Duration::from_millis(300)))
+        .unwrap();
+    let connect = format!("udpout:{}", vehicle.local_addr().unwrap());
+    for (mission, needle) in [
+        (&far, "fence_max_distance_m = 100.0"),
+        (&high, "fence_max_altitude_m = 30.0"),
+    ] {
+        let m = mission.display().to_string();
+        let (code, _, err) = run(&["fly", "--connect", &connect, "--mission", &m]);
+        assert_eq!(code, 2, "{err}");
+        let lines: Vec<&str> = err.lines().filter(|l| !l.trim().is_empty()).collect();
+        assert_eq!(lines.len(), 1, "{err}");
+        assert!(
+            lines[0].contains("geofence") && lines[0].contains(needle),
+            "{}",
+            lines[0]
+        );
+        let mut buf = [0u8; 512];
+        assert!(vehicle.recv(&mut buf).is_err(), "something was sent to the vehicle");
+    }
+}

@@ -67,8 +67,18 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         observe(&mut rt);
         if let Some(why) = user_stop {
             let how = hand_back(&mut rt, &mut link).await;
-            rt.summary.reason = Some(format!("stopped by {why}: {how}"));
-            tracing::warn!("abort: stopped by {why}: {how}");
+            let why = format!("stopped by {why}: {how}");
+            tracing::warn!("abort: {why}");
+            rt.summary.reason = Some(why.clone());
+            rt.eng.phase = Phase::Aborted(why);
+            break;
+        }
+        if let Some(why) = rt.fence_breach() {
+            let how = hand_back(&mut rt, &mut link).await;
+            let why = format!("geofence: {why}: {how}");
+            tracing::warn!("abort: {why}");
+            rt.summary.reason = Some(why.clone());
+            rt.eng.phase = Phase::Aborted(why);
             break;
         }
         let before = phase_name(&rt.eng.phase);

@@ -9,6 +9,7 @@
 //! only `cmd` and `plots` use it.
 
 pub mod engage;
+pub mod fence;
 mod fly;
 pub mod mission;
 mod replan;

@@ -3,6 +3,7 @@
 //! stops, commanding stops. `fly` drives it; this file owns no loop of its own.
 
 use super::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
+use super::fence::Geofence;
 use super::route::{Replanner, Route};
 use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
 use crate::control::command;
@@ -61,6 +62,9 @@ pub(super) struct Runtime {
     pub origin: V3,
     /// The last state used by the control loop: position, velocity (NED).
     last_pv: Option<(V3, V3)>,
+    pub fence: Geofence,
+    /// The takeoff has climbed past the fence's floor (the floor counts from then on).
+    cleared_floor: bool,
 }
 
 impl Runtime {
@@ -73,6 +77,8 @@ impl Runtime {
             }
             None => (None, None),
         };
+        let fence = Geofence::new(&opts.config.safety);
+        fence.check_mission(&opts.mission, route.as_ref())?;
         let c = &opts.config;
         Ok(Runtime {
             route,
@@ -86,6 +92,8 @@ impl Runtime {
             replan_ms: Vec::new(),
             origin: V3::zeros(),
             last_pv: None,
+            fence,
+            cleared_floor: false,
             target: (c.link.target_system, c.link.target_component),
             asm: StateAssembler::new(c.link.state_max_age_s),
             cycle: ControlCycle::new(
@@ -113,6 +121,22 @@ impl Runtime {
             vehicle_t: 0.0,
             opts,
         })
+    }
+
+    /// Why the last measured position is outside the geofence, while the companion flies the
+    /// vehicle (from spool-up to touchdown); None when inside or not flying.
+    pub fn fence_breach(&mut self) -> Option<String> {
+        let flying = matches!(self.eng.phase, Phase::SpoolUp | Phase::Mission | Phase::Land);
+        let ((p, _), (home, _)) = (self.last_pv?, self.start?);
+        if !flying {
+            return None;
+        }
+        let rel = p - home;
+        if self.eng.phase == Phase::Mission && -rel.z >= self.fence.min_altitude_m {
+            self.cleared_floor = true;
+        }
+        let with_floor = self.cleared_floor && self.eng.phase == Phase::Mission && !self.obs.mission_done;
+        self.fence.outside(&rel, with_floor)
     }
 
     /// Whether the wind observer runs (airborne).
