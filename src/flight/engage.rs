@@ -81,6 +81,13 @@ pub struct Observed {
     pub guid_options: Option<f64>,
     /// The mission reference has reached its end.
     pub mission_done: bool,
+    /// The HEARTBEAT's system_status is STANDBY (ArduCopter: its land detector says landed).
+    pub standby: bool,
+    /// The companion's own evidence of touchdown during the landing: the descent reference is
+    /// below the vehicle and the vehicle has not moved for half a second.
+    pub touchdown: bool,
+    /// Seconds the vehicle has kept still while the companion commands zero thrust.
+    pub still_at_min_thrust_s: f64,
 }
 
 /// Something for the runtime to do.
@@ -114,6 +121,8 @@ pub struct Engagement {
     pub faulted: bool,
     /// The mode the companion engaged (custom_mode), once the autopilot reported it.
     engaged_mode: Option<u32>,
+    /// The disarm is forced (the autopilot never reported landed; see `after_touchdown`).
+    pub force_disarm: bool,
 }
 
 const RETRY_S: f64 = 1.0;
@@ -122,6 +131,11 @@ const RETRY_S: f64 = 1.0;
 /// down for ever (a default descent takes about 5 s).
 pub const LAND_TIMEOUT_S: f64 = 60.0;
 const MAX_TRIES: u32 = 6;
+/// After touchdown, how long the autopilot's landed state is waited for before the companion
+/// judges by its own evidence (s; ArduCopter's detector needs 1 s at minimum thrust).
+pub const LANDED_WAIT_S: f64 = 5.0;
+/// Seconds at zero thrust without moving that prove ground support (a forced disarm's evidence).
+pub const FORCE_DISARM_STILL_S: f64 = 3.0;
 
 impl Engagement {
     pub fn new(arm: bool, need_hover_param: bool) -> Self {
@@ -135,6 +149,7 @@ impl Engagement {
             landed_since: None,
             faulted: false,
             engaged_mode: None,
+            force_disarm: false,
         }
     }
 
@@ -212,14 +227,7 @@ impl Engagement {
                 Vec::new()
             }
             Phase::Land => self.land(o),
-            Phase::Idle => {
-                if !o.armed {
-                    self.go(Phase::Done, now);
-                } else if now - self.since >= 1.0 {
-                    self.go(Phase::Disarm, now);
-                }
-                Vec::new()
-            }
+            Phase::Idle => self.after_touchdown(o),
             Phase::Disarm => self.disarm(o),
             Phase::Done | Phase::Aborted(_) => Vec::new(),
         }
@@ -389,10 +397,23 @@ impl Engagement {
         Vec::new()
     }
 
-    /// Landed once the autopilot has said "on the ground" for half a second; given up after
-    /// `LAND_TIMEOUT_S` without it.
+    /// The autopilot says it is landed: EXTENDED_SYS_STATE, or (ArduPilot) a STANDBY heartbeat.
+    fn autopilot_landed(o: &Observed) -> bool {
+        o.on_ground == Some(true) || (o.autopilot == Some(AutopilotKind::ArduPilot) && o.standby)
+    }
+
+    /// Down once the autopilot has said "on the ground" for half a second, or once the
+    /// companion's own touchdown evidence holds (ArduCopter declares itself landed only after
+    /// the thrust is at its minimum, so it cannot be waited for while still pushing down);
+    /// given up after `LAND_TIMEOUT_S` with neither.
     fn land(&mut self, o: &Observed) -> Vec<Action> {
-        if o.on_ground == Some(true) {
+        if o.touchdown && !Self::autopilot_landed(o) {
+            self.go(Phase::Idle, o.now);
+            return vec![Action::Say(
+                "touchdown: thrust to minimum, waiting for the autopilot to report landed".into(),
+            )];
+        }
+        if Self::autopilot_landed(o) {
             let since = *self.landed_since.get_or_insert(o.now);
             if o.now - since >= 0.5 {
                 self.go(Phase::Idle, o.now);
@@ -411,13 +432,53 @@ impl Engagement {
         Vec::new()
     }
 
+    /// On the ground at minimum thrust: disarm once the autopilot reports landed (it refuses
+    /// before). If it never does, disarm by force only on unambiguous evidence of our own:
+    /// `FORCE_DISARM_STILL_S` at zero thrust without moving, which only ground support explains
+    /// (in the air zero thrust is a free fall). Otherwise keep minimum thrust, say so, and
+    /// hand over after `LAND_TIMEOUT_S`.
+    fn after_touchdown(&mut self, o: &Observed) -> Vec<Action> {
+        let now = o.now;
+        if !o.armed {
+            self.go(Phase::Done, now);
+        } else if Self::autopilot_landed(o) && now - self.since >= 1.0 {
+            self.go(Phase::Disarm, now);
+        } else if now - self.since >= LANDED_WAIT_S && !Self::autopilot_landed(o) {
+            if o.still_at_min_thrust_s >= FORCE_DISARM_STILL_S {
+                self.force_disarm = true;
+                self.go(Phase::Disarm, now);
+                return vec![Action::Say(format!(
+                    "the autopilot has not reported landed {LANDED_WAIT_S:.0} s after touchdown; {:.1} s at zero thrust without moving: forcing the disarm",
+                    o.still_at_min_thrust_s
+                ))];
+            }
+            if now - self.since >= LAND_TIMEOUT_S {
+                return self.abort(
+                    now,
+                    format!("the autopilot did not report the landing within {LAND_TIMEOUT_S:.0} s of touchdown and the vehicle did not keep still at zero thrust: stopped commanding, the autopilot has control"),
+                );
+            }
+            if self.retry(now).is_some() && self.tries % 5 == 1 {
+                return vec![Action::Say(
+                    "keeping minimum thrust: the autopilot does not report landed and the vehicle is not still".into(),
+                )];
+            }
+        }
+        Vec::new()
+    }
+
     fn disarm(&mut self, o: &Observed) -> Vec<Action> {
         if !o.armed {
             self.go(Phase::Done, o.now);
             return Vec::new();
         }
+        // MAV_CMD_COMPONENT_ARM_DISARM param2 = 21196 forces it past the autopilot's checks.
+        let force = if self.force_disarm { 21196.0 } else { 0.0 };
         match self.retry(o.now) {
-            Some(true) => vec![Action::Command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])],
+            Some(true) => vec![Action::Command(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [0.0, force, 0.0, 0.0, 0.0, 0.0, 0.0],
+            )],
             Some(false) => self.abort(o.now, "the autopilot refused to disarm".into()),
             None => Vec::new(),
         }

@@ -140,3 +140,67 @@ fn a_disarm_in_flight_is_a_takeover_but_one_after_touchdown_is_the_landing() {
     }
     assert_eq!(e.phase, Phase::Done);
 }
+
+/// On the ground after an ArduPilot landing, at zero thrust.
+fn ardupilot_touched_down() -> (Engagement, Observed) {
+    let (mut e, mut o) = px4_in_mission();
+    o.autopilot = Some(AutopilotKind::ArduPilot);
+    o.custom_mode = APM_GUIDED_NOGPS;
+    e.engaged_mode = Some(APM_GUIDED_NOGPS);
+    o.mission_done = true;
+    o.now = 20.0;
+    assert_eq!(e.tick(&o), vec![Action::StartLanding]);
+    o.now = 25.0;
+    o.touchdown = true;
+    assert_eq!(e.tick(&o).len(), 1, "touchdown is said");
+    assert_eq!((e.phase.clone(), e.streaming()), (Phase::Idle, Streaming::ZeroThrust));
+    (e, o)
+}
+
+#[test]
+fn after_touchdown_the_disarm_waits_for_the_autopilots_landed_state() {
+    let (mut e, mut o) = ardupilot_touched_down();
+    o.now = 27.0;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::Idle, "not landed yet: no disarm asked");
+    o.standby = true;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::Disarm);
+    let out = e.tick(&o);
+    assert_eq!(
+        out,
+        vec![Action::Command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7])],
+        "an ordinary disarm"
+    );
+}
+
+#[test]
+fn a_landed_state_that_never_comes_forces_the_disarm_only_on_stillness() {
+    let (mut e, mut o) = ardupilot_touched_down();
+    // Not still: keep minimum thrust and wait, up to the timeout.
+    o.still_at_min_thrust_s = 1.0;
+    for t in [30.0, 31.0, 40.0] {
+        o.now = t;
+        e.tick(&o);
+        assert_eq!(e.phase, Phase::Idle, "at {t}");
+    }
+    // Still for 3 s at zero thrust: only the ground holds it up. Forced disarm.
+    o.still_at_min_thrust_s = 3.2;
+    o.now = 41.0;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::Disarm);
+    assert!(e.force_disarm);
+    match &e.tick(&o)[..] {
+        [Action::Command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, p)] => assert_eq!(p[1], 21196.0),
+        other => panic!("{other:?}"),
+    }
+    // And never still: the companion hands over after the timeout.
+    let (mut e, mut o) = ardupilot_touched_down();
+    o.now = 25.0 + LAND_TIMEOUT_S + 0.5;
+    e.tick(&o);
+    assert!(
+        matches!(&e.phase, Phase::Aborted(w) if w.contains("did not keep still")),
+        "{:?}",
+        e.phase
+    );
+}

@@ -226,6 +226,7 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
 /// The summary's derived figures (flight time, RMSE, rejections) and the log.
 fn finish(mut rt: Runtime) -> Flight {
     rt.summary.final_phase = phase_name(&rt.eng.phase).to_string();
+    rt.summary.forced_disarm = rt.eng.force_disarm;
     if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s.is_none()) {
         rt.summary.flight_time_s = Some(rt.vehicle_t - t);
     }

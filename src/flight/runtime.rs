@@ -65,6 +65,9 @@ pub(super) struct Runtime {
     pub fence: Geofence,
     /// The takeoff has climbed past the fence's floor (the floor counts from then on).
     cleared_floor: bool,
+    /// Since when (vehicle s) the touchdown evidence and the stillness at zero thrust hold.
+    touch_since: Option<f64>,
+    still_since: Option<f64>,
 }
 
 impl Runtime {
@@ -94,6 +97,8 @@ impl Runtime {
             last_pv: None,
             fence,
             cleared_floor: false,
+            touch_since: None,
+            still_since: None,
             target: (c.link.target_system, c.link.target_component),
             asm: StateAssembler::new(c.link.state_max_age_s),
             cycle: ControlCycle::new(
@@ -256,6 +261,7 @@ impl Runtime {
         }
         self.obs.armed = armed;
         self.obs.custom_mode = hb.custom_mode;
+        self.obs.standby = hb.system_status == apm::MavState::MAV_STATE_STANDBY;
         if hb.system_status == apm::MavState::MAV_STATE_EMERGENCY {
             self.summary.crashed = true;
         }
@@ -300,6 +306,28 @@ impl Runtime {
         }
     }
 
+    /// The companion's own view of the touchdown (see `Observed::touchdown` and
+    /// `still_at_min_thrust_s`): judged on the vehicle clock from the measured velocity.
+    fn touchdown_evidence(&mut self, s: &VehicleState, r: &Reference, streaming: Streaming) {
+        let still = s.velocity.norm() < 0.1;
+        let pushing_down = r.position.z - s.position.z > 0.15;
+        let (touch, zero) = match streaming {
+            Streaming::Land => (still && pushing_down, false),
+            Streaming::ZeroThrust => (false, still),
+            _ => (false, false),
+        };
+        let since = |flag: bool, at: &mut Option<f64>| {
+            if flag {
+                s.t - *at.get_or_insert(s.t)
+            } else {
+                *at = None;
+                0.0
+            }
+        };
+        self.obs.touchdown = since(touch, &mut self.touch_since) >= 0.5;
+        self.obs.still_at_min_thrust_s = since(zero, &mut self.still_since);
+    }
+
     /// The observer runs once airborne: from the end of the takeoff until the vehicle is down.
     fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming) {
         let airborne = match (&self.mission, streaming) {
@@ -332,6 +360,7 @@ impl Runtime {
         };
         let (reference, integrate) = self.reference(&s, streaming, hold);
         self.gate_observer(&s, streaming);
+        self.touchdown_evidence(&s, &reference, streaming);
         let out = if streaming == Streaming::ZeroThrust {
             let command = AttitudeThrust {
                 attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),

@@ -93,6 +93,8 @@ pub struct FlightSummary {
     /// Wall time of the in-flight replans (ms): median and worst.
     pub replan_ms_p50: Option<f64>,
     pub replan_ms_max: Option<f64>,
+    /// The disarm after the landing had to be forced (the autopilot never reported landed).
+    pub forced_disarm: bool,
     /// Horizontal distance flown during the mission (m).
     pub path_length_m: f64,
     /// Propulsion energy from the commanded thrust while airborne (J; momentum theory, see

@@ -137,3 +137,10 @@ pub const PX4_OFFBOARD: u32 = 6 << 16;
 pub const PX4_HOLD: u32 = (4 << 16) | (3 << 24);
 pub const APM_GUIDED_NOGPS: u32 = 20;
 pub const APM_LAND: u32 = 9;
+
+impl Seen {
+    /// Texts the vehicle sent that contain `needle`.
+    pub fn texts_with(&self, needle: &str) -> Vec<String> {
+        self.texts.iter().filter(|t| t.contains(needle)).cloned().collect()
+    }
+}

@@ -30,6 +30,13 @@ impl Autopilot {
         } else {
             self.setpoint_for_mode(t, s, dt)
         };
+        // ArduCopter's land mode winds the throttle down once it touches: the land detector
+        // sees the motors at their lower limit.
+        self.demand = if on_ground && self.mode == Mode::Land {
+            AttitudeSetpoint { thrust_n: 0.0, ..sp }
+        } else {
+            sp
+        };
         // On the ground with no intent to climb: sit at idle, controllers reset (no wind-up).
         let sp = if on_ground && sp.thrust_n < self.mass * GRAVITY * 0.95 {
             self.att.reset();

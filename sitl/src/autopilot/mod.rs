@@ -7,6 +7,7 @@
 pub mod ardupilot;
 pub mod control;
 mod flight;
+pub mod land_detector;
 pub mod params;
 pub mod px4;
 mod setpoint;
@@ -101,6 +102,10 @@ pub struct Autopilot {
     has_flown: bool,
     /// What the inner loop was last asked for (reported as ATTITUDE_TARGET).
     pub applied: AttitudeSetpoint,
+    /// What the flight mode asked for before the on-ground override (the land detector's input).
+    demand: AttitudeSetpoint,
+    /// ArduCopter's land detector (PX4 reports ground contact directly).
+    pub land: land_detector::CopterLandDetector,
     /// Replies waiting to be sent.
     pub outbox: Vec<MavMessage>,
     /// Set when the mode or arming changed, so a HEARTBEAT goes out at once.
@@ -143,6 +148,12 @@ impl Autopilot {
                 thrust_n: 0.0,
                 rates_ff: V3::zeros(),
             },
+            demand: AttitudeSetpoint {
+                attitude: UnitQuaternion::identity(),
+                thrust_n: 0.0,
+                rates_ff: V3::zeros(),
+            },
+            land: Default::default(),
             outbox: Vec::new(),
             heartbeat_now: false,
             text_times: HashMap::new(),
@@ -313,7 +324,7 @@ impl Autopilot {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 if p[0] > 0.5 {
                     self.arm(t, s, on_ground).map_err(|m| (m, MavResult::MAV_RESULT_DENIED))
-                } else if on_ground || (p[1] - 21196.0).abs() < 0.5 {
+                } else if self.reports_landed(on_ground) || (p[1] - 21196.0).abs() < 0.5 {
                     self.disarm();
                     Ok(())
                 } else {
@@ -436,8 +447,21 @@ impl Autopilot {
         }
     }
 
+    /// Whether the autopilot says it is on the ground (EXTENDED_SYS_STATE, disarm checks): PX4
+    /// from ground contact, ArduCopter from its land detector.
+    pub fn reports_landed(&self, on_ground: bool) -> bool {
+        match self.cfg.personality {
+            Personality::Px4 => on_ground,
+            Personality::ArduPilot => self.land.landed,
+        }
+    }
+
     /// Timers and failsafes; call every control step.
     pub fn tick(&mut self, t: f64, s: &RigidState, on_ground: bool) {
+        if self.cfg.personality == Personality::ArduPilot {
+            let (idle, hover) = (0.05 * self.max_thrust, self.mass * GRAVITY);
+            self.land.update(t, s, &self.demand, idle, hover, self.armed);
+        }
         if self.armed && !on_ground {
             self.has_flown = true;
         }
@@ -476,7 +500,8 @@ impl Autopilot {
             }
         }
         // Auto-disarm after landing (PX4 COM_DISARM_LAND; ArduPilot disarms at the end of LAND).
-        if self.armed && on_ground && (self.has_flown || self.mode == Mode::Land) {
+        let landed = self.reports_landed(on_ground);
+        if self.armed && landed && (self.has_flown || self.mode == Mode::Land) {
             let since = *self.landed_since.get_or_insert(t);
             let delay = match self.cfg.personality {
                 Personality::Px4 => self.params.value("COM_DISARM_LAND"),

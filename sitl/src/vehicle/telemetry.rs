@@ -141,7 +141,7 @@ pub fn ned_to_geodetic(north: f64, east: f64) -> (f64, f64) {
 fn landed_state(i: &TelemetryInput) -> apm::MavLandedState {
     use crate::autopilot::Mode;
     use apm::MavLandedState::*;
-    if i.on_ground {
+    if i.autopilot.reports_landed(i.on_ground) {
         MAV_LANDED_STATE_ON_GROUND
     } else if i.autopilot.mode == Mode::Land {
         MAV_LANDED_STATE_LANDING
@@ -319,6 +319,9 @@ pub fn heartbeat(i: &TelemetryInput) -> MavMessage {
         base_mode: base,
         system_status: if i.crashed {
             apm::MavState::MAV_STATE_EMERGENCY
+        } else if ap.cfg.personality == Personality::ArduPilot && ap.land.landed {
+            // ArduCopter reports STANDBY while its land detector says landed, armed or not.
+            apm::MavState::MAV_STATE_STANDBY
         } else if ap.armed {
             apm::MavState::MAV_STATE_ACTIVE
         } else {
