@@ -52,6 +52,11 @@ pub struct LinkSettings {
     pub position_rate_hz: f64,
     /// No HEARTBEAT from the autopilot for this long means the link is lost (s).
     pub heartbeat_timeout_s: f64,
+    /// What the link carries (bytes/s), when it is a radio the URL does not show (a telemetry
+    /// radio behind a UDP bridge). A `serial:PATH:BAUD` under 921600 baud counts baud / 10.
+    /// The attitude and position rates are lowered to fit (`link::budget`).
+    #[serde(default)]
+    pub link_bytes_per_s: Option<f64>,
 }
 
 /// The `[safety]` table: where the vehicle goes when the companion lets go, and the geofence.
@@ -152,6 +157,9 @@ impl CompanionConfig {
             0.5,
             60.0,
         )?;
+        if let Some(b) = c.link.link_bytes_per_s {
+            check_range(file, "link.link_bytes_per_s", &[b], 100.0, 1e9)?;
+        }
         let g = &c.control;
         check_range(file, "control.kp_pos_per_s", &g.kp_pos_per_s, 0.0, 50.0)?;
         check_range(file, "control.kp_vel_per_s", &g.kp_vel_per_s, 0.0, 50.0)?;

@@ -292,10 +292,9 @@ impl Engagement {
         if o.state_fresh {
             self.go(Phase::ReadParams, o.now);
         } else if self.retry(o.now).is_some() && self.tries.is_multiple_of(5) {
-            return vec![
-                Action::Say("waiting for the autopilot's local position (estimator origin)".into()),
-                Action::RequestStreams,
-            ];
+            return vec![Action::Say(
+                "waiting for the autopilot's local position (estimator origin)".into(),
+            )];
         }
         Vec::new()
     }

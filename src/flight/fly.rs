@@ -37,6 +37,19 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
             );
         }
     }
+    let r = rt.streams.rates().clone();
+    rt.summary.attitude_rate_requested_hz = r.attitude_hz;
+    rt.summary.position_rate_requested_hz = r.position_hz;
+    if let Some(b) = r.link_bytes_per_s {
+        tracing::info!(
+            "limited link ({b:.0} B/s): asking for attitude at {:.0} Hz, position at {:.0} Hz",
+            r.attitude_hz,
+            r.position_hz
+        );
+    }
+    if let Some(w) = &r.warning {
+        tracing::warn!("{w}");
+    }
     let mut link = link::open(&rt.opts.connect, header).await.map_err(|e| e.to_string())?;
     rt.restart_clock();
     let mut tick = tokio::time::interval(Duration::from_millis(20));
@@ -65,6 +78,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
             _ = stop.changed() => { user_stop = stop.borrow().clone(); }
         }
         observe(&mut rt);
+        rt.stream_follow_up(&link);
         if let Some(why) = user_stop {
             let how = hand_back(&mut rt, &mut link).await;
             let why = format!("stopped by {why}: {how}");
@@ -227,6 +241,7 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
 fn finish(mut rt: Runtime) -> Flight {
     rt.summary.final_phase = phase_name(&rt.eng.phase).to_string();
     rt.summary.forced_disarm = rt.eng.force_disarm;
+    rt.summary.telemetry_hz = rt.streams.received_hz();
     if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s.is_none()) {
         rt.summary.flight_time_s = Some(rt.vehicle_t - t);
     }

@@ -15,6 +15,7 @@ pub mod mission;
 mod replan;
 pub mod route;
 mod runtime;
+mod streams;
 pub mod summary;
 
 pub use fly::fly;

@@ -5,6 +5,7 @@
 use super::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
 use super::fence::Geofence;
 use super::route::{Replanner, Route};
+use super::streams::{self, StreamWatch};
 use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
 use crate::control::command;
 use crate::control::cycle::{ControlCycle, CycleOutput};
@@ -12,9 +13,10 @@ use crate::control::trajectory::Trajectory;
 use crate::control::{AttitudeThrust, PositionController, Reference};
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::frames::{GRAVITY, heading};
+use crate::link::budget;
 use crate::link::{self, messages};
-use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage, MavResult};
+use mavlink::{MavHeader, Message};
 use nalgebra::{UnitQuaternion, Vector3};
 use std::time::Instant;
 
@@ -68,6 +70,10 @@ pub(super) struct Runtime {
     /// Since when (vehicle s) the touchdown evidence and the stillness at zero thrust hold.
     touch_since: Option<f64>,
     still_since: Option<f64>,
+    /// The telemetry asked for and what arrives.
+    pub streams: StreamWatch,
+    /// Refusals already reported (command, result): each is said once.
+    refusals: std::collections::HashSet<(u32, u32)>,
 }
 
 impl Runtime {
@@ -80,6 +86,11 @@ impl Runtime {
             }
             None => (None, None),
         };
+        let rates = budget::choose(
+            budget::link_bytes_per_s(&opts.connect, opts.config.link.link_bytes_per_s),
+            opts.config.link.attitude_rate_hz,
+            opts.config.link.position_rate_hz,
+        );
         let fence = Geofence::new(&opts.config.safety);
         fence.check_mission(&opts.mission, route.as_ref())?;
         let c = &opts.config;
@@ -105,8 +116,10 @@ impl Runtime {
                 PositionController::new(c.control.clone(), c.vehicle.mass_kg),
                 c.observer.observer.clone(),
                 c.observer.feedforward,
-                1.0 / c.link.attitude_rate_hz,
+                1.0 / rates.attitude_hz,
             ),
+            streams: StreamWatch::new(rates),
+            refusals: Default::default(),
             last_wind_cov: f64::NEG_INFINITY,
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
             obs: Observed::default(),
@@ -182,6 +195,7 @@ impl Runtime {
         }
         let now = at.duration_since(self.t0_wall).as_secs_f64();
         let autopilot_component = h.component_id == self.target.1;
+        self.streams.on_message(m.message_id(), self.vehicle_t);
         match m {
             MavMessage::HEARTBEAT(hb) if autopilot_component => self.on_heartbeat(hb, now),
             MavMessage::ATTITUDE_QUATERNION(a) => {
@@ -228,7 +242,12 @@ impl Runtime {
             MavMessage::COMMAND_ACK(a)
                 if a.result != MavResult::MAV_RESULT_ACCEPTED && a.result != MavResult::MAV_RESULT_IN_PROGRESS =>
             {
-                tracing::warn!("{}", explain_ack(a.command, a.result, self.obs.autopilot));
+                if self.refusals.insert((a.command as u32, a.result as u32)) {
+                    tracing::warn!(
+                        "{} (said once; the companion uses what the autopilot sends)",
+                        explain_ack(a.command, a.result, self.obs.autopilot)
+                    );
+                }
             }
             MavMessage::STATUSTEXT(s) => {
                 let text = s.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
@@ -418,12 +437,27 @@ impl Runtime {
         });
     }
 
-    pub fn request_streams(&self, link: &link::Link) {
-        let l = &self.opts.config.link;
-        link.send(messages::message_interval(self.target, 31, l.attitude_rate_hz));
-        link.send(messages::message_interval(self.target, 32, l.position_rate_hz));
-        link.send(messages::message_interval(self.target, 331, l.position_rate_hz));
-        link.send(messages::message_interval(self.target, 245, 5.0));
+    /// Ask for the telemetry (once per link connection; see `streams`).
+    pub fn request_streams(&mut self, link: &link::Link) {
+        for (id, hz) in self.streams.on_connect(self.wall()) {
+            link.send(messages::message_interval(self.target, id, hz));
+        }
+    }
+
+    /// Fallbacks for essential streams that never came (once).
+    pub fn stream_follow_up(&mut self, link: &link::Link) {
+        for (id, hz) in self.streams.follow_up(self.wall()) {
+            tracing::warn!(
+                "no {} yet: asking for {} instead",
+                if id == streams::ATTITUDE {
+                    "ATTITUDE_QUATERNION"
+                } else {
+                    "LOCAL_POSITION_NED"
+                },
+                streams::name(id)
+            );
+            link.send(messages::message_interval(self.target, id, hz));
+        }
     }
 
     pub fn act(&mut self, a: Action, link: &link::Link) {

@@ -93,6 +93,11 @@ pub struct FlightSummary {
     /// Wall time of the in-flight replans (ms): median and worst.
     pub replan_ms_p50: Option<f64>,
     pub replan_ms_max: Option<f64>,
+    /// The attitude and position rates asked for (Hz; lowered to fit a limited link).
+    pub attitude_rate_requested_hz: f64,
+    pub position_rate_requested_hz: f64,
+    /// The rates that arrived (Hz on the vehicle clock), by message name.
+    pub telemetry_hz: std::collections::BTreeMap<String, f64>,
     /// The disarm after the landing had to be forced (the autopilot never reported landed).
     pub forced_disarm: bool,
     /// Horizontal distance flown during the mission (m).

@@ -51,7 +51,16 @@ pub fn message_interval(target: (u8, u8), message_id: u32, hz: f64) -> MavMessag
     command_long(
         target,
         MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-        [message_id as f32, (1e6 / hz) as f32, 0.0, 0.0, 0.0, 0.0, 0.0],
+        // A negative rate turns the stream off (interval -1).
+        [
+            message_id as f32,
+            if hz < 0.0 { -1.0 } else { (1e6 / hz) as f32 },
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
     )
 }
 

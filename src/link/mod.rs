@@ -1,10 +1,11 @@
 //! Stage 1, the wire: the MAVLink connection to the autopilot and the messages the companion
 //! builds for it (later also tlog I/O and signing).
 //!
-//! `messages` and `modes` are pure (plain values in, `MavMessage` out) and any stage may use it.
+//! `messages`, `modes` and `budget` are pure (plain values in, `MavMessage` out) and any stage may use it.
 //! `connection` is runtime (tokio sockets, serial, reconnection): only `flight` and `cmd` use it,
 //! never the pure stages. This folder uses nothing else of the crate.
 
+pub mod budget;
 pub mod connection;
 pub mod messages;
 pub mod modes;

@@ -57,6 +57,9 @@ impl StreamTable {
         ];
         if personality == Personality::ArduPilot {
             rates.push((ID_EKF_STATUS_REPORT, 1.0));
+            // ArduCopter has no ODOMETRY stream: SET_MESSAGE_INTERVAL for 331 is DENIED
+            // ("No ap_message for mavlink id (331)").
+            rates.retain(|r| r.0 != ID_ODOMETRY);
         }
         StreamTable {
             streams: rates

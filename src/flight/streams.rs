@@ -1,0 +1,151 @@
+//! The telemetry the companion asks for, once per link (re)connection, and what it actually gets.
+//!
+//! Asked: ATTITUDE_QUATERNION and LOCAL_POSITION_NED at the rates the link allows (`budget`),
+//! EXTENDED_SYS_STATE at 5 Hz; on a limited link also "off" for the heavy streams it never reads.
+//! If an essential stream has not arrived 3 s after the request, its fallback is asked once
+//! (ATTITUDE for the attitude, ODOMETRY for the position). Nothing is asked again after that: an
+//! autopilot that refuses a stream (ArduCopter has no ODOMETRY) is not asked for the whole
+//! flight. What arrives is counted on the vehicle clock and reported as rates. Pure.
+
+use crate::link::budget::StreamRates;
+use std::collections::BTreeMap;
+
+pub const ATTITUDE: u32 = 30;
+pub const ATTITUDE_QUATERNION: u32 = 31;
+pub const LOCAL_POSITION_NED: u32 = 32;
+pub const ODOMETRY: u32 = 331;
+pub const EXTENDED_SYS_STATE: u32 = 245;
+/// Streams the companion never reads, turned off on a limited link: HIGHRES_IMU,
+/// ATTITUDE_TARGET, ODOMETRY (the ground station's map and status streams are left alone).
+const UNUSED_ON_LIMITED_LINK: [u32; 3] = [105, 83, ODOMETRY];
+const FALLBACK_AFTER_S: f64 = 3.0;
+
+/// MAVLink names of the ids counted.
+pub fn name(id: u32) -> &'static str {
+    match id {
+        ATTITUDE => "ATTITUDE",
+        ATTITUDE_QUATERNION => "ATTITUDE_QUATERNION",
+        LOCAL_POSITION_NED => "LOCAL_POSITION_NED",
+        ODOMETRY => "ODOMETRY",
+        EXTENDED_SYS_STATE => "EXTENDED_SYS_STATE",
+        _ => "other",
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct StreamWatch {
+    rates: StreamRates,
+    requested_at: Option<f64>,
+    fallbacks_asked: bool,
+    /// Per id: count, first and last vehicle time (s).
+    seen: BTreeMap<u32, (u64, f64, f64)>,
+}
+
+impl StreamWatch {
+    pub fn new(rates: StreamRates) -> Self {
+        StreamWatch {
+            rates,
+            requested_at: None,
+            fallbacks_asked: false,
+            seen: BTreeMap::new(),
+        }
+    }
+
+    pub fn rates(&self) -> &StreamRates {
+        &self.rates
+    }
+
+    /// The requests for a fresh connection: (message id, Hz; a negative rate turns it off).
+    pub fn on_connect(&mut self, now: f64) -> Vec<(u32, f64)> {
+        self.requested_at = Some(now);
+        self.fallbacks_asked = false;
+        let mut out = vec![
+            (ATTITUDE_QUATERNION, self.rates.attitude_hz),
+            (LOCAL_POSITION_NED, self.rates.position_hz),
+            (EXTENDED_SYS_STATE, 5.0),
+        ];
+        if self.rates.link_bytes_per_s.is_some() {
+            out.extend(UNUSED_ON_LIMITED_LINK.iter().map(|&id| (id, -1.0)));
+        }
+        out
+    }
+
+    /// A message of `id` arrived at vehicle time `t`.
+    pub fn on_message(&mut self, id: u32, t: f64) {
+        if matches!(
+            id,
+            ATTITUDE | ATTITUDE_QUATERNION | LOCAL_POSITION_NED | ODOMETRY | EXTENDED_SYS_STATE
+        ) {
+            let e = self.seen.entry(id).or_insert((0, t, t));
+            e.0 += 1;
+            e.2 = t;
+        }
+    }
+
+    /// Fallback requests, once, for essentials still missing `FALLBACK_AFTER_S` after the
+    /// request (vehicle clock, or the local clock before the vehicle's is known).
+    pub fn follow_up(&mut self, now: f64) -> Vec<(u32, f64)> {
+        let Some(at) = self.requested_at else { return Vec::new() };
+        if self.fallbacks_asked || now - at < FALLBACK_AFTER_S {
+            return Vec::new();
+        }
+        self.fallbacks_asked = true;
+        let has = |ids: &[u32]| ids.iter().any(|id| self.seen.contains_key(id));
+        let mut out = Vec::new();
+        if !has(&[ATTITUDE_QUATERNION, ATTITUDE]) {
+            out.push((ATTITUDE, self.rates.attitude_hz));
+        }
+        if !has(&[LOCAL_POSITION_NED, ODOMETRY]) {
+            out.push((ODOMETRY, self.rates.position_hz));
+        }
+        out
+    }
+
+    /// Rates received (Hz, on the vehicle clock) by message name.
+    pub fn received_hz(&self) -> BTreeMap<String, f64> {
+        self.seen
+            .iter()
+            .filter(|(_, (n, t0, t1))| *n > 1 && t1 > t0)
+            .map(|(&id, &(n, t0, t1))| (name(id).to_string(), ((n - 1) as f64 / (t1 - t0) * 10.0).round() / 10.0))
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rates(limited: bool) -> StreamRates {
+        crate::link::budget::choose(limited.then_some(5760.0), 100.0, 50.0)
+    }
+
+    #[test]
+    fn asks_once_and_falls_back_once() {
+        let mut w = StreamWatch::new(rates(false));
+        let asked = w.on_connect(0.0);
+        assert_eq!(asked, vec![(31, 100.0), (32, 50.0), (245, 5.0)]);
+        // Attitude arrives, position never does (ArduCopter with no estimator origin yet).
+        for k in 0..300 {
+            w.on_message(31, k as f64 * 0.01);
+        }
+        assert!(w.follow_up(2.0).is_empty(), "too early");
+        assert_eq!(w.follow_up(3.5), vec![(ODOMETRY, 50.0)]);
+        for t in [4.0, 10.0, 100.0] {
+            assert!(w.follow_up(t).is_empty(), "asked again at {t}");
+        }
+        assert_eq!(w.received_hz()["ATTITUDE_QUATERNION"], 100.0);
+        // A reconnection asks again, once.
+        assert_eq!(w.on_connect(200.0).len(), 3);
+    }
+
+    #[test]
+    fn a_limited_link_turns_off_what_is_not_read() {
+        let mut w = StreamWatch::new(rates(true));
+        let asked = w.on_connect(0.0);
+        assert!(
+            asked.contains(&(105, -1.0)) && asked.contains(&(ODOMETRY, -1.0)),
+            "{asked:?}"
+        );
+        assert!(asked[0].1 < 50.0, "{asked:?}");
+    }
+}
