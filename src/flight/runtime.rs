@@ -240,14 +240,14 @@ impl Runtime {
             }
             MavMessage::PARAM_VALUE(p) => self.on_param(p),
             MavMessage::COMMAND_ACK(a)
-                if a.result != MavResult::MAV_RESULT_ACCEPTED && a.result != MavResult::MAV_RESULT_IN_PROGRESS =>
+                if a.result != MavResult::MAV_RESULT_ACCEPTED
+                    && a.result != MavResult::MAV_RESULT_IN_PROGRESS
+                    && self.refusals.insert((a.command as u32, a.result as u32)) =>
             {
-                if self.refusals.insert((a.command as u32, a.result as u32)) {
-                    tracing::warn!(
-                        "{} (said once; the companion uses what the autopilot sends)",
-                        explain_ack(a.command, a.result, self.obs.autopilot)
-                    );
-                }
+                tracing::warn!(
+                    "{} (said once; the companion uses what the autopilot sends)",
+                    explain_ack(a.command, a.result, self.obs.autopilot)
+                );
             }
             MavMessage::STATUSTEXT(s) => {
                 let text = s.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
