@@ -15,10 +15,15 @@ pub const ATTITUDE_QUATERNION: u32 = 31;
 pub const LOCAL_POSITION_NED: u32 = 32;
 pub const ODOMETRY: u32 = 331;
 pub const EXTENDED_SYS_STATE: u32 = 245;
-/// Streams the companion never reads, turned off on a limited link: HIGHRES_IMU,
-/// ATTITUDE_TARGET, ODOMETRY (the ground station's map and status streams are left alone).
-const UNUSED_ON_LIMITED_LINK: [u32; 3] = [105, 83, ODOMETRY];
-const FALLBACK_AFTER_S: f64 = 3.0;
+/// Streams the companion does not read, turned off on a limited link: ATTITUDE (Euler; the
+/// quaternion is used), HIGHRES_IMU, ATTITUDE_TARGET, ODOMETRY. The ground station's map and
+/// status streams are left alone.
+const UNUSED_ON_LIMITED_LINK: [u32; 4] = [ATTITUDE, 105, 83, ODOMETRY];
+/// Without any attitude this long after the request, ATTITUDE is asked for instead.
+const ATTITUDE_FALLBACK_AFTER_S: f64 = 3.0;
+/// Without any position this long, ODOMETRY is asked for. Longer: an autopilot sends no local
+/// position at all until its estimator has an origin, which is no reason to change streams.
+const POSITION_FALLBACK_AFTER_S: f64 = 15.0;
 
 /// MAVLink names of the ids counted.
 pub fn name(id: u32) -> &'static str {
@@ -36,7 +41,7 @@ pub fn name(id: u32) -> &'static str {
 pub struct StreamWatch {
     rates: StreamRates,
     requested_at: Option<f64>,
-    fallbacks_asked: bool,
+    fallbacks_asked: (bool, bool),
     /// Per id: count, first and last vehicle time (s).
     seen: BTreeMap<u32, (u64, f64, f64)>,
 }
@@ -46,7 +51,7 @@ impl StreamWatch {
         StreamWatch {
             rates,
             requested_at: None,
-            fallbacks_asked: false,
+            fallbacks_asked: (false, false),
             seen: BTreeMap::new(),
         }
     }
@@ -58,7 +63,7 @@ impl StreamWatch {
     /// The requests for a fresh connection: (message id, Hz; a negative rate turns it off).
     pub fn on_connect(&mut self, now: f64) -> Vec<(u32, f64)> {
         self.requested_at = Some(now);
-        self.fallbacks_asked = false;
+        self.fallbacks_asked = (false, false);
         let mut out = vec![
             (ATTITUDE_QUATERNION, self.rates.attitude_hz),
             (LOCAL_POSITION_NED, self.rates.position_hz),
@@ -82,30 +87,33 @@ impl StreamWatch {
         }
     }
 
-    /// Fallback requests, once, for essentials still missing `FALLBACK_AFTER_S` after the
-    /// request (vehicle clock, or the local clock before the vehicle's is known).
+    /// Fallback requests, once each, for essentials still missing after the request (local
+    /// clock, s).
     pub fn follow_up(&mut self, now: f64) -> Vec<(u32, f64)> {
         let Some(at) = self.requested_at else { return Vec::new() };
-        if self.fallbacks_asked || now - at < FALLBACK_AFTER_S {
-            return Vec::new();
-        }
-        self.fallbacks_asked = true;
         let has = |ids: &[u32]| ids.iter().any(|id| self.seen.contains_key(id));
         let mut out = Vec::new();
-        if !has(&[ATTITUDE_QUATERNION, ATTITUDE]) {
-            out.push((ATTITUDE, self.rates.attitude_hz));
+        if !self.fallbacks_asked.0 && now - at >= ATTITUDE_FALLBACK_AFTER_S {
+            self.fallbacks_asked.0 = true;
+            if !has(&[ATTITUDE_QUATERNION]) {
+                out.push((ATTITUDE, self.rates.attitude_hz));
+            }
         }
-        if !has(&[LOCAL_POSITION_NED, ODOMETRY]) {
-            out.push((ODOMETRY, self.rates.position_hz));
+        if !self.fallbacks_asked.1 && now - at >= POSITION_FALLBACK_AFTER_S {
+            self.fallbacks_asked.1 = true;
+            if !has(&[LOCAL_POSITION_NED, ODOMETRY]) {
+                out.push((ODOMETRY, self.rates.position_hz));
+            }
         }
         out
     }
 
-    /// Rates received (Hz, on the vehicle clock) by message name.
+    /// Rates received (Hz, on the vehicle clock) by message name, for streams that lasted.
     pub fn received_hz(&self) -> BTreeMap<String, f64> {
         self.seen
             .iter()
-            .filter(|(_, (n, t0, t1))| *n > 1 && t1 > t0)
+            // Over at least a second: a stream turned off right away is not reported.
+            .filter(|(_, (n, t0, t1))| *n > 1 && t1 - t0 >= 1.0)
             .map(|(&id, &(n, t0, t1))| (name(id).to_string(), ((n - 1) as f64 / (t1 - t0) * 10.0).round() / 10.0))
             .collect()
     }
@@ -129,8 +137,10 @@ mod tests {
             w.on_message(31, k as f64 * 0.01);
         }
         assert!(w.follow_up(2.0).is_empty(), "too early");
-        assert_eq!(w.follow_up(3.5), vec![(ODOMETRY, 50.0)]);
-        for t in [4.0, 10.0, 100.0] {
+        assert!(w.follow_up(3.5).is_empty(), "the attitude came");
+        assert!(w.follow_up(10.0).is_empty(), "an estimator may take a while");
+        assert_eq!(w.follow_up(15.5), vec![(ODOMETRY, 50.0)]);
+        for t in [16.0, 20.0, 100.0] {
             assert!(w.follow_up(t).is_empty(), "asked again at {t}");
         }
         assert_eq!(w.received_hz()["ATTITUDE_QUATERNION"], 100.0);
