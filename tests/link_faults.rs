@@ -25,6 +25,10 @@ struct Seen {
 /// A UDP relay between the simulator and the companion that can cut the link and inject frames.
 struct Proxy {
     cut: Arc<AtomicBool>,
+    /// The simulator's last sequence number: frames injected as the vehicle continue it, so
+    /// they read as the vehicle's own bad data, not as a second sender (which the companion
+    /// refuses; see tests/duplicate_vehicle.rs).
+    last_seq: Arc<std::sync::atomic::AtomicU8>,
     seen: Arc<Mutex<Seen>>,
     to_companion: Arc<UdpSocket>,
     companion: SocketAddr,
@@ -35,15 +39,18 @@ impl Proxy {
         let a = Arc::new(UdpSocket::bind(sim_side).await.unwrap());
         let b = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
         let cut = Arc::new(AtomicBool::new(false));
+        let last_seq = Arc::new(std::sync::atomic::AtomicU8::new(0));
         let seen = Arc::new(Mutex::new(Seen::default()));
         let sim_addr = Arc::new(Mutex::new(None::<SocketAddr>));
         {
             let (a, b, cut, seen, sim_addr) = (a.clone(), b.clone(), cut.clone(), seen.clone(), sim_addr.clone());
+            let last_seq = last_seq.clone();
             tokio::spawn(async move {
                 let mut buf = vec![0u8; 65536];
                 while let Ok((n, from)) = a.recv_from(&mut buf).await {
                     *sim_addr.lock().unwrap() = Some(from);
                     for raw in frames_in(&buf[..n]) {
+                        last_seq.store(raw.sequence(), Ordering::SeqCst);
                         if let Some((_, MavMessage::HEARTBEAT(h))) = decode(&raw) {
                             let armed = h.base_mode.contains(apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
                             seen.lock()
@@ -82,13 +89,17 @@ impl Proxy {
         }
         Proxy {
             cut,
+            last_seq,
             seen,
             to_companion: b,
             companion,
         }
     }
 
-    async fn inject(&self, h: MavHeader, m: &MavMessage) {
+    async fn inject(&self, mut h: MavHeader, m: &MavMessage) {
+        if h.system_id == 1 {
+            h.sequence = self.last_seq.load(Ordering::SeqCst).wrapping_add(1);
+        }
         let _ = self.to_companion.send_to(&encode(h, m, false), self.companion).await;
     }
 }

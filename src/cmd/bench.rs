@@ -100,10 +100,15 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
     };
     let (stop_tx, stop_rx) = watch::channel(None);
     let companion = tokio::spawn(flight::fly(opts, stop_rx));
-    let me = MavHeader {
+    let mut me = MavHeader {
         system_id: 1,
         component_id: 1,
         sequence: 0,
+    };
+    // Each frame with the next sequence number, as a real autopilot sends them.
+    let mut frame = move |m: &MavMessage| {
+        me.sequence = me.sequence.wrapping_add(1);
+        encode(me, m, false)
     };
     let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
         custom_mode: crate::flight::engage::PX4_OFFBOARD,
@@ -128,7 +133,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
             k += 1;
             let t_ms = 10_000 + k * (1000.0 / hz) as u32;
             if k % (hz as u32) == 1 {
-                let _ = vehicle.send_to(&encode(me, &hb, false), port).await;
+                let _ = vehicle.send_to(&frame(&hb), port).await;
             }
             let pos = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
                 time_boot_ms: t_ms,
@@ -139,7 +144,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
                 vy: 0.0,
                 vz: 0.0,
             });
-            let _ = vehicle.send_to(&encode(me, &pos, false), port).await;
+            let _ = vehicle.send_to(&frame(&pos), port).await;
             let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
                 time_boot_ms: t_ms,
                 q1: 1.0,
@@ -152,7 +157,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
                 repr_offset_q: [0.0; 4],
             });
             let stamp = Instant::now();
-            let _ = vehicle.send_to(&encode(me, &att, false), port).await;
+            let _ = vehicle.send_to(&frame(&att), port).await;
             if t0.elapsed() > warmup {
                 sent.insert(t_ms, stamp);
             }

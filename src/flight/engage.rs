@@ -88,6 +88,8 @@ pub struct Observed {
     pub touchdown: bool,
     /// Seconds the vehicle has kept still while the companion commands zero thrust.
     pub still_at_min_thrust_s: f64,
+    /// Two senders answer as the autopilot (see `link::sources`): why.
+    pub duplicate: Option<String>,
 }
 
 /// Something for the runtime to do.
@@ -123,6 +125,8 @@ pub struct Engagement {
     engaged_mode: Option<u32>,
     /// The disarm is forced (the autopilot never reported landed; see `after_touchdown`).
     pub force_disarm: bool,
+    /// Someone else seems to have taken the vehicle: since when (vehicle s), and why.
+    takeover_pending: Option<(f64, String)>,
 }
 
 const RETRY_S: f64 = 1.0;
@@ -131,6 +135,10 @@ const RETRY_S: f64 = 1.0;
 /// down for ever (a default descent takes about 5 s).
 pub const LAND_TIMEOUT_S: f64 = 60.0;
 const MAX_TRIES: u32 = 6;
+/// Vehicle seconds between the first sign of a takeover (commanding stops at once) and the
+/// verdict: long enough for the duplicate-vehicle check to speak first when a second vehicle's
+/// heartbeat was the "mode change".
+const TAKEOVER_CONFIRM_S: f64 = 0.3;
 /// After touchdown, how long the autopilot's landed state is waited for before the companion
 /// judges by its own evidence (s; ArduCopter's detector needs 1 s at minimum thrust).
 pub const LANDED_WAIT_S: f64 = 5.0;
@@ -150,6 +158,7 @@ impl Engagement {
             faulted: false,
             engaged_mode: None,
             force_disarm: false,
+            takeover_pending: None,
         }
     }
 
@@ -162,6 +171,9 @@ impl Engagement {
 
     /// What to stream in the current phase.
     pub fn streaming(&self) -> Streaming {
+        if self.takeover_pending.is_some() {
+            return Streaming::Nothing;
+        }
         match self.phase {
             Phase::Prestream | Phase::SwitchMode | Phase::Arm | Phase::SpoolUp => Streaming::HoldStart,
             Phase::Mission => Streaming::Mission,
@@ -201,6 +213,19 @@ impl Engagement {
 
     /// Advance with what is known now.
     pub fn tick(&mut self, o: &Observed) -> Vec<Action> {
+        if let Some(why) = o
+            .duplicate
+            .as_ref()
+            .filter(|_| !matches!(self.phase, Phase::Done | Phase::Aborted(_)))
+        {
+            // Every command would reach both vehicles, and the state is a mix of the two.
+            let what = if self.engaged() {
+                "stopped commanding, the autopilots' failsafes have control"
+            } else {
+                "nothing was commanded"
+            };
+            return self.abort(o.now, format!("{why}: {what}"));
+        }
         if let Some(out) = self.failsafe(o).or_else(|| self.takeover(o)) {
             return out;
         }
@@ -264,6 +289,14 @@ impl Engagement {
             Phase::Idle | Phase::Disarm => false,
             _ => return None,
         };
+        if let Some((since, why)) = self.takeover_pending.clone() {
+            // Commanding stopped at the first sight; the verdict waits a moment in case the
+            // mode came from a second vehicle on the same system id (see `Observed::duplicate`).
+            if o.now - since >= TAKEOVER_CONFIRM_S {
+                return Some(self.abort(o.now, why));
+            }
+            return Some(Vec::new());
+        }
         let kind = o.autopilot.unwrap_or(AutopilotKind::Px4);
         let why = if o.custom_mode != want {
             format!(
@@ -276,7 +309,8 @@ impl Engagement {
         } else {
             return None;
         };
-        Some(self.abort(o.now, why))
+        self.takeover_pending = Some((o.now, why));
+        Some(Vec::new())
     }
 
     fn wait_heartbeat(&mut self, o: &Observed) -> Vec<Action> {

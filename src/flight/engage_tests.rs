@@ -106,6 +106,9 @@ fn a_mode_switch_by_someone_else_ends_the_commanding() {
     let (mut e, mut o) = px4_in_mission();
     o.now = 5.0;
     o.custom_mode = (4 << 16) | (3 << 24);
+    assert!(e.tick(&o).is_empty());
+    assert_eq!(e.streaming(), Streaming::Nothing, "commanding stops at the first sight");
+    o.now = 5.35;
     let out = e.tick(&o);
     match &out[..] {
         [Action::Abort(why)] => assert!(why.starts_with("operator took over: mode Hold"), "{why}"),
@@ -123,6 +126,8 @@ fn a_mode_switch_by_someone_else_ends_the_commanding() {
 fn a_disarm_in_flight_is_a_takeover_but_one_after_touchdown_is_the_landing() {
     let (mut e, mut o) = px4_in_mission();
     o.armed = false;
+    e.tick(&o);
+    o.now += 0.35;
     match &e.tick(&o)[..] {
         [Action::Abort(why)] => assert!(why.contains("disarmed in flight"), "{why}"),
         other => panic!("{other:?}"),

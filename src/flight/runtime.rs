@@ -14,6 +14,7 @@ use crate::control::{AttitudeThrust, PositionController, Reference};
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::frames::{GRAVITY, heading};
 use crate::link::budget;
+use crate::link::sources::SourceCheck;
 use crate::link::{self, messages};
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage, MavResult};
 use mavlink::{MavHeader, Message};
@@ -72,6 +73,8 @@ pub(super) struct Runtime {
     still_since: Option<f64>,
     /// The telemetry asked for and what arrives.
     pub streams: StreamWatch,
+    /// Whether two senders answer as the autopilot.
+    sources: SourceCheck,
     /// Refusals already reported (command, result): each is said once.
     refusals: std::collections::HashSet<(u32, u32)>,
 }
@@ -120,6 +123,7 @@ impl Runtime {
             ),
             streams: StreamWatch::new(rates),
             refusals: Default::default(),
+            sources: SourceCheck::default(),
             last_wind_cov: f64::NEG_INFINITY,
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
             obs: Observed::default(),
@@ -144,7 +148,8 @@ impl Runtime {
     /// Why the last measured position is outside the geofence, while the companion flies the
     /// vehicle (from spool-up to touchdown); None when inside or not flying.
     pub fn fence_breach(&mut self) -> Option<String> {
-        let flying = matches!(self.eng.phase, Phase::SpoolUp | Phase::Mission | Phase::Land);
+        let flying = matches!(self.eng.phase, Phase::SpoolUp | Phase::Mission | Phase::Land)
+            && self.eng.streaming() != Streaming::Nothing;
         let ((p, _), (home, _)) = (self.last_pv?, self.start?);
         if !flying {
             return None;
@@ -195,6 +200,9 @@ impl Runtime {
         }
         let now = at.duration_since(self.t0_wall).as_secs_f64();
         let autopilot_component = h.component_id == self.target.1;
+        if autopilot_component && self.obs.duplicate.is_none() {
+            self.obs.duplicate = self.sources.on_frame(h.sequence, now);
+        }
         self.streams.on_message(m.message_id(), self.vehicle_t);
         match m {
             MavMessage::HEARTBEAT(hb) if autopilot_component => self.on_heartbeat(hb, now),

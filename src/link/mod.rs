@@ -1,7 +1,7 @@
 //! Stage 1, the wire: the MAVLink connection to the autopilot and the messages the companion
 //! builds for it (later also tlog I/O and signing).
 //!
-//! `messages`, `modes` and `budget` are pure (plain values in, `MavMessage` out) and any stage may use it.
+//! `messages`, `modes`, `budget` and `sources` are pure (plain values in, `MavMessage` out) and any stage may use it.
 //! `connection` is runtime (tokio sockets, serial, reconnection): only `flight` and `cmd` use it,
 //! never the pure stages. This folder uses nothing else of the crate.
 
@@ -9,5 +9,6 @@ pub mod budget;
 pub mod connection;
 pub mod messages;
 pub mod modes;
+pub mod sources;
 
 pub use connection::{Link, LinkEvent, check_url, open};

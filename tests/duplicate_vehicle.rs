@@ -1,0 +1,102 @@
+//! Two simulated vehicles with the same system id send to the companion's port. Before takeoff
+//! the companion must refuse to start; mid-flight it must stop commanding at once (every command
+//! would reach both), leaving the flying vehicle to its own failsafe. Asserted from a ground
+//! station on the flying vehicle.
+
+mod common;
+
+use common::{Gcs, PX4_HOLD, PX4_OFFBOARD};
+use std::time::Duration;
+use tokio::sync::watch;
+use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
+use wind_driver::flight;
+use wind_driver::flight::engage::AutopilotKind;
+
+fn sim_flight(seed: u64, gcs: Option<std::net::SocketAddr>) -> SimFlight {
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
+    f.speed = 4.0;
+    f.seed = seed;
+    f.gcs = gcs;
+    f
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_vehicles_on_one_system_id_are_refused_before_takeoff() {
+    let gcs_addr = free_loopback_addr().unwrap();
+    let gcs = Gcs::bind(gcs_addr).await;
+    let companion = free_loopback_addr().unwrap();
+    let a = sim_flight(1, Some(gcs_addr));
+    let sim_a = start_sim(&a, companion).await.unwrap();
+    let sim_b = start_sim(&sim_flight(2, None), companion).await.unwrap();
+    let (_stop, stop_rx) = watch::channel(None);
+    let flight = tokio::time::timeout(
+        Duration::from_secs(30),
+        flight::fly(fly_options(&a, companion), stop_rx),
+    )
+    .await
+    .expect("the companion returns")
+    .unwrap();
+    let s = &flight.summary;
+    println!("{}", serde_json::to_string(s).unwrap());
+    let why = s.reason.as_deref().unwrap_or_default();
+    assert!(
+        why.contains("two senders answer as the same system") && why.contains("nothing was commanded"),
+        "{why}"
+    );
+    assert_eq!(s.commands_sent, 0);
+    assert_eq!(s.flight_time_s, None, "never armed");
+    let seen = gcs.snapshot();
+    assert!(seen.beats.iter().all(|b| !b.armed), "vehicle A was armed");
+    assert!(sim_a.stop().await.crash.is_none());
+    assert!(sim_b.stop().await.crash.is_none());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_second_vehicle_appearing_mid_flight_stops_the_commanding() {
+    let gcs_addr = free_loopback_addr().unwrap();
+    let gcs = Gcs::bind(gcs_addr).await;
+    let companion = free_loopback_addr().unwrap();
+    let a = sim_flight(1, Some(gcs_addr));
+    let sim_a = start_sim(&a, companion).await.unwrap();
+    let (_stop, stop_rx) = watch::channel(None);
+    let flight = tokio::spawn(flight::fly(fly_options(&a, companion), stop_rx));
+    let airborne = gcs
+        .wait_for(Duration::from_secs(60), |s| {
+            s.last_beat().is_some_and(|b| b.custom_mode == PX4_OFFBOARD && b.armed)
+                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
+        })
+        .await;
+    assert!(airborne);
+    let sim_b = start_sim(&sim_flight(2, None), companion).await.unwrap();
+    let flight = tokio::time::timeout(Duration::from_secs(20), flight)
+        .await
+        .expect("the companion returns")
+        .unwrap()
+        .unwrap();
+    let s = &flight.summary;
+    println!("{}", serde_json::to_string(s).unwrap());
+    let why = s.reason.as_deref().unwrap_or_default();
+    assert!(
+        why.contains("two senders answer as the same system") && why.contains("stopped commanding"),
+        "{why}"
+    );
+    // Vehicle A afterwards: PX4's offboard-loss failsafe holds it, armed, at its altitude.
+    let held = gcs
+        .wait_for(Duration::from_secs(5), |g| g.switched(PX4_OFFBOARD, PX4_HOLD).is_some())
+        .await;
+    assert!(held, "vehicle A never went to Hold: {:?}", gcs.snapshot().last_beat());
+    let seen = gcs.snapshot();
+    assert!(seen.texts_with("offboard signal lost").len() == 1, "{:?}", seen.texts);
+    let n0 = seen.positions.len();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let after = gcs.snapshot();
+    let z: Vec<f32> = after.positions[n0..].iter().map(|p| p.2[2]).collect();
+    let (lo, hi) = z.iter().fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+    println!("vehicle A afterwards at {:.2}..{:.2} m", -hi, -lo);
+    assert!(
+        after.last_beat().unwrap().armed && hi < -1.0 && hi - lo < 0.3,
+        "{lo}..{hi}"
+    );
+    assert!(sim_a.stop().await.crash.is_none());
+    assert!(sim_b.stop().await.crash.is_none());
+}
