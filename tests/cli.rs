@@ -77,6 +77,49 @@ fn fly_with_no_autopilot_gives_up_with_a_reason() {
 }
 
 #[test]
+fn every_link_kind_honours_the_wait_and_mavsdk_urls_are_understood() {
+    let free_port = || {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    };
+    // tcpin waits for a peer to connect; nobody does. MAVSDK's udp://:PORT listens on all.
+    for (url, canonical, needle) in [
+        (
+            format!("tcpin:127.0.0.1:{}", free_port()),
+            None,
+            "no autopilot connected to",
+        ),
+        (
+            format!("udp://:{}", free_port()),
+            Some("udpin:0.0.0.0:"),
+            "no autopilot HEARTBEAT on",
+        ),
+    ] {
+        let t0 = std::time::Instant::now();
+        let (code, out, err) = run(&["fly", "--connect", &url, "--heartbeat-wait-s", "1", "--json"]);
+        let took = t0.elapsed().as_secs_f64();
+        assert_eq!(code, 1, "{url}: {err}");
+        let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+        let why = v["reason"].as_str().unwrap();
+        assert!(why.contains(needle), "{url}: {why}");
+        if let Some(c) = canonical {
+            assert!(why.contains(c), "{url}: {why}");
+        }
+        assert!((1.0..10.0).contains(&took), "{url}: {took} s");
+    }
+    // A spelling that is not a link lists the accepted ones.
+    let (code, _, err) = run(&["fly", "--connect", "http://127.0.0.1:80"]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("accepted: udpin:HOST:PORT") && err.contains("MAVSDK"),
+        "{err}"
+    );
+}
+
+#[test]
 fn demo_json_reports_a_completed_flight() {
     let dir = std::env::temp_dir().join(format!("wd-demo-{}", std::process::id()));
     let (code, out, err) = run(&["demo", "--json", "--out", dir.to_str().unwrap()]);

@@ -10,7 +10,9 @@ use tokio::sync::watch;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// udpin:HOST:PORT (where PX4 SITL sends), udpout:HOST:PORT, tcpout:HOST:PORT, serial:PATH:BAUD.
+    /// udpin:HOST:PORT (where PX4 SITL sends), udpout:HOST:PORT, tcpin:HOST:PORT,
+    /// tcpout:HOST:PORT, serial:PATH:BAUD; MAVSDK's udp://:14540, tcp://HOST:PORT,
+    /// serial:///dev/ttyUSB0:57600 and MAVProxy's udp:HOST:PORT, PATH,BAUD are accepted too.
     #[arg(long, default_value = "udpin:0.0.0.0:14540")]
     connect: String,
     /// Autopilot type; auto detects it from the HEARTBEAT.
@@ -94,9 +96,9 @@ fn options(a: Args) -> Result<FlyOptions, String> {
         None => Mission::default_mission(),
     };
     let world = a.world.as_deref().map(load_world).transpose()?;
-    crate::link::check_url(&a.connect).map_err(|e| e.to_string())?;
+    let connect = crate::link::url::normalize(&a.connect).map_err(|e| e.to_string())?;
     Ok(FlyOptions {
-        connect: a.connect,
+        connect,
         autopilot: a.autopilot.kind(),
         config,
         mission,

@@ -50,7 +50,22 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
     if let Some(w) = &r.warning {
         tracing::warn!("{w}");
     }
-    let mut link = link::open(&rt.opts.connect, header).await.map_err(|e| e.to_string())?;
+    // Opening waits for a peer on tcpin: bounded by the same wait as the first HEARTBEAT.
+    let opening = link::open(&rt.opts.connect, header);
+    let wait = rt.opts.heartbeat_wait_s;
+    let mut link = if wait > 0.0 {
+        match tokio::time::timeout(Duration::from_secs_f64(wait), opening).await {
+            Ok(l) => l.map_err(|e| e.to_string())?,
+            Err(_) => {
+                let why = format!("no autopilot connected to {} within {wait:.0} s", rt.opts.connect);
+                tracing::error!("{why}");
+                rt.summary.reason = Some(why);
+                return Ok(finish(rt));
+            }
+        }
+    } else {
+        opening.await.map_err(|e| e.to_string())?
+    };
     rt.restart_clock();
     let mut tick = tokio::time::interval(Duration::from_millis(20));
     let mut fault_at: Option<f64> = None;

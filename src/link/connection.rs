@@ -29,40 +29,11 @@ pub struct Link {
     pub dropped: Arc<std::sync::atomic::AtomicU64>,
 }
 
-/// A `--connect` URL that cannot be used.
-#[derive(Debug, thiserror::Error)]
-#[error("--connect `{url}`: {msg}")]
-pub struct ConnectError {
-    pub url: String,
-    pub msg: String,
-}
+pub use super::url::ConnectError;
 
-/// Check a URL: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, tcpin:HOST:PORT, serial:PATH:BAUD.
+/// Check a URL (any accepted spelling; see `url`).
 pub fn check_url(url: &str) -> Result<(), ConnectError> {
-    let err = |m: &str| ConnectError {
-        url: url.to_string(),
-        msg: m.to_string(),
-    };
-    let (kind, rest) = url
-        .split_once(':')
-        .ok_or_else(|| err("expected KIND:ADDRESS (udpin, udpout, tcpout, tcpin, serial)"))?;
-    match kind {
-        "udpin" | "udpout" | "tcpout" | "tcpin" => {
-            let (host, port) = rest.rsplit_once(':').ok_or_else(|| err("expected HOST:PORT"))?;
-            if host.is_empty() || port.parse::<u16>().is_err() {
-                return Err(err("expected HOST:PORT with a port 0..65535"));
-            }
-            Ok(())
-        }
-        "serial" => {
-            let (path, baud) = rest.rsplit_once(':').ok_or_else(|| err("expected serial:PATH:BAUD"))?;
-            if path.is_empty() || baud.parse::<u32>().map_or(true, |b| b == 0) {
-                return Err(err("expected serial:PATH:BAUD with a whole-number baud rate"));
-            }
-            Ok(())
-        }
-        _ => Err(err("unknown kind (udpin, udpout, tcpout, tcpin, serial)")),
-    }
+    super::url::normalize(url).map(|_| ())
 }
 
 async fn connect(url: &str) -> std::io::Result<Conn> {
@@ -74,7 +45,7 @@ async fn connect(url: &str) -> std::io::Result<Conn> {
 
 /// Open the link (the first connection must succeed) and start its tasks.
 pub async fn open(url: &str, header: MavHeader) -> Result<Link, ConnectError> {
-    check_url(url)?;
+    let url = &super::url::normalize(url)?;
     let first = connect(url).await.map_err(|e| ConnectError {
         url: url.to_string(),
         msg: e.to_string(),
@@ -148,29 +119,6 @@ impl Link {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn urls_are_checked() {
-        for ok in [
-            "udpin:0.0.0.0:14540",
-            "udpout:127.0.0.1:14550",
-            "tcpout:127.0.0.1:5760",
-            "serial:/dev/ttyACM0:921600",
-        ] {
-            check_url(ok).unwrap();
-        }
-        for bad in [
-            "udpin:14540",
-            "radio:1:2",
-            "serial:/dev/ttyACM0",
-            "udpout:127.0.0.1:99999",
-        ] {
-            assert!(
-                check_url(bad).unwrap_err().to_string().starts_with("--connect"),
-                "{bad}"
-            );
-        }
-    }
 
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn tcp_peer_drop_reconnects() {
