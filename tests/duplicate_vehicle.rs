@@ -13,7 +13,11 @@ use wind_driver::flight;
 use wind_driver::flight::engage::AutopilotKind;
 
 fn sim_flight(seed: u64, gcs: Option<std::net::SocketAddr>) -> SimFlight {
-    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
+    sim_flight_of(AutopilotKind::Px4, seed, gcs)
+}
+
+fn sim_flight_of(kind: AutopilotKind, seed: u64, gcs: Option<std::net::SocketAddr>) -> SimFlight {
+    let mut f = SimFlight::new(kind, "const:0,3,0");
     f.speed = 4.0;
     f.seed = seed;
     f.gcs = gcs;
@@ -21,13 +25,22 @@ fn sim_flight(seed: u64, gcs: Option<std::net::SocketAddr>) -> SimFlight {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn two_vehicles_on_one_system_id_are_refused_before_takeoff() {
+async fn two_px4_vehicles_on_one_system_id_are_refused_before_takeoff() {
+    refused_before_takeoff(AutopilotKind::Px4).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_ardupilot_vehicles_on_one_system_id_are_refused_before_takeoff() {
+    refused_before_takeoff(AutopilotKind::ArduPilot).await;
+}
+
+async fn refused_before_takeoff(kind: AutopilotKind) {
     let gcs_addr = free_loopback_addr().unwrap();
     let gcs = Gcs::bind(gcs_addr).await;
     let companion = free_loopback_addr().unwrap();
-    let a = sim_flight(1, Some(gcs_addr));
+    let a = sim_flight_of(kind, 1, Some(gcs_addr));
     let sim_a = start_sim(&a, companion).await.unwrap();
-    let sim_b = start_sim(&sim_flight(2, None), companion).await.unwrap();
+    let sim_b = start_sim(&sim_flight_of(kind, 2, None), companion).await.unwrap();
     let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::time::timeout(
         Duration::from_secs(30),

@@ -330,3 +330,39 @@ async fn flies_over_a_serial_pseudo_terminal() {
         flight.summary.rmse_m.unwrap()
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ardupilot_streams_are_asked_for_once_and_odometry_never() {
+    let mut f = SimFlight::new(AutopilotKind::ArduPilot, "calm");
+    f.speed = 10.0;
+    f.mission.hover_s = 1.0;
+    let (sim_side, companion_side) = (free_loopback_addr().unwrap(), free_loopback_addr().unwrap());
+    let proxy = Proxy::start(sim_side, companion_side).await;
+    let sitl = start_sim(&f, sim_side).await.unwrap();
+    let (_stop, stop_rx) = watch::channel(None);
+    let flight = tokio::time::timeout(
+        Duration::from_secs(60),
+        flight::fly(fly_options(&f, companion_side), stop_rx),
+    )
+    .await
+    .expect("companion returns")
+    .unwrap();
+    let _ = sitl.stop().await;
+    let s = &flight.summary;
+    assert!(s.completed, "{s:?}");
+    let asked = proxy
+        .seen
+        .lock()
+        .unwrap()
+        .from_companion
+        .iter()
+        .filter(|c| c.2 == Some(apm::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL))
+        .count();
+    println!("SET_MESSAGE_INTERVAL sent {asked} times; received {:?}", s.telemetry_hz);
+    assert_eq!(
+        asked, 3,
+        "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, EXTENDED_SYS_STATE, once each"
+    );
+    assert!(!s.telemetry_hz.contains_key("ODOMETRY"));
+    assert!(s.telemetry_hz["ATTITUDE_QUATERNION"] > 95.0 && s.telemetry_hz["LOCAL_POSITION_NED"] > 45.0);
+}
