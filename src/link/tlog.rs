@@ -52,6 +52,8 @@ fn crc(bytes: &[u8], extra: u8) -> u16 {
     crc
 }
 
+// Returned by value and consumed at once: boxing the message would add an allocation a frame.
+#[allow(clippy::large_enum_variant)]
 enum Frame {
     /// A frame of `len` bytes decoded.
     Message(usize, MavHeader, MavlinkVersion, MavMessage, bool),
