@@ -65,7 +65,15 @@ fn fly_with_no_autopilot_gives_up_with_a_reason() {
         .port();
     let url = format!("udpin:127.0.0.1:{port}");
     let t0 = std::time::Instant::now();
-    let (code, out, err) = run(&["fly", "--connect", &url, "--heartbeat-wait-s", "1.5", "--json"]);
+    let (code, out, err) = run(&[
+        "fly",
+        "--no-record",
+        "--connect",
+        &url,
+        "--heartbeat-wait-s",
+        "1.5",
+        "--json",
+    ]);
     let took = t0.elapsed().as_secs_f64();
     assert_eq!(code, 1, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
@@ -99,7 +107,15 @@ fn every_link_kind_honours_the_wait_and_mavsdk_urls_are_understood() {
         ),
     ] {
         let t0 = std::time::Instant::now();
-        let (code, out, err) = run(&["fly", "--connect", &url, "--heartbeat-wait-s", "1", "--json"]);
+        let (code, out, err) = run(&[
+            "fly",
+            "--no-record",
+            "--connect",
+            &url,
+            "--heartbeat-wait-s",
+            "1",
+            "--json",
+        ]);
         let took = t0.elapsed().as_secs_f64();
         assert_eq!(code, 1, "{url}: {err}");
         let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();

@@ -28,7 +28,14 @@ fn refused(world: &str, mission: &str) -> String {
     let m = temp(&format!("m{tag:x}.toml"), mission);
     let mut lines = Vec::new();
     for args in [
-        vec!["fly", "--connect", "udpin:127.0.0.1:14599", "--heartbeat-wait-s", "2"],
+        vec![
+            "fly",
+            "--no-record",
+            "--connect",
+            "udpin:127.0.0.1:14599",
+            "--heartbeat-wait-s",
+            "2",
+        ],
         vec!["demo", "--out", "/tmp/wd-planner-errors-out"],
     ] {
         let out = bin()

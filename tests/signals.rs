@@ -12,6 +12,8 @@ use wind_driver::flight::engage::AutopilotKind;
 
 struct Stopped {
     code: Option<i32>,
+    /// Messages in the tlog the stopped process left behind.
+    recorded: u64,
     summary: serde_json::Value,
     gcs: Gcs,
     sitl: wind_sitl::server::RunningSitl,
@@ -26,9 +28,12 @@ async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stop
     let gcs = Gcs::bind(gcs_addr).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
+    let out_dir = std::env::temp_dir().join(format!("wd-signal-{signal}-{}", std::process::id()));
     let child = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
         .args(["fly", "--json", "--heartbeat-wait-s", "20", "--connect"])
         .arg(format!("udpin:{companion}"))
+        .arg("--out")
+        .arg(&out_dir)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -57,7 +62,16 @@ async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stop
     let summary: serde_json::Value =
         serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("summary is not JSON ({e}): {stdout}"));
     assert!(t.elapsed() < Duration::from_secs(5), "took {:?}", t.elapsed());
+    let tlog = std::fs::read(out_dir.join("flight.tlog")).expect("the stopped process left its tlog");
+    let recorded = wind_driver::link::tlog::read(&tlog, |_| {}).messages;
+    println!(
+        "{recorded} messages recorded; summary recording {}",
+        summary["recording"]
+    );
+    assert_eq!(summary["recording"]["frames"].as_u64(), Some(recorded));
+    std::fs::remove_dir_all(&out_dir).ok();
     Stopped {
+        recorded,
         code: out.status.code(),
         summary,
         gcs,
@@ -68,6 +82,7 @@ async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stop
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_hands_px4_back_in_hold() {
     let s = fly_and_signal(AutopilotKind::Px4, PX4_OFFBOARD, "TERM").await;
+    assert!(s.recorded > 1000, "{} messages recorded", s.recorded);
     let why = s.summary["reason"].as_str().unwrap_or_default();
     assert_eq!(s.code, Some(1), "{why}");
     assert!(

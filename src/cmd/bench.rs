@@ -97,6 +97,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         heartbeat_wait_s: 20.0,
         progress: false,
         world: None,
+        record: None,
     };
     let (stop_tx, stop_rx) = watch::channel(None);
     let companion = tokio::spawn(flight::fly(opts, stop_rx));

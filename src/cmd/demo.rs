@@ -29,7 +29,7 @@ pub struct SimFlight {
     pub speed: f64,
     pub mission: Mission,
     pub config: CompanionConfig,
-    /// Record the simulator's tlog here.
+    /// Record the companion's tlog (every frame sent and received) here.
     pub record: Option<PathBuf>,
     /// GUID_OPTIONS of the simulated ArduPilot (8: thrust is thrust, as the companion needs).
     pub guid_options: f64,
@@ -89,7 +89,8 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
     let cfg = ServerConfig {
         links,
         speed: f.speed,
-        record: f.record.clone(),
+        // The companion records the flight (as `fly` does); the simulator keeps no second copy.
+        record: None,
         duration_s: None,
         send_v1: false,
     };
@@ -108,6 +109,7 @@ pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
         heartbeat_wait_s: 20.0,
         progress: f.progress,
         world: f.world.clone(),
+        record: f.record.clone(),
     }
 }
 

@@ -37,15 +37,31 @@ pub struct Args {
     /// Give up when no autopilot HEARTBEAT arrives within this many seconds; 0 waits for ever.
     #[arg(long, default_value_t = 60.0)]
     heartbeat_wait_s: f64,
+    /// Where to write the recording: flight.tlog (every frame sent and received), flight.csv and
+    /// the plots. Default: a new folder logs/YYYYMMDD-HHMMSS.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Record nothing.
+    #[arg(long)]
+    no_record: bool,
 }
 
 /// Check every input before anything is sent, then fly until done, aborted or Ctrl-C.
 pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     let json = a.json;
-    let opts = match options(a) {
+    let out = if a.no_record {
+        None
+    } else {
+        Some(a.out.clone().unwrap_or_else(|| PathBuf::from("logs").join(utc_stamp())))
+    };
+    let opts = match options(a, out.as_ref().map(|d| d.join("flight.tlog"))) {
         Ok(o) => o,
         Err(e) => return fail(e, 2),
     };
+    // Only once every input is good: a refused flight leaves no empty folder behind.
+    if let Some((d, Err(e))) = out.as_ref().map(|d| (d, std::fs::create_dir_all(d))) {
+        return fail(format!("--out {}: {e}", d.display()), 2);
+    }
     rt.block_on(async move {
         let (stop_tx, stop_rx) = watch::channel(None);
         tokio::spawn(async move {
@@ -53,9 +69,13 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             let _ = stop_tx.send(Some(name.to_string()));
         });
         match flight::fly(opts, stop_rx).await {
-            Ok(Flight { summary, .. }) => {
-                print_summary(&summary, json, &serde_json::json!({}));
-                outcome(&summary)
+            Ok(f) => {
+                let extra = match &out {
+                    Some(d) => write_outputs(&f, d),
+                    None => serde_json::json!({}),
+                };
+                print_summary(&f.summary, json, &extra);
+                outcome(&f.summary)
             }
             Err(e) => fail(e, 2),
         }
@@ -85,7 +105,54 @@ async fn stop_signal() -> &'static str {
     }
 }
 
-fn options(a: Args) -> Result<FlyOptions, String> {
+/// The flight's CSV and plots beside its tlog; what was written (or why not) for the summary.
+/// A failure here is reported, never fatal: the flight is over and its tlog is on disk.
+fn write_outputs(f: &Flight, dir: &std::path::Path) -> serde_json::Value {
+    let csv = dir.join("flight.csv");
+    let mut v = serde_json::json!({ "recording": f.recording });
+    if f.log.is_empty() {
+        return v;
+    }
+    match crate::plots::write_csv(&f.log, &csv) {
+        Ok(()) => v["csv"] = csv.display().to_string().into(),
+        Err(e) => tracing::error!("{e}"),
+    }
+    let title = format!(
+        "{:?}",
+        f.summary.autopilot.unwrap_or(crate::flight::engage::AutopilotKind::Px4)
+    );
+    match crate::plots::write_flight_plots(&f.log, dir, &title) {
+        Ok(p) => v["plots"] = p.into(),
+        Err(e) => tracing::error!("plots: {e}"),
+    }
+    v
+}
+
+/// UTC now as YYYYMMDD-HHMMSS (the default recording folder's name).
+fn utc_stamp() -> String {
+    let s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (s.div_euclid(86_400), s.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+fn options(a: Args, record: Option<PathBuf>) -> Result<FlyOptions, String> {
     let heartbeat_wait_s = a.heartbeat_wait_s;
     if !(heartbeat_wait_s.is_finite() && (0.0..=86_400.0).contains(&heartbeat_wait_s)) {
         return Err(format!("--heartbeat-wait-s {heartbeat_wait_s}: must be in [0, 86400]"));
@@ -107,5 +174,16 @@ fn options(a: Args) -> Result<FlyOptions, String> {
         heartbeat_wait_s,
         progress: true,
         world,
+        record,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_default_folder_is_named_by_the_utc_time() {
+        let s = super::utc_stamp();
+        assert_eq!(s.len(), 15, "{s}");
+        assert!(s.starts_with("20") && s.as_bytes()[8] == b'-', "{s}");
+    }
 }

@@ -51,7 +51,11 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         tracing::warn!("{w}");
     }
     // Opening waits for a peer on tcpin: bounded by the same wait as the first HEARTBEAT.
-    let opening = link::open(&rt.opts.connect, header);
+    let recorder = match &rt.opts.record {
+        Some(p) => Some(link::recorder::Recorder::create(p).map_err(|e| format!("--out {}: {e}", p.display()))?),
+        None => None,
+    };
+    let opening = link::open(&rt.opts.connect, header, recorder.as_ref().map(|r| r.sender()));
     let wait = rt.opts.heartbeat_wait_s;
     let mut link = if wait > 0.0 {
         match tokio::time::timeout(Duration::from_secs_f64(wait), opening).await {
@@ -60,7 +64,9 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
                 let why = format!("no autopilot connected to {} within {wait:.0} s", rt.opts.connect);
                 tracing::error!("{why}");
                 rt.summary.reason = Some(why);
-                return Ok(finish(rt));
+                let mut f = finish(rt);
+                f.recording = recorder.map(|r| r.finish());
+                return Ok(f);
             }
         }
     } else {
@@ -140,7 +146,18 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         }
     }
     progress.finish_and_clear();
-    Ok(finish(rt))
+    drop(link);
+    let mut f = finish(rt);
+    f.recording = recorder.map(|r| r.finish());
+    if let Some(r) = f.recording.as_ref().filter(|r| r.dropped + r.write_errors > 0) {
+        tracing::warn!(
+            "the recording lost {} frames ({} behind, {} to write errors)",
+            r.dropped + r.write_errors,
+            r.dropped,
+            r.write_errors
+        );
+    }
+    Ok(f)
 }
 
 /// What the engagement needs to know now, from the runtime's clocks and stores.
@@ -283,6 +300,7 @@ fn finish(mut rt: Runtime) -> Flight {
         log: rt.log,
         route: rt.route,
         origin: rt.origin,
+        recording: None,
     }
 }
 

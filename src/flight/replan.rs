@@ -207,6 +207,7 @@ mod tests {
             heartbeat_wait_s: 1.0,
             progress: false,
             world: Some(parse_toml("forest.toml", include_str!("../../config/worlds/forest.toml")).unwrap()),
+            record: None,
         };
         let mut rt = Runtime::new(opts).unwrap();
         let route = rt.route.clone().unwrap();

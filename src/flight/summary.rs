@@ -28,6 +28,8 @@ pub struct FlyOptions {
     pub progress: bool,
     /// The known obstacles: with a world the planner connects the mission's waypoints.
     pub world: Option<WorldFile>,
+    /// Record every frame sent and received to this tlog.
+    pub record: Option<std::path::PathBuf>,
 }
 
 /// One logged control step.
@@ -115,6 +117,8 @@ pub struct Flight {
     pub route: Option<super::route::Route>,
     /// Where the mission started (local NED): the route's origin.
     pub origin: nalgebra::Vector3<f64>,
+    /// The tlog of every frame sent and received, when recorded.
+    pub recording: Option<crate::link::recorder::RecordingReport>,
 }
 
 pub fn phase_name(p: &Phase) -> &'static str {

@@ -3,8 +3,9 @@
 //! Received messages arrive on a channel stamped with their local arrival time; sends never block
 //! the caller (a full queue drops the message and counts it).
 
+use super::recorder::RecordTx;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{AsyncMavConnection, MavHeader, MavlinkVersion};
+use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
@@ -43,8 +44,43 @@ async fn connect(url: &str) -> std::io::Result<Conn> {
     Ok(c)
 }
 
-/// Open the link (the first connection must succeed) and start its tasks.
-pub async fn open(url: &str, header: MavHeader) -> Result<Link, ConnectError> {
+/// A received raw frame decoded (None: a payload this dialect cannot decode).
+fn decode(raw: &MAVLinkMessageRaw) -> Option<(MavHeader, MavMessage)> {
+    let (version, id, payload, header) = match raw {
+        MAVLinkMessageRaw::V1(m) => (
+            MavlinkVersion::V1,
+            u32::from(m.message_id()),
+            m.payload(),
+            MavHeader {
+                system_id: u32::from(m.system_id()),
+                component_id: m.component_id(),
+                sequence: m.sequence(),
+            },
+        ),
+        MAVLinkMessageRaw::V2(m) => (
+            MavlinkVersion::V2,
+            m.message_id(),
+            m.payload(),
+            MavHeader {
+                system_id: m.system_id(),
+                component_id: m.component_id(),
+                sequence: m.sequence(),
+            },
+        ),
+    };
+    MavMessage::parse(version, id, payload).ok().map(|m| (header, m))
+}
+
+fn raw_bytes(raw: &MAVLinkMessageRaw) -> &[u8] {
+    match raw {
+        MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
+        MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
+    }
+}
+
+/// Open the link (the first connection must succeed) and start its tasks. With `record`, every
+/// frame received and sent is handed to the recorder as the wire carries it.
+pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Result<Link, ConnectError> {
     let url = &super::url::normalize(url)?;
     let first = connect(url).await.map_err(|e| ConnectError {
         url: url.to_string(),
@@ -60,11 +96,17 @@ pub async fn open(url: &str, header: MavHeader) -> Result<Link, ConnectError> {
             let reader = {
                 let conn = conn.clone();
                 let ev = ev_tx.clone();
+                let record = record.clone();
                 tokio::spawn(async move {
                     loop {
-                        match conn.recv().await {
-                            Ok((h, m)) => {
-                                if ev.send(LinkEvent::Message(h, m, Instant::now())).await.is_err() {
+                        match conn.recv_raw().await {
+                            Ok(raw) => {
+                                let at = Instant::now();
+                                if let Some(r) = &record {
+                                    r.record(raw_bytes(&raw));
+                                }
+                                let Some((h, m)) = decode(&raw) else { continue };
+                                if ev.send(LinkEvent::Message(h, m, at)).await.is_err() {
                                     return String::from("closed");
                                 }
                             }
@@ -75,10 +117,19 @@ pub async fn open(url: &str, header: MavHeader) -> Result<Link, ConnectError> {
                 })
             };
             let mut reader = reader;
+            // The connection numbers its frames from 0; the recorder's copy follows it.
+            let mut seq: u8 = 0;
             let why = loop {
                 tokio::select! {
                     m = out_rx.recv() => match m {
-                        Some(m) => { let _ = conn.send(&header, &m).await; }
+                        Some(m) => {
+                            let sent = conn.send(&header, &m).await.is_ok();
+                            if let Some(r) = record.as_ref().filter(|_| sent) {
+                                let h = MavHeader { sequence: seq, ..header };
+                                r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2));
+                            }
+                            seq = seq.wrapping_add(1);
+                        }
                         None => { reader.abort(); return; }
                     },
                     r = &mut reader => break r.unwrap_or_else(|e| e.to_string()),
@@ -130,7 +181,7 @@ mod tests {
             component_id: 191,
             sequence: 0,
         };
-        let mut link = open(&format!("tcpout:{addr}"), me).await.unwrap();
+        let mut link = open(&format!("tcpout:{addr}"), me, None).await.unwrap();
         let hb = wind_sitl::server::link::encode(
             MavHeader {
                 system_id: 1,

@@ -9,6 +9,7 @@ pub mod budget;
 pub mod connection;
 pub mod messages;
 pub mod modes;
+pub mod recorder;
 pub mod sources;
 pub mod tlog;
 pub mod url;

@@ -1,0 +1,185 @@
+//! The flight recorder: every frame the link sends and receives goes to a .tlog (8-byte
+//! big-endian UNIX µs + the raw frame, as pymavlink and MAVExplorer read it), written by a thread
+//! of its own so the control loop never waits on a disk. A full queue drops the frame and counts
+//! it; a write error (a full or vanished disk) is reported once, counted, and the flight goes on.
+//! The file is flushed every half second, so a killed process leaves a log readable up to then.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+/// Frames queued between the link and the writer thread (about 4 s at full telemetry rates).
+const QUEUE_FRAMES: usize = 2048;
+const FLUSH_EVERY: Duration = Duration::from_millis(500);
+
+#[derive(Debug, Default)]
+pub struct RecorderStats {
+    pub frames: AtomicU64,
+    /// Frames lost because the writer fell behind.
+    pub dropped: AtomicU64,
+    /// Frames lost to write errors.
+    pub write_errors: AtomicU64,
+}
+
+/// What a finished recording reports.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct RecordingReport {
+    pub path: String,
+    pub frames: u64,
+    pub dropped: u64,
+    pub write_errors: u64,
+    /// The first write error, in words.
+    pub error: Option<String>,
+}
+
+/// Where the link hands its frames (cheap to clone into each task).
+#[derive(Clone)]
+pub struct RecordTx {
+    tx: SyncSender<Option<Vec<u8>>>,
+    stats: Arc<RecorderStats>,
+}
+
+impl RecordTx {
+    /// Queue one raw frame, stamped now; never waits.
+    pub fn record(&self, frame: &[u8]) {
+        let us = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_micros() as u64);
+        let mut rec = Vec::with_capacity(8 + frame.len());
+        // The low two bits carry the link number for pymavlink; ours is link 0.
+        rec.extend_from_slice(&(us & !3).to_be_bytes());
+        rec.extend_from_slice(frame);
+        if self.tx.try_send(Some(rec)).is_err() {
+            self.stats.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+pub struct Recorder {
+    path: PathBuf,
+    tx: RecordTx,
+    thread: std::thread::JoinHandle<Option<String>>,
+}
+
+impl Recorder {
+    /// Create the file (an error here is the user's: a bad `--out`) and start the writer.
+    pub fn create(path: &Path) -> std::io::Result<Recorder> {
+        let file = File::create(path)?;
+        let (tx, rx) = sync_channel(QUEUE_FRAMES);
+        let stats = Arc::new(RecorderStats::default());
+        let (s, p) = (stats.clone(), path.to_path_buf());
+        let thread = std::thread::Builder::new()
+            .name("tlog-recorder".into())
+            .spawn(move || write_loop(BufWriter::new(file), rx, &s, &p))?;
+        Ok(Recorder {
+            path: path.to_path_buf(),
+            tx: RecordTx { tx, stats },
+            thread,
+        })
+    }
+
+    pub fn sender(&self) -> RecordTx {
+        self.tx.clone()
+    }
+
+    /// Flush what is queued, stop the writer and report.
+    pub fn finish(self) -> RecordingReport {
+        let _ = self.tx.tx.send(None);
+        let error = self
+            .thread
+            .join()
+            .unwrap_or_else(|_| Some("the recorder thread panicked".into()));
+        let s = &self.tx.stats;
+        RecordingReport {
+            path: self.path.display().to_string(),
+            frames: s.frames.load(Ordering::Relaxed),
+            dropped: s.dropped.load(Ordering::Relaxed),
+            write_errors: s.write_errors.load(Ordering::Relaxed),
+            error,
+        }
+    }
+}
+
+fn write_loop(
+    mut out: BufWriter<File>,
+    rx: Receiver<Option<Vec<u8>>>,
+    stats: &RecorderStats,
+    path: &Path,
+) -> Option<String> {
+    let mut first_error: Option<String> = None;
+    let fail = |e: std::io::Error, lost: u64, first: &mut Option<String>| {
+        stats.write_errors.fetch_add(lost, Ordering::Relaxed);
+        if first.is_none() {
+            let why = format!(
+                "recording to {}: {e}; the flight goes on, lost frames are counted",
+                path.display()
+            );
+            tracing::error!("{why}");
+            *first = Some(why);
+        }
+    };
+    let mut last_flush = Instant::now();
+    loop {
+        match rx.recv_timeout(FLUSH_EVERY) {
+            Ok(Some(rec)) => match out.write_all(&rec) {
+                Ok(()) => {
+                    stats.frames.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) => fail(e, 1, &mut first_error),
+            },
+            Ok(None) | Err(RecvTimeoutError::Disconnected) => break,
+            Err(RecvTimeoutError::Timeout) => {}
+        }
+        if last_flush.elapsed() >= FLUSH_EVERY {
+            last_flush = Instant::now();
+            if let Err(e) = out.flush() {
+                fail(e, 0, &mut first_error);
+            }
+        }
+    }
+    if let Err(e) = out.flush() {
+        fail(e, 0, &mut first_error);
+    }
+    first_error
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_reach_the_file_readable_and_a_vanished_disk_is_counted() {
+        let dir = std::env::temp_dir().join(format!("wd-rec-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("t.tlog");
+        let r = Recorder::create(&path).unwrap();
+        let tx = r.sender();
+        let hb = crate::link::tlog::encode(
+            mavlink::MavHeader::default(),
+            &crate::link::messages::heartbeat(),
+            mavlink::MavlinkVersion::V2,
+        );
+        for _ in 0..100 {
+            tx.record(&hb);
+        }
+        let rep = r.finish();
+        assert_eq!((rep.frames, rep.dropped, rep.write_errors), (100, 0, 0), "{rep:?}");
+        let c = crate::link::tlog::read(&std::fs::read(&path).unwrap(), |_| {});
+        assert_eq!(c.messages, 100);
+        // /dev/full: every write fails; reported once, counted, nothing panics.
+        if let Ok(r) = Recorder::create(Path::new("/dev/full")) {
+            let tx = r.sender();
+            for _ in 0..5000 {
+                tx.record(&hb);
+            }
+            let rep = r.finish();
+            assert!(rep.error.as_deref().is_some_and(|e| e.contains("/dev/full")), "{rep:?}");
+            assert!(rep.write_errors + rep.dropped > 0 && rep.frames < 5000, "{rep:?}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
