@@ -21,5 +21,6 @@ pub mod frames;
 pub mod link;
 pub mod planning;
 pub mod plots;
+pub mod replay;
 
 pub use wind_sitl as sitl;

@@ -25,6 +25,8 @@ enum Command {
     Experiment(cmd::experiment::Args),
     /// Fly the default windy mission against the bundled simulator, in-process, faster than real time.
     Demo(cmd::demo::Args),
+    /// Replay a recorded .tlog through the companion's state and observer, or re-emit it to a link.
+    Replay(cmd::replay::Args),
 }
 
 fn main() -> ExitCode {
@@ -53,5 +55,6 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a, &rt),
         Command::Experiment(a) => cmd::experiment::run(a),
         Command::Demo(a) => cmd::demo::run(a, &rt),
+        Command::Replay(a) => cmd::replay::run(a, &rt),
     }
 }

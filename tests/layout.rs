@@ -17,6 +17,7 @@ const COMPANION: &[(&str, u32)] = &[
     ("control", 4),
     ("config", 5),
     ("flight", 6),
+    ("replay", 6),
     ("plots", 7),
     ("cmd", 8),
     ("main", 9),

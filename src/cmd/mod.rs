@@ -11,6 +11,7 @@ pub mod bench_planner;
 pub mod demo;
 pub mod experiment;
 pub mod fly;
+pub mod replay;
 
 use crate::config::CompanionConfig;
 use crate::flight::FlightSummary;

@@ -45,7 +45,8 @@ impl ControlCycle {
     /// the ground's reaction would be taken for a disturbance.
     /// With feed-forward, the observer starts from the force the integrator was holding (which is
     /// then cleared), so the hand-over is bumpless.
-    pub fn start_observer(&mut self) {
+    /// Returns the prior it started from (NED, N).
+    pub fn start_observer(&mut self) -> V3 {
         let takes_over = self.feedforward && self.observer_cfg.kind != ObserverKind::None;
         let prior = if takes_over {
             self.ctrl.take_integral_force()
@@ -53,6 +54,7 @@ impl ControlCycle {
             V3::zeros()
         };
         self.start_observer_with_prior(prior);
+        prior
     }
 
     /// Start the observer from an explicit prior estimate (NED, N).

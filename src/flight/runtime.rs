@@ -356,16 +356,20 @@ impl Runtime {
     }
 
     /// The observer runs once airborne: from the end of the takeoff until the vehicle is down.
-    fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming) {
+    /// Each start (with its prior) and stop goes on the wire as a DEBUG_VECT, so that a replay
+    /// of the recording runs the observer over exactly the same samples.
+    fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming, link: &link::Link) {
         let airborne = match (&self.mission, streaming) {
             (Some((_, t0, takeoff)), Streaming::Mission) => s.t - t0 >= *takeoff,
             (_, Streaming::Land) => true,
             _ => false,
         };
         if airborne && !self.cycle.observing() {
-            self.cycle.start_observer();
+            let prior = self.cycle.start_observer();
+            link.send(messages::observer_marker(s.t, Some(&prior)));
         } else if !airborne && self.cycle.observing() {
             self.cycle.stop_observer();
+            link.send(messages::observer_marker(s.t, None));
         }
     }
 
@@ -386,7 +390,7 @@ impl Runtime {
             ..Default::default()
         };
         let (reference, integrate) = self.reference(&s, streaming, hold);
-        self.gate_observer(&s, streaming);
+        self.gate_observer(&s, streaming, link);
         self.touchdown_evidence(&s, &reference, streaming);
         let out = if streaming == Streaming::ZeroThrust {
             let command = AttitudeThrust {

@@ -100,3 +100,22 @@ pub fn wind_cov(vehicle_t: f64, wind_ned: &nalgebra::Vector3<f64>, altitude_m: f
         vert_accuracy: 0.0,
     })
 }
+
+/// DEBUG_VECT names of the observer's start (x, y, z: its prior force, NED, N) and stop.
+pub const OBSERVER_ON: &str = "wd_obs_on";
+pub const OBSERVER_OFF: &str = "wd_obs_off";
+
+/// The observer started (with `prior`) or stopped at the sample of vehicle time `vehicle_t`.
+pub fn observer_marker(vehicle_t: f64, prior: Option<&nalgebra::Vector3<f64>>) -> MavMessage {
+    let (name, f) = match prior {
+        Some(p) => (OBSERVER_ON, *p),
+        None => (OBSERVER_OFF, nalgebra::Vector3::zeros()),
+    };
+    MavMessage::DEBUG_VECT(apm::DEBUG_VECT_DATA {
+        time_usec: (vehicle_t.max(0.0) * 1e6).round() as u64,
+        x: f.x as f32,
+        y: f.y as f32,
+        z: f.z as f32,
+        name: name.into(),
+    })
+}

@@ -35,6 +35,8 @@ pub struct TlogCounts {
 #[derive(Debug, Clone)]
 pub struct TlogEntry {
     pub unix_us: u64,
+    /// Where the raw frame sits in the data read (start, length): to re-emit it as recorded.
+    pub frame: (usize, usize),
     pub header: MavHeader,
     pub version: MavlinkVersion,
     pub msg: MavMessage,
@@ -130,6 +132,7 @@ pub fn read(data: &[u8], mut each: impl FnMut(TlogEntry)) -> TlogCounts {
                 c.signed += u64::from(signed);
                 each(TlogEntry {
                     unix_us,
+                    frame: (i + 8, len),
                     header,
                     version,
                     msg,

@@ -1,0 +1,178 @@
+//! `wind-driver replay FILE.tlog`: what a recorded log holds and what the companion's observer
+//! would have estimated from it (`replay`), as text or JSON, with a CSV and a plot in `--out`;
+//! or `--to-link URL`: re-emit the recorded frames at their recorded pace (like mavplayback).
+
+use super::{fail, load_config};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The .tlog to replay.
+    file: PathBuf,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// Write replay.csv (the observer's estimate at each sample) and wind.png here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Replay from this many seconds after the log's start.
+    #[arg(long, default_value_t = 0.0)]
+    from: f64,
+    /// Replay up to this many seconds after the log's start.
+    #[arg(long, default_value_t = f64::INFINITY)]
+    to: f64,
+    /// Companion configuration whose observer and vehicle model to replay with.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Re-emit the recorded frames to udpout:HOST:PORT or tcpout:HOST:PORT at the recorded pace.
+    #[arg(long)]
+    to_link: Option<String>,
+    /// With --to-link: recorded seconds per wall second.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+}
+
+pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
+    if !(a.from.is_finite() && a.from >= 0.0) || a.to.is_nan() || a.to <= a.from {
+        return fail(format!("--from {} --to {}: need 0 <= from < to", a.from, a.to), 2);
+    }
+    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 1000.0) {
+        return fail(format!("--speed {}: must be in (0, 1000]", a.speed), 2);
+    }
+    let cfg = match load_config(a.config.clone()) {
+        Ok(c) => c,
+        Err(e) => return fail(e, 2),
+    };
+    let data = match std::fs::read(&a.file) {
+        Ok(d) => d,
+        Err(e) => return fail(format!("{}: {e}", a.file.display()), 2),
+    };
+    if let Some(url) = &a.to_link {
+        return rt.block_on(emit(&data, url, a.speed, a.from, a.to));
+    }
+    let name = a.file.display().to_string();
+    let r = crate::replay::replay(&name, &data, cfg, a.from, a.to);
+    let mut report = serde_json::to_value(&r.report).unwrap_or_default();
+    if let Some(dir) = &a.out {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            return fail(format!("--out {}: {e}", dir.display()), 2);
+        }
+        let rows: Vec<serde_json::Value> = r.rows.iter().filter_map(|x| serde_json::to_value(x).ok()).collect();
+        let csv = dir.join("replay.csv");
+        let png = dir.join("wind.png");
+        if !rows.is_empty() {
+            let wind: Vec<serde_json::Value> = r
+                .rows
+                .iter()
+                .map(|x| serde_json::json!({"t_s": x.t, "wind_n_m_s": x.wind_n_est, "wind_e_m_s": x.wind_e_est}))
+                .collect();
+            if let Err(e) = crate::plots::write_rows_csv(&rows, &csv)
+                .and_then(|()| crate::plots::write_rows_plot(&wind, "t_s", &png, "wind estimate in replay"))
+            {
+                return fail(e, 1);
+            }
+            report["csv"] = csv.display().to_string().into();
+            report["plots"] = serde_json::json!([png.display().to_string()]);
+        }
+    }
+    if a.json {
+        println!("{report}");
+    } else {
+        print_text(&r.report);
+    }
+    ExitCode::SUCCESS
+}
+
+fn print_text(r: &crate::replay::ReplayReport) {
+    println!("file:           {}", r.file);
+    println!(
+        "messages:       {} (MAVLink 1: {}, 2: {}; {} losses of sync, {} unknown ids{})",
+        r.messages,
+        r.mavlink1,
+        r.mavlink2,
+        r.bad_frames,
+        r.unknown_ids,
+        if r.truncated_tail { ", cut-off tail" } else { "" }
+    );
+    println!("duration:       {:.1} s", r.duration_s);
+    let mut top: Vec<_> = r.by_type.iter().collect();
+    top.sort_by(|a, b| b.1.cmp(a.1));
+    for (k, n) in top.iter().take(8) {
+        println!(
+            "  {k:<24} {n:>7}  {:>7.2} Hz",
+            r.rates_hz.get(*k).copied().unwrap_or(0.0)
+        );
+    }
+    println!("systems:        {:?}", r.systems);
+    println!("state samples:  {} (rejected {:?})", r.state_samples, r.rejected);
+    match (&r.observer_not_run, r.wind_mean_ne_m_s) {
+        (Some(why), _) => println!("observer:       not run: {why}"),
+        (None, Some(w)) => println!(
+            "observer:       {} samples; mean wind N {:.2} E {:.2} m/s, max {:.2} m/s",
+            r.observer_samples,
+            w[0],
+            w[1],
+            r.wind_max_m_s.unwrap_or(0.0)
+        ),
+        _ => {}
+    }
+}
+
+/// Re-emit the raw frames at the recorded pace (scaled by `speed`) to a UDP or TCP peer.
+async fn emit(data: &[u8], url: &str, speed: f64, from: f64, to: f64) -> ExitCode {
+    let canonical = match crate::link::url::normalize(url) {
+        Ok(u) => u,
+        Err(e) => return fail(e, 2),
+    };
+    let (kind, addr) = canonical.split_once(':').unwrap_or(("", ""));
+    let mut frames = Vec::new();
+    let mut t0 = None;
+    crate::link::tlog::read(data, |e| {
+        let base = *t0.get_or_insert(e.unix_us);
+        let t = e.unix_us.saturating_sub(base) as f64 * 1e-6;
+        if (from..=to).contains(&t) {
+            frames.push((t, e.frame));
+        }
+    });
+    enum Out {
+        Udp(tokio::net::UdpSocket, String),
+        Tcp(tokio::net::TcpStream),
+    }
+    let mut out = match kind {
+        "udpout" => match tokio::net::UdpSocket::bind("0.0.0.0:0").await {
+            Ok(s) => Out::Udp(s, addr.to_string()),
+            Err(e) => return fail(format!("--to-link {url}: {e}"), 1),
+        },
+        "tcpout" => match tokio::net::TcpStream::connect(addr).await {
+            Ok(s) => Out::Tcp(s),
+            Err(e) => return fail(format!("--to-link {url}: {e}"), 1),
+        },
+        _ => {
+            return fail(
+                format!("--to-link {url}: re-emitting needs udpout:HOST:PORT or tcpout:HOST:PORT"),
+                2,
+            );
+        }
+    };
+    let start = Instant::now();
+    let first = frames.first().map_or(0.0, |f| f.0);
+    let mut sent = 0u64;
+    for (t, (at, len)) in &frames {
+        let due = start + Duration::from_secs_f64((t - first) / speed);
+        tokio::time::sleep_until(due.into()).await;
+        let bytes = &data[*at..at + len];
+        let ok = match &mut out {
+            Out::Udp(s, a) => s.send_to(bytes, a.as_str()).await.is_ok(),
+            Out::Tcp(s) => tokio::io::AsyncWriteExt::write_all(s, bytes).await.is_ok(),
+        };
+        sent += u64::from(ok);
+    }
+    eprintln!(
+        "wind-driver: re-emitted {sent} of {} frames to {canonical} in {:.1} s",
+        frames.len(),
+        start.elapsed().as_secs_f64()
+    );
+    ExitCode::SUCCESS
+}

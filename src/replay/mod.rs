@@ -1,0 +1,178 @@
+//! Replay of a recorded .tlog through the code that flies (stage 6, beside `flight`): decode with
+//! `link::tlog`, rebuild the state and run the observer in shadow mode (`shadow`), and report
+//! what the log holds and what the companion would have estimated from it. Pure: bytes in, a
+//! report out; `cmd::replay` reads the file, writes CSV and plots, and re-emits to a link.
+
+pub mod shadow;
+
+use crate::config::CompanionConfig;
+use crate::link::tlog::{self, TlogCounts};
+use mavlink::Message;
+use shadow::{Shadow, ShadowRow};
+use std::collections::BTreeMap;
+
+/// What a replay found.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ReplayReport {
+    pub file: String,
+    /// Decoded messages (within --from/--to).
+    pub messages: u64,
+    pub by_type: BTreeMap<String, u64>,
+    pub mavlink1: u64,
+    pub mavlink2: u64,
+    pub bad_frames: u64,
+    pub unknown_ids: u64,
+    pub signed: u64,
+    pub truncated_tail: bool,
+    /// From the first to the last record replayed (s, the log's clock).
+    pub duration_s: f64,
+    /// Per message type (Hz over the replayed span).
+    pub rates_hz: BTreeMap<String, f64>,
+    /// The largest silences of any message from the autopilot (s) and where they began (s).
+    pub largest_gaps: Vec<Gap>,
+    /// "sys/comp" -> messages.
+    pub systems: BTreeMap<String, u64>,
+    /// State rebuilt as the companion does: samples, rejections.
+    pub state_samples: u64,
+    pub rejected: crate::estimation::state::RejectionCounts,
+    /// The companion's commands in the log (SET_ATTITUDE_TARGET) and the autopilot's targets.
+    pub set_attitude_target: u64,
+    pub attitude_target: u64,
+    /// Observer steps run, and the wind estimate over them.
+    pub observer_samples: u64,
+    pub wind_mean_ne_m_s: Option<[f64; 2]>,
+    pub wind_max_m_s: Option<f64>,
+    /// Why the observer could not run, when it did not.
+    pub observer_not_run: Option<String>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Gap {
+    pub gap_s: f64,
+    pub at_s: f64,
+}
+
+/// The replay's result: the report and the observer's rows (for the CSV and plots).
+pub struct Replay {
+    pub report: ReplayReport,
+    pub rows: Vec<ShadowRow>,
+}
+
+/// Replay `data` (the bytes of `file`) between `from_s` and `to_s` (s from the log's start).
+pub fn replay(file: &str, data: &[u8], cfg: CompanionConfig, from_s: f64, to_s: f64) -> Replay {
+    let mut shadow = Shadow::new(cfg, shadow::has_markers(data));
+    let mut by_type: BTreeMap<&'static str, (u64, f64, f64)> = BTreeMap::new();
+    let mut systems: BTreeMap<String, u64> = BTreeMap::new();
+    let (mut t0, mut first, mut last) = (None::<u64>, f64::NAN, f64::NAN);
+    let mut messages = 0u64;
+    let mut attitude_target = 0u64;
+    let (mut v1, mut v2) = (0u64, 0u64);
+    let mut autopilot_times: Vec<f64> = Vec::new();
+    let counts: TlogCounts = tlog::read(data, |e| {
+        let base = *t0.get_or_insert(e.unix_us);
+        let now = e.unix_us.saturating_sub(base) as f64 * 1e-6;
+        if now < from_s || now > to_s {
+            return;
+        }
+        messages += 1;
+        match e.version {
+            mavlink::MavlinkVersion::V1 => v1 += 1,
+            mavlink::MavlinkVersion::V2 => v2 += 1,
+        }
+        if first.is_nan() {
+            first = now;
+        }
+        last = now;
+        let entry = by_type.entry(e.msg.message_name()).or_insert((0, now, now));
+        entry.0 += 1;
+        entry.2 = now;
+        *systems
+            .entry(format!("{}/{}", e.header.system_id, e.header.component_id))
+            .or_insert(0) += 1;
+        if e.header.component_id == 1 {
+            autopilot_times.push(now);
+        }
+        if matches!(e.msg, mavlink::dialects::ardupilotmega::MavMessage::ATTITUDE_TARGET(_)) {
+            attitude_target += 1;
+        }
+        shadow.on_message(e.header.system_id, e.header.component_id, &e.msg, now);
+    });
+    let duration_s = if first.is_nan() { 0.0 } else { last - first };
+    let rates_hz = by_type
+        .iter()
+        .filter(|(_, (n, a, b))| *n > 1 && b > a)
+        .map(|(k, (n, a, b))| (k.to_string(), ((*n - 1) as f64 / (b - a) * 100.0).round() / 100.0))
+        .collect();
+    let mut gaps: Vec<Gap> = autopilot_times
+        .windows(2)
+        .map(|w| Gap {
+            gap_s: w[1] - w[0],
+            at_s: w[0],
+        })
+        .collect();
+    gaps.sort_by(|a, b| b.gap_s.total_cmp(&a.gap_s));
+    gaps.truncate(5);
+    let rows = std::mem::take(&mut shadow.rows);
+    let n = rows.len();
+    let (wind_mean, wind_max) = if n > 0 {
+        let (sn, se) = rows
+            .iter()
+            .fold((0.0, 0.0), |a, r| (a.0 + r.wind_n_est, a.1 + r.wind_e_est));
+        let max = rows
+            .iter()
+            .map(|r| r.wind_n_est.hypot(r.wind_e_est))
+            .fold(0.0, f64::max);
+        (Some([sn / n as f64, se / n as f64]), Some(max))
+    } else {
+        (None, None)
+    };
+    let has = |k: &str| by_type.contains_key(k);
+    let observer_not_run = (n == 0).then(|| {
+        let mut why = Vec::new();
+        if !has("ATTITUDE_QUATERNION") && !has("ATTITUDE") {
+            why.push("no attitude (ATTITUDE_QUATERNION or ATTITUDE)".to_string());
+        }
+        if !has("LOCAL_POSITION_NED") && !has("ODOMETRY") {
+            why.push(
+                "no local position or velocity (LOCAL_POSITION_NED or ODOMETRY): a ground-station log".to_string(),
+            );
+        }
+        if !has("SET_ATTITUDE_TARGET") {
+            why.push(
+                "no commanded thrust (SET_ATTITUDE_TARGET): the observer needs the thrust the vehicle was given"
+                    .to_string(),
+            );
+        }
+        if why.is_empty() {
+            why.push(format!(
+                "no commanded sample met a fresh state ({} state samples, {} commands)",
+                shadow.states, shadow.commands
+            ));
+        }
+        why.join("; ")
+    });
+    let report = ReplayReport {
+        file: file.to_string(),
+        messages,
+        by_type: by_type.iter().map(|(k, v)| (k.to_string(), v.0)).collect(),
+        mavlink1: v1,
+        mavlink2: v2,
+        bad_frames: counts.bad_frames,
+        unknown_ids: counts.unknown_ids,
+        signed: counts.signed,
+        truncated_tail: counts.truncated_tail,
+        duration_s,
+        rates_hz,
+        largest_gaps: gaps,
+        systems,
+        state_samples: shadow.states,
+        rejected: shadow.asm.rejected,
+        set_attitude_target: shadow.commands,
+        attitude_target,
+        observer_samples: n as u64,
+        wind_mean_ne_m_s: wind_mean,
+        wind_max_m_s: wind_max,
+        observer_not_run,
+    };
+    Replay { report, rows }
+}

@@ -1,0 +1,233 @@
+//! The observer in shadow mode over a recording: the vehicle state is rebuilt with the same
+//! `StateAssembler` the companion flies with (same rejections, same staleness on the record
+//! timestamps), and the wind observer is stepped on exactly the samples it was stepped on in
+//! flight, with the thrust the companion commanded at each (its SET_ATTITUDE_TARGET carries the
+//! vehicle time of the sample it answers). Starts and stops come from the companion's
+//! `wd_obs_on`/`wd_obs_off` markers; a log without them (someone else's) runs the observer from
+//! the first commanded sample with no prior. Pure: messages in, estimates out.
+
+use crate::config::CompanionConfig;
+use crate::estimation::observer::{ObserverKind, WindObserver};
+use crate::estimation::state::{StateAssembler, VehicleState};
+use crate::frames::GRAVITY;
+use crate::link::messages::{OBSERVER_OFF, OBSERVER_ON};
+use mavlink::dialects::ardupilotmega::MavMessage;
+use nalgebra::Vector3;
+use std::collections::VecDeque;
+
+type V3 = Vector3<f64>;
+
+/// One observer step: what the companion would have estimated at this sample.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct ShadowRow {
+    /// Vehicle clock (s).
+    pub t: f64,
+    pub n: f64,
+    pub e: f64,
+    pub d: f64,
+    pub vn: f64,
+    pub ve: f64,
+    pub vd: f64,
+    /// The thrust the companion commanded at this sample (N).
+    pub thrust_n: f64,
+    /// Disturbance force and wind estimates (NED).
+    pub force_n_est: f64,
+    pub force_e_est: f64,
+    pub force_d_est: f64,
+    pub wind_n_est: f64,
+    pub wind_e_est: f64,
+}
+
+pub struct Shadow {
+    cfg: CompanionConfig,
+    pub asm: StateAssembler,
+    autopilot: Option<(u32, u8)>,
+    hover: Option<f64>,
+    observer: Option<WindObserver>,
+    /// The companion's markers were seen: starts and stops follow them only.
+    markers: bool,
+    /// States of recent attitude samples (time ms, state, dt), waiting for the command that
+    /// answers each: the recorder writes what is received and what is sent from two tasks, so
+    /// the command for one sample may follow the next sample in the log.
+    pending: VecDeque<(u32, VehicleState, f64)>,
+    /// Observer starts (Some(prior)) and stops, by the vehicle time (ms) of their sample.
+    marks: VecDeque<(u32, Option<V3>)>,
+    last_state_t: Option<f64>,
+    pub rows: Vec<ShadowRow>,
+    seen_quaternion: bool,
+    seen_local_position: bool,
+    pub states: u64,
+    pub commands: u64,
+}
+
+impl Shadow {
+    /// `marked`: the log carries the companion's observer markers (see `has_markers`), so the
+    /// observer runs only between them.
+    pub fn new(cfg: CompanionConfig, marked: bool) -> Self {
+        Shadow {
+            asm: StateAssembler::new(cfg.link.state_max_age_s),
+            hover: cfg.vehicle.hover_throttle,
+            cfg,
+            autopilot: None,
+            observer: None,
+            markers: marked,
+            pending: VecDeque::new(),
+            marks: VecDeque::new(),
+            last_state_t: None,
+            rows: Vec::new(),
+            seen_quaternion: false,
+            seen_local_position: false,
+            states: 0,
+            commands: 0,
+        }
+    }
+
+    fn start(&mut self, prior: V3) {
+        let c = &self.cfg;
+        if c.observer.observer.kind != ObserverKind::None {
+            let dt = 1.0 / c.link.attitude_rate_hz;
+            self.observer = Some(WindObserver::new(&c.observer.observer, c.vehicle.mass_kg, dt).with_prior(prior));
+        }
+    }
+
+    /// One message from system `sys`, component `comp`, recorded at `now` (s, log clock).
+    pub fn on_message(&mut self, sys: u32, comp: u8, msg: &MavMessage, now: f64) {
+        if let MavMessage::HEARTBEAT(h) = msg {
+            // The autopilot: the first heartbeat of a vehicle that is not a ground station or us.
+            let autopilot = h.autopilot != mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_INVALID;
+            if self.autopilot.is_none() && autopilot {
+                self.autopilot = Some((sys, comp));
+            }
+            return;
+        }
+        let from_autopilot = self.autopilot.is_none_or(|a| a.0 == sys);
+        match msg {
+            MavMessage::ATTITUDE_QUATERNION(a) if from_autopilot => {
+                self.seen_quaternion = true;
+                let ok = self.asm.on_attitude_quaternion(
+                    a.time_boot_ms,
+                    [a.q1, a.q2, a.q3, a.q4],
+                    [a.rollspeed, a.pitchspeed, a.yawspeed],
+                    now,
+                );
+                if ok.is_ok() {
+                    self.sample(now);
+                }
+            }
+            // As online: the Euler ATTITUDE only until a quaternion arrives.
+            MavMessage::ATTITUDE(a) if from_autopilot && !self.seen_quaternion => {
+                let ok = self.asm.on_attitude_euler(
+                    a.time_boot_ms,
+                    [a.roll, a.pitch, a.yaw],
+                    [a.rollspeed, a.pitchspeed, a.yawspeed],
+                    now,
+                );
+                if ok.is_ok() {
+                    self.sample(now);
+                }
+            }
+            MavMessage::LOCAL_POSITION_NED(p) if from_autopilot => {
+                self.seen_local_position = true;
+                let _ = self
+                    .asm
+                    .on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
+            }
+            MavMessage::ODOMETRY(o) if from_autopilot && !self.seen_local_position => {
+                let _ = self
+                    .asm
+                    .on_odometry(o.time_usec, [o.x, o.y, o.z], o.q, [o.vx, o.vy, o.vz], now);
+            }
+            MavMessage::PARAM_VALUE(p) if self.hover.is_none() => {
+                let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0');
+                let v = f64::from(p.param_value);
+                if matches!(name, "MPC_THR_HOVER" | "MOT_THST_HOVER") && (0.05..=0.95).contains(&v) {
+                    self.hover = Some(v);
+                }
+            }
+            MavMessage::DEBUG_VECT(d) => {
+                let name = d.name.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                let ms = (d.time_usec / 1000) as u32;
+                if name == OBSERVER_ON {
+                    self.markers = true;
+                    let prior = V3::new(f64::from(d.x), f64::from(d.y), f64::from(d.z));
+                    self.marks.push_back((ms, Some(prior)));
+                } else if name == OBSERVER_OFF {
+                    self.markers = true;
+                    self.marks.push_back((ms, None));
+                }
+            }
+            MavMessage::SET_ATTITUDE_TARGET(c) => {
+                self.commands += 1;
+                let Some(k) = self.pending.iter().position(|p| p.0 == c.time_boot_ms) else {
+                    return;
+                };
+                self.pending.drain(..k);
+                let Some((ms, s, dt)) = self.pending.pop_front() else {
+                    return;
+                };
+                while let Some(&(at, mark)) = self.marks.front().filter(|m| m.0 <= ms) {
+                    let _ = at;
+                    self.marks.pop_front();
+                    match mark {
+                        Some(prior) => self.start(prior),
+                        None => self.observer = None,
+                    }
+                }
+                if self.observer.is_none() && !self.markers && c.thrust > 0.0 {
+                    self.start(V3::zeros());
+                }
+                let hover = self.hover.unwrap_or(0.5);
+                let m = self.cfg.vehicle.mass_kg;
+                let thrust_n = f64::from(c.thrust) / hover * m * GRAVITY;
+                self.step(&s, dt, thrust_n);
+            }
+            _ => {}
+        }
+    }
+
+    /// An accepted attitude sample: the state as the control loop would see it now.
+    fn sample(&mut self, now: f64) {
+        let Some(s) = self.asm.current(now) else { return };
+        let dt = self.last_state_t.map_or(0.0, |t| (s.t - t).clamp(0.0, 0.1));
+        self.last_state_t = Some(s.t);
+        self.states += 1;
+        self.pending.push_back(((s.t * 1000.0).round() as u32, s, dt));
+        if self.pending.len() > 32 {
+            self.pending.pop_front();
+        }
+    }
+
+    fn step(&mut self, s: &VehicleState, dt: f64, thrust_n: f64) {
+        let Some(o) = self.observer.as_mut() else { return };
+        let f = o.estimate(&s.velocity, &s.attitude, dt);
+        let nominal = 1.0 / self.cfg.link.attitude_rate_hz;
+        o.predict_with_thrust(&s.velocity, &s.attitude, thrust_n, if dt > 0.0 { dt } else { nominal });
+        let w = o.wind(&s.attitude);
+        self.rows.push(ShadowRow {
+            t: s.t,
+            n: s.position.x,
+            e: s.position.y,
+            d: s.position.z,
+            vn: s.velocity.x,
+            ve: s.velocity.y,
+            vd: s.velocity.z,
+            thrust_n,
+            force_n_est: f.x,
+            force_e_est: f.y,
+            force_d_est: f.z,
+            wind_n_est: w.x,
+            wind_e_est: w.y,
+        });
+    }
+}
+
+/// Whether `data` holds the companion's observer markers (a log the companion recorded).
+pub fn has_markers(data: &[u8]) -> bool {
+    let mut found = false;
+    crate::link::tlog::read(data, |e| {
+        if let MavMessage::DEBUG_VECT(d) = &e.msg {
+            found |= d.name.to_str().unwrap_or("").trim_end_matches('\0') == OBSERVER_ON;
+        }
+    });
+    found
+}

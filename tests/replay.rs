@@ -1,0 +1,93 @@
+//! Record and replay: a simulated flight recorded by the companion, replayed through the same
+//! state assembler and observer, gives the online wind estimate sample for sample; the shipped
+//! real logs replay to pymavlink's counts; `--to-link` re-emits every frame.
+
+use std::process::Command;
+use wind_driver::cmd::demo::{SimFlight, fly_simulated};
+use wind_driver::config::CompanionConfig;
+use wind_driver::flight::engage::AutopilotKind;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+}
+
+#[test]
+fn a_recorded_flight_replays_to_the_online_wind_estimate_sample_for_sample() {
+    let dir = std::env::temp_dir().join(format!("wd-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let tlog = dir.join("flight.tlog");
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
+    f.record = Some(tlog.clone());
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (flight, _) = rt.block_on(fly_simulated(&f)).unwrap();
+    assert!(flight.summary.completed, "{:?}", flight.summary);
+    let data = std::fs::read(&tlog).unwrap();
+    let r = wind_driver::replay::replay("flight.tlog", &data, CompanionConfig::bundled(), 0.0, f64::INFINITY);
+    let online: std::collections::HashMap<u64, (f64, f64)> = flight
+        .log
+        .iter()
+        .map(|x| ((x.t * 1e3).round() as u64, (x.wind_n_est, x.wind_e_est)))
+        .collect();
+    let observed_online = flight
+        .log
+        .iter()
+        .filter(|x| x.wind_n_est != 0.0 || x.wind_e_est != 0.0)
+        .count();
+    let mut worst = 0.0f64;
+    for row in &r.rows {
+        let (n, e) = online[&((row.t * 1e3).round() as u64)];
+        worst = worst.max((row.wind_n_est - n).abs()).max((row.wind_e_est - e).abs());
+    }
+    println!(
+        "{} observer samples replayed ({observed_online} online); worst difference {worst:.2e} m/s; report {}",
+        r.rows.len(),
+        serde_json::to_string(&r.report).unwrap()
+    );
+    assert_eq!(r.rows.len(), observed_online, "the observer ran on other samples");
+    assert!(r.rows.len() > 2000);
+    // The prior and the thrust travel as f32 on the wire: equal to float32 precision.
+    assert!(worst < 1e-5, "worst {worst}");
+    assert_eq!(r.report.rejected.non_finite, 0);
+    let w = r.report.wind_mean_ne_m_s.unwrap();
+    assert!((w[1] - 5.0).abs() < 0.5, "mean wind {w:?}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn the_shipped_logs_replay_to_pymavlinks_counts_and_say_why_no_observer() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tlogs");
+    for (file, messages, v1) in [("ardusub-v2.tlog", 1426, 0), ("apm-copter-2013-v1.tlog", 16187, 16187)] {
+        let out = bin().arg("replay").arg(root.join(file)).arg("--json").output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["messages"], messages, "{file}");
+        assert_eq!(v["mavlink1"], v1, "{file}");
+        let why = v["observer_not_run"].as_str().unwrap();
+        assert!(
+            why.contains("LOCAL_POSITION_NED") && why.contains("SET_ATTITUDE_TARGET"),
+            "{why}"
+        );
+    }
+}
+
+#[test]
+fn to_link_re_emits_every_frame() {
+    let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    sock.set_read_timeout(Some(std::time::Duration::from_millis(500)))
+        .unwrap();
+    let url = format!("udpout:{}", sock.local_addr().unwrap());
+    let log = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tlogs/ardusub-v2.tlog");
+    let mut child = bin()
+        .arg("replay")
+        .arg(&log)
+        .args(["--to-link", &url, "--speed", "50"])
+        .spawn()
+        .unwrap();
+    let mut n = 0;
+    let mut buf = [0u8; 512];
+    while sock.recv(&mut buf).is_ok() {
+        n += 1;
+    }
+    assert!(child.wait().unwrap().success());
+    assert_eq!(n, 1426, "frames received");
+}
