@@ -196,11 +196,93 @@ pub struct Args {
     /// Measured seconds of the latency test.
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
+    /// Time only the tlog decoder, on this file (to compare with pymavlink on the same bytes:
+    /// benches/tlog_vs_pymavlink.py).
+    #[arg(long)]
+    tlog: Option<std::path::PathBuf>,
+}
+
+/// Decode throughput of `link::tlog` on `data`: the best of 10 runs over the whole buffer.
+pub fn tlog_decode(data: &[u8]) -> serde_json::Value {
+    let mut best = f64::INFINITY;
+    let mut n = 0;
+    for _ in 0..10 {
+        let t = Instant::now();
+        let mut k = 0u64;
+        let c = crate::link::tlog::read(data, |e| {
+            k += 1;
+            std::hint::black_box(&e.msg);
+        });
+        best = best.min(t.elapsed().as_secs_f64());
+        n = c.messages;
+        debug_assert_eq!(k, n);
+    }
+    serde_json::json!({
+        "messages": n,
+        "bytes": data.len(),
+        "best_ms": best * 1e3,
+        "msgs_per_s": (n as f64 / best).round(),
+        "samples": 10,
+    })
+}
+
+/// A 60 000-message log of a flight's own traffic (attitude, position, IMU, commands, heartbeats).
+fn synthetic_tlog() -> Vec<u8> {
+    let mut out = Vec::new();
+    let h = MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    for k in 0..12_000u32 {
+        let t_ms = k * 10;
+        let msgs = [
+            MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: t_ms,
+                q1: 1.0,
+                ..Default::default()
+            }),
+            MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: t_ms,
+                z: -2.0,
+                ..Default::default()
+            }),
+            MavMessage::HIGHRES_IMU(apm::HIGHRES_IMU_DATA::default()),
+            MavMessage::SET_ATTITUDE_TARGET(apm::SET_ATTITUDE_TARGET_DATA {
+                time_boot_ms: t_ms,
+                thrust: 0.5,
+                ..Default::default()
+            }),
+            MavMessage::ATTITUDE(apm::ATTITUDE_DATA::default()),
+        ];
+        for m in &msgs {
+            out.extend_from_slice(&(1_700_000_000_000_000u64 + u64::from(t_ms) * 1000).to_be_bytes());
+            out.extend_from_slice(&encode(h, m, false));
+        }
+    }
+    out
 }
 
 /// Time the control cycle and the link-to-command latency; print them (or one JSON object).
 pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
-    let Args { json, rate_hz, seconds } = a;
+    let Args {
+        json,
+        rate_hz,
+        seconds,
+        tlog,
+    } = a;
+    if let Some(p) = tlog {
+        return match std::fs::read(&p) {
+            Ok(d) => {
+                println!(
+                    "{}",
+                    serde_json::json!({ "tlog_decode": tlog_decode(&d), "file": p.display().to_string() })
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(format!("--tlog {}: {e}", p.display()), 2),
+        };
+    }
     if !(rate_hz.is_finite() && (10.0..=1000.0).contains(&rate_hz)) {
         return fail(format!("--rate-hz {rate_hz}: must be in [10, 1000]"), 2);
     }
@@ -218,6 +300,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     };
     let mut v = serde_json::json!({
         "bench": "wind-driver",
+        "tlog_decode": tlog_decode(&synthetic_tlog()),
         "control_cycle": cycle,
         "link_to_command": latency,
         "telemetry_rate_hz": rate_hz,
@@ -236,6 +319,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             "link to command: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples at {rate_hz} Hz)",
             latency.p50_us, latency.p99_us, latency.max_us, latency.samples
         );
+        println!("tlog decode:     {} msg/s", v["tlog_decode"]["msgs_per_s"]);
         for (k, b) in planner.as_object().into_iter().flatten() {
             let p50 = b["p50_ms"].as_f64().unwrap_or(f64::NAN);
             println!("{:<16} p50 {p50:.3} ms ({} samples)", format!("{k}:"), b["samples"]);
