@@ -5,6 +5,7 @@
 //! Samples that are non-finite, not newer than the last one, or older than `max_age_s` when used
 //! are rejected and counted.
 
+use mavlink::dialects::ardupilotmega::MavMessage;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 type V3 = Vector3<f64>;
@@ -58,6 +59,10 @@ pub struct StateAssembler {
     attitude: Option<Stamped<(UnitQuaternion<f64>, V3)>>,
     position: Option<Stamped<(V3, V3)>>,
     pub rejected: RejectionCounts,
+    /// ATTITUDE (Euler) counts only until an ATTITUDE_QUATERNION arrives; ODOMETRY only until a
+    /// LOCAL_POSITION_NED does.
+    seen_quaternion: bool,
+    seen_local_position: bool,
 }
 
 fn finite(xs: &[f32]) -> bool {
@@ -75,6 +80,42 @@ impl StateAssembler {
             attitude: None,
             position: None,
             rejected: RejectionCounts::default(),
+            seen_quaternion: false,
+            seen_local_position: false,
+        }
+    }
+
+    /// One telemetry message from the autopilot, as the companion uses it (flying or replaying):
+    /// ATTITUDE_QUATERNION (ATTITUDE until the first quaternion), LOCAL_POSITION_NED (ODOMETRY
+    /// until the first local position). Returns the vehicle time (ms) of an accepted attitude
+    /// sample: the moment the control loop runs. Anything else is ignored.
+    pub fn on_message(&mut self, m: &MavMessage, now: f64) -> Option<u32> {
+        match m {
+            MavMessage::ATTITUDE_QUATERNION(a) => {
+                self.seen_quaternion = true;
+                let q = [a.q1, a.q2, a.q3, a.q4];
+                let r = [a.rollspeed, a.pitchspeed, a.yawspeed];
+                self.on_attitude_quaternion(a.time_boot_ms, q, r, now)
+                    .ok()
+                    .map(|()| a.time_boot_ms)
+            }
+            MavMessage::ATTITUDE(a) if !self.seen_quaternion => {
+                let e = [a.roll, a.pitch, a.yaw];
+                let r = [a.rollspeed, a.pitchspeed, a.yawspeed];
+                self.on_attitude_euler(a.time_boot_ms, e, r, now)
+                    .ok()
+                    .map(|()| a.time_boot_ms)
+            }
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                self.seen_local_position = true;
+                let _ = self.on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
+                None
+            }
+            MavMessage::ODOMETRY(o) if !self.seen_local_position => {
+                let _ = self.on_odometry(o.time_usec, [o.x, o.y, o.z], o.q, [o.vx, o.vy, o.vz], now);
+                None
+            }
+            _ => None,
         }
     }
 

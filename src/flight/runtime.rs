@@ -44,9 +44,6 @@ pub(super) struct Runtime {
     pub errors: Vec<f64>,
     pub summary: FlightSummary,
     pub log: Vec<LogRow>,
-    seen_local_position: bool,
-    /// ATTITUDE (Euler) is used only until an ATTITUDE_QUATERNION arrives.
-    seen_quaternion: bool,
     pub vehicle_t: f64,
     /// The planned route over the world, its replanner, and when each leg starts (mission s).
     pub route: Option<Route>,
@@ -138,8 +135,6 @@ impl Runtime {
             errors: Vec::new(),
             summary: FlightSummary::default(),
             log: Vec::new(),
-            seen_local_position: false,
-            seen_quaternion: false,
             vehicle_t: 0.0,
             opts,
         })
@@ -206,42 +201,15 @@ impl Runtime {
         self.streams.on_message(m.message_id(), self.vehicle_t);
         match m {
             MavMessage::HEARTBEAT(hb) if autopilot_component => self.on_heartbeat(hb, now),
-            MavMessage::ATTITUDE_QUATERNION(a) => {
-                self.seen_quaternion = true;
-                let ok = self.asm.on_attitude_quaternion(
-                    a.time_boot_ms,
-                    [a.q1, a.q2, a.q3, a.q4],
-                    [a.rollspeed, a.pitchspeed, a.yawspeed],
-                    now,
-                );
-                if ok.is_ok() {
+            MavMessage::ATTITUDE_QUATERNION(_)
+            | MavMessage::ATTITUDE(_)
+            | MavMessage::LOCAL_POSITION_NED(_)
+            | MavMessage::ODOMETRY(_) => {
+                if let Some(ms) = self.asm.on_message(m, now) {
                     // The vehicle clock advances only with accepted samples: a bad stamp cannot jump it.
-                    self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
+                    self.vehicle_t = f64::from(ms) * 1e-3;
                     self.control_step(link);
                 }
-            }
-            MavMessage::ATTITUDE(a) if !self.seen_quaternion => {
-                let ok = self.asm.on_attitude_euler(
-                    a.time_boot_ms,
-                    [a.roll, a.pitch, a.yaw],
-                    [a.rollspeed, a.pitchspeed, a.yawspeed],
-                    now,
-                );
-                if ok.is_ok() {
-                    self.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
-                    self.control_step(link);
-                }
-            }
-            MavMessage::LOCAL_POSITION_NED(p) => {
-                self.seen_local_position = true;
-                let _ = self
-                    .asm
-                    .on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
-            }
-            MavMessage::ODOMETRY(o) if !self.seen_local_position => {
-                let _ = self
-                    .asm
-                    .on_odometry(o.time_usec, [o.x, o.y, o.z], o.q, [o.vx, o.vy, o.vz], now);
             }
             MavMessage::EXTENDED_SYS_STATE(e) => {
                 self.obs.on_ground = Some(e.landed_state == apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND);

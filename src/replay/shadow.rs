@@ -54,8 +54,6 @@ pub struct Shadow {
     marks: VecDeque<(u32, Option<V3>)>,
     last_state_t: Option<f64>,
     pub rows: Vec<ShadowRow>,
-    seen_quaternion: bool,
-    seen_local_position: bool,
     pub states: u64,
     pub commands: u64,
 }
@@ -75,8 +73,6 @@ impl Shadow {
             marks: VecDeque::new(),
             last_state_t: None,
             rows: Vec::new(),
-            seen_quaternion: false,
-            seen_local_position: false,
             states: 0,
             commands: 0,
         }
@@ -102,40 +98,13 @@ impl Shadow {
         }
         let from_autopilot = self.autopilot.is_none_or(|a| a.0 == sys);
         match msg {
-            MavMessage::ATTITUDE_QUATERNION(a) if from_autopilot => {
-                self.seen_quaternion = true;
-                let ok = self.asm.on_attitude_quaternion(
-                    a.time_boot_ms,
-                    [a.q1, a.q2, a.q3, a.q4],
-                    [a.rollspeed, a.pitchspeed, a.yawspeed],
-                    now,
-                );
-                if ok.is_ok() {
-                    self.sample(now);
-                }
-            }
-            // As online: the Euler ATTITUDE only until a quaternion arrives.
-            MavMessage::ATTITUDE(a) if from_autopilot && !self.seen_quaternion => {
-                let ok = self.asm.on_attitude_euler(
-                    a.time_boot_ms,
-                    [a.roll, a.pitch, a.yaw],
-                    [a.rollspeed, a.pitchspeed, a.yawspeed],
-                    now,
-                );
-                if ok.is_ok() {
-                    self.sample(now);
-                }
-            }
-            MavMessage::LOCAL_POSITION_NED(p) if from_autopilot => {
-                self.seen_local_position = true;
-                let _ = self
-                    .asm
-                    .on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
-            }
-            MavMessage::ODOMETRY(o) if from_autopilot && !self.seen_local_position => {
-                let _ = self
-                    .asm
-                    .on_odometry(o.time_usec, [o.x, o.y, o.z], o.q, [o.vx, o.vy, o.vz], now);
+            MavMessage::ATTITUDE_QUATERNION(_)
+            | MavMessage::ATTITUDE(_)
+            | MavMessage::LOCAL_POSITION_NED(_)
+            | MavMessage::ODOMETRY(_)
+                if from_autopilot && self.asm.on_message(msg, now).is_some() =>
+            {
+                self.sample(now);
             }
             MavMessage::PARAM_VALUE(p) if self.hover.is_none() => {
                 let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0');
