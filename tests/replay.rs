@@ -48,6 +48,14 @@ fn a_recorded_flight_replays_to_the_online_wind_estimate_sample_for_sample() {
     // The prior and the thrust travel as f32 on the wire: equal to float32 precision.
     assert!(worst < 1e-5, "worst {worst}");
     assert_eq!(r.report.rejected.non_finite, 0);
+    // Commanded against recorded: the simulated PX4 reports as ATTITUDE_TARGET what it applies
+    // (before offboard and on the ground that is its own, not ours: hence the thrust spread).
+    let tv = r.report.target_vs_command.as_ref().expect("both were recorded");
+    println!("target vs command: {tv:?}");
+    assert!(
+        tv.samples > 500 && tv.attitude_rms_deg < 2.0 && tv.thrust_rms < 0.15,
+        "{tv:?}"
+    );
     let w = r.report.wind_mean_ne_m_s.unwrap();
     assert!((w[1] - 5.0).abs() < 0.5, "mean wind {w:?}");
     std::fs::remove_dir_all(&dir).ok();

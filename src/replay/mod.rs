@@ -38,12 +38,24 @@ pub struct ReplayReport {
     /// The companion's commands in the log (SET_ATTITUDE_TARGET) and the autopilot's targets.
     pub set_attitude_target: u64,
     pub attitude_target: u64,
+    /// Commanded against recorded: each ATTITUDE_TARGET (what the autopilot tracked) against the
+    /// last SET_ATTITUDE_TARGET before it; RMS and largest attitude difference (deg) and RMS
+    /// normalised-thrust difference. `null` without both.
+    pub target_vs_command: Option<TargetVsCommand>,
     /// Observer steps run, and the wind estimate over them.
     pub observer_samples: u64,
     pub wind_mean_ne_m_s: Option<[f64; 2]>,
     pub wind_max_m_s: Option<f64>,
     /// Why the observer could not run, when it did not.
     pub observer_not_run: Option<String>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TargetVsCommand {
+    pub samples: usize,
+    pub attitude_rms_deg: f64,
+    pub attitude_max_deg: f64,
+    pub thrust_rms: f64,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -151,7 +163,18 @@ pub fn replay(file: &str, data: &[u8], cfg: CompanionConfig, from_s: f64, to_s: 
         }
         why.join("; ")
     });
+    let tv = &shadow.target_vs_command;
+    let target_vs_command = (!tv.is_empty()).then(|| {
+        let k = tv.len() as f64;
+        TargetVsCommand {
+            samples: tv.len(),
+            attitude_rms_deg: (tv.iter().map(|d| d.0 * d.0).sum::<f64>() / k).sqrt(),
+            attitude_max_deg: tv.iter().map(|d| d.0).fold(0.0, f64::max),
+            thrust_rms: (tv.iter().map(|d| d.1 * d.1).sum::<f64>() / k).sqrt(),
+        }
+    });
     let report = ReplayReport {
+        target_vs_command,
         file: file.to_string(),
         messages,
         by_type: by_type.iter().map(|(k, v)| (k.to_string(), v.0)).collect(),

@@ -56,6 +56,15 @@ pub struct Shadow {
     pub rows: Vec<ShadowRow>,
     pub states: u64,
     pub commands: u64,
+    /// The last command (attitude, normalised thrust), and per ATTITUDE_TARGET the attitude
+    /// (deg) and thrust differences between what the autopilot tracked and what was commanded.
+    last_command: Option<(nalgebra::UnitQuaternion<f64>, f64)>,
+    pub target_vs_command: Vec<(f64, f64)>,
+}
+
+fn quaternion(q: &[f32; 4]) -> Option<nalgebra::UnitQuaternion<f64>> {
+    let q = nalgebra::Quaternion::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
+    (q.norm() > 0.5 && q.norm().is_finite()).then(|| nalgebra::UnitQuaternion::from_quaternion(q))
 }
 
 impl Shadow {
@@ -75,6 +84,8 @@ impl Shadow {
             rows: Vec::new(),
             states: 0,
             commands: 0,
+            last_command: None,
+            target_vs_command: Vec::new(),
         }
     }
 
@@ -125,8 +136,15 @@ impl Shadow {
                     self.marks.push_back((ms, None));
                 }
             }
+            MavMessage::ATTITUDE_TARGET(a) if from_autopilot => {
+                if let (Some((q_cmd, u_cmd)), Some(q)) = (self.last_command, quaternion(&a.q)) {
+                    let deg = q.angle_to(&q_cmd).to_degrees();
+                    self.target_vs_command.push((deg, f64::from(a.thrust) - u_cmd));
+                }
+            }
             MavMessage::SET_ATTITUDE_TARGET(c) => {
                 self.commands += 1;
+                self.last_command = quaternion(&c.q).map(|q| (q, f64::from(c.thrust)));
                 let Some(k) = self.pending.iter().position(|p| p.0 == c.time_boot_ms) else {
                     return;
                 };
