@@ -99,3 +99,31 @@ fn to_link_re_emits_every_frame() {
     assert!(child.wait().unwrap().success());
     assert_eq!(n, 1426, "frames received");
 }
+
+#[test]
+fn from_and_to_cut_a_window_and_bad_input_is_refused() {
+    let log = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tlogs/ardusub-v2.tlog");
+    let out = bin()
+        .arg("replay")
+        .arg(&log)
+        .args(["--json", "--from", "5", "--to", "8"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (n, d) = (v["messages"].as_u64().unwrap(), v["duration_s"].as_f64().unwrap());
+    println!("window 5..8 s: {n} messages over {d:.2} s");
+    assert!(n > 200 && n < 1426 / 2, "{n}");
+    assert!(d <= 3.0 && d > 2.5, "{d}");
+    for (args, needle) in [
+        (vec!["--from", "8", "--to", "5"], "--from"),
+        (vec!["--speed", "0", "--to-link", "udpout:127.0.0.1:9"], "--speed"),
+        (vec!["--to-link", "serial:/dev/null:9600"], "--to-link"),
+    ] {
+        let out = bin().arg("replay").arg(&log).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.lines().count() == 1 && err.contains(needle), "{args:?}: {err}");
+    }
+    let out = bin().args(["replay", "/nonexistent.tlog"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -129,3 +129,45 @@ async fn sighup_hands_ardupilot_back_in_land_and_it_lands() {
     assert!(z > -0.3, "disarmed in the air at {z} m");
     assert!(s.sitl.stop().await.crash.is_none());
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_killed_process_leaves_a_tlog_readable_to_its_last_flush() {
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
+    f.speed = 2.0;
+    let gcs_addr = free_loopback_addr().unwrap();
+    f.gcs = Some(gcs_addr);
+    let gcs = Gcs::bind(gcs_addr).await;
+    let companion = free_loopback_addr().unwrap();
+    let sitl = start_sim(&f, companion).await.unwrap();
+    let out_dir = std::env::temp_dir().join(format!("wd-kill9-{}", std::process::id()));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+        .args(["fly", "--heartbeat-wait-s", "20", "--connect"])
+        .arg(format!("udpin:{companion}"))
+        .arg("--out")
+        .arg(&out_dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let airborne = gcs
+        .wait_for(Duration::from_secs(60), |s| {
+            s.last_beat().is_some_and(|b| b.custom_mode == PX4_OFFBOARD && b.armed)
+                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
+        })
+        .await;
+    assert!(airborne);
+    child.kill().unwrap(); // SIGKILL: no handler runs, nothing is flushed on the way out
+    let _ = child.wait();
+    let tlog = std::fs::read(out_dir.join("flight.tlog")).expect("the tlog is on disk");
+    let c = wind_driver::link::tlog::read(&tlog, |_| {});
+    println!("after SIGKILL: {} messages readable, {:?}", c.messages, c);
+    // At 2x, airborne takes several seconds of flight: flushed every 0.5 s, most of it is there.
+    assert!(c.messages > 1000 && c.bad_frames <= 1, "{c:?}");
+    // The vehicle afterwards: PX4's own offboard-loss failsafe holds it.
+    let held = gcs
+        .wait_for(Duration::from_secs(5), |g| g.switched(PX4_OFFBOARD, PX4_HOLD).is_some())
+        .await;
+    assert!(held, "{:?}", gcs.snapshot().last_beat());
+    std::fs::remove_dir_all(&out_dir).ok();
+    assert!(sitl.stop().await.crash.is_none());
+}
