@@ -58,10 +58,6 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         Ok(o) => o,
         Err(e) => return fail(e, 2),
     };
-    // Only once every input is good: a refused flight leaves no empty folder behind.
-    if let Some((d, Err(e))) = out.as_ref().map(|d| (d, std::fs::create_dir_all(d))) {
-        return fail(format!("--out {}: {e}", d.display()), 2);
-    }
     rt.block_on(async move {
         let (stop_tx, stop_rx) = watch::channel(None);
         tokio::spawn(async move {
@@ -70,9 +66,9 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         });
         match flight::fly(opts, stop_rx).await {
             Ok(f) => {
-                let extra = match &out {
-                    Some(d) => write_outputs(&f, d),
-                    None => serde_json::json!({}),
+                let extra = match (&out, &f.recording) {
+                    (Some(d), Some(_)) => write_outputs(&f, d),
+                    _ => serde_json::json!({}),
                 };
                 print_summary(&f.summary, json, &extra);
                 outcome(&f.summary)

@@ -51,8 +51,14 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         tracing::warn!("{w}");
     }
     // Opening waits for a peer on tcpin: bounded by the same wait as the first HEARTBEAT.
+    // The recording's folder is made only now, once the flight is known to be flyable: a
+    // refused flight leaves nothing behind.
     let recorder = match &rt.opts.record {
-        Some(p) => Some(link::recorder::Recorder::create(p).map_err(|e| format!("--out {}: {e}", p.display()))?),
+        Some(p) => {
+            let made = p.parent().map_or(Ok(()), std::fs::create_dir_all);
+            let r = made.and_then(|()| link::recorder::Recorder::create(p));
+            Some(r.map_err(|e| format!("--out {}: {e}", p.parent().unwrap_or(p).display()))?)
+        }
         None => None,
     };
     let opening = link::open(&rt.opts.connect, header, recorder.as_ref().map(|r| r.sender()));
