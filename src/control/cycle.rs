@@ -84,23 +84,32 @@ impl ControlCycle {
         let drag = crate::estimation::observer::self_drag(&self.observer_cfg.drag_matrix(), &s.attitude, &s.velocity);
         let ff = drag + if self.feedforward { f_hat } else { V3::zeros() };
         let command = self.ctrl.update(s, r, &ff, dt, integrate);
-        let wind = match self.observer.as_mut() {
-            Some(o) => {
-                o.predict_with_thrust(
-                    &s.velocity,
-                    &s.attitude,
-                    command.thrust_n,
-                    if dt > 0.0 { dt } else { self.nominal_dt },
-                );
-                o.wind(&s.attitude)
-            }
-            None => V3::zeros(),
-        };
+        let wind = self.predict(s, command.thrust_n, dt);
         CycleOutput {
             command,
             force_estimate: f_hat,
             wind_estimate: wind,
         }
+    }
+
+    /// The observer's half after the controller: predict with the thrust just commanded, then
+    /// read the wind estimate (zero without an observer).
+    fn predict(&mut self, s: &VehicleState, thrust_n: f64, dt: f64) -> V3 {
+        let nominal = self.nominal_dt;
+        match self.observer.as_mut() {
+            Some(o) => {
+                o.predict_with_thrust(&s.velocity, &s.attitude, thrust_n, if dt > 0.0 { dt } else { nominal });
+                o.wind(&s.attitude)
+            }
+            None => V3::zeros(),
+        }
+    }
+
+    /// The observer's part of `step` alone, around a thrust that was already commanded (a
+    /// replay in shadow): the force and wind estimates, or None without a running observer.
+    pub fn observe_with_thrust(&mut self, s: &VehicleState, dt: f64, thrust_n: f64) -> Option<(V3, V3)> {
+        let f_hat = self.observer.as_mut()?.estimate(&s.velocity, &s.attitude, dt);
+        Some((f_hat, self.predict(s, thrust_n, dt)))
     }
 }
 

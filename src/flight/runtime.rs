@@ -264,14 +264,12 @@ impl Runtime {
 
     /// The parameters the engagement needs; implausible values are ignored.
     fn on_param(&mut self, p: &apm::PARAM_VALUE_DATA) {
-        let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0');
+        if let Some(h) = messages::hover_throttle_param(p) {
+            self.obs.hover_throttle = Some(h);
+        }
         let v = f64::from(p.param_value);
-        match name {
-            "MPC_THR_HOVER" | "MOT_THST_HOVER" if v.is_finite() && (0.05..=0.95).contains(&v) => {
-                self.obs.hover_throttle = Some(v)
-            }
-            "GUID_OPTIONS" if v.is_finite() => self.obs.guid_options = Some(v),
-            _ => {}
+        if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == "GUID_OPTIONS" && v.is_finite() {
+            self.obs.guid_options = Some(v);
         }
     }
 

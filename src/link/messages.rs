@@ -119,3 +119,11 @@ pub fn observer_marker(vehicle_t: f64, prior: Option<&nalgebra::Vector3<f64>>) -
         name: name.into(),
     })
 }
+
+/// The hover throttle from a PARAM_VALUE (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER), if it is
+/// one and plausible (0.05..0.95).
+pub fn hover_throttle_param(p: &apm::PARAM_VALUE_DATA) -> Option<f64> {
+    let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0');
+    let v = f64::from(p.param_value);
+    (matches!(name, "MPC_THR_HOVER" | "MOT_THST_HOVER") && (0.05..=0.95).contains(&v)).then_some(v)
+}

@@ -7,11 +7,12 @@
 //! the first commanded sample with no prior. Pure: messages in, estimates out.
 
 use crate::config::CompanionConfig;
-use crate::estimation::observer::{ObserverKind, WindObserver};
+use crate::control::PositionController;
+use crate::control::cycle::ControlCycle;
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::frames::GRAVITY;
 use crate::link::messages::{OBSERVER_OFF, OBSERVER_ON};
-use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 
@@ -43,7 +44,11 @@ pub struct Shadow {
     pub asm: StateAssembler,
     autopilot: Option<(u32, u8)>,
     hover: Option<f64>,
-    observer: Option<WindObserver>,
+    /// The companion's own control cycle; only its observer runs here.
+    cycle: ControlCycle,
+    /// The attitude interval the companion asked for (s): it sizes the observer's window in
+    /// samples, exactly as online (from the recorded SET_MESSAGE_INTERVAL, else the config).
+    nominal_dt: f64,
     /// The companion's markers were seen: starts and stops follow them only.
     markers: bool,
     /// States of recent attitude samples (time ms, state, dt), waiting for the command that
@@ -71,12 +76,16 @@ impl Shadow {
     /// `marked`: the log carries the companion's observer markers (see `has_markers`), so the
     /// observer runs only between them.
     pub fn new(cfg: CompanionConfig, marked: bool) -> Self {
+        let l = &cfg.link;
+        let nominal_dt =
+            1.0 / crate::link::budget::choose(l.link_bytes_per_s, l.attitude_rate_hz, l.position_rate_hz).attitude_hz;
         Shadow {
             asm: StateAssembler::new(cfg.link.state_max_age_s),
             hover: cfg.vehicle.hover_throttle,
+            cycle: Self::cycle(&cfg, nominal_dt),
+            nominal_dt,
             cfg,
             autopilot: None,
-            observer: None,
             markers: marked,
             pending: VecDeque::new(),
             marks: VecDeque::new(),
@@ -89,12 +98,15 @@ impl Shadow {
         }
     }
 
+    fn cycle(c: &CompanionConfig, nominal_dt: f64) -> ControlCycle {
+        let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
+        ControlCycle::new(ctrl, c.observer.observer.clone(), c.observer.feedforward, nominal_dt)
+    }
+
+    /// Start the observer as the companion did: a fresh cycle at the requested rate.
     fn start(&mut self, prior: V3) {
-        let c = &self.cfg;
-        if c.observer.observer.kind != ObserverKind::None {
-            let dt = 1.0 / c.link.attitude_rate_hz;
-            self.observer = Some(WindObserver::new(&c.observer.observer, c.vehicle.mass_kg, dt).with_prior(prior));
-        }
+        self.cycle = Self::cycle(&self.cfg, self.nominal_dt);
+        self.cycle.start_observer_with_prior(prior);
     }
 
     /// One message from system `sys`, component `comp`, recorded at `now` (s, log clock).
@@ -118,11 +130,16 @@ impl Shadow {
                 self.sample(now);
             }
             MavMessage::PARAM_VALUE(p) if self.hover.is_none() => {
-                let name = p.param_id.to_str().unwrap_or("").trim_end_matches('\0');
-                let v = f64::from(p.param_value);
-                if matches!(name, "MPC_THR_HOVER" | "MOT_THST_HOVER") && (0.05..=0.95).contains(&v) {
-                    self.hover = Some(v);
-                }
+                self.hover = crate::link::messages::hover_throttle_param(p);
+            }
+            // The companion's attitude-rate request (param1 = 31, param2 = interval in µs).
+            MavMessage::COMMAND_LONG(c)
+                if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+                    && c.param1 == 31.0
+                    && c.param2.is_finite()
+                    && c.param2 > 0.0 =>
+            {
+                self.nominal_dt = f64::from(c.param2) * 1e-6;
             }
             MavMessage::DEBUG_VECT(d) => {
                 let name = d.name.to_str().unwrap_or("").trim_end_matches('\0').to_string();
@@ -157,10 +174,10 @@ impl Shadow {
                     self.marks.pop_front();
                     match mark {
                         Some(prior) => self.start(prior),
-                        None => self.observer = None,
+                        None => self.cycle.stop_observer(),
                     }
                 }
-                if self.observer.is_none() && !self.markers && c.thrust > 0.0 {
+                if !self.cycle.observing() && !self.markers && c.thrust > 0.0 {
                     self.start(V3::zeros());
                 }
                 let hover = self.hover.unwrap_or(0.5);
@@ -185,11 +202,9 @@ impl Shadow {
     }
 
     fn step(&mut self, s: &VehicleState, dt: f64, thrust_n: f64) {
-        let Some(o) = self.observer.as_mut() else { return };
-        let f = o.estimate(&s.velocity, &s.attitude, dt);
-        let nominal = 1.0 / self.cfg.link.attitude_rate_hz;
-        o.predict_with_thrust(&s.velocity, &s.attitude, thrust_n, if dt > 0.0 { dt } else { nominal });
-        let w = o.wind(&s.attitude);
+        let Some((f, w)) = self.cycle.observe_with_thrust(s, dt, thrust_n) else {
+            return;
+        };
         self.rows.push(ShadowRow {
             t: s.t,
             n: s.position.x,
