@@ -183,6 +183,11 @@ impl Engagement {
         }
     }
 
+    /// The mode the companion engaged (custom_mode), once the autopilot reported it.
+    pub fn engaged_mode(&self) -> Option<u32> {
+        self.engaged_mode
+    }
+
     /// True once the companion has taken control (a fault from here on is a failsafe).
     pub fn engaged(&self) -> bool {
         matches!(

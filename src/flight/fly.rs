@@ -2,7 +2,7 @@
 //! advances, the companion's HEARTBEAT goes out (not while faulted), and the loop decides whether
 //! the flight is over. Policy lives here, the maths in the stages.
 
-use super::engage::{AutopilotKind, Phase};
+use super::engage::{AutopilotKind, Phase, mode_name};
 use super::runtime::Runtime;
 use super::summary::{Flight, FlyOptions, phase_name};
 use crate::link::{self, LinkEvent, messages, modes};
@@ -184,11 +184,17 @@ fn observe(rt: &mut Runtime) {
 /// default) if the companion had it, and say how that went. The control loop keeps answering
 /// telemetry until the autopilot reports the new mode (so PX4 does not see its offboard stream
 /// stop first and run its own failsafe); the request is repeated each 0.5 s, for 3 s at most.
+/// Only a vehicle still in the companion's mode is handed back: a mode someone else chose,
+/// before or during the hand-back, is theirs and is left alone.
 pub(super) async fn hand_back(rt: &mut Runtime, link: &mut link::Link) -> String {
-    if !rt.eng.engaged() {
-        return "the companion had not taken control; nothing to hand back".into();
-    }
     let kind = rt.obs.autopilot.unwrap_or(AutopilotKind::Px4);
+    let Some(engaged) = rt.eng.engaged_mode().filter(|_| rt.eng.engaged()) else {
+        return "the companion had not taken control; nothing to hand back".into();
+    };
+    if rt.obs.custom_mode != engaged {
+        let now = mode_name(kind, rt.obs.custom_mode);
+        return format!("the autopilot was already in {now} (someone else's choice): left it there");
+    }
     let s = &rt.opts.config.safety;
     let (params, want, name) = match kind {
         AutopilotKind::ArduPilot => {
@@ -210,6 +216,10 @@ pub(super) async fn hand_back(rt: &mut Runtime, link: &mut link::Link) -> String
     while rt.wall() < deadline {
         if rt.obs.custom_mode == want {
             return format!("handed back to the autopilot in {name} (confirmed)");
+        }
+        if rt.obs.custom_mode != engaged {
+            let now = mode_name(kind, rt.obs.custom_mode);
+            return format!("the operator chose {now} during the hand-back: left it there");
         }
         if rt.wall() - last_sent >= 0.5 {
             link.send(messages::command_long(rt.target, MavCmd::MAV_CMD_DO_SET_MODE, params));
