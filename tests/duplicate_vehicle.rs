@@ -73,12 +73,7 @@ async fn a_second_vehicle_appearing_mid_flight_stops_the_commanding() {
     let sim_a = start_sim(&a, companion).await.unwrap();
     let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&a, companion), stop_rx));
-    let airborne = gcs
-        .wait_for(Duration::from_secs(60), |s| {
-            s.last_beat().is_some_and(|b| b.custom_mode == PX4_OFFBOARD && b.armed)
-                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
-        })
-        .await;
+    let airborne = gcs.wait_airborne(PX4_OFFBOARD).await;
     assert!(airborne);
     let sim_b = start_sim(&sim_flight(2, None), companion).await.unwrap();
     let flight = tokio::time::timeout(Duration::from_secs(20), flight)

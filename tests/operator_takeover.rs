@@ -28,12 +28,7 @@ async fn fly_and_switch(
     let sitl = start_sim(&f, companion).await.unwrap();
     let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&f, companion), stop_rx));
-    let airborne = gcs
-        .wait_for(Duration::from_secs(60), |s| {
-            s.last_beat().is_some_and(|b| b.custom_mode == engaged && b.armed)
-                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
-        })
-        .await;
+    let airborne = gcs.wait_airborne(engaged).await;
     assert!(
         airborne,
         "never airborne in the engaged mode: {:?}",

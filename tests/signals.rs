@@ -38,12 +38,7 @@ async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stop
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let airborne = gcs
-        .wait_for(Duration::from_secs(60), |s| {
-            s.last_beat().is_some_and(|b| b.custom_mode == engaged && b.armed)
-                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
-        })
-        .await;
+    let airborne = gcs.wait_airborne(engaged).await;
     assert!(airborne, "never airborne: {:?}", gcs.snapshot().last_beat());
     let sent = Command::new("kill")
         .args([format!("-{signal}"), child.id().to_string()])
@@ -149,12 +144,7 @@ async fn a_killed_process_leaves_a_tlog_readable_to_its_last_flush() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let airborne = gcs
-        .wait_for(Duration::from_secs(60), |s| {
-            s.last_beat().is_some_and(|b| b.custom_mode == PX4_OFFBOARD && b.armed)
-                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
-        })
-        .await;
+    let airborne = gcs.wait_airborne(PX4_OFFBOARD).await;
     assert!(airborne);
     child.kill().unwrap(); // SIGKILL: no handler runs, nothing is flushed on the way out
     let _ = child.wait();

@@ -108,22 +108,19 @@ impl Gcs {
         false
     }
 
+    /// Wait (wall time, up to 60 s) until the vehicle is armed in `engaged` and above 1.5 m.
+    pub async fn wait_airborne(&self, engaged: u32) -> bool {
+        self.wait_for(Duration::from_secs(60), |s| {
+            s.last_beat().is_some_and(|b| b.custom_mode == engaged && b.armed)
+                && s.positions.last().is_some_and(|p| p.2[2] < -1.5)
+        })
+        .await
+    }
+
     /// A COMMAND_LONG from system 255 (a ground station) to the vehicle.
     pub async fn command(&self, command: MavCmd, p: [f32; 7]) {
         let to = self.vehicle.lock().unwrap().expect("the vehicle has not been heard");
-        let msg = MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
-            target_system: 1,
-            target_component: 1,
-            command,
-            confirmation: 0,
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-        });
+        let msg = wind_driver::link::messages::command_long((1, 1), command, p);
         let h = MavHeader {
             system_id: 255,
             component_id: 190,
