@@ -91,7 +91,6 @@ fn iwso_feedforward_beats_the_baseline_twice_in_r15_wind_at_6_m_s() {
 
 #[test]
 fn the_wind_estimate_reaches_the_ground_station_as_wind_cov() {
-    use mavlink::Message;
     use mavlink::dialects::ardupilotmega::MavMessage;
     let tlog = std::env::temp_dir().join(format!("wd-windcov-{}.tlog", std::process::id()));
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
@@ -99,14 +98,12 @@ fn the_wind_estimate_reaches_the_ground_station_as_wind_cov() {
     let s = run(f);
     let data = std::fs::read(&tlog).unwrap();
     std::fs::remove_file(&tlog).ok();
-    let winds: Vec<_> = wind_sitl::server::tlog::read_tlog(&data)
-        .iter()
-        .filter(|r| r.raw.message_id() == 231)
-        .filter_map(|r| match MavMessage::parse(r.raw.version(), 231, r.raw.payload()) {
-            Ok(MavMessage::WIND_COV(w)) => Some(w),
-            _ => None,
-        })
-        .collect();
+    let mut winds = Vec::new();
+    wind_driver::link::tlog::read(&data, |e| {
+        if let MavMessage::WIND_COV(w) = e.msg {
+            winds.push(w);
+        }
+    });
     // 5 Hz of wall time while observing: the flight takes about 6 s at 10x.
     println!(
         "{} WIND_COV in {:.1} s of flight",
