@@ -128,6 +128,7 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
         record: args.record.clone(),
         duration_s: args.duration,
         send_v1: args.mavlink1,
+        truth_hz: None,
         ..Default::default()
     };
     if !args.links.is_empty() {

@@ -39,6 +39,7 @@ async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
         record: Some(tlog.clone()),
         duration_s: None,
         send_v1: false,
+        truth_hz: None,
     };
     let running = server::start(SimVehicle::new(SimConfig::new(Personality::Px4)), cfg)
         .await
@@ -135,6 +136,7 @@ async fn serial_link_over_a_pseudo_terminal() {
         record: None,
         duration_s: None,
         send_v1: false,
+        truth_hz: None,
     };
     let running = server::start(SimVehicle::new(SimConfig::new(Personality::ArduPilot)), cfg)
         .await

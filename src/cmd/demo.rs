@@ -93,6 +93,7 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
         record: None,
         duration_s: None,
         send_v1: false,
+        truth_hz: Some(20.0),
     };
     server::start(vehicle, cfg).await.map_err(|e| e.to_string())
 }

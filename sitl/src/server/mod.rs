@@ -31,6 +31,10 @@ pub struct ServerConfig {
     pub duration_s: Option<f64>,
     /// Send MAVLink 1 instead of 2 (both are always accepted).
     pub send_v1: bool,
+    /// Keep the physics' truth (wind, disturbance force) this often (Hz) in
+    /// `RunSummary::truth`: an in-process caller (the companion's demo) plots its estimate
+    /// against it. `None` keeps nothing.
+    pub truth_hz: Option<f64>,
 }
 
 impl Default for ServerConfig {
@@ -45,8 +49,20 @@ impl Default for ServerConfig {
             record: None,
             duration_s: None,
             send_v1: false,
+            truth_hz: None,
         }
     }
+}
+
+/// The physics' truth at one instant, in the local NED frame the vehicle reports in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthSample {
+    /// Simulated time since boot (s): the vehicle clock of its telemetry.
+    pub t_s: f64,
+    /// Wind (air velocity) at the vehicle, NED (m/s).
+    pub wind_ned: [f64; 3],
+    /// Every external disturbance force on the vehicle (wind and pushes), NED (N).
+    pub force_ned: [f64; 3],
 }
 
 /// What a finished run reports.
@@ -63,6 +79,8 @@ pub struct RunSummary {
     /// Wall time the host could not keep pace with, in simulated seconds: the clock slipped
     /// instead of running them in one burst.
     pub slipped_s: f64,
+    /// The physics' truth at `ServerConfig::truth_hz` (empty unless asked for).
+    pub truth: Vec<TruthSample>,
 }
 
 /// A simulator serving its links in the background.
@@ -139,6 +157,15 @@ impl Sender {
     }
 }
 
+fn truth_sample(v: &SimVehicle) -> TruthSample {
+    let ned = |e: nalgebra::Vector3<f64>| [e.y, e.x, -e.z];
+    TruthSample {
+        t_s: v.time(),
+        wind_ned: ned(v.wind()),
+        force_ned: ned(v.disturbance_force()),
+    }
+}
+
 async fn vehicle_loop(
     mut v: SimVehicle,
     cfg: ServerConfig,
@@ -196,6 +223,12 @@ async fn vehicle_loop(
             }
             v.step();
             steps += 1;
+            if let Some(hz) = cfg.truth_hz.filter(|h| *h > 0.0) {
+                let last = summary.truth.last().map_or(f64::MIN, |s| s.t_s);
+                if v.time() - last >= 1.0 / hz - 0.5 * dt {
+                    summary.truth.push(truth_sample(&v));
+                }
+            }
             let now_us = stamp(v.time());
             for msg in v.outbox.drain(..) {
                 let bytes = sender.frame(&msg);
