@@ -57,21 +57,26 @@ fn px4_takeoff_then_hold_in_wind() {
 }
 
 #[test]
-fn px4_offboard_needs_a_stream_and_fails_safe_when_it_stops() {
+fn px4_offboard_needs_a_fresh_setpoint_and_fails_safe_when_it_stops() {
     let mut v = vehicle(Personality::Px4);
     run(&mut v, 3.5);
     assert_eq!(
         set_mode(&mut v, 6.0, 0.0),
-        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED)
+        Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
+        "no setpoint yet"
     );
     let climb = attitude_target([1.0, 0.0, 0.0, 0.0], 0.6);
-    run_streaming(&mut v, 0.6, 50.0, &climb);
+    // A stream that stopped longer ago than COM_OF_LOSS_T (1 s) is no proof of life.
+    run_streaming(&mut v, 0.3, 50.0, &climb);
+    run(&mut v, 1.05);
     assert_eq!(
         set_mode(&mut v, 6.0, 0.0),
         Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
-        "0.6 s is not > 1 s"
+        "last setpoint 1.05 s old"
     );
-    run_streaming(&mut v, 0.6, 50.0, &climb);
+    // MAVSDK's pattern: one setpoint, then the switch at once (PX4's commander delays only
+    // the loss of offboard availability, not its gain).
+    v.handle(&GCS, &climb);
     assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
     assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
     run_streaming(&mut v, 3.0, 50.0, &climb);
@@ -82,6 +87,8 @@ fn px4_offboard_needs_a_stream_and_fails_safe_when_it_stops() {
     assert_eq!(v.autopilot.mode, Mode::Offboard);
     run(&mut v, 0.1);
     assert_eq!(v.autopilot.mode, Mode::Hold);
+    // Arming in offboard likewise needs the fresh setpoint.
+    assert!(v.autopilot.armed);
 }
 
 #[test]

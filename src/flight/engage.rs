@@ -240,7 +240,8 @@ impl Engagement {
             Phase::WaitPosition => self.wait_position(o),
             Phase::ReadParams => self.read_params(o),
             Phase::Prestream => {
-                // PX4 accepts OFFBOARD only after more than 1 s of setpoints.
+                // PX4's commander needs only one fresh setpoint, its docs ask for more than 1 s:
+                // stream 1.5 s so that any PX4 release sees a steady stream before the switch.
                 if now - self.since > 1.5 {
                     self.go(Phase::SwitchMode, now);
                 }

@@ -168,25 +168,12 @@ async def arm(action, tel):
     assert await first(tel.subscribe_armed(), bool, 5.0, "armed True")
 
 
-async def start_offboard(offboard, attitude, timeout=8.0):
-    """Stream the attitude setpoint (MAVSDK repeats it at 20 Hz) and switch to offboard.
-
-    The simulator emulates the documented PX4 rule (setpoints for > 1 s before OFFBOARD
-    is accepted), so stream 1.2 s first and retry a denied start until the deadline.
+async def start_offboard(offboard, attitude):
+    """MAVSDK's documented pattern: one setpoint, then offboard.start() at once (MAVSDK
+    repeats the setpoint at 20 Hz). Real PX4 accepts it, so the simulator must on the first try.
     """
     await offboard.set_attitude(attitude)
-    await asyncio.sleep(1.2)
-    deadline = time.monotonic() + timeout
-    attempts = 0
-    while True:
-        attempts += 1
-        try:
-            await offboard.start()
-            return attempts
-        except OffboardError as e:
-            if time.monotonic() > deadline:
-                raise AssertionError(f"offboard.start() failed {attempts} times, last: {e}") from e
-            await asyncio.sleep(0.5)
+    await offboard.start()
 
 
 async def check_telemetry_on_ground(tel):
@@ -303,8 +290,8 @@ def test_px4_mavsdk_telemetry_action_offboard(sim_factory):
 
             await arm(action, tel)
             clock("armed")
-            attempts = await start_offboard(offboard, Attitude(0.0, 0.0, 0.0, 0.6))
-            clock(f"offboard.start() accepted at attempt {attempts}")
+            await start_offboard(offboard, Attitude(0.0, 0.0, 0.0, 0.6))
+            clock("offboard.start() accepted at once after one setpoint")
             climbed = await climb_in_offboard(tel, offboard, direct, PX4_CUSTOM_MODE_OFFBOARD,
                                               min_climb_m=1.0, timeout=10.0)
             assert climbed > 1.0

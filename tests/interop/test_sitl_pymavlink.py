@@ -207,7 +207,7 @@ def test_px4_message_set_rates_offboard_and_failsafe(px4):
     assert px4.command(176, 1, 6, 0) != 0
 
     def engage():
-        px4.run_for(1.5)  # > 1 s of setpoints
+        px4.run_for(1.5)  # the companion's own pre-stream (PX4 would take one fresh setpoint)
         assert px4.command(176, 1, 6, 0) == 0
         assert px4.command(400, 1) == 0
         px4.pump(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == PX4_OFFBOARD

@@ -94,7 +94,6 @@ pub struct Autopilot {
     takeoff_alt: f64,
     setpoint: Option<OffboardSetpoint>,
     last_sp_t: f64,
-    stream_start_t: f64,
     guided_timed_out: bool,
     climb_integral: f64,
     first_contact_t: Option<f64>,
@@ -137,7 +136,6 @@ impl Autopilot {
             takeoff_alt: 2.5,
             setpoint: None,
             last_sp_t: f64::NEG_INFINITY,
-            stream_start_t: f64::NEG_INFINITY,
             guided_timed_out: false,
             climb_integral: 0.0,
             first_contact_t: None,
@@ -279,9 +277,12 @@ impl Autopilot {
         }
     }
 
-    /// True while the PX4 "proof of life" has lasted more than 1 s at more than 2 Hz.
+    /// PX4's offboard availability as its commander computes it: a setpoint fresher than
+    /// COM_OF_LOSS_T. Its hysteresis delays only the loss, so one setpoint followed at once by
+    /// the mode switch (MAVSDK's documented pattern) is accepted; the docs' "more than a second
+    /// of setpoints" is not what the code enforces.
     fn offboard_stream_ok(&self, t: f64) -> bool {
-        t - self.last_sp_t < 0.5 && self.last_sp_t - self.stream_start_t > 1.0
+        t - self.last_sp_t < self.params.value("COM_OF_LOSS_T").max(0.1)
     }
 
     fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), &'static str> {
@@ -435,9 +436,6 @@ impl Autopilot {
             // ArduPilot ignores attitude targets outside its guided modes.
             self.rejected_setpoints += 1;
             return;
-        }
-        if t - self.last_sp_t >= 0.5 {
-            self.stream_start_t = t;
         }
         self.last_sp_t = t;
         self.setpoint = Some(sp);
