@@ -3,7 +3,7 @@
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use wind_sitl::autopilot::{AutopilotConfig, Personality};
+use wind_sitl::autopilot::{AutopilotConfig, Personality, params};
 use wind_sitl::physics::vehicle_params::VehicleParams;
 use wind_sitl::physics::wind::parse_wind_spec;
 use wind_sitl::physics::world::World;
@@ -28,7 +28,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Serve the vehicle on MAVLink links (the default).
-    Run(RunArgs),
+    Run(Box<RunArgs>),
     /// Measure headless physics throughput.
     Bench {
         /// Print one JSON object.
@@ -85,6 +85,14 @@ struct RunArgs {
     /// Send MAVLink 1 frames (MAVLink 2 is the default; both are always accepted).
     #[arg(long)]
     mavlink1: bool,
+    /// Set an autopilot parameter at boot, repeatable: `--param GUID_OPTIONS=8`. Unknown names
+    /// and out-of-range values are errors. Applied after `--param-file`.
+    #[arg(long = "param", value_name = "NAME=VALUE")]
+    params: Vec<String>,
+    /// Autopilot parameters from a file: `.parm` lines (`NAME VALUE` or `NAME,VALUE`, as Mission
+    /// Planner and MAVProxy save them) or QGroundControl's tab-separated export.
+    #[arg(long, value_name = "FILE")]
+    param_file: Option<PathBuf>,
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
@@ -138,7 +146,37 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
             .map(|u| LinkSpec::parse(u).map_err(|e| e.to_string()))
             .collect::<Result<_, _>>()?;
     }
-    Ok((SimVehicle::new(cfg), server))
+    let mut vehicle = SimVehicle::new(cfg);
+    set_params(&mut vehicle, args)?;
+    Ok((vehicle, server))
+}
+
+/// `--param-file`, then every `--param`, into the autopilot's parameter table.
+fn set_params(vehicle: &mut SimVehicle, args: &RunArgs) -> Result<(), String> {
+    let mut assignments = Vec::new();
+    if let Some(path) = &args.param_file {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("--param-file {}: {e}", path.display()))?;
+        let file = params::parse_param_file(&text).map_err(|e| format!("--param-file {}: {e}", path.display()))?;
+        assignments.extend(
+            file.into_iter()
+                .map(|(n, v)| (n, v, format!("--param-file {}", path.display()))),
+        );
+    }
+    for a in &args.params {
+        let (n, v) = params::parse_assignment(a)?;
+        assignments.push((n, v, format!("--param {a}")));
+    }
+    for (name, value, origin) in assignments {
+        vehicle.autopilot.params.set(&name, value).map_err(|e| match e {
+            params::ParamError::Unknown(_) => {
+                let known: Vec<&str> = vehicle.autopilot.params.iter().map(|p| p.name).collect();
+                format!("{origin}: {e} (this autopilot has {})", known.join(", "))
+            }
+            _ => format!("{origin}: {e}"),
+        })?;
+        tracing::info!("parameter {name} = {value} ({origin})");
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -175,7 +213,7 @@ fn main() -> ExitCode {
             }
             return ExitCode::SUCCESS;
         }
-        Some(Command::Run(a)) => a,
+        Some(Command::Run(a)) => *a,
         None => cli.run,
     };
     let (vehicle, server_cfg) = match build(&args) {

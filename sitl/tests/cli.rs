@@ -40,6 +40,16 @@ fn bad_flags_are_one_line_errors_with_exit_code_2() {
     assert_one_line_error(&["--autopilot", "inav"], "--autopilot");
     assert_one_line_error(&["--duration=-4"], "--duration");
     assert_one_line_error(&["bench", "--seconds", "nan"], "--seconds");
+    // Parameters: unknown names (for this personality), ranges, syntax, files.
+    assert_one_line_error(&["--param", "GUID_OPTIONS=8"], "unknown parameter GUID_OPTIONS");
+    assert_one_line_error(
+        &["--autopilot", "ardupilot", "--param", "GUID_TIMEOUT=-1"],
+        "GUID_TIMEOUT",
+    );
+    assert_one_line_error(&["--param", "MPC_THR_HOVER"], "NAME=VALUE");
+    let f = temp("bad.parm", "GUID_OPTIONS,8\nGUID_TIMEOUT\n");
+    assert_one_line_error(&["--autopilot", "ardupilot", "--param-file", &f], "line 2");
+    assert_one_line_error(&["--param-file", "/does/not/exist.parm"], "/does/not/exist.parm");
 }
 
 #[test]

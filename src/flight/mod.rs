@@ -3,7 +3,8 @@
 //! link to the stages (`runtime`: per-message handling and the control step; `fly`: the loop,
 //! the heartbeat and the failsafe policy). `summary` holds what a flight is given and returns.
 //! Over a known world, `route` plans the mission's legs before takeoff and runs the replanner
-//! thread; `replan` is the in-flight policy of when to replan and what to keep.
+//! thread; `replan` is the in-flight policy of when to replan and what to keep. `own_commands`
+//! answers what a ground station asks the companion itself.
 //!
 //! May use every earlier stage (`link`, `estimation`, `planning`, `control`) and `config`;
 //! only `cmd` and `plots` use it.
@@ -12,6 +13,7 @@ pub mod engage;
 pub mod fence;
 mod fly;
 pub mod mission;
+mod own_commands;
 mod replan;
 pub mod route;
 mod runtime;

@@ -4,6 +4,7 @@
 
 use super::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
 use super::fence::Geofence;
+use super::own_commands;
 use super::route::{Replanner, Route};
 use super::streams::{self, StreamWatch};
 use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
@@ -30,6 +31,8 @@ pub(super) struct Runtime {
     cycle: ControlCycle,
     pub eng: Engagement,
     last_wind_cov: f64,
+    /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
+    last_wind_msg: Option<MavMessage>,
     pub obs: Observed,
     t0_wall: Instant,
     pub last_hb_rx: Option<f64>,
@@ -122,6 +125,7 @@ impl Runtime {
             refusals: Default::default(),
             sources: SourceCheck::default(),
             last_wind_cov: f64::NEG_INFINITY,
+            last_wind_msg: None,
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
             obs: Observed::default(),
             t0_wall: Instant::now(),
@@ -189,6 +193,15 @@ impl Runtime {
 
     pub fn on_message(&mut self, h: &MavHeader, m: &MavMessage, at: Instant, link: &link::Link) {
         self.summary.messages_received += 1;
+        let own = (self.target.0, self.opts.config.link.component_id);
+        if let Some((cmd, p1)) = own_commands::addressed_to(m, own) {
+            let from = (h.system_id as u8, h.component_id);
+            tracing::info!("command {cmd:?} from {}/{} answered", from.0, from.1);
+            for reply in own_commands::answer(cmd, p1, from, self.last_wind_msg.as_ref()) {
+                link.send(reply);
+            }
+            return;
+        }
         if h.system_id != u32::from(self.target.0) {
             self.summary.foreign_messages += 1;
             return;
@@ -381,7 +394,9 @@ impl Runtime {
         }
         if self.cycle.observing() && wall - self.last_wind_cov >= 0.2 {
             self.last_wind_cov = wall;
-            link.send(messages::wind_cov(s.t, &out.wind_estimate, -s.position.z));
+            let w = messages::wind_cov(s.t, &out.wind_estimate, -s.position.z);
+            link.send(w.clone());
+            self.last_wind_msg = Some(w);
         }
         let (mass, hover) = (self.opts.config.vehicle.mass_kg, self.hover_throttle());
         // Stamp the command with the vehicle time of the sample it answers: logs can pair them.

@@ -28,7 +28,14 @@ pub struct Seen {
     /// (arrival, vehicle s, NED position m) of every LOCAL_POSITION_NED.
     pub positions: Vec<(Instant, f64, [f32; 3])>,
     pub texts: Vec<String>,
+    /// COMMAND_ACKs from the vehicle (component 1).
     pub acks: Vec<(MavCmd, apm::MavResult)>,
+    /// Frames from the companion (component 191, routed by the vehicle): message names.
+    pub companion: Vec<&'static str>,
+    /// COMMAND_ACKs from the companion.
+    pub companion_acks: Vec<(MavCmd, apm::MavResult)>,
+    /// WIND_COV north/east wind (m/s) from the companion.
+    pub companion_wind: Vec<[f32; 2]>,
     /// Vehicle clock of the last ATTITUDE_QUATERNION (s).
     pub vehicle_t: f64,
 }
@@ -62,8 +69,19 @@ impl Gcs {
                 *v.lock().unwrap() = Some(from);
                 let mut seen = seen2.lock().unwrap();
                 for raw in frames_in(&buf[..n]) {
-                    match decode(&raw) {
-                        Some((_, MavMessage::HEARTBEAT(h))) => {
+                    let Some((header, msg)) = decode(&raw) else { continue };
+                    if header.component_id == 191 {
+                        use mavlink::Message;
+                        seen.companion.push(msg.message_name());
+                        match &msg {
+                            MavMessage::COMMAND_ACK(a) => seen.companion_acks.push((a.command, a.result)),
+                            MavMessage::WIND_COV(w) => seen.companion_wind.push([w.wind_x, w.wind_y]),
+                            _ => {}
+                        }
+                        continue;
+                    }
+                    match msg {
+                        MavMessage::HEARTBEAT(h) => {
                             let beat = Beat {
                                 at: Instant::now(),
                                 vehicle_t: seen.vehicle_t,
@@ -72,18 +90,18 @@ impl Gcs {
                             };
                             seen.beats.push(beat);
                         }
-                        Some((_, MavMessage::ATTITUDE_QUATERNION(a))) => {
+                        MavMessage::ATTITUDE_QUATERNION(a) => {
                             seen.vehicle_t = f64::from(a.time_boot_ms) * 1e-3;
                         }
-                        Some((_, MavMessage::LOCAL_POSITION_NED(p))) => {
+                        MavMessage::LOCAL_POSITION_NED(p) => {
                             let t = f64::from(p.time_boot_ms) * 1e-3;
                             seen.positions.push((Instant::now(), t, [p.x, p.y, p.z]));
                         }
-                        Some((_, MavMessage::STATUSTEXT(t))) => {
+                        MavMessage::STATUSTEXT(t) => {
                             let text = t.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
                             seen.texts.push(text);
                         }
-                        Some((_, MavMessage::COMMAND_ACK(a))) => seen.acks.push((a.command, a.result)),
+                        MavMessage::COMMAND_ACK(a) => seen.acks.push((a.command, a.result)),
                         _ => {}
                     }
                 }
@@ -119,8 +137,13 @@ impl Gcs {
 
     /// A COMMAND_LONG from system 255 (a ground station) to the vehicle.
     pub async fn command(&self, command: MavCmd, p: [f32; 7]) {
+        self.command_to((1, 1), command, p).await
+    }
+
+    /// A COMMAND_LONG from system 255 to `target` (system, component), sent to the vehicle's link.
+    pub async fn command_to(&self, target: (u8, u8), command: MavCmd, p: [f32; 7]) {
         let to = self.vehicle.lock().unwrap().expect("the vehicle has not been heard");
-        let msg = wind_driver::link::messages::command_long((1, 1), command, p);
+        let msg = wind_driver::link::messages::command_long(target, command, p);
         let h = MavHeader {
             system_id: 255,
             component_id: 190,

@@ -108,9 +108,70 @@ pub fn int(name: &'static str, value: f64, min: f64, max: f64) -> Param {
     }
 }
 
+/// `NAME=VALUE` as `wind-sitl --param` takes it.
+pub fn parse_assignment(arg: &str) -> Result<(String, f64), String> {
+    let (name, value) = arg
+        .split_once('=')
+        .ok_or_else(|| format!("--param `{arg}`: expected NAME=VALUE"))?;
+    let v = value
+        .trim()
+        .parse::<f64>()
+        .map_err(|_| format!("--param `{arg}`: `{value}` is not a number"))?;
+    Ok((name.trim().to_string(), v))
+}
+
+/// A parameter file: Mission Planner / MAVProxy `.parm` lines (`NAME VALUE` or `NAME,VALUE`) or
+/// QGroundControl's tab-separated `SYSID COMPID NAME VALUE TYPE`; `#` starts a comment.
+/// Errors name the line.
+pub fn parse_param_file(text: &str) -> Result<Vec<(String, f64)>, String> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> = line
+            .split(|c: char| c == ',' || c.is_whitespace())
+            .filter(|f| !f.is_empty())
+            .collect();
+        let (name, value) = match fields.as_slice() {
+            [name, value] => (*name, *value),
+            [_, _, name, value, _] => (*name, *value),
+            _ => return Err(format!("line {}: expected NAME VALUE, got `{line}`", i + 1)),
+        };
+        let v = value
+            .parse::<f64>()
+            .map_err(|_| format!("line {}: {name}: `{value}` is not a number", i + 1))?;
+        out.push((name.to_string(), v));
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reads_parameter_files_and_assignments() {
+        let parm = "# ArduCopter\nGUID_OPTIONS,8\nGUID_TIMEOUT 1.5  # seconds\n\n";
+        assert_eq!(
+            parse_param_file(parm).unwrap(),
+            vec![("GUID_OPTIONS".into(), 8.0), ("GUID_TIMEOUT".into(), 1.5)]
+        );
+        let qgc = "# Vehicle-Id Component-Id Name Value Type\n1\t1\tMPC_THR_HOVER\t0.42\t9\n";
+        assert_eq!(parse_param_file(qgc).unwrap(), vec![("MPC_THR_HOVER".into(), 0.42)]);
+        assert_eq!(
+            parse_param_file("A 1\nB\n").unwrap_err(),
+            "line 2: expected NAME VALUE, got `B`"
+        );
+        assert!(parse_param_file("A x").unwrap_err().starts_with("line 1: A:"));
+        assert_eq!(
+            parse_assignment("GUID_OPTIONS=8").unwrap(),
+            ("GUID_OPTIONS".into(), 8.0)
+        );
+        assert!(parse_assignment("GUID_OPTIONS").is_err());
+        assert!(parse_assignment("GUID_OPTIONS=eight").is_err());
+    }
 
     #[test]
     fn set_checks_range_and_rounds_integers() {

@@ -76,6 +76,18 @@ impl LinkSpec {
     }
 }
 
+/// A frame to send, and the links it goes to (bit `i` for link `i`).
+pub struct Outgoing {
+    pub bytes: Vec<u8>,
+    pub to: super::router::LinkMask,
+}
+
+impl Outgoing {
+    fn for_link(&self, id: usize) -> bool {
+        id < 64 && self.to & (1 << id) != 0
+    }
+}
+
 /// A frame that arrived on a link.
 pub struct Incoming {
     pub link: usize,
@@ -95,7 +107,7 @@ pub async fn start(
     id: usize,
     spec: LinkSpec,
     inc: mpsc::Sender<Incoming>,
-    out: broadcast::Receiver<std::sync::Arc<Vec<u8>>>,
+    out: broadcast::Receiver<std::sync::Arc<Outgoing>>,
 ) -> std::io::Result<LinkInfo> {
     match &spec {
         LinkSpec::UdpOut(target) => {
@@ -216,7 +228,7 @@ async fn udp_link(
     sock: UdpSocket,
     mut peer: Option<SocketAddr>,
     inc: mpsc::Sender<Incoming>,
-    mut out: broadcast::Receiver<std::sync::Arc<Vec<u8>>>,
+    mut out: broadcast::Receiver<std::sync::Arc<Outgoing>>,
 ) {
     let mut buf = vec![0u8; 65_536];
     loop {
@@ -231,7 +243,9 @@ async fn udp_link(
                 }
             }
             f = out.recv() => match f {
-                Ok(frame) => if let Some(p) = peer { let _ = sock.send_to(&frame, p).await; },
+                Ok(frame) => if let (Some(p), true) = (peer, frame.for_link(id)) {
+                    let _ = sock.send_to(&frame.bytes, p).await;
+                },
                 Err(broadcast::error::RecvError::Lagged(_)) => {}
                 Err(broadcast::error::RecvError::Closed) => return,
             },
@@ -244,7 +258,7 @@ async fn stream_link<R, W>(
     r: R,
     mut w: W,
     inc: mpsc::Sender<Incoming>,
-    mut out: broadcast::Receiver<std::sync::Arc<Vec<u8>>>,
+    mut out: broadcast::Receiver<std::sync::Arc<Outgoing>>,
 ) where
     R: AsyncRead + Unpin + Send + 'static,
     W: AsyncWrite + Unpin + Send,
@@ -275,7 +289,7 @@ async fn stream_link<R, W>(
                 // A failed write loses that frame only (as a serial line would): a pty can refuse
                 // writes for a moment while its other end is opened or reconfigured. The link ends
                 // when its reader does (the peer went away).
-                Ok(frame) => if w.write_all(&frame).await.is_err() {
+                Ok(frame) => if frame.for_link(id) && w.write_all(&frame.bytes).await.is_err() {
                     tokio::time::sleep(std::time::Duration::from_millis(10)).await;
                 },
                 Err(broadcast::error::RecvError::Lagged(_)) => {}

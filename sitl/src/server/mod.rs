@@ -6,12 +6,14 @@
 //! `vehicle`; nothing else in the simulator uses this folder (the vehicle has no I/O).
 
 pub mod link;
+pub mod router;
 pub mod tlog;
 
 use crate::vehicle::SimVehicle;
-use link::{Incoming, LinkInfo, LinkSpec};
+use link::{Incoming, LinkInfo, LinkSpec, Outgoing};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
+use router::{MAX_LINKS, Router};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
@@ -79,6 +81,8 @@ pub struct RunSummary {
     /// Wall time the host could not keep pace with, in simulated seconds: the clock slipped
     /// instead of running them in one burst.
     pub slipped_s: f64,
+    /// Frames received on one link and passed on to others (MAVLink routing, `router`).
+    pub forwarded: u64,
     /// The physics' truth at `ServerConfig::truth_hz` (empty unless asked for).
     pub truth: Vec<TruthSample>,
 }
@@ -107,7 +111,13 @@ pub async fn start(vehicle: SimVehicle, cfg: ServerConfig) -> std::io::Result<Ru
         ));
     }
     let (inc_tx, inc_rx) = mpsc::channel::<Incoming>(8192);
-    let (out_tx, _) = broadcast::channel::<Arc<Vec<u8>>>(8192);
+    if cfg.links.len() > MAX_LINKS {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("at most {MAX_LINKS} links"),
+        ));
+    }
+    let (out_tx, _) = broadcast::channel::<Arc<Outgoing>>(8192);
     let mut links = Vec::new();
     for (i, spec) in cfg.links.iter().enumerate() {
         let info = link::start(i, spec.clone(), inc_tx.clone(), out_tx.subscribe())
@@ -170,7 +180,7 @@ async fn vehicle_loop(
     mut v: SimVehicle,
     cfg: ServerConfig,
     mut inc: mpsc::Receiver<Incoming>,
-    out: broadcast::Sender<Arc<Vec<u8>>>,
+    out: broadcast::Sender<Arc<Outgoing>>,
     mut recorder: Option<TlogWriter>,
     mut shutdown: watch::Receiver<bool>,
 ) -> RunSummary {
@@ -192,6 +202,7 @@ async fn vehicle_loop(
         v1: cfg.send_v1,
     };
     let mut summary = RunSummary::default();
+    let mut router = Router::new(c.system_id, c.component_id, cfg.links.len());
     let dt = v.dt();
     let mut last_flush = Instant::now();
     // Simulated seconds dropped because the host fell behind (see MAX_BACKLOG_S).
@@ -217,7 +228,15 @@ async fn vehicle_loop(
                     let _ = r.write(stamp(v.time()), frame_bytes(&m.raw));
                 }
                 match link::decode(&m.raw) {
-                    Some((header, msg)) => v.handle(&header, &msg),
+                    Some((header, msg)) => {
+                        let sender = (header.system_id as u8, header.component_id);
+                        let to = router.route(m.link, sender, &msg);
+                        if to != 0 {
+                            let bytes = frame_bytes(&m.raw).to_vec();
+                            let _ = out.send(Arc::new(Outgoing { bytes, to }));
+                        }
+                        v.handle(&header, &msg);
+                    }
                     None => summary.undecodable += 1,
                 }
             }
@@ -232,11 +251,12 @@ async fn vehicle_loop(
             let now_us = stamp(v.time());
             for msg in v.outbox.drain(..) {
                 let bytes = sender.frame(&msg);
+                let to = router.route_own(&msg);
                 if let Some(r) = recorder.as_mut() {
                     let _ = r.write(now_us, &bytes);
                 }
                 summary.frames_sent += 1;
-                let _ = out.send(Arc::new(bytes));
+                let _ = out.send(Arc::new(Outgoing { bytes, to }));
             }
         }
         // Flush the tlog twice a second so a killed process loses little of it.
@@ -260,6 +280,7 @@ async fn vehicle_loop(
     }
     summary.sim_time_s = v.time() - t0;
     summary.slipped_s = slipped;
+    summary.forwarded = router.forwarded;
     summary.crash = v.crash().map(str::to_string);
     summary.foreign = v.counters.foreign;
     summary.rejected_setpoints = v.autopilot.rejected_setpoints;
