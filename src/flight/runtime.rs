@@ -33,6 +33,8 @@ pub(super) struct Runtime {
     last_wind_cov: f64,
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
     last_wind_msg: Option<MavMessage>,
+    /// The autopilot's STATUSTEXT chunks, joined.
+    texts: link::statustext::TextAssembler,
     pub obs: Observed,
     t0_wall: Instant,
     pub last_hb_rx: Option<f64>,
@@ -126,6 +128,7 @@ impl Runtime {
             sources: SourceCheck::default(),
             last_wind_cov: f64::NEG_INFINITY,
             last_wind_msg: None,
+            texts: Default::default(),
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
             obs: Observed::default(),
             t0_wall: Instant::now(),
@@ -239,7 +242,7 @@ impl Runtime {
                 );
             }
             MavMessage::STATUSTEXT(s) => {
-                let text = s.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+                let Some(text) = self.texts.push(s) else { return };
                 if text.starts_with("Crash") {
                     self.summary.crashed = true;
                 }

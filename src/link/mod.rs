@@ -1,7 +1,8 @@
 //! Stage 1, the wire: the MAVLink connection to the autopilot and the messages the companion
 //! builds for it (later also tlog I/O and signing).
 //!
-//! `messages`, `modes`, `budget`, `sources`, `tlog` (the reader) and `url` are pure (plain values in, `MavMessage` out) and any stage may use it.
+//! `messages`, `modes`, `budget`, `sources`, `statustext` (chunk reassembly), `tlog` (the reader)
+//! and `url` are pure (plain values in, `MavMessage` out) and any stage may use them.
 //! `connection` is runtime (tokio sockets, serial, reconnection): only `flight` and `cmd` use it,
 //! never the pure stages. This folder uses nothing else of the crate.
 
@@ -11,6 +12,7 @@ pub mod messages;
 pub mod modes;
 pub mod recorder;
 pub mod sources;
+pub mod statustext;
 pub mod tlog;
 pub mod url;
 

@@ -226,6 +226,14 @@ async def check_telemetry_on_ground(tel):
                           "battery")
         assert 10.0 < bat.voltage_v < 30.0, bat
         assert 0.0 < bat.remaining_percent <= 100.0, bat
+        # BATTERY_STATUS: current and consumed charge are known (NaN without it); on the
+        # ground the avionics alone draw well under 1 A.
+        bat = await first(tel.subscribe_battery(),
+                          lambda b: not math.isnan(b.current_battery_a)
+                          and not math.isnan(b.capacity_consumed_ah), 5.0,
+                          "battery current and consumed charge")
+        assert 0.0 <= bat.current_battery_a < 1.0, bat
+        assert 0.0 <= bat.capacity_consumed_ah < 0.01, bat
         return bat
 
     async def gps():
@@ -267,6 +275,11 @@ async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, tim
         first(tel.subscribe_in_air(), bool, 5.0, "in_air True"),
         first(tel.subscribe_landed_state(), lambda s: s == LandedState.IN_AIR, 5.0,
               "landed_state IN_AIR"))
+    # The rotors now draw the battery: several amps, the pack sags below its resting voltage.
+    bat = await first(tel.subscribe_battery(), lambda b: b.current_battery_a > 5.0, 5.0,
+                      "battery current > 5 A in the air")
+    print(f"in the air: {bat.current_battery_a:.1f} A at {bat.voltage_v:.2f} V")
+    assert bat.voltage_v < 16.6, bat
     return down0 - pv.position.down_m
 
 

@@ -45,6 +45,8 @@ class Gcs:
         self.last_hb_sent = 0.0
         self.heartbeat_msg = None
         self.texts = []
+        self.chunked = []  # texts reassembled from MAVLink 2 chunks (id != 0)
+        self._chunks = {}
         self.setpoint = None  # (q, thrust) streamed at 20 Hz while set
         self.last_sp_sent = 0.0
         self.last_sp_sim_ms = None
@@ -83,7 +85,17 @@ class Gcs:
             elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
                 self.heartbeat_msg = m
             elif t == "STATUSTEXT":
-                self.texts.append((self.sim_ms, m.text))
+                if m.id == 0:
+                    self.texts.append((self.sim_ms, m.text))
+                else:
+                    # MAVLink 2 chunks: same id, chunk_seq 0.., the last one shorter than 50.
+                    parts = self._chunks.setdefault(m.id, {})
+                    parts[m.chunk_seq] = m.text
+                    if len(m.text) < 50:
+                        whole = "".join(parts[i] for i in sorted(parts))
+                        del self._chunks[m.id]
+                        self.texts.append((self.sim_ms, whole))
+                        self.chunked.append((len(parts), whole))
             if until is not None and until(m):
                 return m
         if until is not None:
@@ -203,8 +215,13 @@ def test_px4_message_set_rates_offboard_and_failsafe(px4):
     px4.pump(lambda m: m.get_type() == "AUTOPILOT_VERSION", wall_timeout=5)
     assert px4.command(512, 242) == 0
     px4.pump(lambda m: m.get_type() == "HOME_POSITION", wall_timeout=5)
-    # Offboard is refused without a setpoint stream.
+    # Offboard is refused without a setpoint stream, and the reason (longer than one
+    # STATUSTEXT) arrives whole in chunks.
     assert px4.command(176, 1, 6, 0) != 0
+    px4.pump(lambda m: any("rejected" in t for _, t in px4.chunked), wall_timeout=5)
+    n, whole = px4.chunked[-1]
+    print(f"chunked STATUSTEXT ({n} chunks): {whole}")
+    assert n >= 2 and len(whole) > 50 and whole.startswith("Offboard rejected") and "COM_OF_LOSS_T" in whole
 
     def engage():
         px4.run_for(1.5)  # the companion's own pre-stream (PX4 would take one fresh setpoint)

@@ -192,7 +192,7 @@ impl Autopilot {
             return;
         }
         self.text_times.insert(key, t);
-        self.outbox.push(statustext(severity, msg));
+        self.outbox.extend(statustext(severity, msg));
     }
 
     fn ack(&mut self, cmd: MavCmd, result: MavResult, sender: (u8, u8)) {
@@ -288,7 +288,7 @@ impl Autopilot {
     fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), &'static str> {
         match (self.cfg.personality, mode) {
             (Personality::Px4, Mode::Offboard) if !self.offboard_stream_ok(t) => {
-                Err("Offboard rejected: no setpoint stream")
+                Err("Offboard rejected: no setpoint within COM_OF_LOSS_T; send setpoints, then switch")
             }
             (Personality::Px4, Mode::Hold | Mode::Position | Mode::Takeoff | Mode::Rtl) if !self.estimator_ready(t) => {
                 Err("Mode change rejected: no local position")
@@ -363,7 +363,7 @@ impl Autopilot {
             Ok(()) => self.ack(cmd, MavResult::MAV_RESULT_ACCEPTED, sender),
             Err((msg, code)) => {
                 self.ack(cmd, code, sender);
-                self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg));
+                self.outbox.extend(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg));
             }
         }
         true
@@ -380,10 +380,10 @@ impl Autopilot {
         };
         match mode.map(|m| self.request_mode(t, m, s)) {
             Some(Ok(())) => {}
-            Some(Err(msg)) => self.outbox.push(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg)),
+            Some(Err(msg)) => self.outbox.extend(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg)),
             None => self
                 .outbox
-                .push(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Unknown mode")),
+                .extend(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Unknown mode")),
         }
     }
 
@@ -467,7 +467,7 @@ impl Autopilot {
             Personality::Px4 => {
                 if self.mode == Mode::Offboard && t - self.last_sp_t > self.params.value("COM_OF_LOSS_T") {
                     self.set_mode(t, Mode::Hold, s);
-                    self.outbox.push(statustext(
+                    self.outbox.extend(statustext(
                         MavSeverity::MAV_SEVERITY_CRITICAL,
                         "Failsafe activated: offboard signal lost, holding",
                     ));
@@ -490,7 +490,7 @@ impl Autopilot {
                     self.guided_timed_out = true;
                     self.hold_target = s.position;
                     self.hold_yaw = yaw_of(&s.attitude);
-                    self.outbox.push(statustext(
+                    self.outbox.extend(statustext(
                         MavSeverity::MAV_SEVERITY_WARNING,
                         "Guided target timed out: level, hold altitude",
                     ));
@@ -515,7 +515,7 @@ impl Autopilot {
             if delay > 0.0 && t - since >= delay && thrust_low {
                 self.disarm();
                 self.outbox
-                    .push(statustext(MavSeverity::MAV_SEVERITY_INFO, "Landing detected, disarmed"));
+                    .extend(statustext(MavSeverity::MAV_SEVERITY_INFO, "Landing detected, disarmed"));
             }
         } else {
             self.landed_since = None;
@@ -535,12 +535,41 @@ pub fn yaw_of(q: &UnitQuaternion<f64>) -> f64 {
 }
 
 /// A STATUSTEXT message (text cut to the 50 bytes the field holds).
-pub fn statustext(severity: MavSeverity, msg: &str) -> MavMessage {
-    let cut: String = msg.chars().take(50).collect();
-    MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
-        severity,
-        text: cut.as_str().into(),
-        id: 0,
-        chunk_seq: 0,
-    })
+pub fn statustext(severity: MavSeverity, msg: &str) -> Vec<MavMessage> {
+    const CHUNK: usize = 50;
+    static NEXT_ID: std::sync::atomic::AtomicU16 = std::sync::atomic::AtomicU16::new(1);
+    let text = |t: &str, id: u16, chunk_seq: u8| {
+        MavMessage::STATUSTEXT(apm::STATUSTEXT_DATA {
+            severity,
+            text: t.into(),
+            id,
+            chunk_seq,
+        })
+    };
+    if msg.len() <= CHUNK {
+        return vec![text(msg, 0, 0)];
+    }
+    // MAVLink 2 chunks: 50 bytes each (cut on a character boundary), one nonzero id, numbered
+    // from 0; a text that fills its last chunk exactly gets an empty one to end it.
+    let id = NEXT_ID
+        .fetch_update(
+            std::sync::atomic::Ordering::Relaxed,
+            std::sync::atomic::Ordering::Relaxed,
+            |i| Some(i.checked_add(1).unwrap_or(1)),
+        )
+        .unwrap_or(1);
+    let mut out = Vec::new();
+    let mut rest = msg;
+    while !rest.is_empty() && out.len() < 255 {
+        let mut cut = rest.len().min(CHUNK);
+        while !rest.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        out.push(text(&rest[..cut], id, out.len() as u8));
+        if cut == CHUNK && rest.len() == CHUNK {
+            out.push(text("", id, out.len() as u8));
+        }
+        rest = &rest[cut..];
+    }
+    out
 }

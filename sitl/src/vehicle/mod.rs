@@ -5,6 +5,7 @@
 //! `telemetry` builds the vehicle's outgoing messages from the truth. May use `physics`,
 //! `autopilot`, `frames`; used by `server`, `bench` and library users, never by `autopilot`.
 
+pub mod battery;
 pub mod telemetry;
 
 use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
@@ -74,6 +75,7 @@ pub struct InputCounters {
 /// The vehicle.
 pub struct SimVehicle {
     pub params: VehicleParams,
+    pub battery: battery::Battery,
     pub airframe: Airframe,
     pub state: RigidState,
     pub autopilot: Autopilot,
@@ -120,6 +122,7 @@ impl SimVehicle {
             push_now: V3::zeros(),
             noise: StdRng::seed_from_u64(cfg.seed),
             outbox: Vec::new(),
+            battery: battery::Battery::default(),
             telemetry_enabled: true,
             counters: InputCounters::default(),
             due: Vec::new(),
@@ -176,6 +179,7 @@ impl SimVehicle {
             self.airframe
                 .step_rk4_pushed(&mut self.state, &self.wind_now, &self.push_now, &cmd, dt);
             self.contact(impact_speed);
+            self.battery.drain(dt, &self.state.rotor_speeds, self.airframe.k_m);
             self.autopilot.tick(self.t + dt, &self.state, self.on_ground);
         }
         self.t += dt;
@@ -216,7 +220,7 @@ impl SimVehicle {
 
     fn crashed(&mut self, why: String) {
         tracing::warn!("vehicle crashed at t={:.3}s: {why}", self.t);
-        self.outbox.push(statustext(
+        self.outbox.extend(statustext(
             MavSeverity::MAV_SEVERITY_EMERGENCY,
             &format!("Crash: {why}"),
         ));
@@ -250,7 +254,7 @@ impl SimVehicle {
             gyro_frd,
             on_ground: self.on_ground,
             crashed: self.crash.is_some(),
-            battery_v: 16.4 - 0.0005 * self.t,
+            battery: &self.battery,
         }
     }
 

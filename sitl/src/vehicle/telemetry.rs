@@ -21,6 +21,7 @@ pub const ID_GLOBAL_POSITION_INT: u32 = 33;
 pub const ID_ATTITUDE_TARGET: u32 = 83;
 pub const ID_HIGHRES_IMU: u32 = 105;
 pub const ID_AUTOPILOT_VERSION: u32 = 148;
+pub const ID_BATTERY_STATUS: u32 = 147;
 pub const ID_EKF_STATUS_REPORT: u32 = 193;
 pub const ID_HOME_POSITION: u32 = 242;
 pub const ID_EXTENDED_SYS_STATE: u32 = 245;
@@ -44,6 +45,7 @@ impl StreamTable {
         let mut rates = vec![
             (ID_HEARTBEAT, 1.0),
             (ID_SYS_STATUS, 1.0),
+            (ID_BATTERY_STATUS, 1.0),
             (ID_EXTENDED_SYS_STATE, 1.0),
             (ID_ATTITUDE, 100.0),
             (ID_ATTITUDE_QUATERNION, 100.0),
@@ -127,7 +129,7 @@ pub struct TelemetryInput<'a> {
     pub gyro_frd: Vector3<f64>,
     pub on_ground: bool,
     pub crashed: bool,
-    pub battery_v: f64,
+    pub battery: &'a super::battery::Battery,
 }
 
 fn time_boot_ms(t: f64) -> u32 {
@@ -301,7 +303,34 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
         ID_HOME_POSITION if ready => home_position(),
         ID_EKF_STATUS_REPORT => ekf_status(ready),
         ID_AUTOPILOT_VERSION => autopilot_version(i.autopilot),
+        ID_BATTERY_STATUS => battery_status(i.battery),
         _ => return None,
+    })
+}
+
+/// BATTERY_STATUS of the one flight battery: cell voltages, current, charge and energy used
+/// (what MAVSDK's battery telemetry and QGC's battery panel read).
+fn battery_status(b: &super::battery::Battery) -> MavMessage {
+    use super::battery::CELLS;
+    let mut voltages = [u16::MAX; 10];
+    let cell_mv = (b.voltage_v / CELLS as f64 * 1000.0).round() as u16;
+    voltages[..CELLS].fill(cell_mv);
+    MavMessage::BATTERY_STATUS(apm::BATTERY_STATUS_DATA {
+        current_consumed: b.consumed_mah.round() as i32,
+        // hectojoules
+        energy_consumed: (b.consumed_j / 100.0).round() as i32,
+        temperature: i16::MAX,
+        voltages,
+        current_battery: (b.current_a * 100.0).round() as i16,
+        id: 0,
+        battery_function: apm::MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+        mavtype: apm::MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+        battery_remaining: (b.remaining() * 100.0).round() as i8,
+        time_remaining: b.time_remaining_s().round() as i32,
+        charge_state: apm::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+        voltages_ext: [0; 4],
+        mode: apm::MavBatteryMode::MAV_BATTERY_MODE_UNKNOWN,
+        fault_bitmask: apm::MavBatteryFault::empty(),
     })
 }
 
@@ -363,15 +392,15 @@ fn sys_status(i: &TelemetryInput, ready: bool) -> MavMessage {
         onboard_control_sensors_enabled: present,
         onboard_control_sensors_health: health,
         load: 250,
-        voltage_battery: (i.battery_v * 1000.0) as u16,
-        current_battery: if i.autopilot.armed { 1200 } else { 50 },
+        voltage_battery: (i.battery.voltage_v * 1000.0) as u16,
+        current_battery: (i.battery.current_a * 100.0).round() as i16,
         drop_rate_comm: 0,
         errors_comm: 0,
         errors_count1: 0,
         errors_count2: 0,
         errors_count3: 0,
         errors_count4: 0,
-        battery_remaining: ((i.battery_v - 14.0) / (16.8 - 14.0) * 100.0).clamp(0.0, 100.0) as i8,
+        battery_remaining: (i.battery.remaining() * 100.0).round() as i8,
         onboard_control_sensors_present_extended: apm::MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_enabled_extended: apm::MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_health_extended: apm::MavSysStatusSensorExtended::empty(),
