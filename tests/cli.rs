@@ -82,6 +82,8 @@ fn fly_with_no_autopilot_gives_up_with_a_reason() {
     assert!(why.contains("no autopilot HEARTBEAT") && why.contains(&url), "{why}");
     assert_eq!(v["commands_sent"], 0);
     assert!((1.5..10.0).contains(&took), "{took}");
+    // The log went to a pipe: plain text, no ANSI colour codes, and it says what it waited for.
+    assert!(err.contains("ERROR") && !err.contains('\u{1b}'), "{err:?}");
 }
 
 #[test]

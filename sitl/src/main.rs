@@ -191,6 +191,7 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
+        .with_ansi(wind_sitl::cli_error::log_colour())
         .init();
     let args = match cli.command {
         Some(Command::Bench { json, seconds }) => {

@@ -4,7 +4,7 @@
 
 use super::engage::{AutopilotKind, Phase, mode_name};
 use super::runtime::Runtime;
-use super::summary::{Flight, FlyOptions, phase_name};
+use super::summary::{Flight, FlyOptions, LogRow, phase_name};
 use crate::link::{self, LinkEvent, messages, modes};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavCmd;
@@ -133,11 +133,8 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         let wall = rt.wall();
         if wall - last_progress >= 0.2 {
             last_progress = wall;
-            progress.set_message(format!(
-                "{after}: mission {:.0} %, vehicle t {:.1} s",
-                rt.mission_progress() * 100.0,
-                rt.vehicle_t
-            ));
+            let line = progress_line(after, rt.mission_progress(), rt.log.last(), rt.origin.z, rt.vehicle_t);
+            progress.set_message(line);
             progress.tick();
         }
         if !rt.faulted() {
@@ -249,7 +246,7 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
     let waiting = matches!(rt.eng.phase, Phase::WaitHeartbeat);
     if waiting && rt.opts.heartbeat_wait_s > 0.0 && wall > rt.opts.heartbeat_wait_s {
         rt.summary.reason = Some(format!(
-            "no autopilot HEARTBEAT on {} within {:.0} s ({} messages received)",
+            "no autopilot HEARTBEAT on {} within {} s ({} messages received)",
             rt.opts.connect, rt.opts.heartbeat_wait_s, rt.summary.messages_received
         ));
         tracing::error!("{}", rt.summary.reason.as_deref().unwrap_or_default());
@@ -335,4 +332,49 @@ fn flown_length_and_energy(log: &[super::LogRow]) -> (f64, f64) {
         }
     }
     (length, energy)
+}
+
+/// What a pilot watches while flying: phase, mission progress, altitude above the takeoff point,
+/// distance from the reference, and the wind estimate (speed, where it blows from) once the
+/// observer runs. `origin_down` is the takeoff point's NED down (m).
+fn progress_line(phase: &str, mission: f64, row: Option<&LogRow>, origin_down: f64, vehicle_t: f64) -> String {
+    let mut line = format!("{phase}: mission {:3.0} %", mission * 100.0);
+    if let Some(r) = row {
+        let error = ((r.n - r.ref_n).powi(2) + (r.e - r.ref_e).powi(2) + (r.d - r.ref_d).powi(2)).sqrt();
+        line += &format!(", alt {:4.1} m, error {:4.2} m", origin_down - r.d, error);
+        let speed = r.wind_n_est.hypot(r.wind_e_est);
+        if speed > 0.0 {
+            // Where the wind blows from, degrees clockwise from north (as a forecast gives it).
+            let from = (r.wind_e_est.atan2(r.wind_n_est).to_degrees() + 180.0).rem_euclid(360.0);
+            line += &format!(", wind {speed:.1} m/s from {from:03.0}°");
+        }
+    }
+    line + &format!(", vehicle t {vehicle_t:.1} s")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn progress_line_shows_altitude_error_and_wind() {
+        assert_eq!(
+            progress_line("arm", 0.0, None, 0.0, 3.04),
+            "arm: mission   0 %, vehicle t 3.0 s"
+        );
+        let row = LogRow {
+            phase: "mission",
+            ref_n: 1.0,
+            ref_d: -2.0,
+            n: 1.3,
+            e: 0.4,
+            d: -2.1,
+            wind_e_est: 5.04,
+            ..Default::default()
+        };
+        assert_eq!(
+            progress_line("mission", 0.426, Some(&row), 0.1, 20.0),
+            "mission: mission  43 %, alt  2.2 m, error 0.51 m, wind 5.0 m/s from 270°, vehicle t 20.0 s"
+        );
+    }
 }

@@ -33,7 +33,7 @@ pub struct FlyOptions {
 }
 
 /// One logged control step.
-#[derive(Debug, Clone, Copy, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct LogRow {
     /// Vehicle clock (s).
     pub t: f64,
