@@ -407,7 +407,7 @@ impl Engagement {
         if !self.arm {
             if self.retry(now).is_some() && self.tries % 5 == 1 {
                 return vec![Action::Say(
-                    "waiting for the vehicle to be armed (run with --arm to arm it)".into(),
+                    "waiting for the pilot to arm the vehicle (--no-arm; without it the companion arms)".into(),
                 )];
             }
             return Vec::new();
