@@ -122,7 +122,7 @@ fn delay_shrinks_with_the_window() {
     let rows = delay(&CompanionConfig::bundled(), 3).unwrap();
     let d = col(&rows, "delay_s");
     println!("delays: {d:?}");
-    // Spec §9: WSO 1.77 s, IWSO t_w = 0: 0.65 s, t_w = 3 s: 0.23 s.
+    // docs/maths.md §3.3: WSO 1.77 s, IWSO t_w = 0: 0.65 s, t_w = 3 s: 0.23 s.
     assert!(
         (d[0] - 1.77).abs() < 0.1 && (d[1] - 0.65).abs() < 0.05 && (d[4] - 0.23).abs() < 0.05,
         "{d:?}"

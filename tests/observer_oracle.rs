@@ -1,5 +1,5 @@
-//! The observers against the reference oracles (`shared/spec/reference/iwso_sim.py`,
-//! `highorder.py`) in the same idealised plant: m v' = u + F, u = −F̂ − 2 m v.
+//! The observers against the reference figures of docs/maths.md §3.4 and §3.6 (the oracles of
+//! its §9), in the same idealised plant: m v' = u + F, u = −F̂ − 2 m v.
 
 use nalgebra::Vector3;
 use wind_driver::cmd::experiment::idealised_errors;

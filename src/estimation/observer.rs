@@ -1,6 +1,6 @@
 //! Wind observers: WSO (first order) and IWSO (n-th order with sliding-window integrals), pure.
 //!
-//! Discrete form (wind-driver-math.md §3.5), per axis, with Δt the control period:
+//! Discrete form (docs/maths.md §3.5), per axis, with Δt the control period:
 //! `I1 = m v − ξ`, `I_{j+1} += Δt (I_j − I_j[k − N_w])` (N_w = round(t_w/Δt); no window: no
 //! subtraction), `F̂ = Σ_j c_j I_j`, `ξ += Δt (u_n + F̂)`, with the known force
 //! `u_n = −T R e3 + m g e3 − R A Rᵀ v` (NED: thrust along −z body, gravity +z).
@@ -34,7 +34,7 @@ pub enum ObserverKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Coordinates {
-    /// Integrate the force error: the reconstruction of wind-driver-math.md §3.3 as written.
+    /// Integrate the force error: the reconstruction of docs/maths.md §3.3 as written.
     Force,
     /// Integrate the wind-speed error, mapped through the measured attitude.
     #[default]

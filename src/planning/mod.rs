@@ -3,9 +3,9 @@
 //! * `world` — the companion's map from a world file (ENU on disk, local NED here).
 //! * `obstacles` — that map: boxes and vertical cylinders, exact distances and nearest points
 //!   (parry3d), the flyable bounds.
-//! * `front_end` — occupancy grid and W-A* with the wind's risk band (spec §5).
+//! * `front_end` — occupancy grid and W-A* with the wind's risk band (docs/maths.md §5).
 //! * `back_end` — B-spline trajectory optimisation as convex cone programs solved by Clarabel,
-//!   wind-aware feasibility, receding horizon, propulsion energy (spec §6–7).
+//!   wind-aware feasibility, receding horizon, propulsion energy (docs/maths.md §6–7).
 //!
 //! Pure: values in, values out, no I/O and no clock. May use `frames` and `estimation`; must not
 //! use `control`, `flight` or `cmd`.

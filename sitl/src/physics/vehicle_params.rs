@@ -176,7 +176,7 @@ mod tests {
     fn bundled_vehicles_load() {
         let d = VehicleParams::default_1_5kg();
         assert!((d.hover_rotor_speed(9.81) - 656.0).abs() < 1.0);
-        // The calibration of the spec: A_xx ~ 0.615 N s/m at hover.
+        // The calibration of docs/maths.md §2.3: A_xx ~ 0.615 N s/m at hover.
         assert!((d.hover_drag_matrix(9.81)[(0, 0)] - 0.615).abs() < 0.005);
         let h = VehicleParams::hummingbird();
         assert_eq!(h.mass_kg, 0.5);

@@ -1,4 +1,4 @@
-//! Uniform cubic B-splines: the trajectory representation of the back end (spec §6.1).
+//! Uniform cubic B-splines: the trajectory representation of the back end (docs/maths.md §6.1).
 //!
 //! With control points `Q_0..Q_{N-1}` and knot span `Δt` the curve lives on `t ∈ [0, (N−3)Δt]`; span
 //! `j` is shaped by `Q_j..Q_{j+3}`. At a knot (`u = 0` of span `j`):

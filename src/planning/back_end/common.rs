@@ -49,7 +49,7 @@ pub trait Clearance {
 ///
 /// `accel_at(v) = acc − self_drag_per_mass · v`. With `acc = (A/m)·v̂_w` and
 /// `self_drag_per_mass = A/m` this is the full linear rotor-drag model `(A/m)(v̂_w − v)` of the
-/// oracle; with `self_drag_per_mass = 0` it is the pure-wind form (spec §6.2).
+/// oracle; with `self_drag_per_mass = 0` it is the pure-wind form (docs/maths.md §6.2).
 /// (No serde derive: nalgebra is used without its serde feature; wind is a runtime input anyway.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Wind {

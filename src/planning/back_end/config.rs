@@ -1,4 +1,4 @@
-//! Back-end configuration: plain fields with defaults from the spec (§6, §8 "Gains"), so the
+//! Back-end configuration: plain fields with defaults from docs/maths.md (§6, §8 "Gains"), so the
 //! project can fill it from TOML (`serde(default)`: missing keys keep their default).
 
 use super::{PlanError, invalid};
@@ -7,11 +7,11 @@ use super::{PlanError, invalid};
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(default)]
 pub struct BackendConfig {
-    /// Smoothness weight on unscaled third differences of Q (spec default 2.5).
+    /// Smoothness weight on unscaled third differences of Q (paper default 2.5).
     pub k_e: f64,
-    /// Weight on the acceleration-feasibility slack s (spec default 2).
+    /// Weight on the acceleration-feasibility slack s (paper default 2).
     pub k_f: f64,
-    /// Weight on the clearance slack σ (spec default 1).
+    /// Weight on the clearance slack σ (paper default 1).
     pub k_c: f64,
     /// ε of ε‖Q−Q⁰‖² (and on the slacks): keeps k_e = 0 bounded.
     pub regulariser: f64,

@@ -1,4 +1,4 @@
-//! Propulsion energy of a sampled trajectory (spec §7).
+//! Propulsion energy of a sampled trajectory (docs/maths.md §7).
 //!
 //! Momentum (actuator-disk) theory: a rotor of disk area `A = πr²` producing thrust `T` in hover
 //! accelerates air through the disk with induced velocity `v_i = √(T/(2ρA))`, so the ideal power is

@@ -1,4 +1,4 @@
-//! The back end (spec §6–§7): trajectory optimisation.
+//! The back end (docs/maths.md §6–§7): trajectory optimisation.
 //!
 //! The front end (W-A*) hands over a pruned waypoint polyline; this module turns it into a smooth,
 //! collision-free, wind-aware uniform cubic B-spline by solving a sequence of convex SOCPs with
@@ -6,11 +6,11 @@
 //!
 //! * [`common`] — [`PlanError`], the [`Clearance`] map trait, [`Wind`], [`BoxObstacles`].
 //! * [`bspline`] — uniform cubic B-spline maths (evaluation, sampling, polyline resampling, end states).
-//! * `socp` (private) — one convex sub-problem (spec §6.2) for a fixed knot span.
-//! * [`config`] — [`BackendConfig`], the tuning knobs with the spec's defaults.
+//! * `socp` (private) — one convex sub-problem (docs/maths.md §6.2) for a fixed knot span.
+//! * [`config`] — [`BackendConfig`], the tuning knobs with the paper's defaults (docs/maths.md §8).
 //! * [`optimise`] — time allocation, re-linearisation, post-checks, [`Plan`].
 //! * [`receding`] — receding-horizon chaining (free terminal velocity) and the bench scenario.
-//! * [`energy`] — momentum-theory propulsion energy (spec §7).
+//! * [`energy`] — momentum-theory propulsion energy (docs/maths.md §7).
 //!
 //! Frames: vectors are in the companion's local NED frame (z down). Only the thrust limits care
 //! about the frame (gravity is `+g` along z); everything else is frame-agnostic.

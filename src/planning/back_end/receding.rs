@@ -1,4 +1,4 @@
-//! Receding horizon (spec §7): a chain of local plans whose terminal velocity is free except at
+//! Receding horizon (docs/maths.md §7): a chain of local plans whose terminal velocity is free except at
 //! the final goal, so a tailwind shortens the flight. Also the bench scenario.
 
 use super::bspline::{EndState, Sample, polyline_length, split_polyline};
@@ -7,7 +7,7 @@ use super::optimise::{Plan, PlanRequest, SolveStats, TerminalCondition, TimeAllo
 use super::{BoxObstacles, Clearance, PlanError, Wind, invalid};
 use nalgebra::Vector3;
 
-/// Receding-horizon settings (spec §7).
+/// Receding-horizon settings (docs/maths.md §7).
 #[derive(Debug, Clone, PartialEq, serde::Deserialize)]
 #[serde(default)]
 pub struct RecedingConfig {

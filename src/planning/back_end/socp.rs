@@ -1,4 +1,4 @@
-//! One convex sub-problem of the back end (spec §6.2) for a fixed knot span, solved by Clarabel.
+//! One convex sub-problem of the back end (docs/maths.md §6.2) for a fixed knot span, solved by Clarabel.
 //!
 //! Variables `x = [vec Q (N·d); s (N−2); σ (N)]`, `d = 2` in planar mode (z held) and 3 otherwise.
 //!
@@ -13,7 +13,7 @@
 //! ```
 //! `a_c,i = A_i − F̂_w/m(V̄_i)` is the thrust-produced part of the knot acceleration: the wind's
 //! force is free acceleration. D3 uses EGO's unscaled third differences: scaling them by Δt⁻⁶
-//! would swamp the clearance slacks and let the path cut through the obstacle (spec §9).
+//! would swamp the clearance slacks and let the path cut through the obstacle (docs/maths.md §6.2).
 //! ε (small) keeps the problem bounded at k_e = 0 and fixes otherwise undetermined slacks.
 //!
 //! Hard envelope: with specific thrust `τ = a_c − g e_z` (NED, up is −z), the tilt limit
@@ -23,7 +23,7 @@
 //! is linear between knots, so without self-drag they hold on the whole curve (with self-drag
 //! the velocity term is quadratic between knots: the sampled post-check decides).
 //!
-//! Hard clearance deviates from the spec's per-control-point form on purpose: it is imposed on
+//! Hard clearance deviates from the per-control-point form of docs/maths.md §6.2 on purpose: it is imposed on
 //! points of the curve itself (a few per knot span; `p(t)` is a fixed weighting of 4 control
 //! points). With the per-point form the curve dipped to 0.09 m between control points in the
 //! Table R2 scenario; one plane per span on all its 4 control points (convex-hull guarantee) was

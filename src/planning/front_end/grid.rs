@@ -8,7 +8,7 @@ use nalgebra::Vector3;
 
 use crate::planning::obstacles::{ObstacleMap, fmt_p};
 
-/// Default cell size (spec §5.1).
+/// Default cell size (docs/maths.md §5.1).
 pub const DEFAULT_RESOLUTION_M: f64 = 0.1;
 /// Upper limit on the cell count; the search keeps ~25 bytes per cell.
 pub const MAX_CELLS: usize = 100_000_000;

@@ -1,4 +1,4 @@
-//! The front end (spec §5): the inflated occupancy grid (`grid`, a 2D layer or 3D, buffers reused
+//! The front end (docs/maths.md §5): the inflated occupancy grid (`grid`, a 2D layer or 3D, buffers reused
 //! across replans) and the W-A* search over it with the wind's risk band (`wastar`), pruned to a
 //! short waypoint list for the back end.
 

@@ -1,4 +1,4 @@
-//! Wind-aware weighted A* front end (spec §5).
+//! Wind-aware weighted A* front end (docs/maths.md §5).
 //!
 //! Costs are in cell units: step = ‖Δidx‖ (1, √2, √3) plus the risk G(n') of
 //! the entered cell; h = tie_breaker · octile/3D-diagonal distance. Keeping

@@ -89,7 +89,7 @@ fn table_r3_matches_oracle() {
         let (cost, y) = r3(&grid, 5.0, 0.001, 25.0, 0.0);
         assert!(y < 5.0 && (cost - calm).abs() < 1e-6, "no wind: y {y} cost {cost}");
     }
-    // Spec §5.3 rounded values.
+    // docs/maths.md §5.3 rounded values.
     let g = r3_grid(2.0, 3.0);
     assert!((r3(&g, 0.0, 0.4, 30.0, 0.0).0 - 69.11).abs() < 0.01);
     assert!((r3(&g, 29.9, 0.4, 30.0 - 29.9, 8.0).0 - 83.74).abs() < 0.01);
@@ -102,7 +102,7 @@ fn random_grid(dims: [usize; 3], fill: f64, s: &mut u64) -> Grid {
     Grid::from_occupancy(Vector3::new(-1.0, 2.0, 0.5), 0.1, dims, occ).unwrap()
 }
 
-/// Cell-pair definition of the risk, straight from spec §5.2.
+/// Cell-pair definition of the risk, straight from docs/maths.md §5.2.
 fn brute_risk(grid: &Grid, wind: [f64; 2], p: &WaStarParams) -> Vec<f64> {
     let mut out = vec![0.0; grid.len()];
     for (idx, g) in out.iter_mut().enumerate() {
