@@ -45,8 +45,9 @@ fn a_recorded_flight_replays_to_the_online_wind_estimate_sample_for_sample() {
     );
     assert_eq!(r.rows.len(), observed_online, "the observer ran on other samples");
     assert!(r.rows.len() > 2000);
-    // The prior and the thrust travel as f32 on the wire: equal to float32 precision.
-    assert!(worst < 1e-5, "worst {worst}");
+    // The prior travels as f32 on the wire, and the controller re-runs to the last bit of the
+    // f32 command: equal to float32 precision.
+    assert!(worst < 1e-6, "worst {worst}");
     assert_eq!(r.report.rejected.non_finite, 0);
     // Commanded against recorded: the simulated PX4 reports as ATTITUDE_TARGET what it applies
     // (before offboard and on the ground that is its own, not ours: hence the thrust spread).
@@ -58,6 +59,19 @@ fn a_recorded_flight_replays_to_the_online_wind_estimate_sample_for_sample() {
     );
     let w = r.report.wind_mean_ne_m_s.unwrap();
     assert!((w[1] - 5.0).abs() < 0.5, "mean wind {w:?}");
+    // The controller in shadow: every step the companion ran (all but the zero-thrust ones on
+    // the ground) re-run on its recorded reference gives the very command it sent.
+    let c = r
+        .report
+        .controller
+        .as_ref()
+        .expect("the companion recorded its references");
+    let stepped = flight.log.iter().filter(|x| x.thrust_n > 0.0).count();
+    println!("controller: {c:?}; online steps {stepped}");
+    assert!(c.samples > 4000, "{c:?}");
+    assert_eq!(c.samples, stepped, "steps re-run against steps flown");
+    assert_eq!(c.identical, c.samples, "{c:?}");
+    assert!(c.thrust_max_diff <= 1e-6 && c.attitude_max_diff_deg <= 1e-3, "{c:?}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -75,6 +89,9 @@ fn the_shipped_logs_replay_to_pymavlinks_counts_and_say_why_no_observer() {
             why.contains("LOCAL_POSITION_NED") && why.contains("SET_ATTITUDE_TARGET"),
             "{why}"
         );
+        assert!(v["controller"].is_null());
+        let why = v["controller_not_run"].as_str().unwrap();
+        assert!(why.contains("no reference"), "{why}");
     }
 }
 

@@ -118,6 +118,15 @@ fn print_text(r: &crate::replay::ReplayReport) {
         ),
         _ => {}
     }
+    match (&r.controller, &r.controller_not_run) {
+        (Some(c), _) => println!(
+            "controller:     {} steps re-run, {} identical to the recorded command; largest differences \
+             thrust {:.2e}, attitude {:.2e} deg",
+            c.samples, c.identical, c.thrust_max_diff, c.attitude_max_diff_deg
+        ),
+        (None, Some(why)) => println!("controller:     not run: {why}"),
+        _ => {}
+    }
 }
 
 /// Re-emit the raw frames at the recorded pace (scaled by `speed`) to a UDP or TCP peer.

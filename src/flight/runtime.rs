@@ -33,6 +33,9 @@ pub(super) struct Runtime {
     last_wind_cov: f64,
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
     last_wind_msg: Option<MavMessage>,
+    /// The controller's integrate flag last written to the recording, and a reset to write.
+    controller_logged: Option<bool>,
+    controller_reset: bool,
     /// The autopilot's STATUSTEXT chunks, joined.
     texts: link::statustext::TextAssembler,
     pub obs: Observed,
@@ -129,6 +132,8 @@ impl Runtime {
             last_wind_cov: f64::NEG_INFINITY,
             last_wind_msg: None,
             texts: Default::default(),
+            controller_logged: None,
+            controller_reset: false,
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
             obs: Observed::default(),
             t0_wall: Instant::now(),
@@ -385,6 +390,20 @@ impl Runtime {
                 wind_estimate: V3::zeros(),
             }
         } else {
+            // The recording gets what a replay needs to re-run this step: the controller's
+            // state changes and the reference (never sent: too much for a radio).
+            if self.controller_logged != Some(integrate) || self.controller_reset {
+                link.record_only(messages::controller_marker(s.t, integrate, self.controller_reset));
+                self.controller_logged = Some(integrate);
+                self.controller_reset = false;
+            }
+            // The controller tracks the reference as recorded (f32), so a replay re-runs it exactly.
+            let recorded = command::reference_target((s.t * 1000.0).round() as u32, &reference);
+            let reference = match &recorded {
+                MavMessage::POSITION_TARGET_LOCAL_NED(p) => command::reference_of(p).unwrap_or(reference),
+                _ => reference,
+            };
+            link.record_only(recorded);
             self.cycle.step(&s, &reference, dt, integrate)
         };
         let cmd = out.command;
@@ -473,6 +492,7 @@ impl Runtime {
                     None => self.opts.mission.flight(start, yaw),
                 };
                 self.cycle.ctrl.reset();
+                self.controller_reset = true;
                 self.mission = Some((tr, self.vehicle_t, takeoff));
                 tracing::info!(
                     "mission started ({:.1} s of reference)",

@@ -25,7 +25,9 @@ pub enum LinkEvent {
 
 /// A link: send with [`Link::send`], receive from `events`.
 pub struct Link {
-    out: mpsc::Sender<MavMessage>,
+    /// (message, goes on the wire); `false` is for the recording alone.
+    out: mpsc::Sender<(MavMessage, bool)>,
+    recording: bool,
     pub events: mpsc::Receiver<LinkEvent>,
     pub dropped: Arc<std::sync::atomic::AtomicU64>,
 }
@@ -86,7 +88,8 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
         url: url.to_string(),
         msg: e.to_string(),
     })?;
-    let (out_tx, mut out_rx) = mpsc::channel::<MavMessage>(256);
+    let (out_tx, mut out_rx) = mpsc::channel::<(MavMessage, bool)>(512);
+    let recording = record.is_some();
     let (ev_tx, ev_rx) = mpsc::channel::<LinkEvent>(4096);
     let url = url.to_string();
     let dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
@@ -117,18 +120,26 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
                 })
             };
             let mut reader = reader;
-            // The connection numbers its frames from 0; the recorder's copy follows it.
-            let mut seq: u8 = 0;
+            // The connection numbers its frames from 0; the recorder's copy follows it. Frames
+            // for the recording alone number their own sequence, so the wire's has no gaps.
+            let (mut seq, mut log_seq): (u8, u8) = (0, 0);
             let why = loop {
                 tokio::select! {
                     m = out_rx.recv() => match m {
-                        Some(m) => {
+                        Some((m, true)) => {
                             let sent = conn.send(&header, &m).await.is_ok();
                             if let Some(r) = record.as_ref().filter(|_| sent) {
                                 let h = MavHeader { sequence: seq, ..header };
                                 r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2));
                             }
                             seq = seq.wrapping_add(1);
+                        }
+                        Some((m, false)) => {
+                            if let Some(r) = record.as_ref() {
+                                let h = MavHeader { sequence: log_seq, ..header };
+                                r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2));
+                            }
+                            log_seq = log_seq.wrapping_add(1);
                         }
                         None => { reader.abort(); return; }
                     },
@@ -153,6 +164,7 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
     });
     Ok(Link {
         out: out_tx,
+        recording,
         events: ev_rx,
         dropped,
     })
@@ -161,7 +173,16 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
 impl Link {
     /// Queue a message; never waits. A full queue drops it (counted).
     pub fn send(&self, msg: MavMessage) {
-        if self.out.try_send(msg).is_err() {
+        if self.out.try_send((msg, true)).is_err() {
+            self.dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+
+    /// Write a message into the flight's recording only, never on the wire (the controller's
+    /// reference at each step: what a replay needs to re-run the controller, and too much for a
+    /// telemetry radio). Kept in order with what is sent. Nothing happens without a recording.
+    pub fn record_only(&self, msg: MavMessage) {
+        if self.recording && self.out.try_send((msg, false)).is_err() {
             self.dropped.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         }
     }

@@ -120,6 +120,21 @@ pub fn observer_marker(vehicle_t: f64, prior: Option<&nalgebra::Vector3<f64>>) -
     })
 }
 
+/// DEBUG_VECT name of the controller's state changes: x = 1 while it integrates, y = 1 when its
+/// integral and memory were reset at that sample (recorded, not sent).
+pub const CONTROLLER: &str = "wd_ctl";
+
+/// The controller's integrate flag and a reset, at the sample of vehicle time `vehicle_t`.
+pub fn controller_marker(vehicle_t: f64, integrate: bool, reset: bool) -> MavMessage {
+    MavMessage::DEBUG_VECT(apm::DEBUG_VECT_DATA {
+        time_usec: (vehicle_t.max(0.0) * 1e6).round() as u64,
+        x: f32::from(u8::from(integrate)),
+        y: f32::from(u8::from(reset)),
+        z: 0.0,
+        name: CONTROLLER.into(),
+    })
+}
+
 /// The hover throttle from a PARAM_VALUE (PX4 MPC_THR_HOVER, ArduPilot MOT_THST_HOVER), if it is
 /// one and plausible (0.05..0.95).
 pub fn hover_throttle_param(p: &apm::PARAM_VALUE_DATA) -> Option<f64> {

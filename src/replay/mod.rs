@@ -48,6 +48,20 @@ pub struct ReplayReport {
     pub wind_max_m_s: Option<f64>,
     /// Why the observer could not run, when it did not.
     pub observer_not_run: Option<String>,
+    /// The controller re-run on the recorded references against the commands recorded; `null`
+    /// when the log holds no reference (`controller_not_run` says why).
+    pub controller: Option<ControllerReport>,
+    pub controller_not_run: Option<String>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ControllerReport {
+    /// Steps re-run.
+    pub samples: usize,
+    /// Steps whose command came out the same as recorded (thrust to 1e-6, attitude to 1e-3°).
+    pub identical: usize,
+    pub thrust_max_diff: f64,
+    pub attitude_max_diff_deg: f64,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -173,7 +187,33 @@ pub fn replay(file: &str, data: &[u8], cfg: CompanionConfig, from_s: f64, to_s: 
             thrust_rms: (tv.iter().map(|d| d.1 * d.1).sum::<f64>() / k).sqrt(),
         }
     });
+    let c = &shadow.controller;
+    let controller = (!c.is_empty()).then(|| ControllerReport {
+        samples: c.len(),
+        identical: c
+            .iter()
+            .filter(|r| (r.thrust_shadow - r.thrust_recorded).abs() <= 1e-6 && r.attitude_diff_deg <= 1e-3)
+            .count(),
+        thrust_max_diff: c
+            .iter()
+            .map(|r| (r.thrust_shadow - r.thrust_recorded).abs())
+            .fold(0.0, f64::max),
+        attitude_max_diff_deg: c.iter().map(|r| r.attitude_diff_deg).fold(0.0, f64::max),
+    });
+    let controller_not_run = c.is_empty().then(|| {
+        if has("POSITION_TARGET_LOCAL_NED") {
+            "no reference of the companion's own (POSITION_TARGET_LOCAL_NED from its component) met a \
+             commanded sample"
+                .to_string()
+        } else {
+            "no reference in the log: the companion writes its reference into its own recordings only \
+             (POSITION_TARGET_LOCAL_NED); without it only the observer can be replayed"
+                .to_string()
+        }
+    });
     let report = ReplayReport {
+        controller,
+        controller_not_run,
         target_vs_command,
         file: file.to_string(),
         messages,

@@ -8,10 +8,12 @@
 
 use crate::config::CompanionConfig;
 use crate::control::PositionController;
+use crate::control::Reference;
+use crate::control::command::{attitude_target, reference_of};
 use crate::control::cycle::ControlCycle;
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::frames::GRAVITY;
-use crate::link::messages::{OBSERVER_OFF, OBSERVER_ON};
+use crate::link::messages::{CONTROLLER, OBSERVER_OFF, OBSERVER_ON};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
@@ -37,6 +39,18 @@ pub struct ShadowRow {
     pub force_d_est: f64,
     pub wind_n_est: f64,
     pub wind_e_est: f64,
+}
+
+/// One controller step re-run: the command the companion would send against the one it sent.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct ControllerRow {
+    /// Vehicle clock (s).
+    pub t: f64,
+    /// Normalised thrust recorded and re-computed.
+    pub thrust_recorded: f64,
+    pub thrust_shadow: f64,
+    /// Angle between the recorded and the re-computed attitude (deg).
+    pub attitude_diff_deg: f64,
 }
 
 pub struct Shadow {
@@ -65,6 +79,11 @@ pub struct Shadow {
     /// (deg) and thrust differences between what the autopilot tracked and what was commanded.
     last_command: Option<(nalgebra::UnitQuaternion<f64>, f64)>,
     pub target_vs_command: Vec<(f64, f64)>,
+    /// The companion's reference of the latest step (vehicle time ms), and whether its
+    /// controller integrates (its `wd_ctl` markers).
+    reference: Option<(u32, Reference)>,
+    integrate: bool,
+    pub controller: Vec<ControllerRow>,
 }
 
 fn quaternion(q: &[f32; 4]) -> Option<nalgebra::UnitQuaternion<f64>> {
@@ -95,6 +114,9 @@ impl Shadow {
             commands: 0,
             last_command: None,
             target_vs_command: Vec::new(),
+            reference: None,
+            integrate: false,
+            controller: Vec::new(),
         }
     }
 
@@ -103,9 +125,17 @@ impl Shadow {
         ControlCycle::new(ctrl, c.observer.observer.clone(), c.observer.feedforward, nominal_dt)
     }
 
-    /// Start the observer as the companion did: a fresh cycle at the requested rate.
+    /// Start the observer as the companion did: a fresh observer at the requested rate; the
+    /// controller keeps its state (online the observer starts within the same cycle), except the
+    /// integral that a feed-forward observer takes over (the recorded prior is that force).
     fn start(&mut self, prior: V3) {
+        let mut ctrl = self.cycle.ctrl.clone();
+        let o = &self.cfg.observer;
+        if o.feedforward && o.observer.kind != crate::estimation::observer::ObserverKind::None {
+            let _ = ctrl.take_integral_force();
+        }
         self.cycle = Self::cycle(&self.cfg, self.nominal_dt);
+        self.cycle.ctrl = ctrl;
         self.cycle.start_observer_with_prior(prior);
     }
 
@@ -141,10 +171,19 @@ impl Shadow {
             {
                 self.nominal_dt = f64::from(c.param2) * 1e-6;
             }
+            MavMessage::POSITION_TARGET_LOCAL_NED(p) if comp == self.cfg.link.component_id => {
+                self.reference = reference_of(p).map(|r| (p.time_boot_ms, r));
+            }
             MavMessage::DEBUG_VECT(d) => {
                 let name = d.name.to_str().unwrap_or("").trim_end_matches('\0').to_string();
                 let ms = (d.time_usec / 1000) as u32;
-                if name == OBSERVER_ON {
+                if name == CONTROLLER {
+                    // Recorded just before the step it concerns: it applies at once.
+                    self.integrate = d.x > 0.5;
+                    if d.y > 0.5 {
+                        self.cycle.ctrl.reset();
+                    }
+                } else if name == OBSERVER_ON {
                     self.markers = true;
                     let prior = V3::new(f64::from(d.x), f64::from(d.y), f64::from(d.z));
                     self.marks.push_back((ms, Some(prior)));
@@ -182,8 +221,10 @@ impl Shadow {
                 }
                 let hover = self.hover.unwrap_or(0.5);
                 let m = self.cfg.vehicle.mass_kg;
-                let thrust_n = f64::from(c.thrust) / hover * m * GRAVITY;
-                self.step(&s, dt, thrust_n);
+                match self.reference.take().filter(|r| r.0 == ms) {
+                    Some((_, r)) => self.control_step(&s, &r, dt, c, hover),
+                    None => self.step(&s, dt, f64::from(c.thrust) / hover * m * GRAVITY),
+                }
             }
             _ => {}
         }
@@ -201,10 +242,44 @@ impl Shadow {
         }
     }
 
+    /// The whole control step on the recorded reference; its command against the recorded one.
+    fn control_step(
+        &mut self,
+        s: &VehicleState,
+        r: &Reference,
+        dt: f64,
+        recorded: &mavlink::dialects::ardupilotmega::SET_ATTITUDE_TARGET_DATA,
+        hover: f64,
+    ) {
+        let out = self.cycle.step(s, r, dt, self.integrate);
+        let m = self.cfg.vehicle.mass_kg;
+        // The very message the companion would have sent, so the f32 rounding is the same.
+        let MavMessage::SET_ATTITUDE_TARGET(mine) = attitude_target((0, 0), 0, &out.command, m, hover) else {
+            return;
+        };
+        let angle = match (quaternion(&mine.q), quaternion(&recorded.q)) {
+            (Some(a), Some(b)) => a.angle_to(&b).to_degrees(),
+            _ => f64::NAN,
+        };
+        self.controller.push(ControllerRow {
+            t: s.t,
+            thrust_recorded: f64::from(recorded.thrust),
+            thrust_shadow: f64::from(mine.thrust),
+            attitude_diff_deg: angle,
+        });
+        if self.cycle.observing() {
+            self.push_row(s, out.command.thrust_n, out.force_estimate, out.wind_estimate);
+        }
+    }
+
     fn step(&mut self, s: &VehicleState, dt: f64, thrust_n: f64) {
         let Some((f, w)) = self.cycle.observe_with_thrust(s, dt, thrust_n) else {
             return;
         };
+        self.push_row(s, thrust_n, f, w);
+    }
+
+    fn push_row(&mut self, s: &VehicleState, thrust_n: f64, f: V3, w: V3) {
         self.rows.push(ShadowRow {
             t: s.t,
             n: s.position.x,
