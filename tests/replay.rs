@@ -72,6 +72,22 @@ fn a_recorded_flight_replays_to_the_online_wind_estimate_sample_for_sample() {
     assert_eq!(c.samples, stepped, "steps re-run against steps flown");
     assert_eq!(c.identical, c.samples, "{c:?}");
     assert!(c.thrust_max_diff <= 1e-6 && c.attitude_max_diff_deg <= 1e-3, "{c:?}");
+    // The command line writes the re-run beside the observer's rows.
+    let out = dir.join("out");
+    let o = bin()
+        .arg("replay")
+        .arg(&tlog)
+        .arg("--json")
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["controller"]["identical"], c.samples);
+    let csv = std::fs::read_to_string(out.join("controller.csv")).unwrap();
+    assert_eq!(csv.lines().count(), c.samples + 1, "a header and a row a step");
+    assert!(out.join("controller.png").is_file() && out.join("wind.png").is_file());
     std::fs::remove_dir_all(&dir).ok();
 }
 

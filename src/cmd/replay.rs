@@ -14,7 +14,8 @@ pub struct Args {
     /// Print the report as one JSON object.
     #[arg(long)]
     json: bool,
-    /// Write replay.csv (the observer's estimate at each sample) and wind.png here.
+    /// Write replay.csv (the observer's estimate at each sample) and wind.png here, and
+    /// controller.csv and controller.png (the controller re-run) when the log has references.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Replay from this many seconds after the log's start.
@@ -75,6 +76,31 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             }
             report["csv"] = csv.display().to_string().into();
             report["plots"] = serde_json::json!([png.display().to_string()]);
+        }
+        if !r.controller.is_empty() {
+            // The controller re-run: its normalised thrust against the recorded one.
+            let rows: Vec<serde_json::Value> = r
+                .controller
+                .iter()
+                .filter_map(|x| serde_json::to_value(x).ok())
+                .collect();
+            let thrust: Vec<serde_json::Value> = r
+                .controller
+                .iter()
+                .map(|x| serde_json::json!({"t_s": x.t, "recorded": x.thrust_recorded, "replayed": x.thrust_shadow}))
+                .collect();
+            let (csv, png) = (dir.join("controller.csv"), dir.join("controller.png"));
+            if let Err(e) = crate::plots::write_rows_csv(&rows, &csv).and_then(|()| {
+                crate::plots::write_rows_plot(&thrust, "t_s", &png, "normalised thrust: recorded and replayed")
+            }) {
+                return fail(e, 1);
+            }
+            report["controller_csv"] = csv.display().to_string().into();
+            if let Some(p) = report["plots"].as_array_mut() {
+                p.push(png.display().to_string().into());
+            } else {
+                report["plots"] = serde_json::json!([png.display().to_string()]);
+            }
         }
     }
     if a.json {

@@ -82,6 +82,8 @@ pub struct Gap {
 pub struct Replay {
     pub report: ReplayReport,
     pub rows: Vec<ShadowRow>,
+    /// The controller's re-run steps (empty without recorded references).
+    pub controller: Vec<shadow::ControllerRow>,
 }
 
 /// Replay `data` (the bytes of `file`) between `from_s` and `to_s` (s from the log's start).
@@ -237,5 +239,9 @@ pub fn replay(file: &str, data: &[u8], cfg: CompanionConfig, from_s: f64, to_s: 
         wind_max_m_s: wind_max,
         observer_not_run,
     };
-    Replay { report, rows }
+    Replay {
+        report,
+        rows,
+        controller: std::mem::take(&mut shadow.controller),
+    }
 }
