@@ -199,10 +199,12 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             Err(e) => return fail(e, 1),
         };
         let csv = out.join("flight.csv");
-        if let Err(e) = plots::write_csv(&flight.log, &csv) {
+        let truth = wind_truth(&sim);
+        if let Err(e) = plots::write_csv_with_truth(&flight.log, &truth, &csv) {
             return fail(e, 1);
         }
-        let pngs = match plots::write_flight_plots(&flight.log, &out, &format!("{kind:?}, wind {wind}")) {
+        let title = format!("{}, wind {wind}", super::autopilot_name(kind));
+        let pngs = match plots::write_flight_plots_with_truth(&flight.log, &truth, &out, &title) {
             Ok(p) => p,
             Err(e) => return fail(format!("plots: {e}"), 1),
         };
@@ -220,11 +222,31 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             "tlog": out.join("flight.tlog").display().to_string(),
             "csv": csv.display().to_string(),
             "plots": pngs,
-            "sim_time_s": sim.sim_time_s,
+            "sim_time_s": super::round_sig(sim.sim_time_s, 6),
         });
+        let mut extra = extra;
+        if let Some(w) = plots::WindErrors::of(&flight.log, &truth) {
+            let r = |v: &[f64]| v.iter().map(|x| super::round_sig(*x, 3)).collect::<Vec<_>>();
+            // Against the simulator's truth, airborne with the observer on (see wind.png).
+            extra["wind_rmse_ne_m_s"] = r(&w.wind_rmse_m_s).into();
+            extra["wind_mean_error_ne_m_s"] = r(&w.wind_mean_error_m_s).into();
+            extra["force_rmse_ned_n"] = r(&w.force_rmse_n).into();
+        }
         print_summary(&summary, json, &extra);
         outcome(&summary)
     })
+}
+
+/// The simulator's truth in the plots' own terms (the same vehicle clock as the log).
+fn wind_truth(sim: &RunSummary) -> Vec<plots::WindTruth> {
+    sim.truth
+        .iter()
+        .map(|s| plots::WindTruth {
+            t: s.t_s,
+            wind_ned: s.wind_ned,
+            force_ned: s.force_ned,
+        })
+        .collect()
 }
 
 /// Read the optional files into the flight, and plan the route once so that a world that cannot

@@ -113,10 +113,11 @@ fn write_outputs(f: &Flight, dir: &std::path::Path) -> serde_json::Value {
         Ok(()) => v["csv"] = csv.display().to_string().into(),
         Err(e) => tracing::error!("{e}"),
     }
-    let title = format!(
-        "{:?}",
-        f.summary.autopilot.unwrap_or(crate::flight::engage::AutopilotKind::Px4)
-    );
+    let title = f
+        .summary
+        .autopilot
+        .map_or("unknown autopilot", super::autopilot_name)
+        .to_string();
     match crate::plots::write_flight_plots(&f.log, dir, &title) {
         Ok(p) => v["plots"] = p.into(),
         Err(e) => tracing::error!("plots: {e}"),

@@ -1,6 +1,7 @@
 //! The planner's top view: obstacles, the wind's risk cells, the planned path(s) and the flown
 //! track, seen from above with east to the right and north up (inputs are local NED).
 
+use super::figure::segments;
 use super::{err, register_font};
 use crate::planning::obstacles::Shape;
 use nalgebra::Vector3;
@@ -51,14 +52,19 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
         .draw()
         .map_err(err)?;
     let half = view.cell_m / 2.0;
-    chart
-        .draw_series(view.risk_cells.iter().map(|c| {
-            Rectangle::new(
-                [(c.y - half, c.x - half), (c.y + half, c.x + half)],
-                RGBColor(255, 170, 60).mix(0.45).filled(),
-            )
-        }))
+    let risk = RGBColor(255, 170, 60).mix(0.45).filled();
+    let cells = chart
+        .draw_series(
+            view.risk_cells
+                .iter()
+                .map(|c| Rectangle::new([(c.y - half, c.x - half), (c.y + half, c.x + half)], risk)),
+        )
         .map_err(err)?;
+    if !view.risk_cells.is_empty() {
+        cells
+            .label("wind risk cells")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], risk));
+    }
     for s in &view.shapes {
         match s {
             Shape::Box { center, half } => {
@@ -88,14 +94,20 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
     for (i, (name, pts)) in view.plans.iter().enumerate() {
         let colour = PLAN_COLOURS[i % PLAN_COLOURS.len()];
         chart
-            .draw_series(LineSeries::new(pts.iter().map(|p| (p.y, p.x)), colour.stroke_width(2)))
+            .draw_series(segments(
+                &pts.iter().map(|p| (p.y, p.x)).collect::<Vec<_>>(),
+                colour.stroke_width(2),
+            ))
             .map_err(err)?
             .label(name.as_str())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour));
     }
     if !view.track.is_empty() {
         chart
-            .draw_series(LineSeries::new(view.track.iter().map(|p| (p.y, p.x)), &RED))
+            .draw_series(segments(
+                &view.track.iter().map(|p| (p.y, p.x)).collect::<Vec<_>>(),
+                RED.stroke_width(1),
+            ))
             .map_err(err)?
             .label("flown")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));

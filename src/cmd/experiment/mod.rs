@@ -5,6 +5,7 @@
 //! `backend` holds the back-end experiments (r1, r2, r5), on the Table R3 lee path and a tailwind.
 
 mod backend;
+pub mod figures;
 mod observer;
 mod planner;
 
@@ -25,7 +26,7 @@ pub struct Args {
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
     json: bool,
-    /// Where to write NAME.csv.
+    /// Where to write NAME.csv (the rows) and NAME.png (the figure).
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// Companion configuration whose [observer] and gains are used (default: bundled).
@@ -87,12 +88,10 @@ pub fn run(a: Args) -> ExitCode {
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));
-    let title = format!("experiment {name}");
-    let plotted = match &panels {
-        Some(p) => plots::write_series_panels(p, &png, &title, "t (s)", "N"),
+    let plotted = match figures::figure(&name, &rows, &obs, seed, panels.as_deref()) {
+        Some(fig) => plots::write_figure(&fig, &png),
         // r3's picture is the map: the obstacle, the risk band and both sides' paths.
-        None if name == "r3" => r3_top_view(&png),
-        None => plots::write_rows_plot(&rows, x_key, &png, &title),
+        None => r3_top_view(&png),
     };
     if let Err(e) = plotted {
         return fail(format!("plot {}: {e}", png.display()), 1);

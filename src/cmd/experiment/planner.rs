@@ -205,7 +205,11 @@ pub fn r3_top_view(png: &std::path::Path) -> Result<(), String> {
         plans,
         track: Vec::new(),
     };
-    crate::plots::write_top_view(&view, png, "r3: W-A* in 8 m/s wind toward north (paper +y)")
+    crate::plots::write_top_view(
+        &view,
+        png,
+        "Table R3: W-A* around one obstacle in 8 m/s wind toward north (paper +y): k5 = 5 lee, k5 = 30 windward",
+    )
 }
 
 /// A small seeded generator (SplitMix64): the experiment's pairs are the same on every machine.

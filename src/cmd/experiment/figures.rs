@@ -1,0 +1,451 @@
+//! Each experiment's figure, standing alone: a title saying what is compared, notes on the
+//! setup, named axes with units, and the paper's values (crosses) where the supplementary gives
+//! them (Tables R1, R2, R4, R5, R6; Fig. R10 and the delays of Section VI.C have no numbers).
+
+use crate::estimation::observer::{ObserverConfig, ObserverKind};
+use crate::plots::figure::{FOURTH, OURS, PAPER, SECOND, THIRD};
+use crate::plots::{Curve, Figure, Legend, Mark, Panel, Plot};
+use serde_json::Value;
+
+/// The paper's Table R6: lee-side rate (%) for v_w^y = 1..6 m/s.
+pub const PAPER_R6_PERCENT: [f64; 6] = [50.0, 60.0, 80.0, 100.0, 100.0, 100.0];
+
+/// (x, y) of two columns of the rows, scaled; rows without either are left out.
+fn col(rows: &[Value], x: &str, y: &str, scale: f64) -> Vec<(f64, f64)> {
+    rows.iter()
+        .filter_map(|r| Some((r[x].as_f64()?, r[y].as_f64()? * scale)))
+        .collect()
+}
+
+/// A panel of curves (column, label, colour, mark) against `x`.
+fn panel(
+    rows: &[Value],
+    x: &str,
+    caption: &str,
+    y_desc: &str,
+    curves: &[(&str, &str, plotters::style::RGBColor, Mark)],
+) -> Plot {
+    let curves = curves
+        .iter()
+        .map(|(key, label, colour, mark)| Curve::new(*label, col(rows, x, key, 1.0), *colour, *mark))
+        .collect();
+    let mut p = Plot::new(caption, y_desc, curves);
+    p.include_zero = true;
+    p.legend = Legend::UpperLeft;
+    p
+}
+
+/// The observer in words: "IWSO, order 3, roots -0.5 /s, t_w = 3 s".
+pub fn describe(o: &ObserverConfig) -> String {
+    let kind = match o.kind {
+        ObserverKind::None => return "no observer".into(),
+        ObserverKind::Wso => "WSO".to_string(),
+        ObserverKind::Iwso => format!("IWSO, order {}", o.order),
+    };
+    let gains = match &o.gains {
+        Some(g) => format!("gains {g:?}"),
+        None => format!("roots -{} /s", o.root_per_s),
+    };
+    let window = o.window_s.map_or("no window".to_string(), |w| format!("t_w = {w} s"));
+    format!("{kind}, {gains}, {window}")
+}
+
+/// The figure of experiment `name` from its rows (`None`: drawn elsewhere, r3's map).
+pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: Option<&[Panel]>) -> Option<Figure> {
+    let vmax = "peak wind speed v_w^max of the R15 profile (m/s)";
+    let fig = match name {
+        "r4" => Figure::new(
+            "Table R4: IWSO force-estimate RMSE hovering in R15 wind, this run against the paper",
+            vmax,
+            vec![panel(
+                rows,
+                "v_w_max",
+                "east (paper x) disturbance force",
+                "force-estimate RMSE (N)",
+                &[
+                    ("rmse_force_n", "this run: against the simulator's force", OURS, Mark::LineDots),
+                    ("rmse_noise_free_n", "this run: against the noise-free force", THIRD, Mark::LineDots),
+                    ("noise_floor_n", "floor: the 0.05 m/s white noise's share", SECOND, Mark::Dashed),
+                    ("paper_rmse_n", "paper, Table R4", PAPER, Mark::Paper),
+                ],
+            )],
+        )
+        .note(format!(
+            "25 s hover per point, seed {seed}, feed-forward on; observer: {}. The noise is new every 10 ms, \
+             too fast for any observer slow enough to feed forward: its share is a floor.",
+            describe(obs)
+        )),
+        "r10" => {
+            let ratio: Vec<(f64, f64)> = rows
+                .iter()
+                .filter_map(|r| Some((r["v_w_max"].as_f64()?, r["rmse_baseline_m"].as_f64()? / r["rmse_iwso_m"].as_f64()?)))
+                .collect();
+            let mut r = Plot::new(
+                "improvement: baseline RMSE / IWSO feed-forward RMSE",
+                "ratio (x)",
+                vec![Curve::new("baseline / IWSO", ratio, FOURTH, Mark::LineDots)],
+            );
+            r.include_zero = true;
+            r.legend = Legend::LowerRight;
+            Figure::new(
+                "Figs. R9/R10: position RMSE hovering in R15 wind, baseline controller against IWSO feed-forward",
+                vmax,
+                vec![
+                    panel(
+                        rows,
+                        "v_w_max",
+                        "position tracking error, Eq. R17",
+                        "position RMSE (m)",
+                        &[
+                            ("rmse_baseline_m", "baseline controller", SECOND, Mark::LineDots),
+                            ("rmse_iwso_m", "with IWSO feed-forward (same gains)", OURS, Mark::LineDots),
+                        ],
+                    ),
+                    r,
+                ],
+            )
+            .note(format!(
+                "25 s hover per point, seed {seed}; observer: {}. The paper shows this only as a figure \
+                 (Fig. R10, no numbers): no paper values are drawn.",
+                describe(obs)
+            ))
+        }
+        "delay" => delay_figure(rows, seed),
+        "r7" => {
+            let plots = r7
+                .unwrap_or_default()
+                .iter()
+                .map(|(caption, curves)| {
+                    let colours = [PAPER, SECOND, OURS];
+                    let curves = curves
+                        .iter()
+                        .zip(colours)
+                        .map(|((label, pts), c)| {
+                            let label = if label == "order 8" { "order 8 (exact for degree 7)".into() } else { label.clone() };
+                            Curve::new(label, pts.clone(), c, Mark::Line)
+                        })
+                        .collect();
+                    let caption = if caption.starts_with("idealised") {
+                        "idealised plant m v' = u + F, F = R3(t) N"
+                    } else {
+                        "simulator hovering in calm air, pushed east by 0.3 R3(t) N"
+                    };
+                    let mut p = Plot::new(caption, "error F - F^ (N)", curves);
+                    p.legend = Legend::LowerLeft;
+                    p
+                })
+                .collect();
+            let verdict: Vec<String> = rows
+                .iter()
+                .filter_map(|r| {
+                    Some(format!(
+                        "{} order {}: {}",
+                        if r["plant"] == "sitl" { "simulator" } else { r["plant"].as_str()? },
+                        r["order"].as_u64()?,
+                        if r["diverged"].as_bool()? { "diverges" } else { "holds" }
+                    ))
+                })
+                .collect();
+            Figure::new(
+                "Figs. R6/R7: the 7th-degree disturbance R3 seen by IWSO of order 6, 7 and 8",
+                "time (s)",
+                plots,
+            )
+            .note(
+                "Roots -1 /s, started at F(0), from 5 s on; on the simulator the observer is in force coordinates, \
+                 no feed-forward. Diverges: the excess error over order 8 still grows from 20 s to 25 s (x1.5).",
+            )
+            .note(verdict.join("; "))
+        }
+        "r1" => Figure::new(
+            "Table R1: the jerk weight k_e against the greatest distance from the obstacle's lee face (k_f = 0, k_c = 1)",
+            "jerk weight k_e",
+            vec![
+                panel(
+                    rows,
+                    "k_e",
+                    "distance from the lee face (y = 6.5 m) while alongside the obstacle",
+                    "distance (m)",
+                    &[
+                        ("max_distance_m", "this run: greatest distance", OURS, Mark::LineDots),
+                        ("min_clearance_m", "this run: least clearance to the obstacle", THIRD, Mark::LineDots),
+                        ("paper_max_distance_m", "paper, Table R1", PAPER, Mark::Paper),
+                    ],
+                ),
+                panel(
+                    rows,
+                    "k_e",
+                    "smoothness (Fig. R1: the acceleration smooths as k_e grows)",
+                    "mean squared jerk (m^2/s^6)",
+                    &[("mean_sq_jerk", "this run", OURS, Mark::LineDots)],
+                ),
+            ],
+        )
+        .note(
+            "The companion's back end on the W-A* lee path of the Table R3 world at 2 m/s nominal speed, jerk scale 120 \
+             (the paper's scaling is not given).",
+        ),
+        "r2" => Figure::new(
+            "Table R2: the feasibility weight k_f against the peak acceleration and the lee-face distance (k_e = 2.5, k_c = 1)",
+            "feasibility weight k_f",
+            vec![
+                panel(
+                    rows,
+                    "k_f",
+                    "peak acceleration (the soft limit a_max = 3 m/s^2)",
+                    "max |acceleration| (m/s^2)",
+                    &[
+                        ("max_acc", "this run", OURS, Mark::LineDots),
+                        ("paper_max_acc", "paper, Table R2", PAPER, Mark::Paper),
+                    ],
+                ),
+                panel(
+                    rows,
+                    "k_f",
+                    "greatest distance from the lee face (y = 6.5 m) while alongside the obstacle",
+                    "distance (m)",
+                    &[
+                        ("max_distance_m", "this run", OURS, Mark::LineDots),
+                        ("paper_max_distance_m", "paper, Table R2", PAPER, Mark::Paper),
+                    ],
+                ),
+            ],
+        )
+        .note("The companion's back end on the W-A* lee path of the Table R3 world at 2.2 m/s nominal speed."),
+        "r5" => Figure::new(
+            "Table R5: a tailwind along a straight mission: peak speed, peak acceleration and energy, this run against the paper",
+            "tailwind v_w^x (m/s)",
+            vec![
+                panel(
+                    rows,
+                    "v_w_x",
+                    "peak speed",
+                    "max speed (m/s)",
+                    &[
+                        ("max_vel", "this run", OURS, Mark::LineDots),
+                        ("paper_max_vel", "paper, Table R5", PAPER, Mark::Paper),
+                    ],
+                ),
+                panel(
+                    rows,
+                    "v_w_x",
+                    "peak acceleration",
+                    "max |acceleration| (m/s^2)",
+                    &[
+                        ("max_acc", "this run: of the trajectory", OURS, Mark::LineDots),
+                        ("max_ctrl_acc", "this run: commanded (less the wind's)", THIRD, Mark::LineDots),
+                        ("paper_max_acc", "paper, Table R5", PAPER, Mark::Paper),
+                    ],
+                ),
+                Plot {
+                    legend: Legend::UpperRight,
+                    ..panel(
+                        rows,
+                        "v_w_x",
+                        "propulsion energy over the flight (momentum theory)",
+                        "energy (J)",
+                        &[
+                            ("energy_j", "this run", OURS, Mark::LineDots),
+                            ("paper_energy_j", "paper, Table R5", PAPER, Mark::Paper),
+                        ],
+                    )
+                },
+            ],
+        )
+        .note(
+            "20 m toward paper +x, minimum time in 7.5 m receding horizons, free end velocity. The paper's flight is not \
+             the same mission (its length and vehicle are not given): compare the trends, not the levels.",
+        ),
+        "r6" => {
+            let mut p = Plot::new(
+                "prism passes on the lee side",
+                "lee-side rate (%)",
+                vec![
+                    Curve::new("this run", col(rows, "v_w_y", "lee_rate", 100.0), OURS, Mark::LineDots),
+                    Curve::new(
+                        "paper, Table R6",
+                        PAPER_R6_PERCENT.iter().enumerate().map(|(i, p)| ((i + 1) as f64, *p)).collect(),
+                        PAPER,
+                        Mark::Paper,
+                    ),
+                ],
+            );
+            p.include_zero = true;
+            p.legend = Legend::LowerRight;
+            Figure::new(
+                "Table R6: how often W-A* passes the prisms on their lee side as the lateral wind grows, this run against the paper",
+                "lateral wind v_w^y (m/s)",
+                vec![p],
+            )
+            .note(format!(
+                "{} seeded start/goal pairs (seed {seed}) across two columns of prisms (config/worlds/table_r6.toml); \
+                 k5, k6, k7 = 5, 0.001, 25; the wind blows toward +y where y > 0 and toward -y where y < 0.",
+                super::R6_PAIRS
+            ))
+        }
+        _ => return None,
+    };
+    Some(fig)
+}
+
+/// `delay.png`: IWSO's delay over t_w, and the WSO's (which has no window) as a level.
+fn delay_figure(rows: &[Value], seed: u64) -> Figure {
+    let iwso: Vec<&Value> = rows.iter().filter(|r| r["observer"] == "iwso").collect();
+    let iwso: Vec<Value> = iwso.into_iter().cloned().collect();
+    let pts = col(&iwso, "t_w_s", "delay_s", 1.0);
+    let (x0, x1) = pts
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+    let mut curves = vec![Curve::new("IWSO, order 3, roots -0.5 /s", pts, OURS, Mark::LineDots)];
+    if let Some(w) = rows
+        .iter()
+        .find(|r| r["observer"] == "wso")
+        .and_then(|r| r["delay_s"].as_f64())
+        && x0 <= x1
+    {
+        curves.insert(
+            0,
+            Curve::new(
+                format!("WSO, L = 0.5 (no window): {w:.2} s"),
+                vec![(x0, w), (x1, w)],
+                SECOND,
+                Mark::Dashed,
+            ),
+        );
+    }
+    let mut p = Plot::new("delay of the east force estimate", "delay (s)", curves);
+    p.include_zero = true;
+    Figure::new(
+        "Section VI.C: time delay of the force estimate, WSO against IWSO over the sliding window t_w",
+        "sliding window t_w (s)",
+        vec![p],
+    )
+    .note(format!(
+        "R15 wind at 5 m/s, 25 s hover, no feed-forward, seed {seed}. Delay: the lag minimising the RMS of F^(t + lag) - F(t), \
+         searched 0..3 s. At t_w = 0 the integrals vanish and IWSO is a WSO of gain L2 = 1.5 (three times the WSO's). \
+         Tables R1-R6 of the supplementary hold no delay values."
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn obs() -> ObserverConfig {
+        ObserverConfig::paper_iwso()
+    }
+
+    #[test]
+    fn the_delay_figure_draws_the_wso_row_as_a_level_across_the_windows() {
+        let rows = vec![
+            json!({ "observer": "wso", "t_w_s": null, "delay_s": 1.71 }),
+            json!({ "observer": "iwso", "t_w_s": 0.0, "delay_s": 0.63 }),
+            json!({ "observer": "iwso", "t_w_s": 3.0, "delay_s": 0.21 }),
+            json!({ "observer": "iwso", "t_w_s": 5.0, "delay_s": 0.11 }),
+        ];
+        let fig = figure("delay", &rows, &obs(), 3, None).unwrap();
+        let curves = &fig.plots[0].curves;
+        let wso = curves
+            .iter()
+            .find(|c| c.label.starts_with("WSO"))
+            .expect("the WSO row is drawn");
+        assert_eq!(wso.points, vec![(0.0, 1.71), (5.0, 1.71)]);
+        assert!(wso.label.contains("1.71 s"), "{}", wso.label);
+        let iwso = curves.iter().find(|c| c.label.starts_with("IWSO")).unwrap();
+        assert_eq!(iwso.points, vec![(0.0, 0.63), (3.0, 0.21), (5.0, 0.11)]);
+        assert_eq!(fig.x_desc, "sliding window t_w (s)");
+        assert_eq!(fig.plots[0].y_desc, "delay (s)");
+    }
+
+    #[test]
+    fn the_paper_values_are_drawn_where_the_tables_give_them() {
+        let r4: Vec<Value> = (1..=8)
+            .map(|v| {
+                json!({ "v_w_max": v as f64, "paper_rmse_n": super::super::PAPER_R4[v - 1], "rmse_force_n": 0.04 * v as f64,
+                        "noise_floor_n": 0.03, "rmse_noise_free_n": 0.035 * v as f64 })
+            })
+            .collect();
+        let fig = figure("r4", &r4, &obs(), 3, None).unwrap();
+        let paper = fig.plots[0].curves.iter().find(|c| c.mark == Mark::Paper).unwrap();
+        assert_eq!(paper.points.len(), 8);
+        assert_eq!(paper.points[7], (8.0, 0.33));
+        assert_eq!(fig.plots[0].y_desc, "force-estimate RMSE (N)");
+        assert!(fig.x_desc.ends_with("(m/s)"), "{}", fig.x_desc);
+        assert!(fig.title.contains("Table R4"), "{}", fig.title);
+        let r6: Vec<Value> = (1..=6).map(|v| json!({ "v_w_y": v as f64, "lee_rate": 0.5 })).collect();
+        let fig = figure("r6", &r6, &obs(), 3, None).unwrap();
+        let paper = fig.plots[0].curves.iter().find(|c| c.mark == Mark::Paper).unwrap();
+        assert_eq!(paper.points[0], (1.0, 50.0));
+        assert_eq!(paper.points[3], (4.0, 100.0));
+        assert_eq!(fig.plots[0].curves[0].points[0], (1.0, 50.0), "the rate is drawn in %");
+    }
+
+    #[test]
+    fn every_figure_names_its_axes_with_units_and_says_what_is_compared() {
+        let x_units = ["(m/s)", "(s)", "k_e", "k_f"];
+        let rows = |x: &str, keys: &[&str]| -> Vec<Value> {
+            (1..=3)
+                .map(|i| {
+                    let mut o = serde_json::Map::new();
+                    o.insert(x.into(), json!(i as f64));
+                    for k in keys {
+                        o.insert((*k).into(), json!(0.1 * i as f64));
+                    }
+                    Value::Object(o)
+                })
+                .collect()
+        };
+        let cases = [
+            ("r10", rows("v_w_max", &["rmse_baseline_m", "rmse_iwso_m"])),
+            (
+                "r1",
+                rows(
+                    "k_e",
+                    &[
+                        "max_distance_m",
+                        "min_clearance_m",
+                        "paper_max_distance_m",
+                        "mean_sq_jerk",
+                    ],
+                ),
+            ),
+            (
+                "r2",
+                rows(
+                    "k_f",
+                    &["max_acc", "paper_max_acc", "max_distance_m", "paper_max_distance_m"],
+                ),
+            ),
+            (
+                "r5",
+                rows(
+                    "v_w_x",
+                    &[
+                        "max_vel",
+                        "paper_max_vel",
+                        "max_acc",
+                        "max_ctrl_acc",
+                        "paper_max_acc",
+                        "energy_j",
+                        "paper_energy_j",
+                    ],
+                ),
+            ),
+        ];
+        for (name, rows) in cases {
+            let fig = figure(name, &rows, &obs(), 3, None).unwrap();
+            assert!(!fig.title.starts_with("experiment"), "{name}: {}", fig.title);
+            assert!(
+                x_units.iter().any(|u| fig.x_desc.contains(u)),
+                "{name}: x {}",
+                fig.x_desc
+            );
+            for p in &fig.plots {
+                assert!(p.y_desc.ends_with(')'), "{name}: y {}", p.y_desc);
+                assert!(p.curves.iter().all(|c| c.points.len() == 3), "{name}: {}", p.caption);
+            }
+        }
+        assert!(figure("r3", &[], &obs(), 3, None).is_none(), "r3 is drawn as its map");
+    }
+}

@@ -1,0 +1,169 @@
+//! A flight's own figures: `position.png` (north, east, up against the reference, and the
+//! position error in a panel of its own) and `track.png` (the horizontal track from above).
+
+use super::figure::{Curve, FOURTH, Figure, Mark, Plot, SECOND, THIRD, TRUTH, segments, write_figure};
+use super::{err, register_font};
+use crate::flight::LogRow;
+use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// The reference (wide, light, drawn first) and the vehicle (narrow, on top): where they overlap
+/// both stay visible.
+pub const REFERENCE: RGBColor = RGBColor(110, 170, 255);
+pub const VEHICLE: RGBColor = RGBColor(215, 30, 30);
+
+/// The position error (vehicle - reference) per axis (north, east, up) and its norm (m), on the
+/// vehicle clock.
+pub fn position_errors(rows: &[LogRow]) -> [Vec<(f64, f64)>; 4] {
+    let e = |r: &LogRow| [r.n - r.ref_n, r.e - r.ref_e, -(r.d - r.ref_d)];
+    let mut out: [Vec<(f64, f64)>; 4] = Default::default();
+    for r in rows {
+        let v = e(r);
+        for (k, x) in v.iter().enumerate() {
+            out[k].push((r.t, *x));
+        }
+        out[3].push((r.t, v.iter().map(|x| x * x).sum::<f64>().sqrt()));
+    }
+    out
+}
+
+/// `position.png`: north, east and up against the reference, then the error.
+pub fn position_figure(rows: &[LogRow], title: &str) -> Figure {
+    type Get = fn(&LogRow) -> (f64, f64);
+    let axes: [(&str, Get); 3] = [
+        ("north", |r| (r.ref_n, r.n)),
+        ("east", |r| (r.ref_e, r.e)),
+        ("up", |r| (-r.ref_d, -r.d)),
+    ];
+    let mut plots: Vec<Plot> = axes
+        .iter()
+        .map(|(name, get)| {
+            let mut p = Plot::new(
+                format!("{name}: reference and vehicle"),
+                format!("{name} (m)"),
+                vec![
+                    Curve::new(
+                        "reference",
+                        rows.iter().map(|r| (r.t, get(r).0)).collect(),
+                        REFERENCE,
+                        Mark::Line,
+                    )
+                    .width(5),
+                    Curve::new(
+                        "vehicle",
+                        rows.iter().map(|r| (r.t, get(r).1)).collect(),
+                        VEHICLE,
+                        Mark::Line,
+                    )
+                    .width(1),
+                ],
+            );
+            p.min_span = 0.5;
+            p
+        })
+        .collect();
+    let [n, e, u, norm] = position_errors(rows);
+    let mut err = Plot::new(
+        "position error, vehicle - reference",
+        "error (m)",
+        vec![
+            Curve::new("north", n, SECOND, Mark::Line).width(1),
+            Curve::new("east", e, THIRD, Mark::Line).width(1),
+            Curve::new("up", u, FOURTH, Mark::Line).width(1),
+            Curve::new("norm", norm, TRUTH, Mark::Line),
+        ],
+    );
+    err.min_span = 0.1;
+    plots.push(err);
+    let mut fig = Figure::new(format!("{title}: position"), "vehicle time (s)", plots).note(
+        "The summary's RMSE is judged from 2 s after the takeoff to the mission's end (the landing is left out).",
+    );
+    fig.width = 1200;
+    fig.panel_height = 260;
+    fig
+}
+
+/// `position.png`.
+pub fn write_position_plot(rows: &[LogRow], path: &Path, title: &str) -> Result<(), String> {
+    write_figure(&position_figure(rows, title), path)
+}
+
+/// `track.png`: the horizontal track from above, east to the right and north up.
+pub fn write_track_plot(rows: &[LogRow], path: &Path, title: &str) -> Result<(), String> {
+    register_font();
+    let root = BitMapBackend::new(path, (800, 820)).into_drawing_area();
+    draw_track(&root, rows, title)?;
+    root.present().map_err(err)
+}
+
+/// The track's coordinates: (east, north) in metres to pixels.
+pub type TrackCoords = Cartesian2d<RangedCoordf64, RangedCoordf64>;
+
+/// Draw the track on `root`; returns the chart's coordinates (the tests read pixels with them).
+pub fn draw_track<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[LogRow],
+    title: &str,
+) -> Result<TrackCoords, String>
+where
+    DB::ErrorType: 'static,
+{
+    register_font();
+    root.fill(&WHITE).map_err(err)?;
+    let (lo, hi) = rows.iter().fold((f64::MAX, f64::MIN), |(lo, hi), r| {
+        (
+            lo.min(r.n).min(r.e).min(r.ref_n).min(r.ref_e),
+            hi.max(r.n).max(r.e).max(r.ref_n).max(r.ref_e),
+        )
+    });
+    let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
+    // Both axes span the same metres (a square stays square), with a wider margin above and to
+    // the right for the legend.
+    let (pad, room) = (((hi - lo) * 0.1).max(0.5), ((hi - lo) * 0.25).max(1.0));
+    let mut chart = ChartBuilder::on(root)
+        .caption(format!("{title}: horizontal track (from above)"), ("sans-serif", 20))
+        .margin(10)
+        .margin_right(25)
+        .x_label_area_size(40)
+        .y_label_area_size(55)
+        .build_cartesian_2d((lo - pad)..(hi + room), (lo - pad)..(hi + room))
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("east (m)")
+        .y_desc("north (m)")
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    let reference: Vec<(f64, f64)> = rows.iter().map(|r| (r.ref_e, r.ref_n)).collect();
+    let vehicle: Vec<(f64, f64)> = rows.iter().map(|r| (r.e, r.n)).collect();
+    chart
+        .draw_series(segments(&reference, REFERENCE.stroke_width(6)))
+        .map_err(err)?
+        .label("reference")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], REFERENCE.stroke_width(6)));
+    chart
+        .draw_series(segments(&vehicle, VEHICLE.stroke_width(2)))
+        .map_err(err)?
+        .label("vehicle")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], VEHICLE.stroke_width(2)));
+    if let Some(first) = vehicle.first() {
+        chart
+            .draw_series([Circle::new(*first, 5, TRUTH.filled())])
+            .map_err(err)?
+            .label("takeoff")
+            .legend(|(x, y)| Circle::new((x + 10, y), 4, TRUTH.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 14))
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(120, 120, 120))
+        .draw()
+        .map_err(err)?;
+    Ok(chart.as_coord_spec().clone())
+}
