@@ -153,6 +153,59 @@ impl Gcs {
     }
 }
 
+impl Gcs {
+    /// PARAM_SET from system 255 to `target`, sent three times (UDP may lose one).
+    pub async fn param_set(&self, target: (u8, u8), name: &str, value: f32) {
+        let to = self.vehicle.lock().unwrap().expect("the vehicle has not been heard");
+        let msg = MavMessage::PARAM_SET(apm::PARAM_SET_DATA {
+            param_value: value,
+            target_system: target.0,
+            target_component: target.1,
+            param_id: name.into(),
+            param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
+        });
+        let h = MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        };
+        for _ in 0..3 {
+            let _ = self.sock.send_to(&encode(h, &msg, false), to).await;
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    /// Talk first, as QGC does to a vehicle's listening port: HEARTBEATs at 1 Hz to `to` (a
+    /// real PX4 answers whoever talks to its ground-station port).
+    pub fn hello(&self, to: SocketAddr) {
+        *self.vehicle.lock().unwrap() = Some(to);
+        let sock = self.sock.clone();
+        tokio::spawn(async move {
+            let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+                mavtype: apm::MavType::MAV_TYPE_GCS,
+                autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
+                ..Default::default()
+            });
+            let h = MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: 0,
+            };
+            loop {
+                if sock.send_to(&encode(h, &hb, false), to).await.is_err() {
+                    return;
+                }
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+        });
+    }
+
+    /// Wait (wall time) until the vehicle has sent a HEARTBEAT; false on timeout.
+    pub async fn wait_beat(&self, timeout: Duration) -> bool {
+        self.wait_for(timeout, |s| !s.beats.is_empty()).await
+    }
+}
+
 pub const PX4_OFFBOARD: u32 = 6 << 16;
 pub const PX4_HOLD: u32 = (4 << 16) | (3 << 24);
 pub const APM_GUIDED_NOGPS: u32 = 20;

@@ -1,0 +1,286 @@
+//! The companion against a real PX4: upstream PX4 SITL (SIH quadrotor: PX4's own commander,
+//! EKF2, controllers, land detector and failsafes) from `../shared/px4-sitl`, or
+//! `$WIND_PX4_SITL`. It runs in real time, so the tests are few: the default mission in calm air
+//! and in 5 m/s wind, a ground station taking over, and SIGTERM handing back. Each runs its own
+//! PX4 instance (ports and system id shifted by the instance number).
+//!
+//! Without a PX4 build these tests say loudly that they did not run; with `CI=true` a missing
+//! PX4 fails them.
+
+mod common;
+
+use common::{Gcs, PX4_HOLD, PX4_OFFBOARD};
+use mavlink::dialects::ardupilotmega::MavCmd;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The PX4 SITL folder (`bin/px4`, `etc/`), if there is one.
+fn px4_home() -> Option<PathBuf> {
+    let dir = std::env::var_os("WIND_PX4_SITL")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/px4-sitl"));
+    if dir.join("bin/px4").is_file() {
+        return Some(dir);
+    }
+    let msg = format!(
+        "real PX4 tests NOT RUN: no PX4 SITL at {} (set WIND_PX4_SITL)",
+        dir.display()
+    );
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{msg}");
+    }
+    eprintln!("\n*** {msg} ***\n");
+    None
+}
+
+/// One running PX4 SITL instance; stopped (SIGINT, then SIGKILL) when dropped.
+struct Px4 {
+    child: Child,
+    instance: u16,
+    work: PathBuf,
+}
+
+impl Px4 {
+    fn start(home: &Path, instance: u16) -> Px4 {
+        let work = std::env::temp_dir().join(format!("wd-px4-{instance}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&work);
+        let bin = work.join("bin");
+        std::fs::create_dir_all(&bin).unwrap();
+        // PX4 runs its startup script's commands through `px4-NAME` links to its own binary; a
+        // copied build may hold them as small text files, so make real links in a folder of ours.
+        std::os::unix::fs::symlink(home.join("bin/px4"), bin.join("px4")).unwrap();
+        for e in std::fs::read_dir(home.join("bin")).unwrap().flatten() {
+            let name = e.file_name();
+            let n = name.to_string_lossy();
+            if n.starts_with("px4-") {
+                let text = std::fs::read_to_string(e.path()).unwrap_or_default();
+                if text.trim() == "px4" {
+                    std::os::unix::fs::symlink("px4", bin.join(&*n)).unwrap();
+                } else {
+                    std::fs::copy(e.path(), bin.join(&*n)).unwrap();
+                }
+            }
+        }
+        let child = Command::new(bin.join("px4"))
+            .args(["-d", "-i", &instance.to_string()])
+            .arg(home.join("etc"))
+            .current_dir(&work)
+            .env("PX4_SIM_MODEL", "sihsim_quadx")
+            .env("PX4_SIMULATOR", "sihsim")
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(work.join("px4.log")).unwrap())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("PX4 starts");
+        Px4 { child, instance, work }
+    }
+
+    fn system_id(&self) -> u8 {
+        self.instance as u8 + 1
+    }
+
+    /// Where PX4 sends its onboard (offboard API) link (instances 0..9 each have their own).
+    fn companion_addr(&self) -> String {
+        format!("127.0.0.1:{}", 14540 + self.instance)
+    }
+
+    /// A ground station on this instance: PX4's ground-station link listens on 18570 + N and
+    /// sends to 14550 whatever the instance, so the ground station talks first, from a port of
+    /// its own, and PX4 answers it there.
+    async fn gcs(&self) -> Gcs {
+        let gcs = Gcs::bind("127.0.0.1:0".parse().unwrap()).await;
+        gcs.hello(([127, 0, 0, 1], 18570 + self.instance).into());
+        assert!(
+            gcs.wait_beat(Duration::from_secs(20)).await,
+            "PX4 {} never answered",
+            self.instance
+        );
+        gcs
+    }
+
+    /// The bundled companion config aimed at this instance's system id.
+    fn companion_config(&self) -> PathBuf {
+        let text = include_str!("../config/companion.toml");
+        let line = text
+            .lines()
+            .find(|l| l.starts_with("target_system"))
+            .expect("target_system in the config");
+        let ours = text.replace(line, &format!("target_system = {}", self.system_id()));
+        let path = self.work.join("companion.toml");
+        std::fs::write(&path, ours).unwrap();
+        path
+    }
+
+    /// `wind-driver fly` against this instance.
+    fn fly(&self) -> Child {
+        Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+            .args(["fly", "--json", "--heartbeat-wait-s", "60", "--connect"])
+            .arg(format!("udpin:{}", self.companion_addr()))
+            .arg("--config")
+            .arg(self.companion_config())
+            .arg("--out")
+            .arg(self.work.join("logs"))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap()
+    }
+}
+
+impl Drop for Px4 {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-INT", &self.child.id().to_string()])
+            .status();
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(3) {
+            if matches!(self.child.try_wait(), Ok(Some(_))) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_dir_all(&self.work);
+    }
+}
+
+/// The companion's summary and stderr once it has exited.
+async fn finish(child: Child) -> (Option<i32>, serde_json::Value, String) {
+    let out = tokio::task::spawn_blocking(move || child.wait_with_output())
+        .await
+        .unwrap()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let summary = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("not JSON ({e}): {stdout}\n{stderr}"));
+    (out.status.code(), summary, stderr)
+}
+
+/// Fly the default mission on a fresh PX4 with `wind_e` m/s of SIH wind from the west.
+async fn default_mission(instance: u16, wind_e: f32) -> Option<serde_json::Value> {
+    let home = px4_home()?;
+    let px4 = Px4::start(&home, instance);
+    let gcs = px4.gcs().await;
+    if wind_e != 0.0 {
+        gcs.param_set((px4.system_id(), 1), "SIH_WIND_E", wind_e).await;
+    }
+    let t = Instant::now();
+    let (code, s, err) = finish(px4.fly()).await;
+    println!(
+        "real PX4, wind E {wind_e} m/s: completed {}, rmse {} m, max {} m, flight {} s, {:.0} s wall; telemetry {}",
+        s["completed"],
+        s["rmse_m"],
+        s["max_error_m"],
+        s["flight_time_s"],
+        t.elapsed().as_secs_f64(),
+        s["telemetry_hz"]
+    );
+    assert_eq!(code, Some(0), "{s}\n{err}");
+    assert_eq!(s["completed"], true, "{s}");
+    assert_eq!(s["final_phase"], "done");
+    assert_eq!(s["forced_disarm"], false, "PX4 reported the landing itself");
+    let seen = gcs.snapshot();
+    let last = seen.last_beat().expect("heartbeats at the ground station");
+    assert!(!last.armed, "disarmed at the end: {last:?}");
+    Some(s)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_px4_flies_the_default_mission_in_calm_air() {
+    if let Some(s) = default_mission(6, 0.0).await {
+        let rmse = s["rmse_m"].as_f64().unwrap();
+        assert!(rmse < 0.4, "RMSE {rmse} m");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_px4_flies_the_default_mission_in_5_m_s_wind() {
+    if let Some(s) = default_mission(7, 5.0).await {
+        let rmse = s["rmse_m"].as_f64().unwrap();
+        assert!(rmse < 0.5, "RMSE {rmse} m");
+    }
+}
+
+/// Start PX4 and the companion, and wait until the vehicle is airborne in OFFBOARD.
+async fn airborne(instance: u16) -> Option<(Px4, Gcs, Child)> {
+    let home = px4_home()?;
+    let px4 = Px4::start(&home, instance);
+    let gcs = px4.gcs().await;
+    let child = px4.fly();
+    assert!(
+        gcs.wait_airborne(PX4_OFFBOARD).await,
+        "never airborne: {:?}",
+        gcs.snapshot().last_beat()
+    );
+    Some((px4, gcs, child))
+}
+
+async fn finish_within(child: Child, s: u64) -> (Option<i32>, serde_json::Value) {
+    let (code, summary, err) = tokio::time::timeout(Duration::from_secs(s), finish(child))
+        .await
+        .expect("the companion returns");
+    let warnings: Vec<&str> = err.lines().filter(|l| l.contains("WARN")).collect();
+    println!("{summary}\n{}", warnings.join("\n"));
+    (code, summary)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_px4_ground_station_switches_to_hold_and_the_companion_lets_go() {
+    let Some((px4, gcs, child)) = airborne(8).await else {
+        return;
+    };
+    // QGC's Hold: DO_SET_MODE custom, main mode AUTO (4), sub mode LOITER (3).
+    let hold = [1.0, 4.0, 3.0, 0.0, 0.0, 0.0, 0.0];
+    let sent = Instant::now();
+    gcs.command_to((px4.system_id(), 1), MavCmd::MAV_CMD_DO_SET_MODE, hold)
+        .await;
+    let (code, s) = finish_within(child, 20).await;
+    let why = s["reason"].as_str().unwrap_or_default();
+    println!(
+        "the companion returned {:.2} s after the switch: {why}",
+        sent.elapsed().as_secs_f64()
+    );
+    assert_eq!(code, Some(1));
+    assert!(why.contains("operator took over: mode Hold"), "{why}");
+    // PX4 holds, armed, in the air: the companion did not fight the pilot.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let seen = gcs.snapshot();
+    let b = seen.last_beat().unwrap();
+    assert_eq!((b.custom_mode, b.armed), (PX4_HOLD, true), "{b:?}");
+    assert!(seen.positions.last().unwrap().2[2] < -1.0, "still in the air");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_px4_sigterm_hands_the_vehicle_back_in_hold() {
+    let Some((_px4, gcs, child)) = airborne(9).await else {
+        return;
+    };
+    let sent = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let t = Instant::now();
+    let (code, s) = finish_within(child, 10).await;
+    let why = s["reason"].as_str().unwrap_or_default();
+    println!("exited {:.2} s after SIGTERM: {why}", t.elapsed().as_secs_f64());
+    assert_eq!(code, Some(1));
+    assert!(
+        why.starts_with("stopped by SIGTERM: handed back to the autopilot in Hold (confirmed)"),
+        "{why}"
+    );
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let seen = gcs.snapshot();
+    let b = seen.last_beat().unwrap();
+    assert_eq!((b.custom_mode, b.armed), (PX4_HOLD, true), "{b:?}");
+    assert!(
+        !seen
+            .texts
+            .iter()
+            .any(|t| t.to_lowercase().contains("offboard") && t.to_lowercase().contains("lost")),
+        "PX4 ran its offboard-loss failsafe instead: {:?}",
+        seen.texts
+    );
+}
