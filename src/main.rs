@@ -19,9 +19,11 @@ struct Cli {
 enum Command {
     /// Fly a mission on a real (or simulated) autopilot.
     Fly(cmd::fly::Args),
-    /// Time one control cycle and the telemetry-to-command latency through loopback sockets.
+    /// Measure speed: a control cycle, the telemetry-to-command latency over loopback, the tlog
+    /// decoder and the planner (JSON with --json).
     Bench(cmd::bench::Args),
-    /// Run one of the paper's observer experiments headless (r4, r10, r7, delay).
+    /// Run one of the paper's experiments headless: observer (r4, r10, r7, delay) or planner
+    /// (r3, r6, r1, r2, r5).
     Experiment(cmd::experiment::Args),
     /// Fly the default windy mission against the bundled simulator, in-process, faster than real time.
     Demo(cmd::demo::Args),

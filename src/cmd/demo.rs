@@ -183,7 +183,13 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     }
     let kind = match autopilot {
         AutopilotArg::Ardupilot => AutopilotKind::ArduPilot,
-        _ => AutopilotKind::Px4,
+        AutopilotArg::Px4 => AutopilotKind::Px4,
+        AutopilotArg::Auto => {
+            return fail(
+                "--autopilot auto: the demo's simulator needs a personality, px4 or ardupilot",
+                2,
+            );
+        }
     };
     let mut f = SimFlight::new(kind, &wind);
     match prepare(&mut f, world, mission, config) {
@@ -223,6 +229,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             "csv": csv.display().to_string(),
             "plots": pngs,
             "sim_time_s": super::round_sig(sim.sim_time_s, 6),
+            "recording": flight.recording,
         });
         let mut extra = extra;
         if let Some(w) = plots::WindErrors::of(&flight.log, &truth) {

@@ -131,8 +131,13 @@ fn print_text(r: &crate::replay::ReplayReport) {
             r.rates_hz.get(*k).copied().unwrap_or(0.0)
         );
     }
-    println!("systems:        {:?}", r.systems);
-    println!("state samples:  {} (rejected {:?})", r.state_samples, r.rejected);
+    let systems: Vec<String> = r.systems.iter().map(|(k, n)| format!("{k}: {n}")).collect();
+    println!("systems:        {} (system/component: messages)", systems.join(", "));
+    let j = &r.rejected;
+    println!(
+        "state samples:  {} (rejected: {} not finite, {} out of order, {} not a unit quaternion, {} stale)",
+        r.state_samples, j.non_finite, j.out_of_order, j.not_unit_quaternion, j.stale
+    );
     match (&r.observer_not_run, r.wind_mean_ne_m_s) {
         (Some(why), _) => println!("observer:       not run: {why}"),
         (None, Some(w)) => println!(
