@@ -367,3 +367,32 @@ async fn ardupilot_streams_are_asked_for_once_and_odometry_never() {
     assert!(!s.telemetry_hz.contains_key("ODOMETRY"));
     assert!(s.telemetry_hz["ATTITUDE_QUATERNION"] > 95.0 && s.telemetry_hz["LOCAL_POSITION_NED"] > 45.0);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_autopilot_under_another_system_id_is_named_in_the_reason() {
+    use wind_sitl::server::link::LinkSpec;
+    use wind_sitl::server::{self, ServerConfig};
+    use wind_sitl::vehicle::{SimConfig, SimVehicle};
+    // A PX4 SITL instance 3 is system 4; the companion's config says 1.
+    let mut sim_cfg = SimConfig::new(wind_sitl::autopilot::Personality::Px4);
+    sim_cfg.autopilot.system_id = 4;
+    let addr = free_loopback_addr().unwrap();
+    let cfg = ServerConfig {
+        links: vec![LinkSpec::UdpOut(addr)],
+        speed: 5.0,
+        ..Default::default()
+    };
+    let sitl = server::start(SimVehicle::new(sim_cfg), cfg).await.unwrap();
+    let mut opts = fly_options(&SimFlight::new(AutopilotKind::Px4, "calm"), addr);
+    opts.heartbeat_wait_s = 2.0;
+    let (_stop, stop_rx) = watch::channel(None);
+    let flight = flight::fly(opts, stop_rx).await.unwrap();
+    sitl.stop().await;
+    let why = flight.summary.reason.unwrap_or_default();
+    println!("{why}");
+    assert!(!flight.summary.completed && flight.summary.commands_sent == 0);
+    assert!(
+        why.contains("an autopilot answers as system 4 (component 1)") && why.contains("set target_system = 4"),
+        "{why}"
+    );
+}

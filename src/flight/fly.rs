@@ -245,8 +245,15 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
     }
     let waiting = matches!(rt.eng.phase, Phase::WaitHeartbeat);
     if waiting && rt.opts.heartbeat_wait_s > 0.0 && wall > rt.opts.heartbeat_wait_s {
+        let hint = rt.other_autopilot.map_or(String::new(), |(sys, comp)| {
+            format!(
+                "; an autopilot answers as system {sys} (component {comp}), but [link] target_system is {}: \
+                 set target_system = {sys} in the --config file",
+                rt.target.0
+            )
+        });
         rt.summary.reason = Some(format!(
-            "no autopilot HEARTBEAT on {} within {} s ({} messages received)",
+            "no autopilot HEARTBEAT on {} within {} s ({} messages received{hint})",
             rt.opts.connect, rt.opts.heartbeat_wait_s, rt.summary.messages_received
         ));
         tracing::error!("{}", rt.summary.reason.as_deref().unwrap_or_default());

@@ -36,6 +36,8 @@ pub(super) struct Runtime {
     /// The controller's integrate flag last written to the recording, and a reset to write.
     controller_logged: Option<bool>,
     controller_reset: bool,
+    /// The first autopilot heard with another system id than the one configured.
+    pub other_autopilot: Option<(u8, u8)>,
     /// The autopilot's STATUSTEXT chunks, joined.
     texts: link::statustext::TextAssembler,
     pub obs: Observed,
@@ -132,6 +134,7 @@ impl Runtime {
             last_wind_cov: f64::NEG_INFINITY,
             last_wind_msg: None,
             texts: Default::default(),
+            other_autopilot: None,
             controller_logged: None,
             controller_reset: false,
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
@@ -212,6 +215,14 @@ impl Runtime {
         }
         if h.system_id != u32::from(self.target.0) {
             self.summary.foreign_messages += 1;
+            if let MavMessage::HEARTBEAT(hb) = m
+                && hb.autopilot != apm::MavAutopilot::MAV_AUTOPILOT_INVALID
+                && self.other_autopilot.is_none()
+            {
+                // Another vehicle's autopilot (a PX4 instance N is system N + 1): say so if ours
+                // never shows up.
+                self.other_autopilot = Some((h.system_id as u8, h.component_id));
+            }
             return;
         }
         let now = at.duration_since(self.t0_wall).as_secs_f64();
