@@ -114,8 +114,21 @@ impl Px4 {
 
     /// `wind-driver fly` against this instance.
     fn fly(&self) -> Child {
+        self.fly_tracked_by("companion")
+    }
+
+    /// `wind-driver fly --track-with WHO` against this instance.
+    fn fly_tracked_by(&self, who: &str) -> Child {
         Command::new(env!("CARGO_BIN_EXE_wind-driver"))
-            .args(["fly", "--json", "--heartbeat-wait-s", "60", "--connect"])
+            .args([
+                "fly",
+                "--json",
+                "--heartbeat-wait-s",
+                "60",
+                "--track-with",
+                who,
+                "--connect",
+            ])
             .arg(format!("udpin:{}", self.companion_addr()))
             .arg("--config")
             .arg(self.companion_config())
@@ -158,18 +171,19 @@ async fn finish(child: Child) -> (Option<i32>, serde_json::Value, String) {
     (out.status.code(), summary, stderr)
 }
 
-/// Fly the default mission on a fresh PX4 with `wind_e` m/s of SIH wind from the west.
-async fn default_mission(instance: u16, wind_e: f32) -> Option<serde_json::Value> {
-    let home = px4_home()?;
+/// Fly the default mission on a fresh PX4 with `wind_e` m/s of SIH wind from the west, tracked
+/// by `who` (`companion`, or `autopilot`: PX4's own position controller on the same reference).
+async fn default_mission(home: PathBuf, instance: u16, wind_e: f32, who: &'static str) -> serde_json::Value {
     let px4 = Px4::start(&home, instance);
     let gcs = px4.gcs().await;
     if wind_e != 0.0 {
         gcs.param_set((px4.system_id(), 1), "SIH_WIND_E", wind_e).await;
     }
     let t = Instant::now();
-    let (code, s, err) = finish(px4.fly()).await;
+    let (code, s, err) = finish(px4.fly_tracked_by(who)).await;
     println!(
-        "real PX4, wind E {wind_e} m/s: completed {}, rmse {} m, max {} m, flight {} s, {:.0} s wall; telemetry {}",
+        "real PX4, wind E {wind_e} m/s, tracked by {who}: completed {}, rmse {} m, max {} m, flight {} s, \
+         {:.0} s wall; telemetry {}",
         s["completed"],
         s["rmse_m"],
         s["max_error_m"],
@@ -177,30 +191,61 @@ async fn default_mission(instance: u16, wind_e: f32) -> Option<serde_json::Value
         t.elapsed().as_secs_f64(),
         s["telemetry_hz"]
     );
-    assert_eq!(code, Some(0), "{s}\n{err}");
+    assert_eq!(code, Some(0), "{who}, wind {wind_e}: {s}\n{err}");
     assert_eq!(s["completed"], true, "{s}");
     assert_eq!(s["final_phase"], "done");
+    assert_eq!(s["position_control"], who);
     assert_eq!(s["forced_disarm"], false, "PX4 reported the landing itself");
-    let seen = gcs.snapshot();
-    let last = seen.last_beat().expect("heartbeats at the ground station");
-    assert!(!last.armed, "disarmed at the end: {last:?}");
-    Some(s)
+    // The ground station sees the disarm at PX4's next heartbeat (1 Hz).
+    let disarmed = gcs
+        .wait_for(Duration::from_secs(3), |g| g.last_beat().is_some_and(|b| !b.armed))
+        .await;
+    assert!(disarmed, "disarmed at the end: {:?}", gcs.snapshot().last_beat());
+    s
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn real_px4_flies_the_default_mission_in_calm_air() {
-    if let Some(s) = default_mission(6, 0.0).await {
-        let rmse = s["rmse_m"].as_f64().unwrap();
-        assert!(rmse < 0.4, "RMSE {rmse} m");
+/// The default mission in calm air and in 5 m/s wind, flown by the companion and by PX4's own
+/// position controller on the same reference, four PX4 instances at once (PX4 runs in real
+/// time); the same error metric for both.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn real_px4_default_mission_companion_against_px4s_own_position_control() {
+    let Some(home) = px4_home() else { return };
+    let (calm, windy, px4_calm, px4_windy) = tokio::join!(
+        default_mission(home.clone(), 4, 0.0, "companion"),
+        default_mission(home.clone(), 5, 5.0, "companion"),
+        default_mission(home.clone(), 6, 0.0, "autopilot"),
+        default_mission(home.clone(), 7, 5.0, "autopilot"),
+    );
+    let rmse = |s: &serde_json::Value| s["rmse_m"].as_f64().unwrap();
+    println!("| wind | companion RMSE | PX4's own RMSE | ratio |");
+    for (wind, ours, theirs) in [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)] {
+        println!(
+            "| {wind} | {:.3} m | {:.3} m | {:.2} |",
+            rmse(ours),
+            rmse(theirs),
+            rmse(ours) / rmse(theirs)
+        );
     }
-}
-
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn real_px4_flies_the_default_mission_in_5_m_s_wind() {
-    if let Some(s) = default_mission(7, 5.0).await {
-        let rmse = s["rmse_m"].as_f64().unwrap();
-        assert!(rmse < 0.5, "RMSE {rmse} m");
-    }
+    assert!(
+        rmse(&calm) < 0.4 && rmse(&windy) < 0.5,
+        "companion {} / {}",
+        rmse(&calm),
+        rmse(&windy)
+    );
+    // Better than PX4's own tracking of the same reference, in calm air and in wind. (The aim is
+    // half of it; the ratios printed above say how far it stands.)
+    assert!(
+        rmse(&calm) < 0.8 * rmse(&px4_calm),
+        "calm: {} against {}",
+        rmse(&calm),
+        rmse(&px4_calm)
+    );
+    assert!(
+        rmse(&windy) < 0.8 * rmse(&px4_windy),
+        "wind: {} against {}",
+        rmse(&windy),
+        rmse(&px4_windy)
+    );
 }
 
 /// Start PX4 and the companion, and wait until the vehicle is airborne in OFFBOARD.

@@ -98,6 +98,7 @@ pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> 
         progress: false,
         world: None,
         record: None,
+        track_with_autopilot: false,
     };
     let (stop_tx, stop_rx) = watch::channel(None);
     let companion = tokio::spawn(flight::fly(opts, stop_rx));

@@ -111,6 +111,7 @@ pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
         progress: f.progress,
         world: f.world.clone(),
         record: f.record.clone(),
+        track_with_autopilot: false,
     }
 }
 

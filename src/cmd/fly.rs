@@ -8,6 +8,12 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tokio::sync::watch;
 
+#[derive(Clone, Copy, PartialEq, clap::ValueEnum)]
+enum TrackWith {
+    Companion,
+    Autopilot,
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     /// udpin:HOST:PORT (where PX4 SITL sends), udpout:HOST:PORT, tcpin:HOST:PORT,
@@ -31,6 +37,11 @@ pub struct Args {
     /// Do not arm: wait for the pilot to arm the vehicle.
     #[arg(long)]
     no_arm: bool,
+    /// Who tracks the mission's reference: the companion (attitude and thrust, the default), or
+    /// the autopilot's own position controller fed the same reference as position, velocity and
+    /// acceleration setpoints (PX4 only; a baseline to compare with, same error metric).
+    #[arg(long, value_enum, default_value = "companion")]
+    track_with: TrackWith,
     /// Print the summary as one JSON object.
     #[arg(long)]
     json: bool,
@@ -172,6 +183,7 @@ fn options(a: Args, record: Option<PathBuf>) -> Result<FlyOptions, String> {
         progress: true,
         world,
         record,
+        track_with_autopilot: a.track_with == TrackWith::Autopilot,
     })
 }
 

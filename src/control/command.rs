@@ -19,6 +19,33 @@ pub fn attitude_target(
     messages::attitude_target(target, time_boot_ms, &cmd.attitude, u)
 }
 
+/// The reference as a SET_POSITION_TARGET_LOCAL_NED for the autopilot's own position controller
+/// (position, velocity and acceleration feed-forward, yaw; yaw rate ignored): the baseline the
+/// companion is compared with.
+pub fn position_setpoint(target: (u8, u8), time_boot_ms: u32, r: &Reference) -> MavMessage {
+    let MavMessage::POSITION_TARGET_LOCAL_NED(p) = reference_target(time_boot_ms, r) else {
+        unreachable!("reference_target builds a POSITION_TARGET_LOCAL_NED")
+    };
+    MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms,
+        x: p.x,
+        y: p.y,
+        z: p.z,
+        vx: p.vx,
+        vy: p.vy,
+        vz: p.vz,
+        afx: p.afx,
+        afy: p.afy,
+        afz: p.afz,
+        yaw: p.yaw,
+        yaw_rate: 0.0,
+        type_mask: p.type_mask,
+        target_system: target.0,
+        target_component: target.1,
+        coordinate_frame: p.coordinate_frame,
+    })
+}
+
 /// The controller's reference at one sample, as POSITION_TARGET_LOCAL_NED (local NED position,
 /// velocity, acceleration and yaw; yaw rate ignored), stamped with the sample's vehicle time.
 pub fn reference_target(time_boot_ms: u32, r: &Reference) -> MavMessage {

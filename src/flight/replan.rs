@@ -208,6 +208,7 @@ mod tests {
             progress: false,
             world: Some(parse_toml("forest.toml", include_str!("../../config/worlds/forest.toml")).unwrap()),
             record: None,
+            track_with_autopilot: false,
         };
         let mut rt = Runtime::new(opts).unwrap();
         let route = rt.route.clone().unwrap();

@@ -36,6 +36,8 @@ pub(super) struct Runtime {
     /// The controller's integrate flag last written to the recording, and a reset to write.
     controller_logged: Option<bool>,
     controller_reset: bool,
+    /// The autopilot's position controller flew the last step (`--track-with autopilot`).
+    autopilot_tracked: bool,
     /// The first autopilot heard with another system id than the one configured.
     pub other_autopilot: Option<(u8, u8)>,
     /// The autopilot's STATUSTEXT chunks, joined.
@@ -135,6 +137,7 @@ impl Runtime {
             last_wind_msg: None,
             texts: Default::default(),
             other_autopilot: None,
+            autopilot_tracked: false,
             controller_logged: None,
             controller_reset: false,
             eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
@@ -148,7 +151,14 @@ impl Runtime {
             landing: None,
             armed_at: None,
             errors: Vec::new(),
-            summary: FlightSummary::default(),
+            summary: FlightSummary {
+                position_control: if opts.track_with_autopilot {
+                    "autopilot"
+                } else {
+                    "companion"
+                },
+                ..Default::default()
+            },
             log: Vec::new(),
             vehicle_t: 0.0,
             opts,
@@ -390,6 +400,14 @@ impl Runtime {
         let (reference, integrate) = self.reference(&s, streaming, hold);
         self.gate_observer(&s, streaming, link);
         self.touchdown_evidence(&s, &reference, streaming);
+        let by_autopilot = self.autopilot_tracks(streaming);
+        if self.autopilot_tracked && !by_autopilot {
+            // The companion takes over from the autopilot's position controller (the landing):
+            // its controller starts clean, not with what it integrated while it only watched.
+            self.cycle.ctrl.reset();
+            self.controller_reset = true;
+        }
+        self.autopilot_tracked = by_autopilot;
         let out = if streaming == Streaming::ZeroThrust {
             let command = AttitudeThrust {
                 attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
@@ -434,9 +452,31 @@ impl Runtime {
         let (mass, hover) = (self.opts.config.vehicle.mass_kg, self.hover_throttle());
         // Stamp the command with the vehicle time of the sample it answers: logs can pair them.
         let time_ms = (s.t * 1000.0).round() as u32;
-        link.send(command::attitude_target(self.target, time_ms, &cmd, mass, hover));
+        if by_autopilot {
+            link.send(command::position_setpoint(self.target, time_ms, &reference));
+        } else {
+            link.send(command::attitude_target(self.target, time_ms, &cmd, mass, hover));
+        }
         self.summary.commands_sent += 1;
         self.log_row(&s, &reference, &out, hover);
+    }
+
+    /// Whether the autopilot's own position controller flies this step (`--track-with
+    /// autopilot`): on PX4, during the mission (takeoff to the mission's end, where the error is
+    /// judged). The hold before it and the landing stay the companion's, so that the touchdown,
+    /// zero thrust and disarm follow the same rules whoever tracked.
+    fn autopilot_tracks(&mut self, streaming: Streaming) -> bool {
+        if !self.opts.track_with_autopilot || streaming != Streaming::Mission {
+            return false;
+        }
+        if self.obs.autopilot == Some(AutopilotKind::ArduPilot) {
+            if self.summary.position_control == "autopilot" {
+                tracing::warn!("--track-with autopilot is for PX4: the companion tracks on ArduPilot");
+                self.summary.position_control = "companion";
+            }
+            return false;
+        }
+        true
     }
 
     fn log_row(&mut self, s: &VehicleState, r: &Reference, out: &CycleOutput, hover: f64) {

@@ -30,6 +30,10 @@ pub struct FlyOptions {
     pub world: Option<WorldFile>,
     /// Record every frame sent and received to this tlog.
     pub record: Option<std::path::PathBuf>,
+    /// Let the autopilot's own position controller fly the reference (SET_POSITION_TARGET_LOCAL_NED,
+    /// PX4 only) instead of the companion's: the baseline to compare the companion with, on the
+    /// same reference and the same error metric.
+    pub track_with_autopilot: bool,
 }
 
 /// One logged control step.
@@ -104,6 +108,9 @@ pub struct FlightSummary {
     pub forced_disarm: bool,
     /// Horizontal distance flown during the mission (m).
     pub path_length_m: f64,
+    /// Who tracked the reference: `companion` (attitude and thrust) or `autopilot` (its own
+    /// position controller, `fly --track-with autopilot`).
+    pub position_control: &'static str,
     /// Propulsion energy from the commanded thrust while airborne (J; momentum theory, see
     /// `planning::back_end::energy`).
     pub energy_j: f64,
