@@ -119,3 +119,44 @@ fn the_wind_estimate_reaches_the_ground_station_as_wind_cov() {
     );
     assert!(winds.windows(2).all(|w| w[0].time_usec < w[1].time_usec));
 }
+
+/// `--track-with autopilot` on the bundled PX4: its own position controller (P on position, PI on
+/// velocity, with the reference's velocity and acceleration fed forward) flies the same
+/// reference; the companion must beat it by far in wind, on the same metric.
+#[test]
+fn px4s_own_position_control_flies_the_same_reference_and_the_companion_beats_it() {
+    use tokio::sync::watch;
+    use wind_driver::cmd::demo::{fly_options, free_loopback_addr, start_sim};
+    let fly = |by_autopilot: bool| {
+        let f = baseline(AutopilotKind::Px4, "const:0,5,0");
+        let rt = tokio::runtime::Runtime::new().unwrap();
+        rt.block_on(async {
+            let addr = free_loopback_addr().unwrap();
+            let sitl = start_sim(&f, addr).await.unwrap();
+            let mut opts = fly_options(&f, addr);
+            opts.track_with_autopilot = by_autopilot;
+            let (_stop, rx) = watch::channel(None);
+            let flight = wind_driver::flight::fly(opts, rx).await.unwrap();
+            let sim = sitl.stop().await;
+            assert!(sim.crash.is_none() && sim.rejected_setpoints == 0, "{sim:?}");
+            flight.summary
+        })
+    };
+    let (ours, theirs) = (fly(false), fly(true));
+    for s in [&ours, &theirs] {
+        println!(
+            "tracked by {}: completed {}, rmse {:?} m, max {:?} m",
+            s.position_control, s.completed, s.rmse_m, s.max_error_m
+        );
+        assert!(s.completed, "{s:?}");
+    }
+    assert_eq!(
+        (ours.position_control, theirs.position_control),
+        ("companion", "autopilot")
+    );
+    let (a, b) = (ours.rmse_m.unwrap(), theirs.rmse_m.unwrap());
+    assert!(
+        b > 0.05 && a < 0.25 * b,
+        "companion {a} m against the autopilot's own {b} m"
+    );
+}

@@ -82,9 +82,17 @@ impl Autopilot {
 
     fn setpoint_for_mode(&mut self, t: f64, s: &RigidState, dt: f64) -> AttitudeSetpoint {
         match self.mode {
-            Mode::Offboard => match self.setpoint {
-                Some(sp) => sp.to_inner(s, self.thrust_from_normalised(sp.thrust)),
-                None => self.hold(s, self.hold_target, dt),
+            Mode::Offboard => match (self.setpoint, self.position_sp) {
+                (Some(sp), _) => sp.to_inner(s, self.thrust_from_normalised(sp.thrust)),
+                (None, Some(p)) => {
+                    // PX4's position control: P on position plus the velocity feed-forward, PI
+                    // on velocity plus the acceleration feed-forward.
+                    let v = self.pos.velocity_toward(s, &p.position) + p.velocity;
+                    let a = self.pos.acceleration(s, &v, dt) + p.acceleration;
+                    let yaw = p.yaw.unwrap_or(self.hold_yaw);
+                    acceleration_to_attitude(self.mass, &a, yaw, self.max_tilt(), self.max_thrust)
+                }
+                (None, None) => self.hold(s, self.hold_target, dt),
             },
             Mode::Guided | Mode::GuidedNoGps => {
                 let level = UnitQuaternion::from_euler_angles(0.0, 0.0, self.hold_yaw);

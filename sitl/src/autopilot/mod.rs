@@ -9,6 +9,7 @@ pub mod control;
 mod flight;
 pub mod land_detector;
 pub mod params;
+pub mod position_target;
 pub mod px4;
 mod setpoint;
 
@@ -93,6 +94,8 @@ pub struct Autopilot {
     hold_yaw: f64,
     takeoff_alt: f64,
     setpoint: Option<OffboardSetpoint>,
+    /// PX4 offboard position control: the latest position target (replaces `setpoint`).
+    position_sp: Option<position_target::PositionTarget>,
     last_sp_t: f64,
     guided_timed_out: bool,
     climb_integral: f64,
@@ -135,6 +138,7 @@ impl Autopilot {
             hold_yaw: 0.0,
             takeoff_alt: 2.5,
             setpoint: None,
+            position_sp: None,
             last_sp_t: f64::NEG_INFINITY,
             guided_timed_out: false,
             climb_integral: 0.0,
@@ -422,6 +426,26 @@ impl Autopilot {
         Ok(())
     }
 
+    /// Take a SET_POSITION_TARGET_LOCAL_NED (already addressed to us): PX4 flies it in offboard
+    /// with its own position controller; it is proof of life like an attitude target.
+    pub fn position_target(&mut self, t: f64, d: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA) {
+        if self.cfg.personality != Personality::Px4 {
+            self.rejected_setpoints += 1;
+            return;
+        }
+        match position_target::PositionTarget::from_message(d) {
+            Ok(p) => {
+                self.last_sp_t = t;
+                self.position_sp = Some(p);
+                self.setpoint = None;
+            }
+            Err(msg) => {
+                self.rejected_setpoints += 1;
+                self.text(t, "bad-setpoint", MavSeverity::MAV_SEVERITY_WARNING, msg);
+            }
+        }
+    }
+
     /// Take a SET_ATTITUDE_TARGET (already addressed to us).
     pub fn attitude_target(&mut self, t: f64, d: &apm::SET_ATTITUDE_TARGET_DATA) {
         let sp = match OffboardSetpoint::from_message(d, self.cfg.personality) {
@@ -439,6 +463,7 @@ impl Autopilot {
         }
         self.last_sp_t = t;
         self.setpoint = Some(sp);
+        self.position_sp = None;
         if self.guided_timed_out {
             self.guided_timed_out = false;
             self.climb_integral = 0.0;

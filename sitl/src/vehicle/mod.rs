@@ -328,6 +328,13 @@ impl SimVehicle {
                 }
                 self.autopilot.attitude_target(self.t, d);
             }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
+                if !self.for_us(d.target_system, d.target_component) {
+                    self.counters.foreign += 1;
+                    return;
+                }
+                self.autopilot.position_target(self.t, d);
+            }
             MavMessage::PARAM_REQUEST_LIST(d) => {
                 if !self.for_us(d.target_system, d.target_component) {
                     self.counters.foreign += 1;
