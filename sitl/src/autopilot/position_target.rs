@@ -90,7 +90,7 @@ mod tests {
         d.z = f32::NAN;
         assert!(PositionTarget::from_message(&d).is_err());
         d.z = 0.0;
-        d.coordinate_frame = apm::MavFrame::MAV_FRAME_BODY_NED;
+        d.coordinate_frame = apm::MavFrame::MAV_FRAME_BODY_FRD;
         assert!(PositionTarget::from_message(&d).is_err());
     }
 }
