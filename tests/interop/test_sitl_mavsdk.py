@@ -12,6 +12,7 @@ import asyncio
 import json
 import math
 import os
+import shutil
 import socket
 import subprocess
 import tempfile
@@ -67,6 +68,7 @@ class Sim:
     def __init__(self, autopilot):
         assert SITL.is_file(), f"wind-sitl binary not found at {SITL} (set WIND_SITL or build it)"
         self.port = _free_udp_port()
+        self.sysid = 1
         self.log = tempfile.TemporaryFile(mode="w+b")
         self.proc = subprocess.Popen(
             [str(SITL), "--autopilot", autopilot,
@@ -156,9 +158,9 @@ async def assert_healthy(tel):
     assert await tel.health_all_ok()
 
 
-async def heartbeat_custom_mode(direct, pred, timeout, what):
+async def heartbeat_custom_mode(direct, pred, timeout, what, sysid=1):
     msg = await first(direct.subscribe_message("HEARTBEAT"),
-                      lambda m: m.system_id == 1 and m.component_id == 1
+                      lambda m: m.system_id == sysid and m.component_id == 1
                       and pred(json.loads(m.fields_json)), timeout, what)
     return json.loads(msg.fields_json)
 
@@ -176,7 +178,7 @@ async def start_offboard(offboard, attitude):
     await offboard.start()
 
 
-async def check_telemetry_on_ground(tel):
+async def check_telemetry_on_ground(tel, battery_current=True):
     """Every stream a ground station needs, awaited concurrently (several come at 0.5-1 Hz)."""
 
     async def attitude():
@@ -228,6 +230,8 @@ async def check_telemetry_on_ground(tel):
         assert 0.0 < bat.remaining_percent <= 100.0, bat
         # BATTERY_STATUS: current and consumed charge are known (NaN without it); on the
         # ground the avionics alone draw well under 1 A.
+        if not battery_current:
+            return bat
         bat = await first(tel.subscribe_battery(),
                           lambda b: not math.isnan(b.current_battery_a)
                           and not math.isnan(b.capacity_consumed_ah), 5.0,
@@ -253,11 +257,12 @@ async def check_telemetry_on_ground(tel):
     print("  on ground:", *map(str, flat), sep="\n    ")
 
 
-async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, timeout):
+async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, timeout, sysid=1,
+                            battery_current=True):
     """After offboard.start(): mode, in_air and the altitude gained (positive up, metres)."""
     hb, _ = await asyncio.gather(
         heartbeat_custom_mode(direct, lambda f: f["custom_mode"] == custom_mode, 3.0,
-                              f"HEARTBEAT custom_mode {custom_mode}"),
+                              f"HEARTBEAT custom_mode {custom_mode}", sysid),
         first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD, 3.0,
               "flight_mode OFFBOARD"))
     assert hb["base_mode"] & 128, hb  # MAV_MODE_FLAG_SAFETY_ARMED
@@ -275,6 +280,8 @@ async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, tim
         first(tel.subscribe_in_air(), bool, 5.0, "in_air True"),
         first(tel.subscribe_landed_state(), lambda s: s == LandedState.IN_AIR, 5.0,
               "landed_state IN_AIR"))
+    if not battery_current:
+        return down0 - pv.position.down_m
     # The rotors now draw the battery: several amps, the pack sags below its resting voltage.
     bat = await first(tel.subscribe_battery(), lambda b: b.current_battery_a > 5.0, 5.0,
                       "battery current > 5 A in the air")
@@ -283,43 +290,110 @@ async def climb_in_offboard(tel, offboard, direct, custom_mode, min_climb_m, tim
     return down0 - pv.position.down_m
 
 
+async def px4_flow(sim, name, battery_current=True):
+    """Discovery, health, telemetry on the ground, arming, MAVSDK's offboard pattern, a climb,
+    offboard.stop() to Hold: the same assertions for the bundled PX4 and a real one."""
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        clock = Clock(name)
+        system = await connect(mavsdk, sim)
+        assert await system.autopilot_type() == Autopilot.PX4
+        tel, action = TelemetryAsync(system), ActionAsync(system)
+        offboard, direct = OffboardAsync(system), MavlinkDirectAsync(system)
+        clock("discovered")
+
+        await assert_healthy(tel)
+        clock("healthy")
+        await check_telemetry_on_ground(tel, battery_current)
+        clock("telemetry checked")
+
+        await arm(action, tel)
+        clock("armed")
+        await start_offboard(offboard, Attitude(0.0, 0.0, 0.0, 0.6))
+        clock("offboard.start() accepted at once after one setpoint")
+        climbed = await climb_in_offboard(tel, offboard, direct, PX4_CUSTOM_MODE_OFFBOARD,
+                                          min_climb_m=1.0, timeout=10.0, sysid=sim.sysid,
+                                          battery_current=battery_current)
+        assert climbed > 1.0
+        clock("climbed, in air")
+
+        await offboard.stop()
+        assert not await offboard.is_active()
+        await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0,
+                    "flight_mode HOLD after offboard.stop()")
+        clock("offboard stopped, HOLD")
+        assert sim.proc.poll() is None, f"vehicle exited early:\n{sim.output()}"
+
+
 def test_px4_mavsdk_telemetry_action_offboard(sim_factory):
     sim = sim_factory("px4")
-
-    async def body():
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as mavsdk:
-            clock = Clock("px4")
-            system = await connect(mavsdk, sim)
-            assert await system.autopilot_type() == Autopilot.PX4
-            tel, action = TelemetryAsync(system), ActionAsync(system)
-            offboard, direct = OffboardAsync(system), MavlinkDirectAsync(system)
-            clock("discovered")
-
-            await assert_healthy(tel)
-            clock("healthy")
-            await check_telemetry_on_ground(tel)
-            clock("telemetry checked")
-
-            await arm(action, tel)
-            clock("armed")
-            await start_offboard(offboard, Attitude(0.0, 0.0, 0.0, 0.6))
-            clock("offboard.start() accepted at once after one setpoint")
-            climbed = await climb_in_offboard(tel, offboard, direct, PX4_CUSTOM_MODE_OFFBOARD,
-                                              min_climb_m=1.0, timeout=10.0)
-            assert climbed > 1.0
-            clock("climbed, in air")
-
-            await offboard.stop()
-            assert not await offboard.is_active()
-            await first(tel.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 3.0,
-                        "flight_mode HOLD after offboard.stop()")
-            clock("offboard stopped, HOLD")
-            assert sim.proc.poll() is None, f"sim exited early:\n{sim.output()}"
-
     t0 = time.monotonic()
-    run(body())
+    run(px4_flow(sim, "px4"))
     print(f"px4 test body: {time.monotonic() - t0:.1f} s")
+
+
+class RealPx4:
+    """Upstream PX4 SITL (SIH) instance N from ../shared/px4-sitl (or $WIND_PX4_SITL): MAVSDK
+    talks first to its ground-station port 18570 + N, as QGC does, and PX4 answers there."""
+
+    def __init__(self, home, instance):
+        self.instance, self.sysid, self.port = instance, instance + 1, 18570 + instance
+        self.work = Path(tempfile.mkdtemp(prefix=f"wd-px4-mavsdk-{instance}-"))
+        bin_dir = self.work / "bin"
+        bin_dir.mkdir()
+        # PX4 runs its startup commands through px4-NAME links to its binary; a copied build may
+        # hold them as small text files, so make real links.
+        (bin_dir / "px4").symlink_to(home / "bin" / "px4")
+        for f in (home / "bin").iterdir():
+            if f.name.startswith("px4-"):
+                if f.read_text(errors="replace").strip() == "px4":
+                    (bin_dir / f.name).symlink_to("px4")
+                else:
+                    (bin_dir / f.name).write_bytes(f.read_bytes())
+        self.log = open(self.work / "px4.log", "w+b")
+        env = dict(os.environ, PX4_SIM_MODEL="sihsim_quadx", PX4_SIMULATOR="sihsim")
+        self.proc = subprocess.Popen([str(bin_dir / "px4"), "-d", "-i", str(instance), str(home / "etc")],
+                                     cwd=self.work, env=env, stdin=subprocess.DEVNULL,
+                                     stdout=self.log, stderr=subprocess.STDOUT)
+
+    def output(self):
+        self.log.seek(0)
+        return self.log.read().decode(errors="replace")[-4000:]
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(2)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self.log.close()
+        shutil.rmtree(self.work, ignore_errors=True)
+
+
+def real_px4_home():
+    home = Path(os.environ.get("WIND_PX4_SITL", REPO.parent / "shared" / "px4-sitl"))
+    if (home / "bin" / "px4").is_file():
+        return home
+    msg = f"real PX4 interop NOT RUN: no PX4 SITL at {home} (set WIND_PX4_SITL)"
+    if os.environ.get("CI") == "true":
+        pytest.fail(msg)
+    pytest.skip(msg)
+
+
+def test_real_px4_mavsdk_same_assertions():
+    """The bundled PX4 personality's test against a real PX4: where they differ, the
+    personality is wrong (or the assertion was about the personality, not PX4)."""
+    px4 = RealPx4(real_px4_home(), 3)
+    try:
+        t0 = time.monotonic()
+        # SIH's simulated battery reports no current (NaN) and no charge used: a vehicle with a
+        # power module does, and the bundled personality models one, so only there is it checked.
+        run(px4_flow(px4, "real px4", battery_current=False))
+        print(f"real px4 test body: {time.monotonic() - t0:.1f} s")
+    finally:
+        px4.stop()
 
 
 def test_ardupilot_mavsdk_guided(sim_factory):
