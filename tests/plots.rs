@@ -173,7 +173,7 @@ fn the_wind_figure_shows_the_truth_and_errors_or_says_there_is_none() {
     assert!(with.plots[2].caption.contains("error"));
     let notes = with.notes.join(" ");
     assert!(
-        notes.contains("east 0.30 m/s") && notes.contains("Why the wind reads high"),
+        notes.contains("east 0.30 m/s") && notes.contains("Where the wind error comes from"),
         "{notes}"
     );
     let without = plots::wind_figure(&rows, &[], "t");
@@ -292,4 +292,37 @@ fn a_one_pixel_line_drawn_westward_is_whole() {
         .collect();
     let set = (12..289).filter(|x| row[*x as usize]).count();
     assert_eq!(set, 289 - 12, "pixels set on the row");
+}
+
+#[test]
+fn the_wind_error_is_split_between_the_drag_model_and_the_observer_from_the_flights_own_numbers() {
+    // The default demo's averages: the force right (3.40 N), the wind read 0.30 m/s high in 5 m/s.
+    let e = plots::WindErrors {
+        samples: 5000,
+        wind_mean_error_m_s: [0.0, 0.30],
+        force_mean_true_n: [0.0, 3.40, 0.5],
+        force_mean_estimate_n: [0.0, 3.40, 0.5],
+        wind_mean_true_m_s: [0.0, 5.0],
+        ..Default::default()
+    };
+    let why = plots::wind::why_the_error(&e).expect("5 m/s is not calm");
+    println!("{why}");
+    assert!(why.contains("3.40 N against a true 3.40 N"), "{why}");
+    assert!(why.contains("as 5.30 m/s against the true 5.00 m/s"), "{why}");
+    assert!(why.contains("+0.00 m/s"), "the observer adds nothing: {why}");
+    // A force estimate 10 % high: the observer's share shows.
+    let high = plots::WindErrors {
+        force_mean_estimate_n: [0.0, 3.74, 0.5],
+        wind_mean_error_m_s: [0.0, 0.83],
+        ..e
+    };
+    let why = plots::wind::why_the_error(&high).unwrap();
+    assert!(why.contains("+0.53 m/s"), "{why}");
+    // Calm air: nothing to explain.
+    let calm = plots::WindErrors {
+        force_mean_estimate_n: [0.0, 0.05, 0.0],
+        wind_mean_true_m_s: [0.0, 0.0],
+        ..e
+    };
+    assert!(plots::wind::why_the_error(&calm).is_none());
 }

@@ -19,14 +19,30 @@ pub struct WindTruth {
     pub force_ned: [f64; 3],
 }
 
-/// Why the wind estimate reads more than the wind (under `wind.png`; `demo` prints it too).
-/// Measured on the default vehicle in 5 m/s: the simulator's wind force is 3.40 N east against
-/// the model's 3.22 N, so even an exact force estimate reads 5.31 m/s (rotor speed +0.16,
-/// parasitic drag +0.22, translational lift -0.07 m/s).
-pub const WHY_HIGHER: &str = "Why the wind reads high: the observer estimates the disturbance force and maps it to wind \
-through the companion's linear drag R A Rᵀ (A at the hover rotor speed); the simulator's wind force is larger \
-(rotors 3 % faster to carry the tilt, parasitic body drag), 3.40 N against 3.22 N in 5 m/s: an exact force \
-estimate reads 5.31 m/s.";
+/// Where the wind error comes from, from the flight's own averages: the force estimate against
+/// the true force, and what the companion's drag model makes of the true force. In the default
+/// 5 m/s demo the force is right (3.40 N) and the model reads it as 5.31 m/s: the simulator's
+/// wind force exceeds the model's linear `R A Rᵀ v_w` (rotors faster to carry the tilt, parasitic
+/// drag). `None` in near-calm air, where the ratios mean nothing.
+pub fn why_the_error(e: &WindErrors) -> Option<String> {
+    let h = |v: [f64; 3]| v[0].hypot(v[1]);
+    let (f_est, f_true) = (h(e.force_mean_estimate_n), h(e.force_mean_true_n));
+    let w_true = e.wind_mean_true_m_s[0].hypot(e.wind_mean_true_m_s[1]);
+    let w_est =
+        (e.wind_mean_true_m_s[0] + e.wind_mean_error_m_s[0]).hypot(e.wind_mean_true_m_s[1] + e.wind_mean_error_m_s[1]);
+    if f_est < 0.2 || w_true < 0.5 {
+        return None;
+    }
+    // The companion's model, seen from its own outputs: wind estimate per unit force estimate.
+    let model_of_true_force = w_est / f_est * f_true;
+    Some(format!(
+        "Where the wind error comes from: the horizontal force estimate averages {f_est:.2} N against a true \
+         {f_true:.2} N; the companion maps force to wind through its linear drag model R A Rᵀ (A at the hover \
+         rotor speed), which reads the true force as {model_of_true_force:.2} m/s against the true {w_true:.2} m/s. \
+         What the observer adds is the rest: {:+.2} m/s.",
+        w_est - model_of_true_force
+    ))
+}
 
 /// Height (m) above the log's first position from which a row counts as airborne: on the
 /// ground the ground's reaction, not the wind, is what the observer sees.
@@ -135,6 +151,8 @@ pub struct WindErrors {
     pub force_mean_true_n: [f64; 3],
     /// Mean force estimate over the same rows (N).
     pub force_mean_estimate_n: [f64; 3],
+    /// Mean true wind north, east over the same rows (m/s).
+    pub wind_mean_true_m_s: [f64; 2],
 }
 
 impl WindErrors {
@@ -164,6 +182,7 @@ impl WindErrors {
             stats(|c| c.force_e_err),
             stats(|c| c.force_d_err),
         ];
+        let wt = [stats(|c| c.wind_n_true).0, stats(|c| c.wind_e_true).0];
         let t = [
             stats(|c| c.force_n_true),
             stats(|c| c.force_e_true),
@@ -177,6 +196,7 @@ impl WindErrors {
             force_mean_error_n: f.map(|x| x.0),
             force_mean_true_n: t.map(|x| x.0),
             force_mean_estimate_n: std::array::from_fn(|k| f[k].0 + t[k].0),
+            wind_mean_true_m_s: wt,
         })
     }
 }
@@ -267,7 +287,8 @@ pub fn wind_figure(rows: &[LogRow], truth: &[WindTruth], title: &str) -> Figure 
         down.curves
             .push(Curve::new("error", d.error.clone(), SECOND, Mark::Line));
         plots.push(down);
-        if let Some(s) = WindErrors::of(rows, truth) {
+        let errors = WindErrors::of(rows, truth);
+        if let Some(s) = errors {
             fig_notes.push(format!(
                 "Airborne with the observer on ({} samples): wind RMSE north {:.2}, east {:.2} m/s (mean error {:+.2}, \
                  {:+.2} m/s); force RMSE north, east, down {:.2}, {:.2}, {:.2} N (east: estimate {:.2} N, truth {:.2} N on \
@@ -284,7 +305,7 @@ pub fn wind_figure(rows: &[LogRow], truth: &[WindTruth], title: &str) -> Figure 
                 s.force_mean_true_n[1],
             ));
         }
-        fig_notes.push(WHY_HIGHER.into());
+        fig_notes.extend(errors.as_ref().and_then(why_the_error));
     } else {
         plots.push(axis_plot(&d, "disturbance force estimate"));
         fig_notes.push(
