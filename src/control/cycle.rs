@@ -47,14 +47,25 @@ impl ControlCycle {
     /// then cleared), so the hand-over is bumpless.
     /// Returns the prior it started from (NED, N).
     pub fn start_observer(&mut self) -> V3 {
-        let takes_over = self.feedforward && self.observer_cfg.kind != ObserverKind::None;
-        let prior = if takes_over {
+        let prior = self.hand_over_integral();
+        self.start_observer_with_prior(prior);
+        prior
+    }
+
+    /// The integrator's force, cleared, when a feed-forward observer is to take it over (zero
+    /// otherwise): the controller's half of `start_observer`, for a replay that starts the
+    /// observer from its recorded prior.
+    pub fn hand_over_integral(&mut self) -> V3 {
+        if self.feedforward && self.observer_cfg.kind != ObserverKind::None {
             self.ctrl.take_integral_force()
         } else {
             V3::zeros()
-        };
-        self.start_observer_with_prior(prior);
-        prior
+        }
+    }
+
+    /// The attitude interval the observer's window is sized from (s), for the next start.
+    pub fn set_nominal_dt(&mut self, dt: f64) {
+        self.nominal_dt = dt;
     }
 
     /// Start the observer from an explicit prior estimate (NED, N).

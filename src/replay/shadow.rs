@@ -129,13 +129,8 @@ impl Shadow {
     /// controller keeps its state (online the observer starts within the same cycle), except the
     /// integral that a feed-forward observer takes over (the recorded prior is that force).
     fn start(&mut self, prior: V3) {
-        let mut ctrl = self.cycle.ctrl.clone();
-        let o = &self.cfg.observer;
-        if o.feedforward && o.observer.kind != crate::estimation::observer::ObserverKind::None {
-            let _ = ctrl.take_integral_force();
-        }
-        self.cycle = Self::cycle(&self.cfg, self.nominal_dt);
-        self.cycle.ctrl = ctrl;
+        self.cycle.set_nominal_dt(self.nominal_dt);
+        let _ = self.cycle.hand_over_integral();
         self.cycle.start_observer_with_prior(prior);
     }
 

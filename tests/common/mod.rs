@@ -51,6 +51,13 @@ impl Seen {
     }
 }
 
+/// Who the ground station is on the wire: system 255, component 190 (QGC's).
+const GCS_HEADER: MavHeader = MavHeader {
+    system_id: 255,
+    component_id: 190,
+    sequence: 0,
+};
+
 pub struct Gcs {
     sock: Arc<UdpSocket>,
     pub seen: Arc<Mutex<Seen>>,
@@ -144,11 +151,7 @@ impl Gcs {
     pub async fn command_to(&self, target: (u8, u8), command: MavCmd, p: [f32; 7]) {
         let to = self.vehicle.lock().unwrap().expect("the vehicle has not been heard");
         let msg = wind_driver::link::messages::command_long(target, command, p);
-        let h = MavHeader {
-            system_id: 255,
-            component_id: 190,
-            sequence: 0,
-        };
+        let h = GCS_HEADER;
         let _ = self.sock.send_to(&encode(h, &msg, false), to).await;
     }
 }
@@ -164,11 +167,7 @@ impl Gcs {
             param_id: name.into(),
             param_type: apm::MavParamType::MAV_PARAM_TYPE_REAL32,
         });
-        let h = MavHeader {
-            system_id: 255,
-            component_id: 190,
-            sequence: 0,
-        };
+        let h = GCS_HEADER;
         for _ in 0..3 {
             let _ = self.sock.send_to(&encode(h, &msg, false), to).await;
             tokio::time::sleep(Duration::from_millis(100)).await;
@@ -186,11 +185,7 @@ impl Gcs {
                 autopilot: apm::MavAutopilot::MAV_AUTOPILOT_INVALID,
                 ..Default::default()
             });
-            let h = MavHeader {
-                system_id: 255,
-                component_id: 190,
-                sequence: 0,
-            };
+            let h = GCS_HEADER;
             loop {
                 if sock.send_to(&encode(h, &hb, false), to).await.is_err() {
                     return;

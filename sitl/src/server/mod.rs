@@ -168,7 +168,7 @@ impl Sender {
 }
 
 fn truth_sample(v: &SimVehicle) -> TruthSample {
-    let ned = |e: nalgebra::Vector3<f64>| [e.y, e.x, -e.z];
+    let ned = |e: nalgebra::Vector3<f64>| crate::frames::enu_to_ned(&e).into();
     TruthSample {
         t_s: v.time(),
         wind_ned: ned(v.wind()),
