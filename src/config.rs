@@ -115,11 +115,18 @@ pub struct ObserverSettings {
 }
 
 const DEFAULT_CONFIG: &str = include_str!("../config/companion.toml");
+const PAPER_CONFIG: &str = include_str!("../config/companion-paper.toml");
 
 impl CompanionConfig {
     /// The bundled configuration (1.5 kg vehicle).
     pub fn bundled() -> Self {
         Self::from_toml("config/companion.toml", DEFAULT_CONFIG).expect("bundled config is valid")
+    }
+
+    /// The bundled configuration with the paper's IWSO gains (roots −0.5 /s, t_w = 3 s): what
+    /// the experiments reproducing the paper use unless given `--config`.
+    pub fn paper() -> Self {
+        Self::from_toml("config/companion-paper.toml", PAPER_CONFIG).expect("paper config is valid")
     }
 
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
@@ -279,6 +286,23 @@ mod tests {
         let text = DEFAULT_CONFIG.replace("tilt_max_deg = 35.0", "tilt_max_deg = 95.0");
         let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
         assert!(e.contains("control.tilt_max_deg") && !e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn the_paper_file_is_the_default_with_the_papers_observer_gains() {
+        let (paper, default) = (CompanionConfig::paper(), CompanionConfig::bundled());
+        let o = &paper.observer.observer;
+        assert_eq!((o.order, o.root_per_s, o.window_s), (3, 0.5, Some(3.0)));
+        let d = &default.observer.observer;
+        assert_eq!((d.order, d.root_per_s, d.window_s), (3, 3.0, Some(0.5)));
+        let mut same = paper.clone();
+        same.observer.observer.root_per_s = d.root_per_s;
+        same.observer.observer.window_s = d.window_s;
+        assert_eq!(
+            format!("{same:?}"),
+            format!("{default:?}"),
+            "only the observer's root and window differ"
+        );
     }
 
     #[test]

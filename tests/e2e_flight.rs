@@ -55,6 +55,28 @@ fn ardupilot_in_5_m_s_wind_tracks_within_4_cm() {
     assert!(s.rmse_m.unwrap() <= 0.04, "rmse {}", s.rmse_m.unwrap());
 }
 
+/// The default configuration in gusts: 5 m/s east plus a 2 m/s (σ) gust of 1 s correlation.
+/// The paper's gains (the old default) gave 0.26-0.29 m here, the default 0.10-0.13 m
+/// (`experiment defaults`); the bound sits between, with room for a loaded host. Half the
+/// demo's speed: the host's scheduling stalls count ×speed in simulated time.
+fn in_gusts(autopilot: AutopilotKind) -> f64 {
+    let mut f = SimFlight::new(autopilot, "const:0,5,0+ou:0,0,0,2,1");
+    f.speed = 5.0;
+    run(f).rmse_m.unwrap()
+}
+
+#[test]
+fn px4_in_gusts_the_default_tracks_within_18_cm() {
+    let rmse = in_gusts(AutopilotKind::Px4);
+    assert!(rmse <= 0.18, "rmse {rmse}");
+}
+
+#[test]
+fn ardupilot_in_gusts_the_default_tracks_within_18_cm() {
+    let rmse = in_gusts(AutopilotKind::ArduPilot);
+    assert!(rmse <= 0.18, "rmse {rmse}");
+}
+
 #[test]
 fn ardupilot_without_guid_options_bit_3_is_refused_with_a_clear_reason() {
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -9,17 +9,9 @@ fn col(rows: &[serde_json::Value], key: &str) -> Vec<f64> {
     rows.iter().map(|r| r[key].as_f64().unwrap()).collect()
 }
 
-fn tuned() -> CompanionConfig {
-    CompanionConfig::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/config/companion-tuned-iwso.toml"
-    )))
-    .unwrap()
-}
-
 #[test]
 fn r4_paper_gains_reproduce_table_r4() {
-    let c = CompanionConfig::bundled();
+    let c = CompanionConfig::paper();
     let rmse = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n");
     println!("r4 paper gains: {rmse:.3?}");
     for (i, (r, p)) in rmse.iter().zip(PAPER_R4).enumerate() {
@@ -32,7 +24,7 @@ fn r4_paper_gains_reproduce_table_r4() {
 fn r4_wind_coordinates_undo_the_tilt_of_the_drag() {
     // Tilted into 8 m/s wind, R A Rᵀ mixes the 2x larger axial drag into the horizontal force, so
     // the force itself is not piecewise quadratic though the wind is.
-    let mut c = CompanionConfig::bundled();
+    let mut c = CompanionConfig::paper();
     let wind = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n")[7];
     c.observer.observer.coordinates = Coordinates::Force;
     let force = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n")[7];
@@ -42,15 +34,17 @@ fn r4_wind_coordinates_undo_the_tilt_of_the_drag() {
 }
 
 #[test]
-fn r4_tuned_observer_beats_the_paper() {
-    let c = tuned();
+fn r4_default_observer_beats_the_paper() {
+    let c = CompanionConfig::bundled();
     let rows = r4(&c.observer.observer, &c, 3).unwrap();
     let (rmse, floor, smooth) = (
         col(&rows, "rmse_force_n"),
         col(&rows, "noise_floor_n"),
         col(&rows, "rmse_noise_free_n"),
     );
-    println!("r4 tuned: {rmse:.4?}\n  noise floor {floor:.4?}\n  vs noise-free truth {smooth:.4?}");
+    println!(
+        "r4 default (roots 3, t_w 0.5): {rmse:.4?}\n  noise floor {floor:.4?}\n  vs noise-free truth {smooth:.4?}"
+    );
     // v_max = 1: the truth carries the 0.05 m/s white wind noise, 0.031 N, itself above 0.6 x
     // 0.05 N; the estimate comes within 10 % of that floor and is 0.6x against the smooth truth.
     assert!(
@@ -68,7 +62,7 @@ fn r4_tuned_observer_beats_the_paper() {
 #[test]
 fn r4_faster_observers_do_not_get_under_the_noise_floor() {
     // Raising the roots only passes more of the white noise (and, fed forward, destabilises).
-    let c = tuned();
+    let c = CompanionConfig::bundled();
     let at = |root: f64| {
         let obs = ObserverConfig {
             root_per_s: root,
@@ -83,22 +77,22 @@ fn r4_faster_observers_do_not_get_under_the_noise_floor() {
 
 #[test]
 fn r10_iwso_feedforward_is_under_a_third_of_the_baseline() {
-    let c = CompanionConfig::bundled();
+    let c = CompanionConfig::paper();
     let rows = r10(&c.observer.observer, &c, 3).unwrap();
     let (base, ff) = (col(&rows, "rmse_baseline_m"), col(&rows, "rmse_iwso_m"));
     println!("r10 paper gains: baseline {base:.3?} IWSO-FF {ff:.4?}");
     for (b, f) in base.iter().zip(&ff) {
         assert!(*f <= b / 3.0, "{f} vs {b}");
     }
-    let c = tuned();
+    let c = CompanionConfig::bundled();
     let ff_tuned = col(&r10(&c.observer.observer, &c, 3).unwrap(), "rmse_iwso_m");
-    println!("r10 tuned IWSO-FF {ff_tuned:.4?}");
+    println!("r10 default IWSO-FF {ff_tuned:.4?}");
     assert!(ff_tuned[7] <= 0.05, "8 m/s: {}", ff_tuned[7]);
 }
 
 #[test]
 fn r7_sixth_order_diverges_seventh_is_bounded() {
-    let rows = r7(&CompanionConfig::bundled(), 3).unwrap();
+    let rows = r7(&CompanionConfig::paper(), 3).unwrap();
     let f = |i: usize, k: &str| rows[i][k].as_f64().unwrap();
     assert_eq!((&rows[0]["plant"], &rows[0]["order"]), (&"idealised".into(), &6.into()));
     assert_eq!(rows[0]["diverged"], true);
@@ -119,7 +113,7 @@ fn r7_sixth_order_diverges_seventh_is_bounded() {
 
 #[test]
 fn delay_shrinks_with_the_window() {
-    let rows = delay(&CompanionConfig::bundled(), 3).unwrap();
+    let rows = delay(&CompanionConfig::paper(), 3).unwrap();
     let d = col(&rows, "delay_s");
     println!("delays: {d:?}");
     // docs/maths.md §3.3: WSO 1.77 s, IWSO t_w = 0: 0.65 s, t_w = 3 s: 0.23 s.

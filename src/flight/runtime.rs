@@ -363,13 +363,14 @@ impl Runtime {
         self.obs.still_at_min_thrust_s = since(zero, &mut self.still_since);
     }
 
-    /// The observer runs once airborne: from the end of the takeoff until the vehicle is down.
+    /// The observer runs once airborne: from the end of the takeoff until the vehicle touches down.
     /// Each start (with its prior) and stop goes on the wire as a DEBUG_VECT, so that a replay
     /// of the recording runs the observer over exactly the same samples.
     fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming, link: &link::Link) {
         let airborne = match (&self.mission, streaming) {
             (Some((_, t0, takeoff)), Streaming::Mission) => s.t - t0 >= *takeoff,
-            (_, Streaming::Land) => true,
+            // Off at the first sign of touchdown: a fast observer takes the ground's push for wind.
+            (_, Streaming::Land) => self.touch_since.is_none(),
             _ => false,
         };
         if airborne && !self.cycle.observing() {

@@ -212,6 +212,7 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
             ],
         )
         .note("The companion's back end on the W-A* lee path of the Table R3 world at 2.2 m/s nominal speed."),
+        "defaults" => defaults_figure(rows),
         "r5" => Figure::new(
             "Table R5: a tailwind along a straight mission: peak speed, peak acceleration and energy, this run against the paper",
             "tailwind v_w^x (m/s)",
@@ -324,6 +325,60 @@ fn delay_figure(rows: &[Value], seed: u64) -> Figure {
         "R15 wind at 5 m/s, 25 s hover, no feed-forward, seed {seed}. Delay: the lag minimising the RMS of F^(t + lag) - F(t), \
          searched 0..3 s. At t_w = 0 the integrals vanish and IWSO is a WSO of gain L2 = 1.5 (three times the WSO's). \
          Tables R1-R6 of the supplementary hold no delay values."
+    ))
+}
+
+/// `defaults`: a panel a personality, the median RMSE of each configuration per scenario
+/// (numbered as in the note); the headless hovers with a command delay are in the table only.
+fn defaults_figure(rows: &[Value]) -> Figure {
+    let scenarios = super::SCENARIOS;
+    let configs = [
+        ("paper", "paper's gains (the old default)", SECOND),
+        ("default", "the default", OURS),
+    ];
+    let plots: Vec<Plot> = ["PX4", "ArduPilot"]
+        .iter()
+        .map(|ap| {
+            let curves = configs
+                .iter()
+                .map(|(name, label, colour)| {
+                    let pts = scenarios
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, (sc, _))| {
+                            let r = rows
+                                .iter()
+                                .find(|r| r["scenario"] == *sc && r["autopilot"] == *ap && r["config"] == *name)?;
+                            Some(((i + 1) as f64, r["rmse_m"].as_f64()?))
+                        })
+                        .collect();
+                    Curve::new(*label, pts, *colour, Mark::LineDots)
+                })
+                .collect();
+            let mut p = Plot::new(
+                format!("{ap}: the default mission, median of the seeds"),
+                "position RMSE (m)",
+                curves,
+            );
+            p.include_zero = true;
+            p.legend = Legend::UpperLeft;
+            p
+        })
+        .collect();
+    let numbered: Vec<String> = scenarios
+        .iter()
+        .enumerate()
+        .map(|(i, (sc, _))| format!("{} {sc}", i + 1))
+        .collect();
+    Figure::new(
+        "The default configuration against the paper's gains: the default mission in each bundled scenario",
+        "scenario",
+        plots,
+    )
+    .note(format!(
+        "Scenarios: {}. Flown over loopback UDP as `demo` flies it; the headless hovers with a command delay \
+         are in defaults.csv.",
+        numbered.join(", ")
     ))
 }
 

@@ -5,23 +5,27 @@
 //! `backend` holds the back-end experiments (r1, r2, r5), on the Table R3 lee path and a tailwind.
 
 mod backend;
+mod defaults;
 pub mod figures;
 mod observer;
 mod planner;
 
 pub use backend::{r1, r2, r5};
+pub use defaults::{HOVER_DELAYS_S, SCENARIOS, defaults};
 pub use observer::*;
 pub use planner::TABLE_R3_WORLD;
 pub use planner::{R6_PAIRS, r3, r3_top_view, r6};
 
 use super::{fail, load_config};
+use crate::config::CompanionConfig;
 use crate::plots;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner); r1 | r2 | r5 (back end)
+    /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner); r1 | r2 | r5 (back end);
+    /// defaults (the default configuration against the paper's gains, flown)
     name: String,
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
@@ -29,12 +33,18 @@ pub struct Args {
     /// Where to write NAME.csv (the rows) and NAME.png (the figure).
     #[arg(long, default_value = "out")]
     out: PathBuf,
-    /// Companion configuration whose [observer] and gains are used (default: bundled).
+    /// Companion configuration whose [observer] and gains are used (default: the paper's,
+    /// config/companion-paper.toml; for `defaults`, the candidate compared with it, default the
+    /// bundled config/companion.toml).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Seed of the wind noise.
     #[arg(long, default_value_t = 3)]
     seed: u64,
+    /// `defaults`: flights a scenario, personality and configuration (seeds 1..=N; the rows
+    /// give the median and the worst).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
 }
 
 /// Run one experiment, write its CSV and PNG, print its rows.
@@ -45,8 +55,19 @@ pub fn run(a: Args) -> ExitCode {
         out,
         config,
         seed,
+        repeats,
     } = a;
-    let config = match load_config(config) {
+    if !(1..=20).contains(&repeats) {
+        return fail(format!("--repeats {repeats}: must be 1..=20"), 2);
+    }
+    // The paper's reproductions use the paper's gains unless told otherwise; `defaults`
+    // compares a candidate (the bundled default unless told otherwise) with them.
+    let config = match (config, name.as_str()) {
+        (None, "defaults") => Ok(CompanionConfig::bundled()),
+        (None, _) => Ok(CompanionConfig::paper()),
+        (path, _) => load_config(path),
+    };
+    let config = match config {
         Ok(c) => c,
         Err(e) => return fail(e, 2),
     };
@@ -65,7 +86,16 @@ pub fn run(a: Args) -> ExitCode {
         "r1" => r1(),
         "r2" => r2(),
         "r5" => r5(),
-        other => return fail(format!("experiment `{other}`: unknown (r1 .. r7, r10, delay)"), 2),
+        "defaults" => defaults(
+            &[("paper", CompanionConfig::paper()), ("default", config.clone())],
+            repeats,
+        ),
+        other => {
+            return fail(
+                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults)"),
+                2,
+            );
+        }
     };
     let rows = match rows {
         Ok(r) => r,
@@ -85,6 +115,7 @@ pub fn run(a: Args) -> ExitCode {
         "r1" => "k_e",
         "r2" => "k_f",
         "r5" => "v_w_x",
+        "defaults" => "scenario",
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));

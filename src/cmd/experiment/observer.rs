@@ -81,6 +81,9 @@ pub struct HoverSetup {
     pub r15_smooth_v_max: Option<f64>,
     /// A disturbance force on the simulated vehicle besides the wind (world ENU, N, of time).
     pub push: Option<fn(f64) -> V3>,
+    /// Seconds from a telemetry sample to its command acting on the simulated vehicle (the
+    /// link and the companion's turn-around; 0: in the same physics step).
+    pub command_delay_s: f64,
 }
 
 /// Hover at 2 m for `duration_s` in the given wind.
@@ -132,10 +135,16 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     let mut run = HoverRun::default();
     let mut last_t: Option<f64> = None;
     let mut prior_set = false;
+    let mut in_flight: std::collections::VecDeque<(f64, MavMessage)> = Default::default();
     let steps = (setup.duration_s / v.dt()).round() as usize;
     for _ in 0..steps {
         v.step();
         let now = v.time();
+        while in_flight.front().is_some_and(|(at, _)| *at <= now + 1e-9) {
+            if let Some((_, m)) = in_flight.pop_front() {
+                v.handle(&me, &m);
+            }
+        }
         let msgs: Vec<MavMessage> = v.outbox.drain(..).collect();
         for m in msgs {
             match m {
@@ -164,10 +173,12 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
                     last_t = Some(s.t);
                     let out = cycle.step(&s, &reference, dt, true);
                     let ms = (s.t * 1000.0).round() as u32;
-                    v.handle(
-                        &me,
-                        &command::attitude_target((1, 1), ms, &out.command, c.vehicle.mass_kg, hover_throttle),
-                    );
+                    let m = command::attitude_target((1, 1), ms, &out.command, c.vehicle.mass_kg, hover_throttle);
+                    if setup.command_delay_s > 0.0 {
+                        in_flight.push_back((now + setup.command_delay_s, m));
+                    } else {
+                        v.handle(&me, &m);
+                    }
                     if let Some(vmax) = setup.r15_smooth_v_max {
                         // The wind acting now was sampled at the start of the last physics step.
                         let w = R15Wind::profile_x(vmax, v.time() - v.dt());
@@ -267,6 +278,7 @@ pub fn r4(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<V
             config: config.clone(),
             r15_smooth_v_max: Some(vmax as f64),
             push: None,
+            command_delay_s: 0.0,
         };
         let run = hover(&s)?;
         rows.push(serde_json::json!({
@@ -298,6 +310,7 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
             config: config.clone(),
             r15_smooth_v_max: None,
             push: None,
+            command_delay_s: 0.0,
         };
         let base = hover(&mk(false))?.position_rmse();
         b.inc(1);
@@ -402,6 +415,7 @@ fn r7_errors(plant: &str, order: usize, config: &CompanionConfig, seed: u64) -> 
                 0.0,
             )
         }),
+        command_delay_s: 0.0,
     })?;
     let e = run.t.iter().zip(run.force_true.iter().zip(&run.force_est));
     Ok((
@@ -439,6 +453,7 @@ pub fn delay(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Valu
             config: config.clone(),
             r15_smooth_v_max: None,
             push: None,
+            command_delay_s: 0.0,
         };
         let run = hover(&s)?;
         rows.push(serde_json::json!({ "observer": name, "t_w_s": tw, "delay_s": best_delay(&run, 1.0 / config.link.attitude_rate_hz) }));
