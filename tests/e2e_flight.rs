@@ -77,6 +77,18 @@ fn ardupilot_in_gusts_the_default_tracks_within_18_cm() {
     assert!(rmse <= 0.18, "rmse {rmse}");
 }
 
+/// Through an EKF's telemetry (`Telemetry::Estimator`, the PX4 SIH figures) the companion
+/// tracks its measured position at 0.15 m in 5 m/s (0.21 m against real PX4 SITL in calm air,
+/// README), against 0.009 m with the exact state: the bound proves the estimator is on.
+#[test]
+fn px4_through_an_estimators_telemetry_tracks_within_30_cm() {
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
+    f.telemetry =
+        wind_sitl::vehicle::estimator::Telemetry::Estimator(wind_sitl::vehicle::estimator::EstimatorModel::px4_sih());
+    let rmse = run(f).rmse_m.unwrap();
+    assert!((0.08..=0.30).contains(&rmse), "rmse {rmse}");
+}
+
 #[test]
 fn ardupilot_without_guid_options_bit_3_is_refused_with_a_clear_reason() {
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -14,6 +14,12 @@ fn r4_paper_gains_reproduce_table_r4() {
     let c = CompanionConfig::paper();
     let rmse = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_n");
     println!("r4 paper gains: {rmse:.3?}");
+    // Through an EKF's telemetry (the PX4 SIH figures) the estimator's own errors dominate in
+    // light wind: measured 0.23 N at 1 m/s against 0.05 N, 0.35 against 0.38 N at 8 m/s.
+    let est = col(&r4(&c.observer.observer, &c, 3).unwrap(), "rmse_force_estimator_n");
+    println!("r4 paper gains through the estimator: {est:.3?}");
+    assert!(est[0] > 3.0 * rmse[0], "{est:?} vs {rmse:?}");
+    assert!(est.iter().all(|e| (0.15..0.5).contains(e)), "{est:?}");
     for (i, (r, p)) in rmse.iter().zip(PAPER_R4).enumerate() {
         assert!((r - p).abs() <= 0.2 * p, "v_max {}: {r} vs {p}", i + 1);
     }
@@ -84,6 +90,16 @@ fn r10_iwso_feedforward_is_under_a_third_of_the_baseline() {
     for (b, f) in base.iter().zip(&ff) {
         assert!(*f <= b / 3.0, "{f} vs {b}");
     }
+    // Through an EKF's telemetry feed-forward still wins where the wind is strong (measured
+    // 0.143 against 0.709 m at 8 m/s) but not at 1 m/s (0.155 against 0.143 m): the estimator's
+    // slow velocity error, not the wind, is then what the loop fights.
+    let (base_e, ff_e) = (
+        col(&rows, "rmse_baseline_estimator_m"),
+        col(&rows, "rmse_iwso_estimator_m"),
+    );
+    println!("r10 paper gains through the estimator: baseline {base_e:.3?} IWSO-FF {ff_e:.3?}");
+    assert!(ff_e[7] <= 0.3 * base_e[7], "{ff_e:?} vs {base_e:?}");
+    assert!(ff_e.iter().all(|f| (0.08..0.2).contains(f)), "{ff_e:?}");
     let c = CompanionConfig::bundled();
     let ff_tuned = col(&r10(&c.observer.observer, &c, 3).unwrap(), "rmse_iwso_m");
     println!("r10 default IWSO-FF {ff_tuned:.4?}");

@@ -79,6 +79,11 @@ struct RunArgs {
     /// Seconds from the first contact until the estimator has an origin (default: PX4 3, ArduPilot 5).
     #[arg(long)]
     ekf_delay: Option<f64>,
+    /// What the position, velocity and attitude telemetry carries: `estimator` (an EKF's
+    /// estimate: slow errors, a 3 ms link delay, measured on upstream PX4 SITL) or `ideal` (the
+    /// exact rigid-body state, the paper's setting).
+    #[arg(long, default_value = "estimator")]
+    telemetry: String,
     /// MAVLink system id of the vehicle.
     #[arg(long, default_value_t = 1)]
     sysid: u8,
@@ -122,6 +127,7 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
     cfg.autopilot = ap;
     cfg.wind = parse_wind_spec(&args.wind, args.seed).map_err(|e| e.to_string())?;
     cfg.seed = args.seed;
+    cfg.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse(&args.telemetry)?;
     if let Some(w) = &args.world {
         cfg.world = World::load(w).map_err(|e| e.to_string())?;
     }

@@ -16,6 +16,7 @@ use wind_sitl::physics::wind::parse_wind_spec;
 use wind_sitl::physics::world::{World, WorldFile};
 use wind_sitl::server::link::LinkSpec;
 use wind_sitl::server::{self, RunSummary, ServerConfig};
+use wind_sitl::vehicle::estimator::Telemetry;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 /// How to run a simulated flight.
@@ -39,6 +40,9 @@ pub struct SimFlight {
     pub world: Option<WorldFile>,
     /// Also serve a ground station at this address (tests: a GCS that switches modes).
     pub gcs: Option<std::net::SocketAddr>,
+    /// What the simulator's telemetry carries (`new`: the exact state, so that the tests'
+    /// bounds are the idealised ones; `demo` flies the estimator's by default).
+    pub telemetry: Telemetry,
 }
 
 impl SimFlight {
@@ -55,6 +59,7 @@ impl SimFlight {
             progress: false,
             world: None,
             gcs: None,
+            telemetry: Telemetry::Ideal,
         }
     }
 }
@@ -72,6 +77,7 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
     let mut cfg = SimConfig::new(personality);
     cfg.wind = parse_wind_spec(&f.wind, f.seed).map_err(|e| e.to_string())?;
     cfg.seed = f.seed;
+    cfg.telemetry = f.telemetry;
     if let Some(w) = &f.world {
         cfg.world = World::from_file("world", w).map_err(|e| e.to_string())?;
     }
@@ -159,6 +165,10 @@ pub struct Args {
     /// Companion configuration (default: the bundled config/companion.toml).
     #[arg(long)]
     config: Option<PathBuf>,
+    /// What the simulator's telemetry carries: `estimator` (an EKF's estimate, as upstream PX4
+    /// SITL's) or `ideal` (the exact state), as `wind-sitl --telemetry` takes it.
+    #[arg(long, default_value = "estimator")]
+    telemetry: String,
 }
 
 /// Fly the default windy mission against the bundled simulator; write the tlog, CSV and plots.
@@ -172,6 +182,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         world,
         mission,
         config,
+        telemetry,
     } = a;
     if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
         return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
@@ -193,6 +204,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         }
     };
     let mut f = SimFlight::new(kind, &wind);
+    f.telemetry = match Telemetry::parse(&telemetry) {
+        Ok(t) => t,
+        Err(e) => return fail(e, 2),
+    };
     match prepare(&mut f, world, mission, config) {
         Ok(()) => {}
         Err(e) => return fail(e, 2),

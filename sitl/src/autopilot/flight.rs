@@ -8,8 +8,10 @@ use nalgebra::{UnitQuaternion, Vector3};
 type V3 = Vector3<f64>;
 
 impl Autopilot {
-    /// Rotor speed commands for this control step.
-    pub fn control(&mut self, t: f64, s: &RigidState, on_ground: bool, dt: f64) -> [f64; 4] {
+    /// Rotor speed commands for this control step. The modes fly on the estimate `est`; the
+    /// inner loop holds the estimated attitude with the true body rates (a gyro at kHz), so an
+    /// attitude error of the estimator tilts the real thrust.
+    pub fn control(&mut self, t: f64, s: &RigidState, est: &RigidState, on_ground: bool, dt: f64) -> [f64; 4] {
         if !self.armed {
             self.applied = AttitudeSetpoint {
                 attitude: s.attitude,
@@ -28,7 +30,7 @@ impl Autopilot {
         let sp = if spooling {
             idle
         } else {
-            self.setpoint_for_mode(t, s, dt)
+            self.setpoint_for_mode(t, est, dt)
         };
         // ArduCopter's land mode winds the throttle down once it touches: the land detector
         // sees the motors at their lower limit.
@@ -50,7 +52,11 @@ impl Autopilot {
             sp
         };
         self.applied = sp;
-        self.att.rotor_commands(s, &sp, dt)
+        let inner = RigidState {
+            attitude: est.attitude,
+            ..*s
+        };
+        self.att.rotor_commands(&inner, &sp, dt)
     }
 
     fn max_tilt(&self) -> f64 {

@@ -16,6 +16,7 @@ const TILT_MAX_DEG: f64 = 15.0;
 const ATTITUDE_ERROR_MAX_DEG: f64 = 30.0;
 const ACCEL_MAX_M_S2: f64 = 1.0;
 const VZ_MAX_M_S: f64 = 1.0;
+const ACCEL_LPF_HZ: f64 = 1.0;
 
 #[derive(Debug, Clone)]
 pub struct CopterLandDetector {
@@ -23,6 +24,7 @@ pub struct CopterLandDetector {
     pub landed: bool,
     since: Option<f64>,
     last: Option<(f64, V3)>,
+    accel_filtered: V3,
 }
 
 impl Default for CopterLandDetector {
@@ -32,6 +34,7 @@ impl Default for CopterLandDetector {
             landed: true,
             since: None,
             last: None,
+            accel_filtered: V3::zeros(),
         }
     }
 }
@@ -48,10 +51,14 @@ impl CopterLandDetector {
         hover_thrust_n: f64,
         armed: bool,
     ) {
-        let accel = match self.last {
-            Some((t0, v0)) if t > t0 => (s.velocity - v0).norm() / (t - t0),
-            _ => 0.0,
-        };
+        // ArduCopter low-passes the earth-frame acceleration at 1 Hz before comparing it
+        // (an estimate's velocity steps would otherwise never look still).
+        if let Some((t0, v0)) = self.last.filter(|(t0, _)| t > *t0) {
+            let raw = (s.velocity - v0) / (t - t0);
+            let k = 1.0 - (-std::f64::consts::TAU * ACCEL_LPF_HZ * (t - t0)).exp();
+            self.accel_filtered += (raw - self.accel_filtered) * k;
+        }
+        let accel = self.accel_filtered.norm();
         self.last = Some((t, s.velocity));
         if !armed {
             // Disarmed: the motors are off; landed unless falling.

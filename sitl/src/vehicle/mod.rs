@@ -6,6 +6,7 @@
 //! `autopilot`, `frames`; used by `server`, `bench` and library users, never by `autopilot`.
 
 pub mod battery;
+pub mod estimator;
 pub mod telemetry;
 
 use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
@@ -43,6 +44,9 @@ pub struct SimConfig {
     /// A force on the centre of mass that is not wind (world ENU, N) as a function of the time
     /// (s): a disturbance given directly as a force, such as the R3 polynomial.
     pub push: Option<fn(f64) -> V3>,
+    /// What the telemetry (and the autopilot's own control) sees: the exact state or an
+    /// estimator's.
+    pub telemetry: estimator::Telemetry,
 }
 
 impl SimConfig {
@@ -58,6 +62,7 @@ impl SimConfig {
             start_position: V3::zeros(),
             start_yaw: std::f64::consts::FRAC_PI_2,
             push: None,
+            telemetry: estimator::Telemetry::Ideal,
         }
     }
 }
@@ -90,6 +95,7 @@ pub struct SimVehicle {
     push: Option<fn(f64) -> V3>,
     push_now: V3,
     noise: StdRng,
+    estimator: estimator::Estimator,
     /// Messages waiting to be sent, in order.
     pub outbox: Vec<MavMessage>,
     /// Build telemetry (off for batch runs that read the truth directly).
@@ -121,6 +127,7 @@ impl SimVehicle {
             push: cfg.push,
             push_now: V3::zeros(),
             noise: StdRng::seed_from_u64(cfg.seed),
+            estimator: estimator::Estimator::new(cfg.telemetry, cfg.seed),
             outbox: Vec::new(),
             battery: battery::Battery::default(),
             telemetry_enabled: true,
@@ -173,14 +180,17 @@ impl SimVehicle {
         let dt = self.dt;
         if self.crash.is_none() {
             self.wind_now = self.wind.velocity(self.t, &self.state.position);
-            let cmd = self.autopilot.control(self.t, &self.state, self.on_ground, dt);
+            let est = self.estimator.latest(&self.state);
+            let cmd = self.autopilot.control(self.t, &self.state, &est, self.on_ground, dt);
             let impact_speed = -self.state.velocity.z;
             self.push_now = self.push.map_or(V3::zeros(), |f| f(self.t));
             self.airframe
                 .step_rk4_pushed(&mut self.state, &self.wind_now, &self.push_now, &cmd, dt);
             self.contact(impact_speed);
             self.battery.drain(dt, &self.state.rotor_speeds, self.airframe.k_m);
-            self.autopilot.tick(self.t + dt, &self.state, self.on_ground);
+            self.estimator.step(self.t + dt, &self.state, dt);
+            let est = self.estimator.latest(&self.state);
+            self.autopilot.tick(self.t + dt, &est, self.on_ground);
         }
         self.t += dt;
         self.outbox.append(&mut self.autopilot.outbox);
@@ -246,9 +256,12 @@ impl SimVehicle {
         } else {
             (V3::zeros(), V3::zeros())
         };
+        let (estimate_t, estimate) = self.estimator.on_link(self.t, &self.state);
         TelemetryInput {
             t: self.t,
             state: &self.state,
+            estimate_t,
+            estimate,
             autopilot: &self.autopilot,
             accel_frd,
             gyro_frd,
@@ -317,7 +330,7 @@ impl SimVehicle {
                     self.counters.foreign += 1;
                     return;
                 }
-                let (t, s) = (self.t, self.state);
+                let (t, s) = (self.t, self.estimator.latest(&self.state));
                 self.autopilot
                     .set_mode_message(t, d.base_mode.bits(), d.custom_mode, &s);
             }
@@ -471,7 +484,7 @@ impl SimVehicle {
                 self.outbox.push(telemetry::autopilot_version(&self.autopilot));
             }
             _ => {
-                let (t, s, g) = (self.t, self.state, self.on_ground);
+                let (t, s, g) = (self.t, self.estimator.latest(&self.state), self.on_ground);
                 if self.crash.is_some() {
                     self.ack(cmd, MavResult::MAV_RESULT_DENIED, sender);
                 } else if !self.autopilot.command(t, cmd, p, sender, &s, g) {

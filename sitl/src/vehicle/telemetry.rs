@@ -123,6 +123,10 @@ impl StreamTable {
 pub struct TelemetryInput<'a> {
     pub t: f64,
     pub state: &'a RigidState,
+    /// The autopilot's estimate as the link carries it now, and the time it holds (s): what
+    /// the position, velocity and attitude messages report, with that stamp.
+    pub estimate_t: f64,
+    pub estimate: RigidState,
     pub autopilot: &'a Autopilot,
     /// Accelerometer reading (FRD, m/s^2) and gyro (FRD, rad/s), noisy.
     pub accel_frd: Vector3<f64>,
@@ -159,7 +163,8 @@ fn landed_state(i: &TelemetryInput) -> apm::MavLandedState {
 
 /// Build one telemetry message, or None when it is not available now (no estimator origin).
 pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
-    let s = i.state;
+    let s = &i.estimate;
+    let stamp_ms = time_boot_ms(i.estimate_t);
     let ready = i.autopilot.estimator_ready(i.t);
     let q_ned = q_enu_flu_to_ned_frd(&s.attitude);
     let rates = flu_to_frd(&s.body_rates);
@@ -175,7 +180,7 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
         ID_ATTITUDE => {
             let (roll, pitch, yaw) = euler_ned(&q_ned);
             MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
-                time_boot_ms: time_boot_ms(i.t),
+                time_boot_ms: stamp_ms,
                 roll: roll as f32,
                 pitch: pitch as f32,
                 yaw: yaw as f32,
@@ -187,7 +192,7 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
         ID_ATTITUDE_QUATERNION => {
             let [q1, q2, q3, q4] = crate::frames::wxyz(&q_ned);
             MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
-                time_boot_ms: time_boot_ms(i.t),
+                time_boot_ms: stamp_ms,
                 q1,
                 q2,
                 q3,
@@ -199,7 +204,7 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
             })
         }
         ID_LOCAL_POSITION_NED if ready => MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
-            time_boot_ms: time_boot_ms(i.t),
+            time_boot_ms: stamp_ms,
             x: p.x as f32,
             y: p.y as f32,
             z: p.z as f32,
@@ -213,7 +218,7 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
             let mut cov = [0.0f32; 21];
             cov[0] = f32::NAN; // "unknown" per the message definition
             MavMessage::ODOMETRY(apm::ODOMETRY_DATA {
-                time_usec: (i.t * 1e6) as u64,
+                time_usec: (i.estimate_t * 1e6) as u64,
                 x: p.x as f32,
                 y: p.y as f32,
                 z: p.z as f32,
@@ -255,7 +260,7 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
             let (lat, lon) = ned_to_geodetic(p.x, p.y);
             let (_, _, yaw) = euler_ned(&q_ned);
             MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
-                time_boot_ms: time_boot_ms(i.t),
+                time_boot_ms: stamp_ms,
                 lat: (lat * 1e7) as i32,
                 lon: (lon * 1e7) as i32,
                 alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,

@@ -13,6 +13,7 @@ use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use crate::flight::summary::LogRow;
 use serde_json::{Value, json};
+use wind_sitl::vehicle::estimator::Telemetry;
 
 /// The bundled scenarios: (name, wind as `--wind` takes it).
 pub const SCENARIOS: [(&str, &str); 6] = [
@@ -135,6 +136,7 @@ pub fn defaults(configs: &[(&str, CompanionConfig)], repeats: usize) -> Result<V
                 r15_smooth_v_max: None,
                 push: None,
                 command_delay_s: d,
+                telemetry: Telemetry::Ideal,
             })?;
             b.inc(1);
             rows.push(json!({

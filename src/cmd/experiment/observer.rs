@@ -17,6 +17,7 @@ use wind_sitl::autopilot::{Mode, Personality};
 use wind_sitl::frames::enu_to_ned;
 use wind_sitl::physics::dynamics::GRAVITY;
 use wind_sitl::physics::wind::{R15Wind, parse_wind_spec};
+use wind_sitl::vehicle::estimator::Telemetry;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 type V3 = Vector3<f64>;
@@ -84,6 +85,8 @@ pub struct HoverSetup {
     /// Seconds from a telemetry sample to its command acting on the simulated vehicle (the
     /// link and the companion's turn-around; 0: in the same physics step).
     pub command_delay_s: f64,
+    /// What the simulator's telemetry carries (the paper's setting: `Ideal`).
+    pub telemetry: Telemetry,
 }
 
 /// Hover at 2 m for `duration_s` in the given wind.
@@ -93,6 +96,7 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     cfg.seed = setup.seed;
     cfg.push = setup.push;
     cfg.autopilot.ekf_delay_s = 0.0;
+    cfg.telemetry = setup.telemetry;
     cfg.start_position = V3::new(0.0, 0.0, 2.0);
     let mut v = SimVehicle::new(cfg);
     // Start already hovering in offboard: the experiments are about the air, not the takeoff.
@@ -259,6 +263,11 @@ pub fn idealised_errors(
     out
 }
 
+/// The realistic column of r4 and r10: the telemetry of an EKF, as upstream PX4 SITL's.
+fn estimator_telemetry() -> Telemetry {
+    Telemetry::Estimator(wind_sitl::vehicle::estimator::EstimatorModel::px4_sih())
+}
+
 /// Table R4 of the supplementary: IWSO force-estimate RMSE (N) for v_max = 1..8 m/s.
 pub const PAPER_R4: [f64; 8] = [0.05, 0.09, 0.13, 0.17, 0.21, 0.25, 0.29, 0.33];
 
@@ -279,12 +288,19 @@ pub fn r4(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<V
             r15_smooth_v_max: Some(vmax as f64),
             push: None,
             command_delay_s: 0.0,
+            telemetry: Telemetry::Ideal,
         };
         let run = hover(&s)?;
+        let estimated = hover(&HoverSetup {
+            telemetry: estimator_telemetry(),
+            r15_smooth_v_max: None,
+            ..s
+        })?;
         rows.push(serde_json::json!({
             "v_w_max": vmax as f64,
             "paper_rmse_n": PAPER_R4[vmax - 1],
             "rmse_force_n": run.force_rmse_east(),
+            "rmse_force_estimator_n": estimated.force_rmse_east(),
             "noise_floor_n": run.noise_floor_east(),
             "rmse_noise_free_n": run.force_rmse_east_smooth(),
         }));
@@ -299,7 +315,7 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
     let b = bar(16, "r10");
     let mut rows = Vec::new();
     for vmax in 1..=8 {
-        let mk = |ff| HoverSetup {
+        let mk = |ff, telemetry| HoverSetup {
             wind: format!("r15:{vmax}"),
             seed,
             duration_s: 25.0,
@@ -311,12 +327,20 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
             r15_smooth_v_max: None,
             push: None,
             command_delay_s: 0.0,
+            telemetry,
         };
-        let base = hover(&mk(false))?.position_rmse();
-        b.inc(1);
-        let ff = hover(&mk(true))?.position_rmse();
-        b.inc(1);
-        rows.push(serde_json::json!({ "v_w_max": vmax as f64, "rmse_baseline_m": base, "rmse_iwso_m": ff }));
+        let base = hover(&mk(false, Telemetry::Ideal))?.position_rmse();
+        let ff = hover(&mk(true, Telemetry::Ideal))?.position_rmse();
+        let base_est = hover(&mk(false, estimator_telemetry()))?.position_rmse();
+        let ff_est = hover(&mk(true, estimator_telemetry()))?.position_rmse();
+        b.inc(2);
+        rows.push(serde_json::json!({
+            "v_w_max": vmax as f64,
+            "rmse_baseline_m": base,
+            "rmse_iwso_m": ff,
+            "rmse_baseline_estimator_m": base_est,
+            "rmse_iwso_estimator_m": ff_est,
+        }));
     }
     b.finish_and_clear();
     Ok(rows)
@@ -416,6 +440,7 @@ fn r7_errors(plant: &str, order: usize, config: &CompanionConfig, seed: u64) -> 
             )
         }),
         command_delay_s: 0.0,
+        telemetry: Telemetry::Ideal,
     })?;
     let e = run.t.iter().zip(run.force_true.iter().zip(&run.force_est));
     Ok((
@@ -454,6 +479,7 @@ pub fn delay(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Valu
             r15_smooth_v_max: None,
             push: None,
             command_delay_s: 0.0,
+            telemetry: Telemetry::Ideal,
         };
         let run = hover(&s)?;
         rows.push(serde_json::json!({ "observer": name, "t_w_s": tw, "delay_s": best_delay(&run, 1.0 / config.link.attitude_rate_hz) }));

@@ -1,0 +1,315 @@
+//! The autopilot's state estimator as its telemetry shows it: what LOCAL_POSITION_NED, ODOMETRY,
+//! ATTITUDE(_QUATERNION) and GLOBAL_POSITION_INT carry, and what the emulated autopilot's own
+//! position control flies on. A real EKF's output is not the rigid-body state: it lags it, its
+//! errors are partly slow (a GNSS-driven position drift, a velocity bias) and partly fast, and
+//! it reaches the link some milliseconds late. `Ideal` keeps the exact state (the paper's
+//! idealised setting); `Estimator` models those effects. The autopilot's own position and
+//! attitude control fly on the estimate too, as a real one does; its rate loop runs on the truth
+//! (a gyro at kHz).
+//!
+//! The figures of `px4_sih` are measured on upstream PX4 and documented in `docs/maths.md` §10.
+
+use crate::physics::dynamics::RigidState;
+use nalgebra::{UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
+use std::collections::VecDeque;
+
+type V3 = Vector3<f64>;
+
+/// How the estimate differs from the truth, per axis: a slow error (first-order Gauss-Markov:
+/// standard deviation and correlation time) plus a small white part. Horizontal and vertical
+/// figures differ, as they do for a GNSS + barometer estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorModel {
+    /// Slow position error, horizontal and vertical (m), its correlation time (s), and the
+    /// white part of each sample (m).
+    pub position_error_m: [f64; 2],
+    pub position_error_tau_s: f64,
+    pub position_white_m: f64,
+    /// Slow velocity error, horizontal and vertical (m/s), its correlation time (s), white part (m/s).
+    pub velocity_error_m_s: [f64; 2],
+    pub velocity_error_tau_s: f64,
+    pub velocity_white_m_s: f64,
+    /// Slow attitude error, roll/pitch and yaw (deg), its correlation time (s), white part (deg).
+    /// The autopilot's attitude loop holds its estimate, so a roll/pitch error tilts the thrust:
+    /// it is a real force on the vehicle, not only a wrong number on the link.
+    pub attitude_error_deg: [f64; 2],
+    pub attitude_error_tau_s: f64,
+    pub attitude_white_deg: f64,
+    /// White error of the reported body rates (deg/s).
+    pub rates_white_deg_s: f64,
+    /// First-order lag of the estimate behind the truth at its stamp (s).
+    pub lag_s: f64,
+    /// The sample leaves this much later than its stamp (s).
+    pub transport_delay_s: f64,
+}
+
+/// Which telemetry the simulator sends.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Telemetry {
+    /// The exact rigid-body state, sent in the step it holds (the paper's idealised setting).
+    Ideal,
+    /// The estimate of `EstimatorModel`.
+    Estimator(EstimatorModel),
+}
+
+impl Telemetry {
+    /// `ideal` or `estimator` (the PX4 SIH figures), as `--telemetry` takes it.
+    pub fn parse(s: &str) -> Result<Self, String> {
+        match s {
+            "ideal" => Ok(Telemetry::Ideal),
+            "estimator" => Ok(Telemetry::Estimator(EstimatorModel::px4_sih())),
+            other => Err(format!("--telemetry `{other}`: expected `ideal` or `estimator`")),
+        }
+    }
+}
+
+impl EstimatorModel {
+    /// EKF2 of upstream PX4 SITL (SIH quadrotor, GNSS + barometer + magnetometer), measured
+    /// against its own ground truth in three hover-and-step flights of 2 minutes (docs/maths.md
+    /// §10): the errors are slow, the white parts millimetres; no lag at the stamp; samples
+    /// reach the link about 3 ms after their stamp.
+    pub fn px4_sih() -> Self {
+        EstimatorModel {
+            position_error_m: [0.10, 0.07],
+            position_error_tau_s: 4.0,
+            position_white_m: 0.002,
+            velocity_error_m_s: [0.15, 0.10],
+            velocity_error_tau_s: 3.0,
+            velocity_white_m_s: 0.01,
+            attitude_error_deg: [0.75, 2.0],
+            attitude_error_tau_s: 6.0,
+            attitude_white_deg: 0.03,
+            rates_white_deg_s: 0.3,
+            lag_s: 0.0,
+            transport_delay_s: 0.003,
+        }
+    }
+
+    /// A one-line error naming the field, or Ok.
+    pub fn validate(&self) -> Result<(), String> {
+        let [ph, pv] = self.position_error_m;
+        let [vh, vv] = self.velocity_error_m_s;
+        let [at, ay] = self.attitude_error_deg;
+        let sizes = [
+            ("position_error_m", ph),
+            ("position_error_m", pv),
+            ("position_white_m", self.position_white_m),
+            ("velocity_error_m_s", vh),
+            ("velocity_error_m_s", vv),
+            ("velocity_white_m_s", self.velocity_white_m_s),
+            ("attitude_error_deg", at),
+            ("attitude_error_deg", ay),
+            ("attitude_white_deg", self.attitude_white_deg),
+            ("rates_white_deg_s", self.rates_white_deg_s),
+            ("lag_s", self.lag_s),
+            ("transport_delay_s", self.transport_delay_s),
+        ];
+        for (name, v) in sizes {
+            if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
+                return Err(format!("telemetry.{name} {v}: must be in [0, 10]"));
+            }
+        }
+        let taus = [
+            ("position_error_tau_s", self.position_error_tau_s),
+            ("velocity_error_tau_s", self.velocity_error_tau_s),
+            ("attitude_error_tau_s", self.attitude_error_tau_s),
+        ];
+        for (name, v) in taus {
+            if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
+                return Err(format!("telemetry.{name} {v}: must be in (0, 3600] s"));
+            }
+        }
+        if self.transport_delay_s > 0.5 {
+            return Err(format!(
+                "telemetry.transport_delay_s {}: must be <= 0.5 s",
+                self.transport_delay_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The running estimate. Stepped with the physics; deterministic for a seed.
+pub struct Estimator {
+    model: Option<EstimatorModel>,
+    rng: StdRng,
+    /// The lagged truth (ENU/FLU like the physics).
+    lagged: Option<RigidState>,
+    /// The slow errors: position (m), velocity (m/s), attitude (rad, about ENU x, y, z).
+    slow_p: V3,
+    slow_v: V3,
+    slow_att: V3,
+    /// Estimates of the last `transport_delay_s`, newest last: (stamp, estimate).
+    history: VecDeque<(f64, RigidState)>,
+    /// The white parts, drawn once an output sample (position, velocity, rates, attitude) and
+    /// the time of the next draw (s).
+    white: [V3; 4],
+    next_output_t: f64,
+}
+
+/// EKF2's output samples come on an 8 ms grid (measured); the white parts change only there.
+const OUTPUT_PERIOD_S: f64 = 0.008;
+
+fn normal(rng: &mut StdRng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+/// One Gauss-Markov step of each axis: x ← a x + σ √(1 − a²) n with a = e^{−dt/τ}, which keeps
+/// the standard deviation σ (horizontal for x, y; vertical for z).
+fn gauss_markov(x: &mut V3, sigma: [f64; 2], tau: f64, dt: f64, rng: &mut StdRng) {
+    let a = (-dt / tau).exp();
+    let b = (1.0 - a * a).sqrt();
+    for i in 0..3 {
+        let s = if i < 2 { sigma[0] } else { sigma[1] };
+        x[i] = a * x[i] + s * b * normal(rng);
+    }
+}
+
+fn stationary(sigma: [f64; 2], rng: &mut StdRng) -> V3 {
+    V3::new(sigma[0] * normal(rng), sigma[0] * normal(rng), sigma[1] * normal(rng))
+}
+
+impl Estimator {
+    pub fn new(telemetry: Telemetry, seed: u64) -> Self {
+        let model = match telemetry {
+            Telemetry::Ideal => None,
+            Telemetry::Estimator(m) => Some(m),
+        };
+        // Its own stream of numbers: switching the estimator on leaves the sensor and wind
+        // noise as they were.
+        let mut rng = StdRng::seed_from_u64(seed ^ 0x0e57_1a70_0e57_1a70);
+        // The EKF has run since boot: the slow errors start in their stationary spread.
+        let (slow_p, slow_v, slow_att) = match &model {
+            Some(m) => (
+                stationary(m.position_error_m, &mut rng),
+                stationary(m.velocity_error_m_s, &mut rng),
+                stationary(m.attitude_error_deg, &mut rng).map(f64::to_radians),
+            ),
+            None => (V3::zeros(), V3::zeros(), V3::zeros()),
+        };
+        Estimator {
+            model,
+            rng,
+            lagged: None,
+            slow_p,
+            slow_v,
+            slow_att,
+            history: VecDeque::new(),
+            white: [V3::zeros(); 4],
+            next_output_t: 0.0,
+        }
+    }
+
+    pub fn is_ideal(&self) -> bool {
+        self.model.is_none()
+    }
+
+    /// Advance to time `t` (s) with the true state after a physics step of `dt` (s).
+    pub fn step(&mut self, t: f64, truth: &RigidState, dt: f64) {
+        let Some(m) = self.model else { return };
+        let lagged = self.lagged.get_or_insert(*truth);
+        let k = if m.lag_s > 0.0 {
+            1.0 - (-dt / m.lag_s).exp()
+        } else {
+            1.0
+        };
+        lagged.position += (truth.position - lagged.position) * k;
+        lagged.velocity += (truth.velocity - lagged.velocity) * k;
+        lagged.body_rates += (truth.body_rates - lagged.body_rates) * k;
+        lagged.attitude = lagged.attitude.slerp(&truth.attitude, k);
+        lagged.rotor_speeds = truth.rotor_speeds;
+        let mut e = *lagged;
+        let rng = &mut self.rng;
+        gauss_markov(&mut self.slow_p, m.position_error_m, m.position_error_tau_s, dt, rng);
+        gauss_markov(&mut self.slow_v, m.velocity_error_m_s, m.velocity_error_tau_s, dt, rng);
+        let att = m.attitude_error_deg.map(f64::to_radians);
+        gauss_markov(&mut self.slow_att, att, m.attitude_error_tau_s, dt, rng);
+        if t >= self.next_output_t {
+            self.next_output_t = t + OUTPUT_PERIOD_S;
+            let mut white = |s: f64| V3::new(normal(rng), normal(rng), normal(rng)) * s;
+            self.white = [
+                white(m.position_white_m),
+                white(m.velocity_white_m_s),
+                white(m.rates_white_deg_s.to_radians()),
+                white(m.attitude_white_deg.to_radians()),
+            ];
+        }
+        let [wp, wv, wr, wa] = self.white;
+        e.position += self.slow_p + wp;
+        e.velocity += self.slow_v + wv;
+        e.body_rates += wr;
+        let tilt = self.slow_att + wa;
+        e.attitude = UnitQuaternion::from_scaled_axis(tilt) * e.attitude;
+        self.history.push_back((t, e));
+        // Keep the newest sample at least `transport_delay_s` old, and everything newer.
+        while self
+            .history
+            .get(1)
+            .is_some_and(|(ts, _)| *ts <= t - m.transport_delay_s + 1e-9)
+        {
+            self.history.pop_front();
+        }
+    }
+
+    /// The autopilot's own estimate now (it has no link between it and its controllers).
+    pub fn latest(&self, truth: &RigidState) -> RigidState {
+        self.history.back().map_or(*truth, |(_, s)| *s)
+    }
+
+    /// What the link carries now: the estimate `transport_delay_s` old, and its stamp (s).
+    pub fn on_link(&self, t: f64, truth: &RigidState) -> (f64, RigidState) {
+        self.history.front().map_or((t, *truth), |(ts, s)| (*ts, *s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hover() -> RigidState {
+        RigidState::at_rest(V3::new(0.0, 0.0, 2.0), 0.0)
+    }
+
+    #[test]
+    fn ideal_is_the_truth() {
+        let mut e = Estimator::new(Telemetry::Ideal, 1);
+        let s = hover();
+        e.step(0.001, &s, 0.001);
+        assert_eq!(e.on_link(0.001, &s), (0.001, s));
+        assert_eq!(e.latest(&s), s);
+    }
+
+    #[test]
+    fn the_errors_have_the_models_spread_and_the_link_its_delay() {
+        let m = EstimatorModel::px4_sih();
+        let mut e = Estimator::new(Telemetry::Estimator(m), 7);
+        let s = hover();
+        let (dt, n) = (0.001, 600_000);
+        let (mut sp, mut sv, mut sa) = (0.0, 0.0, 0.0);
+        for i in 1..=n {
+            let t = i as f64 * dt;
+            e.step(t, &s, dt);
+            let x = e.latest(&s);
+            sp += (x.position.x - s.position.x).powi(2);
+            sv += (x.velocity.z - s.velocity.z).powi(2);
+            sa += x.attitude.angle_to(&s.attitude).powi(2);
+            if i == n {
+                let (ts, _) = e.on_link(t, &s);
+                assert!((t - ts - m.transport_delay_s).abs() < 1.5e-3, "stamp {ts} at {t}");
+            }
+        }
+        let rms = |x: f64| (x / n as f64).sqrt();
+        // 600 s is 150 correlation times of the position error: its spread within 15 %.
+        assert!((rms(sp) - 0.10).abs() < 0.015, "position {}", rms(sp));
+        assert!((rms(sv) - 0.10).abs() < 0.015, "velocity {}", rms(sv));
+        // Three axes: roll and pitch 0.75 deg, yaw 2 deg -> sqrt(2 x 0.75^2 + 2^2) = 2.3 deg.
+        assert!(
+            (rms(sa).to_degrees() - 2.3).abs() < 0.5,
+            "attitude {}",
+            rms(sa).to_degrees()
+        );
+    }
+}
