@@ -16,6 +16,10 @@ pub struct BenchResult {
     pub wall_seconds: f64,
     pub realtime_factor: f64,
     pub ns_per_step: f64,
+    /// The vehicle cases: the largest distance from the held position over the run (m), which
+    /// shows the scenario is the one described (a vehicle holding in the air, not sitting on
+    /// the ground); null for the physics alone.
+    pub max_hold_error_m: Option<f64>,
 }
 
 fn result(name: &'static str, sim: f64, wall: f64, steps: u64) -> BenchResult {
@@ -25,6 +29,7 @@ fn result(name: &'static str, sim: f64, wall: f64, steps: u64) -> BenchResult {
         wall_seconds: wall,
         realtime_factor: sim / wall,
         ns_per_step: wall * 1e9 / steps as f64,
+        max_hold_error_m: None,
     }
 }
 
@@ -53,21 +58,31 @@ pub fn vehicle(sim_seconds: f64, telemetry: bool) -> BenchResult {
     let mut cfg = SimConfig::new(Personality::Px4);
     cfg.wind = parse_wind_spec("r15:6+ou:0,0,0,1,2", 1).expect("valid spec");
     cfg.autopilot.ekf_delay_s = 0.0;
+    let held = Vector3::new(0.0, 0.0, 20.0);
+    cfg.start_position = held;
     let mut v = SimVehicle::new(cfg);
     v.telemetry_enabled = telemetry;
+    // Airborne at 20 m, rotors at hover, holding where it is.
+    v.state.rotor_speeds = [v.params.hover_rotor_speed(GRAVITY); 4];
     v.autopilot.contact(0.0);
     v.autopilot.armed = true;
-    v.autopilot.mode = Mode::Hold;
-    v.state.position.z = 20.0;
+    let s = v.state;
+    v.autopilot.set_mode(0.0, Mode::Hold, &s);
     let steps = (sim_seconds / v.dt()) as u64;
+    let mut worst: f64 = 0.0;
     let t0 = Instant::now();
     for _ in 0..steps {
         v.step();
         v.outbox.clear();
+        worst = worst.max((v.state.position - held).norm());
     }
+    let wall = t0.elapsed().as_secs_f64();
     std::hint::black_box(&v.state);
     let name = if telemetry { "vehicle_with_telemetry" } else { "vehicle" };
-    result(name, sim_seconds, t0.elapsed().as_secs_f64(), steps)
+    BenchResult {
+        max_hold_error_m: Some(worst),
+        ..result(name, sim_seconds, wall, steps)
+    }
 }
 
 /// Every measurement.

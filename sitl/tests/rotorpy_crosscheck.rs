@@ -58,7 +58,9 @@ fn body_wrench_agrees_with_rotorpy_to_1e_6() {
             let want = v3(&c[key]);
             let rel = (g - want).norm() / want.norm().max(1e-9);
             worst = worst.max(rel);
-            assert!(rel < 1e-6, "{key}: {g} vs {want} (rel {rel:e})");
+            // Measured worst 9.1e-16 (the README's "1e-15"): the same formulas to the last bit,
+            // with a factor 10 for a different libm.
+            assert!(rel < 1e-14, "{key}: {g} vs {want} (rel {rel:e})");
         }
     }
     println!("worst relative wrench error vs RotorPy: {worst:e}");

@@ -21,7 +21,13 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("mavsdk", minversion="4")
+try:
+    import mavsdk  # noqa: F401
+except ImportError as e:
+    # In CI a missing client is a failure, never a quiet skip of the whole module.
+    if os.environ.get("CI") == "true":
+        raise
+    pytest.skip(f"MAVSDK interop NOT RUN: {e}", allow_module_level=True)
 
 from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk  # noqa: E402
 from mavsdk.asyncio.plugins.action import ActionAsync  # noqa: E402

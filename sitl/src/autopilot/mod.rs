@@ -231,7 +231,7 @@ impl Autopilot {
         self.thrust_to_normalised(self.applied.thrust_n)
     }
 
-    fn set_mode(&mut self, t: f64, mode: Mode, s: &RigidState) {
+    pub(crate) fn set_mode(&mut self, t: f64, mode: Mode, s: &RigidState) {
         if mode != self.mode {
             self.mode = mode;
             self.heartbeat_now = true;
