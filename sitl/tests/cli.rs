@@ -90,7 +90,10 @@ fn bench_prints_json() {
     println!("{v}");
     // Measured about 1000x (physics) and 600x (vehicle) in release, 2 cores; a test build on a
     // loaded host keeps far above real time.
-    assert!(results.iter().all(|r| r["realtime_factor"].as_f64().unwrap() > 20.0), "{v}");
+    assert!(
+        results.iter().all(|r| r["realtime_factor"].as_f64().unwrap() > 20.0),
+        "{v}"
+    );
     // The vehicle cases hold at 20 m in R15 6 m/s plus a gust: measured within 1.06 m (a
     // vehicle that sank to the ground would be 20 m off).
     for r in &results[1..] {
