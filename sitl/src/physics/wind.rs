@@ -138,6 +138,16 @@ impl WindField for RegionalWind {
     }
 }
 
+/// One exact Ornstein-Uhlenbeck step of each axis: `x+ = a x + sigma sqrt(1 - a^2) n`,
+/// `a = exp(-dt/tau)`, which keeps the stationary standard deviation `sigma` (per axis).
+pub fn ou_step(x: &mut V3, sigma: &V3, a: f64, rng: &mut StdRng) {
+    let b = (1.0 - a * a).sqrt();
+    for i in 0..3 {
+        let n: f64 = StandardNormal.sample(rng);
+        x[i] = x[i] * a + n * (sigma[i] * b);
+    }
+}
+
 /// Ornstein-Uhlenbeck gust around a mean, exactly discretised:
 /// `x+ = a x + sigma sqrt(1 - a^2) n`, `a = exp(-dt/tau)`, so the stationary standard deviation is
 /// `sigma` per axis whatever `dt` is.
@@ -171,14 +181,9 @@ impl OuGust {
 impl WindField for OuGust {
     fn velocity(&mut self, t: f64, _p: &V3) -> V3 {
         let a = (-self.dt / self.tau).exp();
-        let b = self.sigma * (1.0 - a * a).sqrt();
+        let sigma = V3::repeat(self.sigma);
         while t >= self.next_t + self.dt {
-            let n = V3::new(
-                StandardNormal.sample(&mut self.rng),
-                StandardNormal.sample(&mut self.rng),
-                StandardNormal.sample(&mut self.rng),
-            );
-            self.x = self.x * a + n * b;
+            ou_step(&mut self.x, &sigma, a, &mut self.rng);
             self.next_t += self.dt;
         }
         self.mean + self.x

@@ -10,6 +10,7 @@
 //! The figures of `px4_sih` are measured on upstream PX4 and documented in `docs/maths.md` §10.
 
 use crate::physics::dynamics::RigidState;
+use crate::physics::wind::ou_step;
 use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -157,15 +158,10 @@ fn normal(rng: &mut StdRng) -> f64 {
     StandardNormal.sample(rng)
 }
 
-/// One Gauss-Markov step of each axis: x ← a x + σ √(1 − a²) n with a = e^{−dt/τ}, which keeps
-/// the standard deviation σ (horizontal for x, y; vertical for z).
+/// One Gauss-Markov step of each axis (the wind's exact OU step), σ horizontal for x, y and
+/// vertical for z.
 fn gauss_markov(x: &mut V3, sigma: [f64; 2], tau: f64, dt: f64, rng: &mut StdRng) {
-    let a = (-dt / tau).exp();
-    let b = (1.0 - a * a).sqrt();
-    for i in 0..3 {
-        let s = if i < 2 { sigma[0] } else { sigma[1] };
-        x[i] = a * x[i] + s * b * normal(rng);
-    }
+    ou_step(x, &V3::new(sigma[0], sigma[0], sigma[1]), (-dt / tau).exp(), rng);
 }
 
 fn stationary(sigma: [f64; 2], rng: &mut StdRng) -> V3 {
@@ -201,10 +197,6 @@ impl Estimator {
             white: [V3::zeros(); 4],
             next_output_t: 0.0,
         }
-    }
-
-    pub fn is_ideal(&self) -> bool {
-        self.model.is_none()
     }
 
     /// Advance to time `t` (s) with the true state after a physics step of `dt` (s).

@@ -27,7 +27,7 @@ pub const SCENARIOS: [(&str, &str); 6] = [
 
 /// The gusts of the headless hovers, and the command delays they are flown with (s).
 const HOVER_WIND: &str = "const:0,5,0+ou:0,0,0,2,1";
-pub const HOVER_DELAYS_S: [f64; 4] = [0.0, 0.02, 0.05, 0.08];
+const HOVER_DELAYS_S: [f64; 4] = [0.0, 0.02, 0.05, 0.08];
 
 /// What one flight gave.
 #[derive(Debug, Clone, Copy)]

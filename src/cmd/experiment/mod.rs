@@ -11,7 +11,7 @@ mod observer;
 mod planner;
 
 pub use backend::{r1, r2, r5};
-pub use defaults::{HOVER_DELAYS_S, SCENARIOS, defaults};
+pub use defaults::{SCENARIOS, defaults};
 pub use observer::*;
 pub use planner::TABLE_R3_WORLD;
 pub use planner::{R6_PAIRS, r3, r3_top_view, r6};
