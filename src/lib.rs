@@ -5,7 +5,8 @@
 //! `planning` (the wind-aware planner) -> `control` (references, position controller, the control
 //! cycle, the command for the wire) -> `flight` (engagement, missions, the async runtime) ->
 //! `cmd` (the subcommands). `frames` (NED/FRD, gravity) sits under all of them; `config` (the
-//! companion's TOML file) gathers the stages' settings for `flight` and `cmd`; `plots` draws logs.
+//! companion's TOML file) gathers the stages' settings for `flight` and `cmd`; `plots` draws logs;
+//! `relay` is test equipment: a loopback relay that times and spoils a link.
 //! `estimation`, `planning` and `control` are pure: values in, values out, no I/O and no clock,
 //! so replay, the experiments and the tests reuse them unchanged. `tests/layout.rs` checks the
 //! order of imports.
@@ -21,6 +22,7 @@ pub mod frames;
 pub mod link;
 pub mod planning;
 pub mod plots;
+pub mod relay;
 pub mod replay;
 
 pub use wind_sitl as sitl;

@@ -165,9 +165,22 @@ fn bench_prints_json_with_both_measurements() {
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(v["control_cycle"]["samples"], 100_000);
-    // 1 s at 250 Hz after the warm-up: most samples must have been answered.
-    assert!(v["link_to_command"]["samples"].as_u64().unwrap() > 200, "{v}");
-    assert!(v["link_to_command"]["p99_us"].as_f64().unwrap() > 0.0);
+    // 1 s at 250 Hz of the simulator's telemetry while the companion flies with its observer
+    // on: every sample answered (measured 2500 of 2500 in 10 s, release build), each by the
+    // control loop itself within milliseconds (measured p50 0.08-0.1 ms, p99 0.16-0.41 ms
+    // released; the bound allows a debug build on a loaded 2-core machine; a resend timer at
+    // 20 Hz would give a median of 25 ms).
+    let l = &v["link_to_command"];
+    let sent = l["telemetry_samples"].as_u64().unwrap();
+    assert!((225..=275).contains(&sent), "{v}");
+    assert!(l["unanswered"].as_u64().unwrap() <= sent / 100, "{v}");
+    assert_eq!(
+        l["samples"].as_u64().unwrap() + l["unanswered"].as_u64().unwrap(),
+        sent,
+        "{v}"
+    );
+    let (p50, p99) = (l["p50_us"].as_f64().unwrap(), l["p99_us"].as_f64().unwrap());
+    assert!(p50 > 0.0 && p50 <= p99 && p50 < 10_000.0, "{v}");
     // The planner's timings sit at the top level.
     for k in ["wastar_r3", "wastar_3d", "pathfinding_3d", "backend", "replan"] {
         assert!(v[k]["p50_ms"].as_f64().is_some_and(|t| t > 0.0), "{k}: {v}");

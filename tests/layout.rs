@@ -19,6 +19,7 @@ const COMPANION: &[(&str, u32)] = &[
     ("flight", 6),
     ("replay", 6),
     ("plots", 7),
+    ("relay", 7),
     ("cmd", 8),
     ("main", 9),
     ("lib", 9),

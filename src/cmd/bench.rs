@@ -1,7 +1,7 @@
 //! Benchmarks printed as JSON by `wind-driver bench`:
 //! one control cycle (state update -> IWSO + controller -> encoded SET_ATTITUDE_TARGET), and the latency
-//! from a telemetry sample leaving a vehicle's socket to the command it caused arriving back,
-//! through the whole companion runtime on loopback UDP at 250 Hz.
+//! from a telemetry sample leaving the simulator to the command it caused arriving back, through
+//! the whole companion runtime flying a mission with its observer on, on loopback UDP at 250 Hz.
 //! The planner's timings (`bench_planner`) join the JSON at its top level.
 
 use super::fail;
@@ -10,17 +10,14 @@ use crate::control::command;
 use crate::control::cycle::ControlCycle;
 use crate::control::{PositionController, Reference};
 use crate::estimation::state::StateAssembler;
-use crate::flight::mission::Mission;
-use crate::flight::{self, FlyOptions};
+use crate::flight;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::Vector3;
-use std::collections::HashMap;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
-use tokio::net::UdpSocket;
 use tokio::sync::watch;
-use wind_sitl::server::link::{decode, encode, frames_in};
+use wind_sitl::server::link::encode;
 
 /// Percentiles of a set of durations (µs).
 #[derive(Debug, Clone, serde::Serialize)]
@@ -79,111 +76,63 @@ pub fn control_cycle(n: usize) -> Percentiles {
     percentiles(out)
 }
 
-/// Latency through real sockets: a fake PX4 streams ATTITUDE_QUATERNION and LOCAL_POSITION_NED at
-/// `hz` to the running companion (which streams hold setpoints while it waits to be armed) and
-/// times each sample until its SET_ATTITUDE_TARGET comes back.
-pub async fn link_latency(hz: f64, seconds: f64) -> Result<Percentiles, String> {
-    let vehicle = UdpSocket::bind("127.0.0.1:0").await.map_err(|e| e.to_string())?;
-    let port = crate::cmd::demo::free_loopback_addr()?;
-    let mut cfg = CompanionConfig::bundled();
-    cfg.vehicle.hover_throttle = Some(0.5);
-    let opts = FlyOptions {
-        connect: format!("udpin:{port}"),
-        autopilot: None,
-        config: cfg,
-        mission: Mission::default_mission(),
-        arm: false,
-        linger_after_fault_s: 0.0,
-        heartbeat_wait_s: 20.0,
-        progress: false,
-        world: None,
-        record: None,
-        track_with_autopilot: false,
-    };
+/// What the flying-path latency bench measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LinkLatency {
+    #[serde(flatten)]
+    pub percentiles: Percentiles,
+    /// Distinct ATTITUDE_QUATERNION samples sent to the companion (the state's clock).
+    pub telemetry_samples: u64,
+    /// Of those, the ones no SET_ATTITUDE_TARGET answered within 0.5 s.
+    pub unanswered: u64,
+}
+
+/// Latency of the flying path through real sockets: the bundled simulator (PX4, estimator
+/// telemetry, R15 wind at 6 m/s, real time) streams ATTITUDE_QUATERNION at `hz` to the
+/// companion through a timing relay; once the companion is flying the default mission with the
+/// observer on (its first WIND_COV), each sample sent in the next `seconds` is timed until the
+/// SET_ATTITUDE_TARGET that answers it (the same time_boot_ms) passes back through the relay.
+pub async fn link_latency(hz: f64, seconds: f64) -> Result<LinkLatency, String> {
+    use crate::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
+    use crate::relay::{Faults, Relay};
+    let mut f = SimFlight::new(crate::flight::engage::AutopilotKind::Px4, "r15:6");
+    f.speed = 1.0;
+    f.telemetry =
+        wind_sitl::vehicle::estimator::Telemetry::Estimator(wind_sitl::vehicle::estimator::EstimatorModel::px4_sih());
+    f.config.link.attitude_rate_hz = hz;
+    let listen = free_loopback_addr()?;
+    let relay = Relay::start(listen, Faults::default(), 1)
+        .await
+        .map_err(|e| format!("relay: {e}"))?;
+    let sitl = start_sim(&f, relay.vehicle_side).await?;
     let (stop_tx, stop_rx) = watch::channel(None);
+    let mut opts = fly_options(&f, listen);
+    opts.linger_after_fault_s = 0.0;
     let companion = tokio::spawn(flight::fly(opts, stop_rx));
-    let mut me = MavHeader {
-        system_id: 1,
-        component_id: 1,
-        sequence: 0,
-    };
-    // Each frame with the next sequence number, as a real autopilot sends them.
-    let mut frame = move |m: &MavMessage| {
-        me.sequence = me.sequence.wrapping_add(1);
-        encode(me, m, false)
-    };
-    let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
-        custom_mode: crate::flight::engage::PX4_OFFBOARD,
-        mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
-        autopilot: apm::MavAutopilot::MAV_AUTOPILOT_PX4,
-        base_mode: apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-        system_status: apm::MavState::MAV_STATE_STANDBY,
-        mavlink_version: 3,
-    });
-    let mut sent: HashMap<u32, Instant> = HashMap::new();
-    let mut lat = Vec::new();
-    let period = Duration::from_secs_f64(1.0 / hz);
-    let t0 = Instant::now();
-    let mut next = t0;
-    let mut k: u32 = 0;
-    let mut buf = vec![0u8; 65536];
-    let warmup = Duration::from_secs(3);
-    while t0.elapsed() < warmup + Duration::from_secs_f64(seconds) {
-        let now = Instant::now();
-        if now >= next {
-            next += period;
-            k += 1;
-            let t_ms = 10_000 + k * (1000.0 / hz) as u32;
-            if k % (hz as u32) == 1 {
-                let _ = vehicle.send_to(&frame(&hb), port).await;
-            }
-            let pos = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
-                time_boot_ms: t_ms,
-                x: 0.0,
-                y: 0.0,
-                z: 0.0,
-                vx: 0.0,
-                vy: 0.0,
-                vz: 0.0,
-            });
-            let _ = vehicle.send_to(&frame(&pos), port).await;
-            let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
-                time_boot_ms: t_ms,
-                q1: 1.0,
-                q2: 0.0,
-                q3: 0.0,
-                q4: 0.0,
-                rollspeed: 0.0,
-                pitchspeed: 0.0,
-                yawspeed: 0.0,
-                repr_offset_q: [0.0; 4],
-            });
-            let stamp = Instant::now();
-            let _ = vehicle.send_to(&frame(&att), port).await;
-            if t0.elapsed() > warmup {
-                sent.insert(t_ms, stamp);
-            }
+    let wind_cov = 231; // WIND_COV: the observer is running
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !relay.to_vehicle().by_id.contains_key(&wind_cov) {
+        if Instant::now() > deadline || companion.is_finished() {
+            let _ = stop_tx.send(Some("the bench gave up".into()));
+            let _ = sitl.stop().await;
+            return Err("the companion did not start flying within 60 s".into());
         }
-        let wait = next.saturating_duration_since(Instant::now());
-        if let Ok(Ok((n, _))) = tokio::time::timeout(wait, vehicle.recv_from(&mut buf)).await {
-            let arrived = Instant::now();
-            for raw in frames_in(&buf[..n]) {
-                let answered = match decode(&raw) {
-                    Some((_, MavMessage::SET_ATTITUDE_TARGET(c))) => sent.remove(&c.time_boot_ms),
-                    _ => None,
-                };
-                if let Some(t) = answered {
-                    lat.push((arrived - t).as_secs_f64() * 1e6);
-                }
-            }
-        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
     }
+    relay.time_samples(Duration::from_secs_f64(seconds));
+    tokio::time::sleep(Duration::from_secs_f64(seconds + 0.6)).await;
+    let timing = relay.timing();
     let _ = stop_tx.send(Some("the bench is done".into()));
     let _ = companion.await;
-    if lat.is_empty() {
-        return Err("the companion sent no setpoints".into());
+    let _ = sitl.stop().await;
+    if timing.answered == 0 {
+        return Err("the companion answered no telemetry sample".into());
     }
-    Ok(percentiles(lat))
+    Ok(LinkLatency {
+        percentiles: percentiles(timing.latencies_us),
+        telemetry_samples: timing.samples,
+        unanswered: timing.unanswered,
+    })
 }
 
 #[derive(clap::Args)]
@@ -317,8 +266,13 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             cycle.p50_us, cycle.p99_us, cycle.max_us, cycle.samples
         );
         println!(
-            "link to command: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} samples at {rate_hz} Hz)",
-            latency.p50_us, latency.p99_us, latency.max_us, latency.samples
+            "link to command: p50 {:.0} us, p99 {:.0} us, max {:.0} us ({} answered of {} samples at {rate_hz} Hz, {} unanswered)",
+            latency.percentiles.p50_us,
+            latency.percentiles.p99_us,
+            latency.percentiles.max_us,
+            latency.percentiles.samples,
+            latency.telemetry_samples,
+            latency.unanswered
         );
         println!("tlog decode:     {} msg/s", v["tlog_decode"]["msgs_per_s"]);
         for (k, b) in planner.as_object().into_iter().flatten() {

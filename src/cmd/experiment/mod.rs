@@ -7,11 +7,13 @@
 mod backend;
 mod defaults;
 pub mod figures;
+mod mismatch;
 mod observer;
 mod planner;
 
 pub use backend::{r1, r2, r5};
 pub use defaults::{SCENARIOS, defaults};
+pub use mismatch::{CASES, Mismatch, hover_rmse, mismatch, mismatched};
 pub use observer::*;
 pub use planner::TABLE_R3_WORLD;
 pub use planner::{R6_PAIRS, r3, r3_top_view, r6};
@@ -25,7 +27,8 @@ use std::process::ExitCode;
 #[derive(clap::Args)]
 pub struct Args {
     /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner); r1 | r2 | r5 (back end);
-    /// defaults (the default configuration against the paper's gains, flown)
+    /// defaults (the default configuration against the paper's gains, flown); mismatch (a
+    /// wrong vehicle model in the companion: mass, drag, hover throttle)
     name: String,
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
@@ -35,7 +38,7 @@ pub struct Args {
     out: PathBuf,
     /// Companion configuration whose [observer] and gains are used (default: the paper's,
     /// config/companion-paper.toml; for `defaults`, the candidate compared with it, default the
-    /// bundled config/companion.toml).
+    /// bundled config/companion.toml; for `mismatch`, the model put wrong, default the bundled).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Seed of the wind noise.
@@ -63,7 +66,7 @@ pub fn run(a: Args) -> ExitCode {
     // The paper's reproductions use the paper's gains unless told otherwise; `defaults`
     // compares a candidate (the bundled default unless told otherwise) with them.
     let config = match (config, name.as_str()) {
-        (None, "defaults") => Ok(CompanionConfig::bundled()),
+        (None, "defaults" | "mismatch") => Ok(CompanionConfig::bundled()),
         (None, _) => Ok(CompanionConfig::paper()),
         (path, _) => load_config(path),
     };
@@ -90,9 +93,10 @@ pub fn run(a: Args) -> ExitCode {
             &[("paper", CompanionConfig::paper()), ("default", config.clone())],
             repeats,
         ),
+        "mismatch" => mismatch(&config, repeats, seed),
         other => {
             return fail(
-                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults)"),
+                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults, mismatch)"),
                 2,
             );
         }
@@ -116,6 +120,7 @@ pub fn run(a: Args) -> ExitCode {
         "r2" => "k_f",
         "r5" => "v_w_x",
         "defaults" => "scenario",
+        "mismatch" => "case",
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));
