@@ -72,6 +72,12 @@ struct Shared {
     to_vehicle: DirectionCounts,
     timing: Timing,
     vehicle: Option<SocketAddr>,
+    /// Message ids the vehicle sends that the companion does not get (frames cut out).
+    blocked: std::collections::BTreeSet<u32>,
+    /// Frames of blocked ids cut out.
+    blocked_frames: u64,
+    /// COMMAND_LONGs the companion sent: (when, command id, param1).
+    commands: Vec<(Instant, u32, f32)>,
 }
 
 /// A running relay; dropping it stops it.
@@ -135,6 +141,26 @@ impl Relay {
 
     pub fn to_vehicle(&self) -> DirectionCounts {
         self.lock().to_vehicle.clone()
+    }
+
+    /// Stop passing the vehicle's messages of this id to the companion (an autopilot that stops
+    /// sending them, or never sends them unasked).
+    pub fn block(&self, id: u32) {
+        self.lock().blocked.insert(id);
+    }
+
+    pub fn unblock(&self, id: u32) {
+        self.lock().blocked.remove(&id);
+    }
+
+    /// Frames of blocked ids cut out so far.
+    pub fn blocked_frames(&self) -> u64 {
+        self.lock().blocked_frames
+    }
+
+    /// The COMMAND_LONGs the companion sent so far: (when, MAV_CMD id, param1).
+    pub fn commands(&self) -> Vec<(Instant, u32, f32)> {
+        self.lock().commands.clone()
     }
 
     /// Count and time telemetry samples forwarded from now for `duration`.
@@ -228,6 +254,14 @@ async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut loss
             let mut s = lock(&shared);
             if matches!(target, Target::Companion(_)) {
                 s.vehicle = Some(src);
+                if !s.blocked.is_empty() {
+                    let (kept, cut) = cut_out(&d, &s.blocked);
+                    s.blocked_frames += cut;
+                    if cut > 0 && kept.is_empty() {
+                        continue;
+                    }
+                    d = kept;
+                }
             }
             counts(&mut s, target).received += 1;
             match target {
@@ -281,7 +315,7 @@ async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut loss
                         Target::Vehicle => &mut s.to_vehicle,
                     };
                     c.forwarded += 1;
-                    observe(&mut s.timing, c, &d, target);
+                    observe(&mut s.timing, c, &mut s.commands, &d, target);
                 }
                 let _ = to.send_to(&d, dest).await;
             };
@@ -306,14 +340,23 @@ fn counts(s: &mut Shared, target: Target) -> &mut DirectionCounts {
 }
 
 /// Count the frames by id; stamp telemetry going to the companion; time the commands coming back.
-fn observe(t: &mut Timing, c: &mut DirectionCounts, datagram: &[u8], target: Target) {
+fn observe(
+    t: &mut Timing,
+    c: &mut DirectionCounts,
+    commands: &mut Vec<(Instant, u32, f32)>,
+    datagram: &[u8],
+    target: Target,
+) {
     let now = Instant::now();
     for raw in frames_in(datagram) {
         let msg = decode(&raw);
         if let Some((_, m)) = &msg {
             *c.by_id.entry(mavlink::Message::message_id(m)).or_default() += 1;
         }
-        let Some((start, stop)) = t.window else { continue };
+        if let (Target::Vehicle, Some((_, MavMessage::COMMAND_LONG(c)))) = (target, &msg) {
+            commands.push((now, c.command as u32, c.param1));
+        }
+        let (start, stop) = t.window.unwrap_or((now, now));
         match (target, msg) {
             (
                 Target::Companion(_),
@@ -323,7 +366,7 @@ fn observe(t: &mut Timing, c: &mut DirectionCounts, datagram: &[u8], target: Tar
                 t.pending.insert(time_boot_ms, now);
                 t.samples += 1;
             }
-            (Target::Vehicle, Some((_, MavMessage::SET_ATTITUDE_TARGET(c)))) => {
+            (Target::Vehicle, Some((_, MavMessage::SET_ATTITUDE_TARGET(c)))) if t.window.is_some() => {
                 if let Some(sent) = t.pending.remove(&c.time_boot_ms) {
                     t.latencies_us.push((now - sent).as_secs_f64() * 1e6);
                 }
@@ -331,4 +374,22 @@ fn observe(t: &mut Timing, c: &mut DirectionCounts, datagram: &[u8], target: Tar
             _ => {}
         }
     }
+}
+
+/// The datagram without the frames whose id is in `blocked`, and how many were cut. Bytes that
+/// are not a valid frame are kept as they are only when nothing is cut.
+fn cut_out(d: &[u8], blocked: &std::collections::BTreeSet<u32>) -> (Vec<u8>, u64) {
+    let frames = frames_in(d);
+    let cut = frames.iter().filter(|r| blocked.contains(&r.message_id())).count() as u64;
+    if cut == 0 {
+        return (d.to_vec(), 0);
+    }
+    let mut out = Vec::with_capacity(d.len());
+    for r in frames.iter().filter(|r| !blocked.contains(&r.message_id())) {
+        out.extend_from_slice(match r {
+            mavlink::MAVLinkMessageRaw::V1(m) => m.raw_bytes(),
+            mavlink::MAVLinkMessageRaw::V2(m) => m.raw_bytes(),
+        });
+    }
+    (out, cut)
 }

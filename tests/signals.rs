@@ -1,5 +1,5 @@
 //! The operating system stops the companion mid-mission (systemd's SIGTERM, an SSH hang-up's
-//! SIGHUP): the real `wind-driver fly` process hands the vehicle back to the autopilot, says so,
+//! SIGHUP, the operator's Ctrl-C): the real `wind-driver fly` process hands the vehicle back to the autopilot, says so,
 //! and exits 1. Asserted from a ground station's view of the vehicle afterwards.
 
 mod common;
@@ -74,16 +74,14 @@ async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stop
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn sigterm_hands_px4_back_in_hold() {
-    let s = fly_and_signal(AutopilotKind::Px4, PX4_OFFBOARD, "TERM").await;
+/// PX4 stopped by `signal`: handed back in Hold, confirmed, and holding afterwards.
+async fn px4_is_handed_back_in_hold(signal: &str) {
+    let s = fly_and_signal(AutopilotKind::Px4, PX4_OFFBOARD, signal).await;
     assert!(s.recorded > 1000, "{} messages recorded", s.recorded);
     let why = s.summary["reason"].as_str().unwrap_or_default();
     assert_eq!(s.code, Some(1), "{why}");
-    assert!(
-        why.starts_with("stopped by SIGTERM: handed back to the autopilot in Hold (confirmed)"),
-        "{why}"
-    );
+    let expected = format!("stopped by SIG{signal}: handed back to the autopilot in Hold (confirmed)");
+    assert!(why.starts_with(&expected), "{why}");
     // The vehicle afterwards: in Hold, armed, holding its altitude (not falling, not steered).
     let n0 = s.gcs.snapshot().positions.len();
     tokio::time::sleep(Duration::from_secs(2)).await;
@@ -100,6 +98,17 @@ async fn sigterm_hands_px4_back_in_hold() {
     println!("altitude afterwards {:.2}..{:.2} m over {} samples", -hi, -lo, z.len());
     assert!(z.len() > 50 && hi - lo < 0.3 && hi < -1.0, "{lo}..{hi}");
     assert!(s.sitl.stop().await.crash.is_none());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_hands_px4_back_in_hold() {
+    px4_is_handed_back_in_hold("TERM").await;
+}
+
+/// Ctrl-C in the operator's terminal is a SIGINT to the process.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn ctrl_c_hands_px4_back_in_hold() {
+    px4_is_handed_back_in_hold("INT").await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
