@@ -44,8 +44,12 @@ pub struct LinkSettings {
     pub target_component: u8,
     /// Our component id (191 = MAV_COMP_ID_ONBOARD_COMPUTER).
     pub component_id: u8,
-    /// A state sample older than this is stale (s).
+    /// A state sample older than this is stale (s): no command is computed from it.
     pub state_max_age_s: f64,
+    /// State stale this long after engagement means the link is lost: the companion lets go (s).
+    /// Shorter stale spells (a radio's burst of loss) only pause the commands.
+    #[serde(default = "default_state_lost_s")]
+    pub state_lost_s: f64,
     /// Requested ATTITUDE_QUATERNION rate (Hz).
     pub attitude_rate_hz: f64,
     /// Requested LOCAL_POSITION_NED rate (Hz).
@@ -57,6 +61,10 @@ pub struct LinkSettings {
     /// The attitude and position rates are lowered to fit (`link::budget`).
     #[serde(default)]
     pub link_bytes_per_s: Option<f64>,
+}
+
+fn default_state_lost_s() -> f64 {
+    1.0
 }
 
 /// The `[safety]` table: where the vehicle goes when the companion lets go, and the geofence.
@@ -155,6 +163,13 @@ impl CompanionConfig {
         )?;
         c.observer.observer = c.vehicle.observer_with_drag(&c.observer.observer);
         check_range(file, "link.state_max_age_s", &[c.link.state_max_age_s], 0.01, 10.0)?;
+        check_range(
+            file,
+            "link.state_lost_s",
+            &[c.link.state_lost_s],
+            c.link.state_max_age_s,
+            10.0,
+        )?;
         check_range(file, "link.attitude_rate_hz", &[c.link.attitude_rate_hz], 10.0, 1000.0)?;
         check_range(file, "link.position_rate_hz", &[c.link.position_rate_hz], 10.0, 1000.0)?;
         check_range(

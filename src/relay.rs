@@ -27,7 +27,7 @@ pub struct Faults {
     /// Every this many seconds (0: never) the link goes dead for `burst_s`.
     pub burst_every_s: f64,
     pub burst_s: f64,
-    /// Fixed delay plus a uniform jitter in [0, jitter_s] (s).
+    /// Fixed delay plus a uniform jitter in [0, jitter_s] (s); the order is kept, as a radio keeps it.
     pub delay_s: f64,
     pub jitter_s: f64,
     /// Held back and sent after the next datagram (0..1).
@@ -244,6 +244,17 @@ impl Lossy {
 
 async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut lossy: Lossy, shared: Arc<Mutex<Shared>>) {
     let mut buf = vec![0u8; 65536];
+    let (queue, rx) = tokio::sync::mpsc::channel(8192);
+    let sender = tokio::spawn(send_in_order(to, rx, target, shared.clone()));
+    // The sender stops with the pump (the relay aborts the pump when dropped).
+    struct AbortOnDrop(JoinHandle<()>);
+    impl Drop for AbortOnDrop {
+        fn drop(&mut self) {
+            self.0.abort();
+        }
+    }
+    let _sender = AbortOnDrop(sender);
+    let mut last_due = Instant::now();
     loop {
         let Ok((n, src)) = from.recv_from(&mut buf).await else {
             return;
@@ -300,31 +311,37 @@ async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut loss
             out.extend(lossy.held.take());
         }
         for d in out {
-            let wait = lossy.delay();
-            let (to, shared) = (to.clone(), shared.clone());
-            let send = async move {
-                if !wait.is_zero() {
-                    tokio::time::sleep(wait).await;
-                }
-                // Stamped before it leaves: the answer can come back before `send_to` returns.
-                {
-                    let mut s = lock(&shared);
-                    let s = &mut *s;
-                    let c = match target {
-                        Target::Companion(_) => &mut s.to_companion,
-                        Target::Vehicle => &mut s.to_vehicle,
-                    };
-                    c.forwarded += 1;
-                    observe(&mut s.timing, c, &mut s.commands, &d, target);
-                }
-                let _ = to.send_to(&d, dest).await;
-            };
-            if wait.is_zero() {
-                send.await;
-            } else {
-                tokio::spawn(send);
+            // A radio delays but keeps the order: a datagram leaves no earlier than the one before.
+            let due = (now + lossy.delay()).max(last_due);
+            last_due = due;
+            if queue.try_send((due, d, dest)).is_err() {
+                counts(&mut lock(&shared), target).dropped += 1;
             }
         }
+    }
+}
+
+/// Send each queued datagram at its time, in order.
+async fn send_in_order(
+    to: Arc<UdpSocket>,
+    mut queue: tokio::sync::mpsc::Receiver<(Instant, Vec<u8>, SocketAddr)>,
+    target: Target,
+    shared: Arc<Mutex<Shared>>,
+) {
+    while let Some((due, d, dest)) = queue.recv().await {
+        tokio::time::sleep_until(due.into()).await;
+        // Stamped before it leaves: the answer can come back before `send_to` returns.
+        {
+            let mut s = lock(&shared);
+            let s = &mut *s;
+            let c = match target {
+                Target::Companion(_) => &mut s.to_companion,
+                Target::Vehicle => &mut s.to_vehicle,
+            };
+            c.forwarded += 1;
+            observe(&mut s.timing, c, &mut s.commands, &d, target);
+        }
+        let _ = to.send_to(&d, dest).await;
     }
 }
 

@@ -65,7 +65,8 @@ async fn heartbeats_stop_telemetry_flows_the_companion_lets_go_at_the_timeout() 
     tokio::time::sleep(Duration::from_secs(1)).await;
     let cut_at = Instant::now();
     r.relay.block(HEARTBEAT);
-    // Commanding stops when the last HEARTBEAT is 3 s (`heartbeat_timeout_s`) old.
+    // Commanding stops when the last HEARTBEAT is `heartbeat_timeout_s` (5 s) old.
+    let timeout = f.config.link.heartbeat_timeout_s;
     let mut last = (sent(&r.relay, SET_ATTITUDE_TARGET), Instant::now());
     while last.1.elapsed() < Duration::from_secs(1) {
         assert!(
@@ -84,7 +85,10 @@ async fn heartbeats_stop_telemetry_flows_the_companion_lets_go_at_the_timeout() 
         "stopped commanding {stopped_after:.3} s after the HEARTBEATs were cut; {telemetry} attitude frames relayed"
     );
     // The last HEARTBEAT came up to 1 s (its period) before the cut.
-    assert!((1.9..=3.3).contains(&stopped_after), "{stopped_after}");
+    assert!(
+        (timeout - 1.1..=timeout + 0.3).contains(&stopped_after),
+        "{stopped_after}"
+    );
     // Telemetry kept flowing all along: it is the HEARTBEAT's absence that fired.
     let attitude_before = r.relay.to_companion().by_id[&31];
     tokio::time::sleep(Duration::from_millis(500)).await;
@@ -151,4 +155,54 @@ async fn without_local_position_the_companion_asks_for_odometry_and_flies_on_it(
         s.telemetry_hz
     );
     assert!(r.sitl.stop().await.crash.is_none());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stray_datagram_does_not_turn_the_command_stream_towards_its_sender() {
+    use wind_sitl::server::link::encode;
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
+    f.speed = 4.0;
+    let listen = free_loopback_addr().unwrap();
+    let sitl = start_sim(&f, listen).await.unwrap();
+    let (_stop, stop_rx) = watch::channel(None);
+    let flight = tokio::spawn(flight::fly(fly_options(&f, listen), stop_rx));
+    tokio::time::sleep(Duration::from_secs(6)).await;
+    // A stranger on the same host sends HEARTBEATs (a mis-set ground station, a spoofer with
+    // the autopilot's own system id) to the companion's port, twice a second for 3 s.
+    let stranger = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let hb = mavlink::dialects::ardupilotmega::MavMessage::HEARTBEAT(Default::default());
+    let h = mavlink::MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut got = 0usize;
+    let mut buf = vec![0u8; 2048];
+    for _ in 0..6 {
+        stranger.send_to(&encode(h, &hb, false), listen).await.unwrap();
+        let until = Instant::now() + Duration::from_millis(500);
+        while let Ok(Ok((n, _))) = tokio::time::timeout(
+            until.saturating_duration_since(Instant::now()),
+            stranger.recv_from(&mut buf),
+        )
+        .await
+        {
+            got += usize::from(n > 0);
+        }
+    }
+    let flight = tokio::time::timeout(Duration::from_secs(60), flight)
+        .await
+        .expect("the flight ends")
+        .unwrap()
+        .unwrap();
+    let s = &flight.summary;
+    println!(
+        "the stranger got {got} datagrams; {} of its datagrams dropped; {}",
+        s.foreign_datagrams,
+        serde_json::to_string(s).unwrap()
+    );
+    assert_eq!(got, 0, "the companion answered the stranger");
+    assert_eq!(s.foreign_datagrams, 6);
+    assert!(s.completed, "{s:?}");
+    assert!(sitl.stop().await.crash.is_none());
 }

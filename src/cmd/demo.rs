@@ -139,6 +139,37 @@ pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String
     Ok((flight?, sim))
 }
 
+/// What a flight through a spoiling relay gave: the companion's flight, the simulator's
+/// summary, and what the relay did in each direction.
+pub struct RelayedFlight {
+    pub flight: Flight,
+    pub sim: RunSummary,
+    pub to_companion: crate::relay::DirectionCounts,
+    pub to_vehicle: crate::relay::DirectionCounts,
+}
+
+/// Fly once against the bundled simulator through a relay with `faults` (seeded).
+pub async fn fly_simulated_through(
+    f: &SimFlight,
+    faults: crate::relay::Faults,
+    seed: u64,
+) -> Result<RelayedFlight, String> {
+    let listen = free_loopback_addr()?;
+    let relay = crate::relay::Relay::start(listen, faults, seed)
+        .await
+        .map_err(|e| format!("relay: {e}"))?;
+    let sitl = start_sim(f, relay.vehicle_side).await?;
+    let (_stop_tx, stop_rx) = watch::channel(None);
+    let flight = flight::fly(fly_options(f, listen), stop_rx).await;
+    let sim = sitl.stop().await;
+    Ok(RelayedFlight {
+        flight: flight?,
+        sim,
+        to_companion: relay.to_companion(),
+        to_vehicle: relay.to_vehicle(),
+    })
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     #[arg(long, value_enum, default_value = "px4")]

@@ -231,7 +231,12 @@ impl StateAssembler {
 
     /// True when both attitude and position are present and fresh at local time `now`.
     pub fn fresh(&self, now: f64) -> bool {
-        matches!((self.attitude, self.position), (Some(a), Some(p)) if now - a.arrived <= self.max_age_s && now - p.arrived <= self.max_age_s)
+        self.fresh_within(now, self.max_age_s)
+    }
+
+    /// True when both attitude and position are present and no older than `age_s` at `now`.
+    pub fn fresh_within(&self, now: f64, age_s: f64) -> bool {
+        matches!((self.attitude, self.position), (Some(a), Some(p)) if now - a.arrived <= age_s && now - p.arrived <= age_s)
     }
 
     /// The state at the latest attitude sample, position extrapolated to it; None (counted as stale

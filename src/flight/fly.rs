@@ -61,7 +61,8 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         }
         None => None,
     };
-    let opening = link::open(&rt.opts.connect, header, recorder.as_ref().map(|r| r.sender()));
+    let target = (rt.opts.config.link.target_system, rt.opts.config.link.target_component);
+    let opening = link::open(&rt.opts.connect, header, target, recorder.as_ref().map(|r| r.sender()));
     let wait = rt.opts.heartbeat_wait_s;
     let mut link = if wait > 0.0 {
         match tokio::time::timeout(Duration::from_secs_f64(wait), opening).await {
@@ -149,6 +150,8 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         }
     }
     progress.finish_and_clear();
+    rt.summary.commands_dropped_queue_full = link.dropped.load(std::sync::atomic::Ordering::Relaxed);
+    rt.summary.foreign_datagrams = link.udpin.foreign_datagrams.load(std::sync::atomic::Ordering::Relaxed);
     drop(link);
     let mut f = finish(rt);
     f.recording = recorder.map(|r| r.finish());
@@ -167,7 +170,9 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
 fn observe(rt: &mut Runtime) {
     let wall = rt.wall();
     rt.obs.now = rt.vehicle_t;
-    rt.obs.state_fresh = rt.asm.fresh(wall);
+    // Stale state pauses the commands (none is computed without a fresh sample); only a spell
+    // longer than `state_lost_s` is a lost link.
+    rt.obs.state_fresh = rt.asm.fresh_within(wall, rt.opts.config.link.state_lost_s);
     rt.obs.link_alive = rt
         .last_hb_rx
         .is_some_and(|t| wall - t < rt.opts.config.link.heartbeat_timeout_s);
@@ -294,6 +299,7 @@ fn finish(mut rt: Runtime) -> Flight {
     rt.summary.final_phase = phase_name(&rt.eng.phase).to_string();
     rt.summary.forced_disarm = rt.eng.force_disarm;
     rt.summary.telemetry_hz = rt.streams.received_hz();
+    rt.summary.link_quality = rt.sources.quality;
     if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s.is_none()) {
         rt.summary.flight_time_s = Some(rt.vehicle_t - t);
     }

@@ -83,7 +83,7 @@ pub(super) struct Runtime {
     /// The telemetry asked for and what arrives.
     pub streams: StreamWatch,
     /// Whether two senders answer as the autopilot.
-    sources: SourceCheck,
+    pub(super) sources: SourceCheck,
     /// Refusals already reported (command, result): each is said once.
     refusals: std::collections::HashSet<(u32, u32)>,
 }

@@ -84,6 +84,13 @@ pub struct FlightSummary {
     pub rejected: RejectionCounts,
     /// Messages from other systems, ignored.
     pub foreign_messages: u64,
+    /// The autopilot's frames as its sequence numbers tell: lost (or failed their CRC),
+    /// duplicated, reordered.
+    pub link_quality: crate::link::sources::LinkQuality,
+    /// On `udpin:`, datagrams from addresses other than the autopilot's, dropped.
+    pub foreign_datagrams: u64,
+    /// Messages the companion could not queue for sending (the link's queue was full).
+    pub commands_dropped_queue_full: u64,
     pub reconnects: u64,
     /// After a failsafe the link came back (streams were requested again; no re-engagement).
     pub link_restored: bool,

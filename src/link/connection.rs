@@ -4,13 +4,34 @@
 //! the caller (a full queue drops the message and counts it).
 
 use super::recorder::RecordTx;
+use super::udpin::UdpInCounts;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
 
-type Conn = mavlink::AsyncConnection<MavMessage>;
+/// A connection: the `mavlink` crate's, or our own `udpin:` that answers only the autopilot.
+enum Conn {
+    Crate(mavlink::AsyncConnection<MavMessage>),
+    UdpIn(super::udpin::UdpIn),
+}
+
+impl Conn {
+    async fn recv_raw(&self) -> Result<MAVLinkMessageRaw, mavlink::error::MessageReadError> {
+        match self {
+            Conn::Crate(c) => c.recv_raw().await,
+            Conn::UdpIn(u) => u.recv_raw().await.map_err(mavlink::error::MessageReadError::Io),
+        }
+    }
+
+    async fn send(&self, header: &MavHeader, m: &MavMessage) -> Result<usize, String> {
+        match self {
+            Conn::Crate(c) => c.send(header, m).await.map_err(|e| e.to_string()),
+            Conn::UdpIn(u) => u.send(header, m).await.map_err(|e| e.to_string()),
+        }
+    }
+}
 
 /// What the link reports.
 #[derive(Debug)]
@@ -30,6 +51,8 @@ pub struct Link {
     recording: bool,
     pub events: mpsc::Receiver<LinkEvent>,
     pub dropped: Arc<std::sync::atomic::AtomicU64>,
+    /// On `udpin:`, the datagrams from strangers dropped and the lock's moves.
+    pub udpin: Arc<UdpInCounts>,
 }
 
 pub use super::url::ConnectError;
@@ -39,11 +62,16 @@ pub fn check_url(url: &str) -> Result<(), ConnectError> {
     super::url::normalize(url).map(|_| ())
 }
 
-async fn connect(url: &str) -> std::io::Result<Conn> {
+async fn connect(url: &str, target: (u8, u8), counts: &Arc<UdpInCounts>) -> std::io::Result<Conn> {
+    if let Some(addr) = url.strip_prefix("udpin:") {
+        return Ok(Conn::UdpIn(
+            super::udpin::UdpIn::bind(addr, target, counts.clone()).await?,
+        ));
+    }
     let mut c = mavlink::connect_async::<MavMessage>(url).await?;
     c.set_allow_recv_any_version(true);
     c.set_protocol_version(MavlinkVersion::V2);
-    Ok(c)
+    Ok(Conn::Crate(c))
 }
 
 /// A received raw frame decoded (None: a payload this dialect cannot decode).
@@ -82,9 +110,15 @@ fn raw_bytes(raw: &MAVLinkMessageRaw) -> &[u8] {
 
 /// Open the link (the first connection must succeed) and start its tasks. With `record`, every
 /// frame received and sent is handed to the recorder as the wire carries it.
-pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Result<Link, ConnectError> {
+pub async fn open(
+    url: &str,
+    header: MavHeader,
+    target: (u8, u8),
+    record: Option<RecordTx>,
+) -> Result<Link, ConnectError> {
     let url = &super::url::normalize(url)?;
-    let first = connect(url).await.map_err(|e| ConnectError {
+    let udpin = Arc::new(UdpInCounts::default());
+    let first = connect(url, target, &udpin).await.map_err(|e| ConnectError {
         url: url.to_string(),
         msg: e.to_string(),
     })?;
@@ -93,6 +127,7 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
     let (ev_tx, ev_rx) = mpsc::channel::<LinkEvent>(4096);
     let url = url.to_string();
     let dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let udpin_counts = udpin.clone();
     tokio::spawn(async move {
         let mut conn = Arc::new(first);
         loop {
@@ -154,7 +189,7 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
                 tokio::time::sleep(backoff).await;
                 // Drop what was queued while down: stale commands must not reach the vehicle later.
                 while out_rx.try_recv().is_ok() {}
-                if let Ok(c) = connect(&url).await {
+                if let Ok(c) = connect(&url, target, &udpin_counts).await {
                     break Arc::new(c);
                 }
                 backoff = (backoff * 2).min(Duration::from_secs(2));
@@ -167,6 +202,7 @@ pub async fn open(url: &str, header: MavHeader, record: Option<RecordTx>) -> Res
         recording,
         events: ev_rx,
         dropped,
+        udpin,
     })
 }
 
@@ -202,7 +238,7 @@ mod tests {
             component_id: 191,
             sequence: 0,
         };
-        let mut link = open(&format!("tcpout:{addr}"), me, None).await.unwrap();
+        let mut link = open(&format!("tcpout:{addr}"), me, (1, 1), None).await.unwrap();
         let hb = wind_sitl::server::link::encode(
             MavHeader {
                 system_id: 1,

@@ -14,6 +14,7 @@ pub mod recorder;
 pub mod sources;
 pub mod statustext;
 pub mod tlog;
+pub mod udpin;
 pub mod url;
 
 pub use connection::{Link, LinkEvent, check_url, open};

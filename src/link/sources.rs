@@ -6,41 +6,82 @@
 
 use std::collections::VecDeque;
 
-/// Backward steps within `WINDOW_S` that mean two senders. A single sender over a reordering
-/// link may step back now and then; two senders at telemetry rates step back tens of times a
-/// second.
+/// Backward steps within `WINDOW_S` that mean two senders, when they are also at least
+/// `BACKWARD_SHARE` of the frames. A single sender over a reordering link steps back on a few
+/// frames in a hundred; two interleaved senders on every other frame.
 const BACKWARD_STEPS: usize = 10;
+const BACKWARD_SHARE: f64 = 0.2;
 const WINDOW_S: f64 = 5.0;
+
+/// What the watched sender's sequence numbers say about the link: frames that never came (a
+/// gap; a frame that fails its CRC shows here too, since the parser drops it), came twice, or
+/// came after a later one.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct LinkQuality {
+    pub frames: u64,
+    pub lost: u64,
+    pub duplicated: u64,
+    pub reordered: u64,
+}
 
 #[derive(Debug, Clone, Default)]
 pub struct SourceCheck {
     last_seq: Option<u8>,
-    backward: VecDeque<f64>,
+    /// The newest sequence number seen (a late frame does not move it back).
+    newest: Option<u8>,
+    /// (time, stepped back) of each frame in the window.
+    window: VecDeque<(f64, bool)>,
+    backward_in_window: usize,
     /// All backward steps seen.
     pub backward_total: u64,
+    pub quality: LinkQuality,
 }
 
 impl SourceCheck {
     /// A frame from the watched system and component with sequence `seq`, at local time `now`
     /// (s). Some(reason) once the frames look like two senders.
     pub fn on_frame(&mut self, seq: u8, now: f64) -> Option<String> {
+        self.count(seq);
         let last = self.last_seq.replace(seq)?;
         let step = seq.wrapping_sub(last);
         // A step of 128..=255 forward is a step back. A repeat (0) is not: routers and radios
         // may deliver a frame twice.
-        if step >= 128 {
-            self.backward_total += 1;
-            self.backward.push_back(now);
+        let back = step >= 128;
+        self.backward_total += u64::from(back);
+        self.backward_in_window += usize::from(back);
+        self.window.push_back((now, back));
+        while let Some(&(_, b)) = self.window.front().filter(|(t, _)| now - t > WINDOW_S) {
+            self.backward_in_window -= usize::from(b);
+            self.window.pop_front();
         }
-        while self.backward.front().is_some_and(|&t| now - t > WINDOW_S) {
-            self.backward.pop_front();
-        }
-        (self.backward.len() >= BACKWARD_STEPS).then(|| {
+        let n = self.backward_in_window;
+        (n >= BACKWARD_STEPS && n as f64 >= BACKWARD_SHARE * self.window.len() as f64).then(|| {
             format!(
-                "two senders answer as the same system and component: their sequence numbers interleave ({} steps back in {WINDOW_S:.0} s); give each vehicle its own MAV_SYS_ID",
-                self.backward.len()
+                "two senders answer as the same system and component: their sequence numbers interleave ({n} steps back in {} frames, {WINDOW_S:.0} s); give each vehicle its own MAV_SYS_ID",
+                self.window.len()
             )
         })
+    }
+
+    /// The link's figures: a gap counts its frames as lost until they arrive late.
+    fn count(&mut self, seq: u8) {
+        let q = &mut self.quality;
+        q.frames += 1;
+        let Some(newest) = self.newest else {
+            self.newest = Some(seq);
+            return;
+        };
+        match seq.wrapping_sub(newest) {
+            0 => q.duplicated += 1,
+            step @ 1..=127 => {
+                q.lost += u64::from(step - 1);
+                self.newest = Some(seq);
+            }
+            _ => {
+                q.reordered += 1;
+                q.lost = q.lost.saturating_sub(1);
+            }
+        }
     }
 }
 
@@ -76,5 +117,35 @@ mod tests {
         let (k, why) = said.expect("two senders found");
         assert!(k < 40, "found after {k} frames");
         assert!(why.contains("MAV_SYS_ID"), "{why}");
+    }
+
+    #[test]
+    fn a_reordering_link_is_one_sender_and_its_figures_are_counted() {
+        let mut one = SourceCheck::default();
+        // 300 frames a second for 20 s; every 50th frame swapped with the next (2 % reordered),
+        // every 20th lost, every 100th twice.
+        let mut order: Vec<u8> = Vec::new();
+        for k in 0..6000u32 {
+            // Frames 25 and 26 of every 50 arrive swapped.
+            let k_sent = match k % 50 {
+                25 => k + 1,
+                26 => k - 1,
+                _ => k,
+            };
+            let seq = (k_sent % 256) as u8;
+            if k_sent % 20 == 7 {
+                continue;
+            }
+            order.push(seq);
+            if k_sent % 100 == 3 {
+                order.push(seq);
+            }
+        }
+        for (k, s) in order.iter().enumerate() {
+            assert_eq!(one.on_frame(*s, k as f64 / 300.0), None, "frame {k}");
+        }
+        let q = one.quality;
+        assert_eq!(q.frames, order.len() as u64);
+        assert_eq!((q.lost, q.duplicated, q.reordered), (300, 60, 120), "{q:?}");
     }
 }

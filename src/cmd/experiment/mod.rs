@@ -7,12 +7,14 @@
 mod backend;
 mod defaults;
 pub mod figures;
+mod lossy;
 mod mismatch;
 mod observer;
 mod planner;
 
 pub use backend::{r1, r2, r5};
 pub use defaults::{SCENARIOS, defaults};
+pub use lossy::{cases as lossy_cases, lossy};
 pub use mismatch::{CASES, Mismatch, hover_rmse, mismatch, mismatched};
 pub use observer::*;
 pub use planner::TABLE_R3_WORLD;
@@ -28,7 +30,8 @@ use std::process::ExitCode;
 pub struct Args {
     /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner); r1 | r2 | r5 (back end);
     /// defaults (the default configuration against the paper's gains, flown); mismatch (a
-    /// wrong vehicle model in the companion: mass, drag, hover throttle)
+    /// wrong vehicle model in the companion: mass, drag, hover throttle); lossy (a bad link,
+    /// real time)
     name: String,
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
@@ -66,7 +69,7 @@ pub fn run(a: Args) -> ExitCode {
     // The paper's reproductions use the paper's gains unless told otherwise; `defaults`
     // compares a candidate (the bundled default unless told otherwise) with them.
     let config = match (config, name.as_str()) {
-        (None, "defaults" | "mismatch") => Ok(CompanionConfig::bundled()),
+        (None, "defaults" | "mismatch" | "lossy") => Ok(CompanionConfig::bundled()),
         (None, _) => Ok(CompanionConfig::paper()),
         (path, _) => load_config(path),
     };
@@ -94,9 +97,17 @@ pub fn run(a: Args) -> ExitCode {
             repeats,
         ),
         "mismatch" => mismatch(&config, repeats, seed),
+        "lossy" => lossy(
+            &config,
+            &[
+                crate::flight::engage::AutopilotKind::Px4,
+                crate::flight::engage::AutopilotKind::ArduPilot,
+            ],
+            repeats,
+        ),
         other => {
             return fail(
-                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults, mismatch)"),
+                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults, mismatch, lossy)"),
                 2,
             );
         }
@@ -120,7 +131,7 @@ pub fn run(a: Args) -> ExitCode {
         "r2" => "k_f",
         "r5" => "v_w_x",
         "defaults" => "scenario",
-        "mismatch" => "case",
+        "mismatch" | "lossy" => "case",
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));

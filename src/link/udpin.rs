@@ -1,0 +1,137 @@
+//! `udpin:`: listen on a UDP port and answer the autopilot, and only the autopilot.
+//!
+//! The `mavlink` crate's own UDP server answers whoever sent the last datagram, so one stray
+//! datagram (a ground station on the wrong port, a scan, a spoofer) would turn the command stream
+//! towards it. Here the link locks onto the address of the first HEARTBEAT from the target system
+//! and component; datagrams from any other address are then counted and dropped. Until the lock,
+//! it answers the last sender, as the crate does. If the locked address falls silent for
+//! `RELOCK_AFTER` (the autopilot restarted on a new port, a router came back), a HEARTBEAT from
+//! the target at a new address moves the lock; by then the companion's failsafe has already let
+//! go of the vehicle.
+
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader};
+use std::collections::VecDeque;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU8, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+use tokio::net::UdpSocket;
+
+/// Silence of the locked address after which another may take the lock (s): the companion's
+/// HEARTBEAT timeout (5 s by default) has fired by then.
+pub const RELOCK_AFTER: Duration = Duration::from_secs(6);
+
+#[derive(Debug, Default)]
+struct Peer {
+    addr: Option<SocketAddr>,
+    locked: bool,
+    last_heard: Option<Instant>,
+}
+
+/// Counters shared with the link's owner.
+#[derive(Debug, Default)]
+pub struct UdpInCounts {
+    /// Datagrams from addresses other than the locked one, dropped.
+    pub foreign_datagrams: AtomicU64,
+    /// Times the lock moved to a new address after the old one fell silent.
+    pub relocks: AtomicU64,
+}
+
+pub struct UdpIn {
+    sock: UdpSocket,
+    target: (u8, u8),
+    peer: std::sync::Mutex<Peer>,
+    frames: tokio::sync::Mutex<VecDeque<MAVLinkMessageRaw>>,
+    sequence: AtomicU8,
+    pub counts: Arc<UdpInCounts>,
+}
+
+/// Every CRC-valid frame of a datagram.
+fn frames(bytes: &[u8]) -> VecDeque<MAVLinkMessageRaw> {
+    let mut reader = MavlinkReader::new(bytes);
+    let mut out = VecDeque::new();
+    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+        out.push_back(raw);
+    }
+    out
+}
+
+impl UdpIn {
+    /// Listen on `addr` (HOST:PORT) for the autopilot `target` (system, component).
+    pub async fn bind(addr: &str, target: (u8, u8), counts: Arc<UdpInCounts>) -> std::io::Result<UdpIn> {
+        Ok(UdpIn {
+            sock: UdpSocket::bind(addr).await?,
+            target,
+            peer: Default::default(),
+            frames: Default::default(),
+            sequence: AtomicU8::new(0),
+            counts,
+        })
+    }
+
+    fn is_target_heartbeat(&self, raw: &MAVLinkMessageRaw) -> bool {
+        raw.message_id() == 0 && raw.system_id() == u32::from(self.target.0) && raw.component_id() == self.target.1
+    }
+
+    /// Whether a datagram from `src` holding `got` is to be read; moves or takes the lock.
+    fn admit(&self, src: SocketAddr, got: &VecDeque<MAVLinkMessageRaw>) -> bool {
+        let mut p = self.peer.lock().unwrap_or_else(|e| e.into_inner());
+        let heartbeat = got.iter().any(|r| self.is_target_heartbeat(r));
+        let now = Instant::now();
+        if p.locked && p.addr != Some(src) {
+            let silent = p.last_heard.is_none_or(|t| now - t >= RELOCK_AFTER);
+            if !(silent && heartbeat) {
+                self.counts.foreign_datagrams.fetch_add(1, Ordering::Relaxed);
+                return false;
+            }
+            self.counts.relocks.fetch_add(1, Ordering::Relaxed);
+            tracing::warn!("udpin: the autopilot now speaks from {src}; locked onto it");
+        }
+        if !p.locked && heartbeat {
+            tracing::info!("udpin: locked onto the autopilot at {src}");
+        }
+        p.locked |= heartbeat;
+        p.addr = Some(src);
+        p.last_heard = Some(now);
+        true
+    }
+
+    /// The next frame from the autopilot's address (or, before the lock, from anyone).
+    pub async fn recv_raw(&self) -> std::io::Result<MAVLinkMessageRaw> {
+        let mut queue = self.frames.lock().await;
+        let mut buf = vec![0u8; 65536];
+        loop {
+            if let Some(f) = queue.pop_front() {
+                return Ok(f);
+            }
+            // A UDP socket has no connection to lose: an error (an ICMP echo of an earlier send)
+            // is retried, as the crate's UDP transport does.
+            let (n, src) = match self.sock.recv_from(&mut buf).await {
+                Ok(r) => r,
+                Err(_) => {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                    continue;
+                }
+            };
+            let got = frames(&buf[..n]);
+            if self.admit(src, &got) {
+                *queue = got;
+            }
+        }
+    }
+
+    /// Send one MAVLink 2 frame to the autopilot; nothing (Ok(0)) before anyone has spoken.
+    pub async fn send(&self, header: &MavHeader, msg: &MavMessage) -> std::io::Result<usize> {
+        let Some(to) = self.peer.lock().unwrap_or_else(|e| e.into_inner()).addr else {
+            return Ok(0);
+        };
+        let mut raw = MAVLinkV2MessageRaw::new();
+        let h = MavHeader {
+            sequence: self.sequence.fetch_add(1, Ordering::Relaxed),
+            ..*header
+        };
+        raw.serialize_message(h, msg);
+        self.sock.send_to(raw.raw_bytes(), to).await
+    }
+}
