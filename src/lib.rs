@@ -6,7 +6,8 @@
 //! cycle, the command for the wire) -> `flight` (engagement, missions, the async runtime) ->
 //! `cmd` (the subcommands). `frames` (NED/FRD, gravity) sits under all of them; `config` (the
 //! companion's TOML file) gathers the stages' settings for `flight` and `cmd`; `plots` draws logs;
-//! `relay` is test equipment: a loopback relay that times and spoils a link.
+//! `relay` is test equipment: a loopback relay that times and spoils a link; `fuzz` holds the
+//! fuzz targets (everything from outside, as bytes).
 //! `estimation`, `planning` and `control` are pure: values in, values out, no I/O and no clock,
 //! so replay, the experiments and the tests reuse them unchanged. `tests/layout.rs` checks the
 //! order of imports.
@@ -19,6 +20,7 @@ pub mod control;
 pub mod estimation;
 pub mod flight;
 pub mod frames;
+pub mod fuzz;
 pub mod link;
 pub mod planning;
 pub mod plots;

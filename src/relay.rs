@@ -27,7 +27,9 @@ pub struct Faults {
     /// Every this many seconds (0: never) the link goes dead for `burst_s`.
     pub burst_every_s: f64,
     pub burst_s: f64,
-    /// Fixed delay plus a uniform jitter in [0, jitter_s] (s); the order is kept, as a radio keeps it.
+    /// Fixed delay plus a jitter in [0, jitter_s] (s), drawn anew every 100 ms (a radio's queue
+    /// grows and drains; it does not change from one packet to the next); the order is kept, as a
+    /// radio keeps it.
     pub delay_s: f64,
     pub jitter_s: f64,
     /// Held back and sent after the next datagram (0..1).
@@ -203,6 +205,8 @@ struct Lossy {
     rng: StdRng,
     t0: Instant,
     held: Option<Vec<u8>>,
+    jitter: f64,
+    jitter_until: Option<Instant>,
 }
 
 impl Lossy {
@@ -212,6 +216,8 @@ impl Lossy {
             rng: StdRng::seed_from_u64(seed),
             t0,
             held: None,
+            jitter: 0.0,
+            jitter_until: None,
         }
     }
 
@@ -236,9 +242,13 @@ impl Lossy {
         hit
     }
 
-    fn delay(&mut self) -> Duration {
-        let j: f64 = StandardUniform.sample(&mut self.rng);
-        Duration::from_secs_f64((self.f.delay_s + j * self.f.jitter_s).max(0.0))
+    fn delay(&mut self, now: Instant) -> Duration {
+        if self.jitter_until.is_none_or(|t| now >= t) {
+            let j: f64 = StandardUniform.sample(&mut self.rng);
+            self.jitter = j * self.f.jitter_s;
+            self.jitter_until = Some(now + Duration::from_millis(100));
+        }
+        Duration::from_secs_f64((self.f.delay_s + self.jitter).max(0.0))
     }
 }
 
@@ -312,7 +322,7 @@ async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut loss
         }
         for d in out {
             // A radio delays but keeps the order: a datagram leaves no earlier than the one before.
-            let due = (now + lossy.delay()).max(last_due);
+            let due = (now + lossy.delay(now)).max(last_due);
             last_due = due;
             if queue.try_send((due, d, dest)).is_err() {
                 counts(&mut lock(&shared), target).dropped += 1;

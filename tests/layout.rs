@@ -20,6 +20,7 @@ const COMPANION: &[(&str, u32)] = &[
     ("replay", 6),
     ("plots", 7),
     ("relay", 7),
+    ("fuzz", 7),
     ("cmd", 8),
     ("main", 9),
     ("lib", 9),

@@ -12,6 +12,8 @@ use std::collections::VecDeque;
 const BACKWARD_STEPS: usize = 10;
 const BACKWARD_SHARE: f64 = 0.2;
 const WINDOW_S: f64 = 5.0;
+/// A pause in the frames this long (s) is a burst of loss, not a reordering.
+const SILENCE_S: f64 = 0.1;
 
 /// What the watched sender's sequence numbers say about the link: frames that never came (a
 /// gap; a frame that fails its CRC shows here too, since the parser drops it), came twice, or
@@ -27,8 +29,10 @@ pub struct LinkQuality {
 #[derive(Debug, Clone, Default)]
 pub struct SourceCheck {
     last_seq: Option<u8>,
-    /// The newest sequence number seen (a late frame does not move it back).
+    /// The newest sequence number seen (a late frame does not move it back), and when the last
+    /// frame came.
     newest: Option<u8>,
+    last_at: Option<f64>,
     /// (time, stepped back) of each frame in the window.
     window: VecDeque<(f64, bool)>,
     backward_in_window: usize,
@@ -41,7 +45,7 @@ impl SourceCheck {
     /// A frame from the watched system and component with sequence `seq`, at local time `now`
     /// (s). Some(reason) once the frames look like two senders.
     pub fn on_frame(&mut self, seq: u8, now: f64) -> Option<String> {
-        self.count(seq);
+        self.count(seq, now);
         let last = self.last_seq.replace(seq)?;
         let step = seq.wrapping_sub(last);
         // A step of 128..=255 forward is a step back. A repeat (0) is not: routers and radios
@@ -63,15 +67,24 @@ impl SourceCheck {
         })
     }
 
-    /// The link's figures: a gap counts its frames as lost until they arrive late.
-    fn count(&mut self, seq: u8) {
+    /// The link's figures: a gap counts its frames as lost until they arrive late. After a
+    /// silence (`SILENCE_S`) any step is forward: a burst of loss can pass 128 frames, which an
+    /// 8-bit sequence number alone would read as a step back (and more than 256 are not seen).
+    fn count(&mut self, seq: u8, now: f64) {
         let q = &mut self.quality;
         q.frames += 1;
+        let silent = self.last_at.replace(now).is_some_and(|t| now - t > SILENCE_S);
         let Some(newest) = self.newest else {
             self.newest = Some(seq);
             return;
         };
-        match seq.wrapping_sub(newest) {
+        let step = seq.wrapping_sub(newest);
+        if silent && step != 0 {
+            q.lost += u64::from(step - 1);
+            self.newest = Some(seq);
+            return;
+        }
+        match step {
             0 => q.duplicated += 1,
             step @ 1..=127 => {
                 q.lost += u64::from(step - 1);
@@ -147,5 +160,13 @@ mod tests {
         let q = one.quality;
         assert_eq!(q.frames, order.len() as u64);
         assert_eq!((q.lost, q.duplicated, q.reordered), (300, 60, 120), "{q:?}");
+        // 300 ms of silence at 500 frames a second: 150 frames lost, not one step back.
+        let mut b = SourceCheck::default();
+        for k in 0..2000u32 {
+            if !(1000..1150).contains(&k) {
+                let _ = b.on_frame((k % 256) as u8, f64::from(k) / 500.0);
+            }
+        }
+        assert_eq!((b.quality.lost, b.quality.reordered), (150, 0), "{:?}", b.quality);
     }
 }

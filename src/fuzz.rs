@@ -1,0 +1,146 @@
+//! Fuzz targets: everything that comes from outside, as bytes. Each target takes any input and
+//! must return (never panic, never hang, never allocate without bound); where the input could
+//! become a command, the command is checked. `examples/fuzz.rs` mutates the committed corpus
+//! (`fuzz/corpus/TARGET/`) millions of times; `tests/fuzz_corpus.rs` replays the corpus.
+
+use crate::config::CompanionConfig;
+use crate::control::cycle::ControlCycle;
+use crate::control::{PositionController, Reference, command};
+use crate::estimation::state::StateAssembler;
+use crate::flight::mission::Mission;
+use crate::link::sources::SourceCheck;
+use mavlink::MavlinkReader;
+use mavlink::dialects::ardupilotmega::MavMessage;
+use wind_sitl::physics::world::{World, WorldFile};
+
+/// The targets by name.
+pub const TARGETS: [&str; 6] = ["frame", "tlog", "config", "mission", "world", "sim-commands"];
+
+/// Run `input` through the target `name`. Err: the input broke a property (a command that is
+/// not finite or out of range); a panic is a crash.
+pub fn run(name: &str, input: &[u8]) -> Result<(), String> {
+    match name {
+        "frame" => frame(input),
+        "tlog" => {
+            let c = crate::link::tlog::read(input, |e| {
+                std::hint::black_box(&e.msg);
+            });
+            (c.messages as usize <= input.len())
+                .then_some(())
+                .ok_or("more messages than bytes".into())
+        }
+        "config" => {
+            let _ = CompanionConfig::from_toml("fuzz", &String::from_utf8_lossy(input));
+            Ok(())
+        }
+        "mission" => {
+            if let Ok(m) = Mission::from_toml("fuzz", &String::from_utf8_lossy(input)) {
+                // A mission that parses is flown as a reference: it must be finite everywhere.
+                mission_reference(&m)?;
+            }
+            Ok(())
+        }
+        "world" => {
+            let text = String::from_utf8_lossy(input);
+            if let Ok(w) = wind_sitl::config_file::parse_toml::<WorldFile>("fuzz", &text)
+                && World::from_file("fuzz", &w).is_ok()
+            {
+                let _ = crate::planning::world::obstacle_map(&w, 0.5, 30.0);
+            }
+            Ok(())
+        }
+        "sim-commands" => sim_commands(input),
+        other => Err(format!("no fuzz target `{other}` ({})", TARGETS.join(", "))),
+    }
+}
+
+fn frames(input: &[u8]) -> Vec<(mavlink::MavHeader, MavMessage)> {
+    let mut reader = MavlinkReader::new(input);
+    let mut out = Vec::new();
+    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+        if let Some(m) = wind_sitl::server::link::decode(&raw) {
+            out.push(m);
+        }
+    }
+    out
+}
+
+/// The companion's receive path: frames -> state assembly (rejecting what is bad) -> the
+/// control cycle -> the SET_ATTITUDE_TARGET it would send, which must be finite and in range.
+fn frame(input: &[u8]) -> Result<(), String> {
+    static CONFIG: std::sync::OnceLock<CompanionConfig> = std::sync::OnceLock::new();
+    let cfg = CONFIG.get_or_init(CompanionConfig::bundled);
+    let mut asm = StateAssembler::new(cfg.link.state_max_age_s);
+    let ctrl = PositionController::new(cfg.control.clone(), cfg.vehicle.mass_kg);
+    let mut cycle = ControlCycle::new(ctrl, cfg.observer.observer.clone(), true, 0.01);
+    cycle.start_observer();
+    let mut sources = SourceCheck::default();
+    let reference = Reference {
+        position: nalgebra::Vector3::new(0.0, 0.0, -2.0),
+        ..Default::default()
+    };
+    let mut last_t: Option<f64> = None;
+    for (h, m) in frames(input) {
+        let _ = sources.on_frame(h.sequence, 0.0);
+        if let MavMessage::PARAM_VALUE(p) = &m {
+            let _ = crate::link::messages::hover_throttle_param(p);
+        }
+        if asm.on_message(&m, 0.0).is_none() {
+            continue;
+        }
+        let Some(s) = asm.current(0.0) else { continue };
+        let dt = last_t.map_or(0.01, |t| (s.t - t).clamp(0.0, 0.1));
+        last_t = Some(s.t);
+        let out = cycle.step(&s, &reference, dt, true);
+        let msg = command::attitude_target((1, 1), 0, &out.command, cfg.vehicle.mass_kg, 0.5);
+        if let MavMessage::SET_ATTITUDE_TARGET(c) = msg {
+            let q_ok = c.q.iter().all(|x| x.is_finite()) && (c.q.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-3;
+            if !(q_ok && (0.0..=1.0).contains(&c.thrust)) {
+                return Err(format!("command out of range: q {:?} thrust {}", c.q, c.thrust));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A parsed mission's reference, sampled: finite positions.
+fn mission_reference(m: &Mission) -> Result<(), String> {
+    let (tr, _) = m.flight(nalgebra::Vector3::zeros(), 0.0);
+    let d = tr.duration();
+    if !(d.is_finite() && d >= 0.0) {
+        return Err(format!("mission duration {d}"));
+    }
+    for k in 0..=50 {
+        let r = tr.sample(d * f64::from(k) / 50.0);
+        if !r.position.iter().all(|x| x.is_finite()) {
+            return Err(format!("reference not finite at {k}/50: {:?}", r.position));
+        }
+    }
+    Ok(())
+}
+
+/// The simulator's command handling: every frame handed to a vehicle, then 5 ms of physics;
+/// the state must stay finite.
+fn sim_commands(input: &[u8]) -> Result<(), String> {
+    use wind_sitl::autopilot::Personality;
+    use wind_sitl::vehicle::{SimConfig, SimVehicle};
+    let p = if input.first().is_some_and(|b| b & 1 == 1) {
+        Personality::ArduPilot
+    } else {
+        Personality::Px4
+    };
+    let mut v = SimVehicle::new(SimConfig::new(p));
+    for (h, m) in frames(input) {
+        v.handle(&h, &m);
+        v.step();
+    }
+    for _ in 0..5 {
+        v.step();
+    }
+    v.outbox.clear();
+    let s = &v.state;
+    if !(s.position.iter().chain(s.velocity.iter()).all(|x| x.is_finite())) {
+        return Err(format!("the simulated state is not finite: {:?}", s.position));
+    }
+    Ok(())
+}

@@ -1,0 +1,64 @@
+//! A bad link between the companion and the simulator, in real time: each fault of
+//! `experiment lossy` on a short mission in R15 wind at 6 m/s (IWSO feed-forward). Every flight
+//! must complete within 2x the clean link's RMSE, and the companion's own count of the
+//! autopilot's lost, duplicated and reordered frames must match what the relay did.
+//! The six flights run at once (real time leaves the cores mostly idle).
+
+use wind_driver::cmd::demo::{SimFlight, fly_simulated_through};
+use wind_driver::cmd::experiment::lossy_cases;
+use wind_driver::flight::engage::AutopilotKind;
+use wind_driver::flight::mission::Mission;
+
+/// Take off to 2 m, hover 4 s, 3 m north, land: about 22 s.
+const SHORT: &str = "takeoff_altitude_m = 2.0\nhover_s = 4.0\nspeed_m_s = 1.0\naccel_m_s2 = 1.0\n\
+land_speed_m_s = 0.5\nland = true\n[[waypoint]]\nnorth_m = 3.0\neast_m = 0.0\nalt_m = 2.0\nhold_s = 1.0\n";
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_fault_completes_within_twice_the_clean_rmse_and_is_counted() {
+    let mission = Mission::from_toml("short", SHORT).unwrap();
+    let flights: Vec<_> = lossy_cases()
+        .into_iter()
+        .map(|(name, faults)| {
+            let mut f = SimFlight::new(AutopilotKind::Px4, "r15:6");
+            f.speed = 1.0;
+            f.mission = mission.clone();
+            tokio::spawn(async move { (name, faults, fly_simulated_through(&f, faults, 7).await.unwrap()) })
+        })
+        .collect();
+    let mut results = Vec::new();
+    for h in flights {
+        results.push(h.await.unwrap());
+    }
+    let clean = results[0].2.flight.summary.rmse_m.unwrap();
+    for (name, faults, r) in &results {
+        let s = &r.flight.summary;
+        let (q, up) = (&s.link_quality, &r.to_companion);
+        println!(
+            "{name}: completed {}, RMSE {:.4} m ({:.2}x); relay to companion: {} dropped, {} duplicated, {} reordered, {} corrupted; companion saw {q:?}",
+            s.completed,
+            s.rmse_m.unwrap_or(f64::NAN),
+            s.rmse_m.unwrap_or(f64::NAN) / clean,
+            up.dropped + up.burst_dropped,
+            up.duplicated,
+            up.reordered,
+            up.corrupted
+        );
+        assert!(s.completed && r.sim.crash.is_none(), "{name}: {s:?}");
+        assert!(
+            s.rmse_m.unwrap() <= 2.0 * clean,
+            "{name}: {:?} against {clean}",
+            s.rmse_m
+        );
+        // The autopilot's frames as the relay spoiled them, seen from their sequence numbers
+        // (one frame a datagram; a corrupted frame fails its CRC and shows as lost). Margins:
+        // the flight's first and last frames, and late or duplicated frames counted once.
+        let lost = up.dropped + up.burst_dropped + up.corrupted;
+        let near = |seen: u64, did: u64| seen.abs_diff(did) as f64 <= 0.05 * did as f64 + 3.0;
+        assert!(near(q.lost, lost), "{name}: lost {} against {lost}", q.lost);
+        assert!(near(q.duplicated, up.duplicated), "{name}: {q:?} against {up:?}");
+        assert!(near(q.reordered, up.reordered), "{name}: {q:?} against {up:?}");
+        if *faults == Default::default() {
+            assert_eq!((q.lost, q.duplicated, q.reordered), (0, 0, 0), "{q:?}");
+        }
+    }
+}
