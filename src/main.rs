@@ -45,11 +45,17 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .with_ansi(wind_driver::sitl::cli_error::log_colour())
         .init();
-    let rt = match tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-    {
+    // `fly` is one link and one control loop: a single-threaded runtime spares the wake-ups
+    // between worker threads, which cost it two thirds of its CPU. `demo` and `bench` also run
+    // the simulator in the process, on a second worker.
+    let mut builder = if matches!(cli.command, Command::Fly(_)) {
+        tokio::runtime::Builder::new_current_thread()
+    } else {
+        let mut b = tokio::runtime::Builder::new_multi_thread();
+        b.worker_threads(2);
+        b
+    };
+    let rt = match builder.enable_all().build() {
         Ok(rt) => rt,
         Err(e) => return cmd::fail(format!("cannot start the async runtime: {e}"), 1),
     };

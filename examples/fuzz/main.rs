@@ -11,7 +11,7 @@
 //! runs the target under `catch_unwind`. A panic or a broken property is a crash: the input is
 //! written to `fuzz/crashes/`. A watchdog ends the run if one execution takes over 10 s (a
 //! hang). A counting allocator reports the largest single allocation and the peak of live
-//! memory, so an input that allocates without bound shows.
+//! memory, and stops the run at any allocation over 1 GiB (unbounded), saving the input.
 
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -27,8 +27,25 @@ static LIVE: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);
 static LARGEST: AtomicUsize = AtomicUsize::new(0);
 
+/// One allocation above this is unbounded: the input that asked is saved and the run stops.
+const ALLOC_LIMIT: usize = 1 << 30;
+static CURRENT: Mutex<(String, Vec<u8>)> = Mutex::new((String::new(), Vec::new()));
+
+fn oversized(size: usize) -> ! {
+    let (target, input) = CURRENT.lock().map(|c| c.clone()).unwrap_or_default();
+    let p = save_crash(&target, "alloc", &input);
+    eprintln!(
+        "{target}: an allocation of {size} bytes (unbounded); input in {}",
+        p.display()
+    );
+    std::process::exit(4);
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if l.size() > ALLOC_LIMIT {
+            oversized(l.size());
+        }
         let live = LIVE.fetch_add(l.size(), Ordering::Relaxed) + l.size();
         PEAK.fetch_max(live, Ordering::Relaxed);
         LARGEST.fetch_max(l.size(), Ordering::Relaxed);
@@ -148,18 +165,17 @@ fn fuzz(target: &str, execs: u64, seed: u64, corpus_root: &Path) -> Result<serde
     if corpus.is_empty() {
         return Err(format!("corpus of {target} is empty"));
     }
-    let current = Arc::new(Mutex::new(Vec::new()));
     let started_ms = Arc::new(AtomicU64::new(0));
     let t0 = Instant::now();
     {
-        let (current, started_ms, target) = (current.clone(), started_ms.clone(), target.to_string());
+        let (started_ms, target) = (started_ms.clone(), target.to_string());
         std::thread::spawn(move || {
             loop {
                 std::thread::sleep(Duration::from_secs(1));
                 let s = started_ms.load(Ordering::Relaxed);
                 let now = t0.elapsed().as_millis() as u64;
                 if s > 0 && now.saturating_sub(s) > 10_000 {
-                    let input = current.lock().map(|c| c.clone()).unwrap_or_default();
+                    let input = CURRENT.lock().map(|c| c.1.clone()).unwrap_or_default();
                     let p = save_crash(&target, "hang", &input);
                     eprintln!("{target}: an execution hangs (> 10 s); input in {}", p.display());
                     std::process::exit(3);
@@ -174,14 +190,15 @@ fn fuzz(target: &str, execs: u64, seed: u64, corpus_root: &Path) -> Result<serde
     LARGEST.store(0, Ordering::Relaxed);
     let start = Instant::now();
     let mut input = Vec::new();
-    for k in 0..execs {
+    for _ in 0..execs {
         input.clear();
         input.extend_from_slice(&corpus[rng.random_range(0..corpus.len())]);
         mutate(&mut rng, &corpus, &mut input);
-        if k % 1024 == 0
-            && let Ok(mut c) = current.lock()
-        {
-            c.clone_from(&input);
+        if let Ok(mut c) = CURRENT.lock() {
+            if c.0 != target {
+                c.0 = target.to_string();
+            }
+            c.1.clone_from(&input);
         }
         started_ms.store(t0.elapsed().as_millis() as u64 + 1, Ordering::Relaxed);
         let t = Instant::now();

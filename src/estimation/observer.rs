@@ -140,6 +140,10 @@ impl ObserverConfig {
 
     /// Check ranges; the message names the field.
     pub fn validate(&self) -> Result<(), String> {
+        // The order first: the gain vector has `order` entries (a fuzzed file asked for 2^35).
+        if self.gains.is_none() && !(1..=7).contains(&self.order) {
+            return Err(format!("observer.order {}: must be 1..=7", self.order));
+        }
         let g = self.gain_vector();
         if !(1..=7).contains(&g.len()) {
             return Err(format!("observer.order {}: must be 1..=7", g.len()));

@@ -9,12 +9,14 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 /// Frames queued between the link and the writer thread (about 4 s at full telemetry rates).
 const QUEUE_FRAMES: usize = 2048;
 const FLUSH_EVERY: Duration = Duration::from_millis(500);
+/// How often the writer takes the queued frames.
+const BATCH: Duration = Duration::from_millis(20);
 
 #[derive(Debug, Default)]
 pub struct RecorderStats {
@@ -123,16 +125,22 @@ fn write_loop(
         }
     };
     let mut last_flush = Instant::now();
-    loop {
-        match rx.recv_timeout(FLUSH_EVERY) {
-            Ok(Some(rec)) => match out.write_all(&rec) {
-                Ok(()) => {
-                    stats.frames.fetch_add(1, Ordering::Relaxed);
-                }
-                Err(e) => fail(e, 1, &mut first_error),
-            },
-            Ok(None) | Err(RecvTimeoutError::Disconnected) => break,
-            Err(RecvTimeoutError::Timeout) => {}
+    // The writer wakes every `BATCH` and takes what queued meanwhile, rather than being woken
+    // for each frame: at 500 frames a second the per-frame wake-ups cost more CPU than the
+    // companion's whole control loop.
+    'run: loop {
+        std::thread::sleep(BATCH);
+        loop {
+            match rx.try_recv() {
+                Ok(Some(rec)) => match out.write_all(&rec) {
+                    Ok(()) => {
+                        stats.frames.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Err(e) => fail(e, 1, &mut first_error),
+                },
+                Ok(None) | Err(TryRecvError::Disconnected) => break 'run,
+                Err(TryRecvError::Empty) => break,
+            }
         }
         if last_flush.elapsed() >= FLUSH_EVERY {
             last_flush = Instant::now();
