@@ -339,7 +339,10 @@ async fn send_in_order(
     shared: Arc<Mutex<Shared>>,
 ) {
     while let Some((due, d, dest)) = queue.recv().await {
-        tokio::time::sleep_until(due.into()).await;
+        // The timer wheel has a 1 ms grain: a datagram already due goes at once.
+        if due > Instant::now() {
+            tokio::time::sleep_until(due.into()).await;
+        }
         // Stamped before it leaves: the answer can come back before `send_to` returns.
         {
             let mut s = lock(&shared);

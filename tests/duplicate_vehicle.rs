@@ -53,7 +53,7 @@ async fn refused_before_takeoff(kind: AutopilotKind) {
     println!("{}", serde_json::to_string(s).unwrap());
     let why = s.reason.as_deref().unwrap_or_default();
     assert!(
-        why.contains("two senders answer as the same system") && why.contains("nothing was commanded"),
+        why.contains("answer as") && why.contains("MAV_SYS_ID") && why.contains("nothing was commanded"),
         "{why}"
     );
     assert_eq!(s.commands_sent, 0);
@@ -85,7 +85,7 @@ async fn a_second_vehicle_appearing_mid_flight_stops_the_commanding() {
     println!("{}", serde_json::to_string(s).unwrap());
     let why = s.reason.as_deref().unwrap_or_default();
     assert!(
-        why.contains("two senders answer as the same system") && why.contains("stopped commanding"),
+        why.contains("answer as") && why.contains("MAV_SYS_ID") && why.contains("stopped commanding"),
         "{why}"
     );
     // Vehicle A afterwards: PX4's offboard-loss failsafe holds it, armed, at its altitude.

@@ -117,7 +117,9 @@ async fn heartbeats_stop_telemetry_flows_the_companion_lets_go_at_the_timeout() 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn without_local_position_the_companion_asks_for_odometry_and_flies_on_it() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
-    f.speed = 10.0;
+    // Not faster: with the other flights of this file beside it, a faster clock turns the
+    // host's stalls into delays the vehicle feels (measured 0.010 m alone at speed 10).
+    f.speed = 5.0;
     // An autopilot that has no LOCAL_POSITION_NED and sends ODOMETRY only when asked.
     let r = fly_through_relay(&f, |relay| {
         relay.block(LOCAL_POSITION_NED);
@@ -167,8 +169,10 @@ async fn a_stray_datagram_does_not_turn_the_command_stream_towards_its_sender() 
     let (_stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&f, listen), stop_rx));
     tokio::time::sleep(Duration::from_secs(6)).await;
-    // A stranger on the same host sends HEARTBEATs (a mis-set ground station, a spoofer with
-    // the autopilot's own system id) to the companion's port, twice a second for 3 s.
+    // A stranger on the same host sends datagrams to the companion's port twice a second for
+    // 3 s (a mis-set ground station, a spoofer): a HEARTBEAT with the autopilot's own system id
+    // and mode 0, then position samples far away. (Three such HEARTBEATs within 5 s would be a
+    // second vehicle on the system id: `duplicate_vehicle.rs`.)
     let stranger = tokio::net::UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let hb = mavlink::dialects::ardupilotmega::MavMessage::HEARTBEAT(Default::default());
     let h = mavlink::MavHeader {
@@ -178,8 +182,16 @@ async fn a_stray_datagram_does_not_turn_the_command_stream_towards_its_sender() 
     };
     let mut got = 0usize;
     let mut buf = vec![0u8; 2048];
-    for _ in 0..6 {
-        stranger.send_to(&encode(h, &hb, false), listen).await.unwrap();
+    let far = mavlink::dialects::ardupilotmega::MavMessage::LOCAL_POSITION_NED(
+        mavlink::dialects::ardupilotmega::LOCAL_POSITION_NED_DATA {
+            time_boot_ms: 4_000_000_000,
+            x: 50.0,
+            ..Default::default()
+        },
+    );
+    for k in 0..6 {
+        let m = if k == 0 { &hb } else { &far };
+        stranger.send_to(&encode(h, m, false), listen).await.unwrap();
         let until = Instant::now() + Duration::from_millis(500);
         while let Ok(Ok((n, _))) = tokio::time::timeout(
             until.saturating_duration_since(Instant::now()),

@@ -106,6 +106,10 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
             _ = stop.changed() => { user_stop = stop.borrow().clone(); }
         }
         observe(&mut rt);
+        if rt.obs.duplicate.is_none() {
+            // On udpin the link sees a second vehicle by its address; the sequence check cannot.
+            rt.obs.duplicate = link.udpin.second_vehicle.lock().ok().and_then(|s| s.clone());
+        }
         rt.stream_follow_up(&link);
         if let Some(why) = user_stop {
             let how = hand_back(&mut rt, &mut link).await;

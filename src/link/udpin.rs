@@ -27,7 +27,14 @@ struct Peer {
     addr: Option<SocketAddr>,
     locked: bool,
     last_heard: Option<Instant>,
+    /// HEARTBEATs as the target from other addresses, within `SECOND_VEHICLE_WINDOW`.
+    others: VecDeque<Instant>,
 }
+
+/// HEARTBEATs as the target from other addresses, this many within the window, are a second
+/// vehicle on the same system id (one stray or spoofed datagram is not).
+const SECOND_VEHICLE_BEATS: usize = 3;
+const SECOND_VEHICLE_WINDOW: Duration = Duration::from_secs(5);
 
 /// Counters shared with the link's owner.
 #[derive(Debug, Default)]
@@ -36,13 +43,17 @@ pub struct UdpInCounts {
     pub foreign_datagrams: AtomicU64,
     /// Times the lock moved to a new address after the old one fell silent.
     pub relocks: AtomicU64,
+    /// Set when another address keeps sending HEARTBEATs as the target: a second vehicle.
+    pub second_vehicle: std::sync::Mutex<Option<String>>,
 }
 
 pub struct UdpIn {
     sock: UdpSocket,
     target: (u8, u8),
     peer: std::sync::Mutex<Peer>,
-    frames: tokio::sync::Mutex<VecDeque<MAVLinkMessageRaw>>,
+    /// The frames of the last datagram not yet read, and the receive buffer (kept: zeroing
+    /// 64 kB a frame was a tenth of the companion's CPU).
+    frames: tokio::sync::Mutex<(VecDeque<MAVLinkMessageRaw>, Vec<u8>)>,
     sequence: AtomicU8,
     pub counts: Arc<UdpInCounts>,
 }
@@ -64,7 +75,7 @@ impl UdpIn {
             sock: UdpSocket::bind(addr).await?,
             target,
             peer: Default::default(),
-            frames: Default::default(),
+            frames: tokio::sync::Mutex::new((VecDeque::new(), vec![0u8; 65536])),
             sequence: AtomicU8::new(0),
             counts,
         })
@@ -83,6 +94,23 @@ impl UdpIn {
             let silent = p.last_heard.is_none_or(|t| now - t >= RELOCK_AFTER);
             if !(silent && heartbeat) {
                 self.counts.foreign_datagrams.fetch_add(1, Ordering::Relaxed);
+                if heartbeat {
+                    p.others.push_back(now);
+                    while p.others.front().is_some_and(|t| now - *t > SECOND_VEHICLE_WINDOW) {
+                        p.others.pop_front();
+                    }
+                    if p.others.len() >= SECOND_VEHICLE_BEATS
+                        && let Ok(mut s) = self.counts.second_vehicle.lock()
+                        && s.is_none()
+                    {
+                        *s = Some(format!(
+                            "two vehicles answer as system {} component {}: HEARTBEATs from {} and from {src}; give each vehicle its own MAV_SYS_ID",
+                            self.target.0,
+                            self.target.1,
+                            p.addr.map_or("?".into(), |a| a.to_string())
+                        ));
+                    }
+                }
                 return false;
             }
             self.counts.relocks.fetch_add(1, Ordering::Relaxed);
@@ -99,15 +127,15 @@ impl UdpIn {
 
     /// The next frame from the autopilot's address (or, before the lock, from anyone).
     pub async fn recv_raw(&self) -> std::io::Result<MAVLinkMessageRaw> {
-        let mut queue = self.frames.lock().await;
-        let mut buf = vec![0u8; 65536];
+        let mut guard = self.frames.lock().await;
+        let (queue, buf) = &mut *guard;
         loop {
             if let Some(f) = queue.pop_front() {
                 return Ok(f);
             }
             // A UDP socket has no connection to lose: an error (an ICMP echo of an earlier send)
             // is retried, as the crate's UDP transport does.
-            let (n, src) = match self.sock.recv_from(&mut buf).await {
+            let (n, src) = match self.sock.recv_from(buf).await {
                 Ok(r) => r,
                 Err(_) => {
                     tokio::time::sleep(Duration::from_millis(10)).await;
