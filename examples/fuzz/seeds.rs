@@ -78,19 +78,7 @@ fn telemetry() -> Vec<MavMessage> {
 }
 
 fn command(cmd: MavCmd, p: [f32; 7]) -> MavMessage {
-    MavMessage::COMMAND_LONG(apm::COMMAND_LONG_DATA {
-        target_system: 1,
-        target_component: 1,
-        command: cmd,
-        confirmation: 0,
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        param4: p[3],
-        param5: p[4],
-        param6: p[5],
-        param7: p[6],
-    })
+    wind_driver::link::messages::command_long((1, 1), cmd, p)
 }
 
 fn commands() -> Vec<MavMessage> {

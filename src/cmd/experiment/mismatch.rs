@@ -17,7 +17,6 @@ use super::observer::{HoverSetup, hover};
 use crate::cmd::demo::{SimFlight, fly_simulated};
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
-use nalgebra::Vector3 as V3;
 use serde_json::{Value, json};
 use wind_sitl::autopilot::Personality;
 use wind_sitl::vehicle::estimator::{EstimatorModel, Telemetry};
@@ -107,21 +106,8 @@ pub fn mismatched(base: &CompanionConfig, m: &Mismatch, p: Personality) -> Compa
 
 /// Position RMSE of the r10 hover (IWSO feed-forward) in R15 wind of `vmax` (m).
 pub fn hover_rmse(config: &CompanionConfig, vmax: f64, telemetry: Telemetry, seed: u64) -> Result<f64, String> {
-    Ok(hover(&HoverSetup {
-        wind: format!("r15:{vmax}"),
-        seed,
-        duration_s: 25.0,
-        observer: config.observer.observer.clone(),
-        feedforward: true,
-        prior: V3::zeros(),
-        prior_is_truth: false,
-        config: config.clone(),
-        r15_smooth_v_max: None,
-        push: None,
-        command_delay_s: 0.0,
-        telemetry,
-    })?
-    .position_rmse())
+    let s = HoverSetup::r15(vmax, seed, config.observer.observer.clone(), true, config, telemetry);
+    Ok(hover(&s)?.position_rmse())
 }
 
 fn flight_rmse(

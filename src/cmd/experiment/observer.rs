@@ -89,6 +89,33 @@ pub struct HoverSetup {
     pub telemetry: Telemetry,
 }
 
+impl HoverSetup {
+    /// 25 s in R15 wind of `vmax`, from a zero prior, no push, no delay: r4's and r10's hover.
+    pub fn r15(
+        vmax: f64,
+        seed: u64,
+        observer: ObserverConfig,
+        feedforward: bool,
+        config: &CompanionConfig,
+        telemetry: Telemetry,
+    ) -> Self {
+        HoverSetup {
+            wind: format!("r15:{vmax}"),
+            seed,
+            duration_s: 25.0,
+            observer,
+            feedforward,
+            prior: V3::zeros(),
+            prior_is_truth: false,
+            config: config.clone(),
+            r15_smooth_v_max: None,
+            push: None,
+            command_delay_s: 0.0,
+            telemetry,
+        }
+    }
+}
+
 /// Hover at 2 m for `duration_s` in the given wind.
 pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     let mut cfg = SimConfig::new(Personality::Px4);
@@ -315,20 +342,7 @@ pub fn r10(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<
     let b = bar(16, "r10");
     let mut rows = Vec::new();
     for vmax in 1..=8 {
-        let mk = |ff, telemetry| HoverSetup {
-            wind: format!("r15:{vmax}"),
-            seed,
-            duration_s: 25.0,
-            observer: obs.clone(),
-            feedforward: ff,
-            prior: V3::zeros(),
-            prior_is_truth: false,
-            config: config.clone(),
-            r15_smooth_v_max: None,
-            push: None,
-            command_delay_s: 0.0,
-            telemetry,
-        };
+        let mk = |ff, telemetry| HoverSetup::r15(f64::from(vmax), seed, obs.clone(), ff, config, telemetry);
         let base = hover(&mk(false, Telemetry::Ideal))?.position_rmse();
         let ff = hover(&mk(true, Telemetry::Ideal))?.position_rmse();
         let base_est = hover(&mk(false, estimator_telemetry()))?.position_rmse();
