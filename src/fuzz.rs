@@ -9,7 +9,6 @@ use crate::control::{PositionController, Reference, command};
 use crate::estimation::state::StateAssembler;
 use crate::flight::mission::Mission;
 use crate::link::sources::SourceCheck;
-use mavlink::MavlinkReader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use wind_sitl::physics::world::{World, WorldFile};
 
@@ -54,15 +53,12 @@ pub fn run(name: &str, input: &[u8]) -> Result<(), String> {
     }
 }
 
+/// The frames of a datagram and their messages, parsed as the companion's link parses them.
 fn frames(input: &[u8]) -> Vec<(mavlink::MavHeader, MavMessage)> {
-    let mut reader = MavlinkReader::new(input);
-    let mut out = Vec::new();
-    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
-        if let Some(m) = wind_sitl::server::link::decode(&raw) {
-            out.push(m);
-        }
-    }
-    out
+    crate::link::udpin::frames(input)
+        .iter()
+        .filter_map(crate::link::connection::decode)
+        .collect()
 }
 
 /// The companion's receive path: frames -> state assembly (rejecting what is bad) -> the

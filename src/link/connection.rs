@@ -75,7 +75,7 @@ async fn connect(url: &str, target: (u8, u8), counts: &Arc<UdpInCounts>) -> std:
 }
 
 /// A received raw frame decoded (None: a payload this dialect cannot decode).
-fn decode(raw: &MAVLinkMessageRaw) -> Option<(MavHeader, MavMessage)> {
+pub fn decode(raw: &MAVLinkMessageRaw) -> Option<(MavHeader, MavMessage)> {
     let (version, id, payload, header) = match raw {
         MAVLinkMessageRaw::V1(m) => (
             MavlinkVersion::V1,

@@ -59,7 +59,7 @@ pub struct UdpIn {
 }
 
 /// Every CRC-valid frame of a datagram.
-fn frames(bytes: &[u8]) -> VecDeque<MAVLinkMessageRaw> {
+pub fn frames(bytes: &[u8]) -> VecDeque<MAVLinkMessageRaw> {
     let mut reader = MavlinkReader::new(bytes);
     let mut out = VecDeque::new();
     while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {

@@ -19,7 +19,7 @@ use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use serde_json::{Value, json};
 use wind_sitl::autopilot::Personality;
-use wind_sitl::vehicle::estimator::{EstimatorModel, Telemetry};
+use wind_sitl::vehicle::estimator::Telemetry;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 /// A wrong model: scale factors on the companion's mass, drag and hover throttle.
@@ -165,7 +165,7 @@ pub fn mismatch(base: &CompanionConfig, repeats: usize, seed: u64) -> Result<Vec
         let mut row = Vec::new();
         for (key, vmax, est) in HOVERS {
             let t = if est {
-                Telemetry::Estimator(EstimatorModel::px4_sih())
+                super::observer::estimator_telemetry()
             } else {
                 Telemetry::Ideal
             };

@@ -291,7 +291,7 @@ pub fn idealised_errors(
 }
 
 /// The realistic column of r4 and r10: the telemetry of an EKF, as upstream PX4 SITL's.
-fn estimator_telemetry() -> Telemetry {
+pub(super) fn estimator_telemetry() -> Telemetry {
     Telemetry::Estimator(wind_sitl::vehicle::estimator::EstimatorModel::px4_sih())
 }
 
@@ -304,18 +304,8 @@ pub fn r4(obs: &ObserverConfig, config: &CompanionConfig, seed: u64) -> Result<V
     let mut rows = Vec::new();
     for vmax in 1..=8usize {
         let s = HoverSetup {
-            wind: format!("r15:{vmax}"),
-            seed,
-            duration_s: 25.0,
-            observer: obs.clone(),
-            feedforward: true,
-            prior: V3::zeros(),
-            prior_is_truth: false,
-            config: config.clone(),
             r15_smooth_v_max: Some(vmax as f64),
-            push: None,
-            command_delay_s: 0.0,
-            telemetry: Telemetry::Ideal,
+            ..HoverSetup::r15(vmax as f64, seed, obs.clone(), true, config, Telemetry::Ideal)
         };
         let run = hover(&s)?;
         let estimated = hover(&HoverSetup {
@@ -481,20 +471,14 @@ pub fn delay(config: &CompanionConfig, seed: u64) -> Result<Vec<serde_json::Valu
     let b = bar(cases.len(), "delay");
     let mut rows = Vec::new();
     for (name, kind, order, tw) in cases {
-        let s = HoverSetup {
-            wind: "r15:5".into(),
+        let s = HoverSetup::r15(
+            5.0,
             seed,
-            duration_s: 25.0,
-            observer: observer(kind, order, 0.5, tw),
-            feedforward: false,
-            prior: V3::zeros(),
-            prior_is_truth: false,
-            config: config.clone(),
-            r15_smooth_v_max: None,
-            push: None,
-            command_delay_s: 0.0,
-            telemetry: Telemetry::Ideal,
-        };
+            observer(kind, order, 0.5, tw),
+            false,
+            config,
+            Telemetry::Ideal,
+        );
         let run = hover(&s)?;
         rows.push(serde_json::json!({ "observer": name, "t_w_s": tw, "delay_s": best_delay(&run, 1.0 / config.link.attitude_rate_hz) }));
         b.inc(1);
