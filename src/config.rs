@@ -61,6 +61,16 @@ pub struct LinkSettings {
     /// The attitude and position rates are lowered to fit (`link::budget`).
     #[serde(default)]
     pub link_bytes_per_s: Option<f64>,
+    /// MAVLink 2 signing: a file of 64 hexadecimal characters (the 32-byte key), readable by
+    /// its owner alone; relative to the config file's folder. Without it the link is unsigned.
+    #[serde(default)]
+    pub signing_key_file: Option<std::path::PathBuf>,
+    /// The link id the companion's signatures carry (0..255).
+    #[serde(default)]
+    pub signing_link_id: u8,
+    /// The key, read from `signing_key_file` when the file is loaded (never printed).
+    #[serde(skip)]
+    pub signing_key: Option<crate::link::signing::SigningKey>,
 }
 
 fn default_state_lost_s() -> f64 {
@@ -182,6 +192,15 @@ impl CompanionConfig {
         if let Some(b) = c.link.link_bytes_per_s {
             check_range(file, "link.link_bytes_per_s", &[b], 100.0, 1e9)?;
         }
+        if let Some(k) = &c.link.signing_key_file {
+            let path = match Path::new(file).parent() {
+                Some(dir) if k.is_relative() => dir.join(k),
+                _ => k.clone(),
+            };
+            let key = crate::link::signing::SigningKey::load(&path)
+                .map_err(|e| ConfigError::invalid(file, "link.signing_key_file", e))?;
+            c.link.signing_key = Some(key);
+        }
         let g = &c.control;
         check_range(file, "control.kp_pos_per_s", &g.kp_pos_per_s, 0.0, 50.0)?;
         check_range(file, "control.kp_vel_per_s", &g.kp_vel_per_s, 0.0, 50.0)?;
@@ -293,6 +312,38 @@ pub fn load_world(path: &Path) -> Result<WorldFile, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(unix)]
+    #[test]
+    fn signing_key_file_is_read_beside_the_config_and_checked() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("wd-cfg-key-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let key = dir.join("link.key");
+        std::fs::write(&key, "ab".repeat(32)).unwrap();
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let cfg = dir.join("c.toml");
+        let text = DEFAULT_CONFIG.replace("[link]\n", "[link]\nsigning_key_file = \"link.key\"\n");
+        std::fs::write(&cfg, text).unwrap();
+        let e = CompanionConfig::load(&cfg).unwrap_err().to_string();
+        assert!(
+            e.contains("link.signing_key_file") && e.contains("chmod 600") && !e.contains('\n'),
+            "{e}"
+        );
+        std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o600)).unwrap();
+        let c = CompanionConfig::load(&cfg).unwrap();
+        assert_eq!(
+            c.link.signing_key,
+            Some(crate::link::signing::SigningKey::parse(&"ab".repeat(32)).unwrap())
+        );
+        // The key is never in what the configuration prints.
+        let printed = format!("{c:?}");
+        assert!(
+            printed.contains("<redacted>") && !printed.contains("171, 171"),
+            "{printed}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn bundled_loads_and_bad_gain_is_named() {

@@ -299,8 +299,7 @@ async fn flies_over_a_serial_pseudo_terminal() {
         speed: 10.0,
         record: None,
         duration_s: None,
-        send_v1: false,
-        truth_hz: None,
+        ..Default::default()
     };
     let sitl = server::start(vehicle, cfg).await.unwrap();
     let path = sitl.links[0].local.clone();

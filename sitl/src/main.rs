@@ -98,6 +98,11 @@ struct RunArgs {
     /// Planner and MAVProxy save them) or QGroundControl's tab-separated export.
     #[arg(long, value_name = "FILE")]
     param_file: Option<PathBuf>,
+    /// MAVLink 2 signing key: a file of 64 hexadecimal characters, readable by its owner alone.
+    /// Everything sent is signed; unsigned or wrongly signed commands and setpoints are dropped
+    /// (PX4's rules). Without it, the first SETUP_SIGNING sets a key.
+    #[arg(long, value_name = "FILE")]
+    signing_key: Option<PathBuf>,
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
@@ -143,8 +148,15 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
         duration_s: args.duration,
         send_v1: args.mavlink1,
         truth_hz: None,
+        signing_key: match &args.signing_key {
+            Some(p) => Some(server::signing::read_key_file(p)?),
+            None => None,
+        },
         ..Default::default()
     };
+    if args.mavlink1 && server.signing_key.is_some() {
+        return Err("--mavlink1 with --signing-key: MAVLink 1 frames cannot be signed".into());
+    }
     if !args.links.is_empty() {
         server.links = args
             .links
@@ -257,12 +269,17 @@ fn main() -> ExitCode {
             _ = terminated => running.stop().await,
         };
         tracing::info!(
-            "stopped after {:.1} s simulated: {} frames sent, {} received, {} undecodable, {} for another system{}",
+            "stopped after {:.1} s simulated: {} frames sent, {} received, {} undecodable, {} for another system, \
+             {} refused by signing{}",
             summary.sim_time_s,
             summary.frames_sent,
             summary.frames_received,
             summary.undecodable,
             summary.foreign,
+            {
+                let r = summary.signing_rejected;
+                r.unsigned + r.bad_signature + r.replayed
+            },
             summary.crash.map(|c| format!(", crashed: {c}")).unwrap_or_default()
         );
         ExitCode::SUCCESS

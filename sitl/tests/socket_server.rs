@@ -40,6 +40,7 @@ async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
         duration_s: None,
         send_v1: false,
         truth_hz: None,
+        signing_key: None,
     };
     let running = server::start(SimVehicle::new(SimConfig::new(Personality::Px4)), cfg)
         .await
@@ -137,6 +138,7 @@ async fn serial_link_over_a_pseudo_terminal() {
         duration_s: None,
         send_v1: false,
         truth_hz: None,
+        signing_key: None,
     };
     let running = server::start(SimVehicle::new(SimConfig::new(Personality::ArduPilot)), cfg)
         .await

@@ -100,6 +100,9 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
         duration_s: None,
         send_v1: false,
         truth_hz: Some(20.0),
+        // A signed companion flies a simulator that holds the same key (pre-shared, as PX4's
+        // key file after a SETUP_SIGNING).
+        signing_key: f.config.link.signing_key.as_ref().map(|k| *k.bytes()),
     };
     server::start(vehicle, cfg).await.map_err(|e| e.to_string())
 }

@@ -62,7 +62,21 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         None => None,
     };
     let target = (rt.opts.config.link.target_system, rt.opts.config.link.target_component);
-    let opening = link::open(&rt.opts.connect, header, target, recorder.as_ref().map(|r| r.sender()));
+    let link_cfg = &rt.opts.config.link;
+    let signing = link_cfg
+        .signing_key
+        .clone()
+        .map(|k| std::sync::Arc::new(link::signing::Signing::new(k, link_cfg.signing_link_id)));
+    if signing.is_some() {
+        tracing::info!("MAVLink 2 signing on: frames sent are signed, unsigned ones received are dropped");
+    }
+    let opening = link::open(
+        &rt.opts.connect,
+        header,
+        target,
+        recorder.as_ref().map(|r| r.sender()),
+        signing,
+    );
     let wait = rt.opts.heartbeat_wait_s;
     let mut link = if wait > 0.0 {
         match tokio::time::timeout(Duration::from_secs_f64(wait), opening).await {
@@ -156,6 +170,9 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
     progress.finish_and_clear();
     rt.summary.commands_dropped_queue_full = link.dropped.load(std::sync::atomic::Ordering::Relaxed);
     rt.summary.foreign_datagrams = link.udpin.foreign_datagrams.load(std::sync::atomic::Ordering::Relaxed);
+    if let Some(s) = &link.signing {
+        rt.summary.signing = Some(crate::flight::summary::SigningSummary::of(&s.counts));
+    }
     drop(link);
     let mut f = finish(rt);
     f.recording = recorder.map(|r| r.finish());
@@ -254,6 +271,7 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
     }
     let waiting = matches!(rt.eng.phase, Phase::WaitHeartbeat);
     if waiting && rt.opts.heartbeat_wait_s > 0.0 && wall > rt.opts.heartbeat_wait_s {
+        let refused = link.signing.as_ref().map_or(0, |s| s.counts.total());
         let hint = rt.other_autopilot.map_or(String::new(), |(sys, comp)| {
             format!(
                 "; an autopilot answers as system {sys} (component {comp}), but [link] target_system is {}: \
@@ -261,6 +279,14 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
                 rt.target.0
             )
         });
+        let hint = if refused > 0 && rt.summary.messages_received == 0 {
+            format!(
+                "{hint}; {refused} frames arrived but failed signing (unsigned, another key, or replayed): \
+                 is the autopilot's key the one in [link] signing_key_file?"
+            )
+        } else {
+            hint
+        };
         rt.summary.reason = Some(format!(
             "no autopilot HEARTBEAT on {} within {} s ({} messages received{hint})",
             rt.opts.connect, rt.opts.heartbeat_wait_s, rt.summary.messages_received

@@ -89,6 +89,9 @@ pub struct FlightSummary {
     pub link_quality: crate::link::sources::LinkQuality,
     /// On `udpin:`, datagrams from addresses other than the autopilot's, dropped.
     pub foreign_datagrams: u64,
+    /// On a signed link, the frames refused (absent: the link is not signed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub signing: Option<SigningSummary>,
     /// Messages the companion could not queue for sending (the link's queue was full).
     pub commands_dropped_queue_full: u64,
     pub reconnects: u64,
@@ -175,4 +178,23 @@ pub fn explain_ack(cmd: MavCmd, result: MavResult, kind: Option<AutopilotKind>) 
         _ => "unexpected result",
     };
     format!("{what}: {why} ({cmd:?} -> {result:?})")
+}
+
+/// Frames a signed link refused, by reason.
+#[derive(Debug, Clone, Default, serde::Serialize, PartialEq)]
+pub struct SigningSummary {
+    pub unsigned: u64,
+    pub bad_signature: u64,
+    pub replayed: u64,
+}
+
+impl SigningSummary {
+    pub fn of(c: &crate::link::signing::SigningCounts) -> Self {
+        use std::sync::atomic::Ordering::Relaxed;
+        SigningSummary {
+            unsigned: c.unsigned.load(Relaxed),
+            bad_signature: c.bad_signature.load(Relaxed),
+            replayed: c.replayed.load(Relaxed),
+        }
+    }
 }

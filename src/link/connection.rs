@@ -4,6 +4,7 @@
 //! the caller (a full queue drops the message and counts it).
 
 use super::recorder::RecordTx;
+use super::signing::Signing;
 use super::udpin::UdpInCounts;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
@@ -18,9 +19,16 @@ enum Conn {
 }
 
 impl Conn {
-    async fn recv_raw(&self) -> Result<MAVLinkMessageRaw, mavlink::error::MessageReadError> {
+    /// The next frame; on a signed link only the frames `signing` admits (`udpin` checks them
+    /// itself, before it lets a HEARTBEAT take its lock).
+    async fn recv_raw(&self, signing: Option<&Signing>) -> Result<MAVLinkMessageRaw, mavlink::error::MessageReadError> {
         match self {
-            Conn::Crate(c) => c.recv_raw().await,
+            Conn::Crate(c) => loop {
+                let raw = c.recv_raw().await?;
+                if signing.is_none_or(|s| s.admit(&raw)) {
+                    return Ok(raw);
+                }
+            },
             Conn::UdpIn(u) => u.recv_raw().await.map_err(mavlink::error::MessageReadError::Io),
         }
     }
@@ -29,6 +37,14 @@ impl Conn {
         match self {
             Conn::Crate(c) => c.send(header, m).await.map_err(|e| e.to_string()),
             Conn::UdpIn(u) => u.send(header, m).await.map_err(|e| e.to_string()),
+        }
+    }
+
+    /// A frame already encoded (signed): sent as it is.
+    async fn send_raw(&self, raw: &MAVLinkMessageRaw) -> Result<usize, String> {
+        match self {
+            Conn::Crate(c) => c.send_raw(raw).await.map_err(|e| e.to_string()),
+            Conn::UdpIn(u) => u.send_bytes(raw_bytes(raw)).await.map_err(|e| e.to_string()),
         }
     }
 }
@@ -53,6 +69,8 @@ pub struct Link {
     pub dropped: Arc<std::sync::atomic::AtomicU64>,
     /// On `udpin:`, the datagrams from strangers dropped and the lock's moves.
     pub udpin: Arc<UdpInCounts>,
+    /// On a signed link, its counts of refused frames.
+    pub signing: Option<Arc<Signing>>,
 }
 
 pub use super::url::ConnectError;
@@ -62,10 +80,15 @@ pub fn check_url(url: &str) -> Result<(), ConnectError> {
     super::url::normalize(url).map(|_| ())
 }
 
-async fn connect(url: &str, target: (u8, u8), counts: &Arc<UdpInCounts>) -> std::io::Result<Conn> {
+async fn connect(
+    url: &str,
+    target: (u8, u8),
+    counts: &Arc<UdpInCounts>,
+    signing: &Option<Arc<Signing>>,
+) -> std::io::Result<Conn> {
     if let Some(addr) = url.strip_prefix("udpin:") {
         return Ok(Conn::UdpIn(
-            super::udpin::UdpIn::bind(addr, target, counts.clone()).await?,
+            super::udpin::UdpIn::bind(addr, target, counts.clone(), signing.clone()).await?,
         ));
     }
     let mut c = mavlink::connect_async::<MavMessage>(url).await?;
@@ -109,16 +132,18 @@ fn raw_bytes(raw: &MAVLinkMessageRaw) -> &[u8] {
 }
 
 /// Open the link (the first connection must succeed) and start its tasks. With `record`, every
-/// frame received and sent is handed to the recorder as the wire carries it.
+/// frame received and sent is handed to the recorder as the wire carries it. With `signing`,
+/// every frame sent is signed and only validly signed frames are received.
 pub async fn open(
     url: &str,
     header: MavHeader,
     target: (u8, u8),
     record: Option<RecordTx>,
+    signing: Option<Arc<Signing>>,
 ) -> Result<Link, ConnectError> {
     let url = &super::url::normalize(url)?;
     let udpin = Arc::new(UdpInCounts::default());
-    let first = connect(url, target, &udpin).await.map_err(|e| ConnectError {
+    let first = connect(url, target, &udpin, &signing).await.map_err(|e| ConnectError {
         url: url.to_string(),
         msg: e.to_string(),
     })?;
@@ -128,6 +153,7 @@ pub async fn open(
     let url = url.to_string();
     let dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
     let udpin_counts = udpin.clone();
+    let link_signing = signing.clone();
     tokio::spawn(async move {
         let mut conn = Arc::new(first);
         loop {
@@ -135,9 +161,10 @@ pub async fn open(
                 let conn = conn.clone();
                 let ev = ev_tx.clone();
                 let record = record.clone();
+                let signing = signing.clone();
                 tokio::spawn(async move {
                     loop {
-                        match conn.recv_raw().await {
+                        match conn.recv_raw(signing.as_deref()).await {
                             Ok(raw) => {
                                 let at = Instant::now();
                                 if let Some(r) = &record {
@@ -162,10 +189,18 @@ pub async fn open(
                 tokio::select! {
                     m = out_rx.recv() => match m {
                         Some((m, true)) => {
-                            let sent = conn.send(&header, &m).await.is_ok();
+                            let h = MavHeader { sequence: seq, ..header };
+                            let signed = signing.as_ref().map(|s| s.sign(h, &m));
+                            let sent = match &signed {
+                                Some(raw) => conn.send_raw(raw).await,
+                                None => conn.send(&header, &m).await,
+                            }
+                            .is_ok();
                             if let Some(r) = record.as_ref().filter(|_| sent) {
-                                let h = MavHeader { sequence: seq, ..header };
-                                r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2));
+                                match &signed {
+                                    Some(raw) => r.record(raw_bytes(raw)),
+                                    None => r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2)),
+                                }
                             }
                             seq = seq.wrapping_add(1);
                         }
@@ -189,7 +224,7 @@ pub async fn open(
                 tokio::time::sleep(backoff).await;
                 // Drop what was queued while down: stale commands must not reach the vehicle later.
                 while out_rx.try_recv().is_ok() {}
-                if let Ok(c) = connect(&url, target, &udpin_counts).await {
+                if let Ok(c) = connect(&url, target, &udpin_counts, &signing).await {
                     break Arc::new(c);
                 }
                 backoff = (backoff * 2).min(Duration::from_secs(2));
@@ -203,6 +238,7 @@ pub async fn open(
         events: ev_rx,
         dropped,
         udpin,
+        signing: link_signing,
     })
 }
 
@@ -238,7 +274,7 @@ mod tests {
             component_id: 191,
             sequence: 0,
         };
-        let mut link = open(&format!("tcpout:{addr}"), me, (1, 1), None).await.unwrap();
+        let mut link = open(&format!("tcpout:{addr}"), me, (1, 1), None, None).await.unwrap();
         let hb = wind_sitl::server::link::encode(
             MavHeader {
                 system_id: 1,

@@ -11,6 +11,7 @@ pub mod connection;
 pub mod messages;
 pub mod modes;
 pub mod recorder;
+pub mod signing;
 pub mod sources;
 pub mod statustext;
 pub mod tlog;

@@ -56,6 +56,7 @@ pub struct UdpIn {
     frames: tokio::sync::Mutex<(VecDeque<MAVLinkMessageRaw>, Vec<u8>)>,
     sequence: AtomicU8,
     pub counts: Arc<UdpInCounts>,
+    signing: Option<Arc<super::signing::Signing>>,
 }
 
 /// Every CRC-valid frame of a datagram.
@@ -70,7 +71,14 @@ pub fn frames(bytes: &[u8]) -> VecDeque<MAVLinkMessageRaw> {
 
 impl UdpIn {
     /// Listen on `addr` (HOST:PORT) for the autopilot `target` (system, component).
-    pub async fn bind(addr: &str, target: (u8, u8), counts: Arc<UdpInCounts>) -> std::io::Result<UdpIn> {
+    /// With `signing`, frames it refuses are dropped before anything else looks at them: an
+    /// unsigned HEARTBEAT cannot take the lock.
+    pub async fn bind(
+        addr: &str,
+        target: (u8, u8),
+        counts: Arc<UdpInCounts>,
+        signing: Option<Arc<super::signing::Signing>>,
+    ) -> std::io::Result<UdpIn> {
         Ok(UdpIn {
             sock: UdpSocket::bind(addr).await?,
             target,
@@ -78,6 +86,7 @@ impl UdpIn {
             frames: tokio::sync::Mutex::new((VecDeque::new(), vec![0u8; 65536])),
             sequence: AtomicU8::new(0),
             counts,
+            signing,
         })
     }
 
@@ -142,7 +151,13 @@ impl UdpIn {
                     continue;
                 }
             };
-            let got = frames(&buf[..n]);
+            let mut got = frames(&buf[..n]);
+            if let Some(s) = &self.signing {
+                got.retain(|r| s.admit(r));
+                if got.is_empty() {
+                    continue;
+                }
+            }
             if self.admit(src, &got) {
                 *queue = got;
             }
@@ -161,5 +176,13 @@ impl UdpIn {
         };
         raw.serialize_message(h, msg);
         self.sock.send_to(raw.raw_bytes(), to).await
+    }
+
+    /// Send an encoded frame (a signed one) as it is; nothing before anyone has spoken.
+    pub async fn send_bytes(&self, bytes: &[u8]) -> std::io::Result<usize> {
+        let Some(to) = self.peer.lock().unwrap_or_else(|e| e.into_inner()).addr else {
+            return Ok(0);
+        };
+        self.sock.send_to(bytes, to).await
     }
 }

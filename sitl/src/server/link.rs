@@ -210,6 +210,14 @@ pub fn encode(header: mavlink::MavHeader, msg: &MavMessage, v1: bool) -> Vec<u8>
     }
 }
 
+/// Encode a message as one signed MAVLink 2 frame.
+pub fn encode_signed(header: mavlink::MavHeader, msg: &MavMessage, signing: &mavlink::SigningData) -> Vec<u8> {
+    let mut raw = mavlink::MAVLinkV2MessageRaw::new();
+    raw.serialize_message_for_signing(header, msg);
+    signing.sign_message(&mut raw);
+    raw.raw_bytes().to_vec()
+}
+
 /// Decode a raw frame into its header and message; None when the payload does not parse.
 pub fn decode(raw: &MAVLinkMessageRaw) -> Option<(mavlink::MavHeader, MavMessage)> {
     use mavlink::Message;

@@ -7,6 +7,7 @@
 
 pub mod link;
 pub mod router;
+pub mod signing;
 pub mod tlog;
 
 use crate::vehicle::SimVehicle;
@@ -37,6 +38,8 @@ pub struct ServerConfig {
     /// `RunSummary::truth`: an in-process caller (the companion's demo) plots its estimate
     /// against it. `None` keeps nothing.
     pub truth_hz: Option<f64>,
+    /// MAVLink 2 signing key (PX4's rules, `signing`); None: unsigned until a SETUP_SIGNING.
+    pub signing_key: Option<[u8; 32]>,
 }
 
 impl Default for ServerConfig {
@@ -52,6 +55,7 @@ impl Default for ServerConfig {
             duration_s: None,
             send_v1: false,
             truth_hz: None,
+            signing_key: None,
         }
     }
 }
@@ -85,6 +89,8 @@ pub struct RunSummary {
     pub forwarded: u64,
     /// The physics' truth at `ServerConfig::truth_hz` (empty unless asked for).
     pub truth: Vec<TruthSample>,
+    /// Frames refused by signing.
+    pub signing_rejected: signing::SigningRejections,
 }
 
 /// A simulator serving its links in the background.
@@ -157,13 +163,17 @@ struct Sender {
 }
 
 impl Sender {
-    fn frame(&mut self, msg: &MavMessage) -> Vec<u8> {
+    fn frame(&mut self, msg: &MavMessage, signing: Option<&mavlink::SigningData>) -> Vec<u8> {
         let header = MavHeader {
             sequence: self.seq,
             ..self.header
         };
         self.seq = self.seq.wrapping_add(1);
-        link::encode(header, msg, self.v1)
+        match signing {
+            // MAVLink 1 has no signature: a signed link speaks 2.
+            Some(s) => link::encode_signed(header, msg, s),
+            None => link::encode(header, msg, self.v1),
+        }
     }
 }
 
@@ -192,6 +202,7 @@ async fn vehicle_loop(
     let t0 = v.time();
     let stamp = |t: f64| unix0 + ((t - t0) * 1e6) as u64;
     let c = &v.autopilot.cfg;
+    let c_sys = c.system_id;
     let mut sender = Sender {
         seq: 0,
         header: MavHeader {
@@ -203,6 +214,7 @@ async fn vehicle_loop(
     };
     let mut summary = RunSummary::default();
     let mut router = Router::new(c.system_id, c.component_id, cfg.links.len());
+    let mut signing = signing::VehicleSigning::new(cfg.signing_key);
     let dt = v.dt();
     let mut last_flush = Instant::now();
     // Simulated seconds dropped because the host fell behind (see MAX_BACKLOG_S).
@@ -227,8 +239,17 @@ async fn vehicle_loop(
                 if let Some(r) = recorder.as_mut() {
                     let _ = r.write(stamp(v.time()), frame_bytes(&m.raw));
                 }
+                if !signing.admit(&m.raw) {
+                    continue;
+                }
                 match link::decode(&m.raw) {
                     Some((header, msg)) => {
+                        if let Some(setup) = signing::setup_signing_of(&msg, c_sys) {
+                            let said = signing.setup(setup, v.autopilot.armed);
+                            tracing::info!("{said}");
+                            let sev = mavlink::dialects::ardupilotmega::MavSeverity::MAV_SEVERITY_NOTICE;
+                            v.outbox.extend(crate::autopilot::statustext(sev, &said));
+                        }
                         let sender = (header.system_id as u8, header.component_id);
                         let to = router.route(m.link, sender, &msg);
                         if to != 0 {
@@ -248,9 +269,13 @@ async fn vehicle_loop(
                     summary.truth.push(truth_sample(&v));
                 }
             }
+            if let Some(text) = signing.notice(v.time()) {
+                let sev = mavlink::dialects::ardupilotmega::MavSeverity::MAV_SEVERITY_WARNING;
+                v.outbox.extend(crate::autopilot::statustext(sev, &text));
+            }
             let now_us = stamp(v.time());
             for msg in v.outbox.drain(..) {
-                let bytes = sender.frame(&msg);
+                let bytes = sender.frame(&msg, signing.outgoing());
                 let to = router.route_own(&msg);
                 if let Some(r) = recorder.as_mut() {
                     let _ = r.write(now_us, &bytes);
@@ -284,5 +309,6 @@ async fn vehicle_loop(
     summary.crash = v.crash().map(str::to_string);
     summary.foreign = v.counters.foreign;
     summary.rejected_setpoints = v.autopilot.rejected_setpoints;
+    summary.signing_rejected = signing.rejected;
     summary
 }
