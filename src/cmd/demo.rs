@@ -43,6 +43,9 @@ pub struct SimFlight {
     /// What the simulator's telemetry carries (`new`: the exact state, so that the tests'
     /// bounds are the idealised ones; `demo` flies the estimator's by default).
     pub telemetry: Telemetry,
+    /// Keep the simulator's truth (wind, force) at 20 Hz for the plots; a long flight (the
+    /// soak) keeps none, so that only the companion's memory is measured.
+    pub keep_truth: bool,
 }
 
 impl SimFlight {
@@ -60,6 +63,7 @@ impl SimFlight {
             world: None,
             gcs: None,
             telemetry: Telemetry::Ideal,
+            keep_truth: true,
         }
     }
 }
@@ -99,7 +103,7 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
         record: None,
         duration_s: None,
         send_v1: false,
-        truth_hz: Some(20.0),
+        truth_hz: f.keep_truth.then_some(20.0),
         // A signed companion flies a simulator that holds the same key (pre-shared, as PX4's
         // key file after a SETUP_SIGNING).
         signing_key: f.config.link.signing_key.as_ref().map(|k| *k.bytes()),

@@ -333,48 +333,28 @@ fn finish(mut rt: Runtime) -> Flight {
     if let Some(t) = rt.armed_at.filter(|_| rt.summary.flight_time_s.is_none()) {
         rt.summary.flight_time_s = Some(rt.vehicle_t - t);
     }
-    let n = rt.errors.len();
-    rt.summary.tracking_samples = n;
-    if n > 0 {
-        rt.summary.rmse_m = Some((rt.errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt());
-        rt.summary.max_error_m = Some(rt.errors.iter().cloned().fold(0.0, f64::max));
-    }
+    rt.summary.tracking_samples = rt.log.tracking_samples;
+    rt.summary.rmse_m = rt.log.rmse_m();
+    rt.summary.max_error_m = rt.summary.rmse_m.map(|_| rt.log.max_error_m);
     rt.summary.rejected = rt.asm.rejected;
     let mut ms = std::mem::take(&mut rt.replan_ms);
     ms.sort_by(f64::total_cmp);
     rt.summary.replan_ms_p50 = ms.get(ms.len() / 2).copied();
     rt.summary.replan_ms_max = ms.last().copied();
-    let (length, energy) = flown_length_and_energy(&rt.log);
-    rt.summary.path_length_m = length;
-    rt.summary.energy_j = energy;
+    rt.summary.path_length_m = rt.log.path_length_m;
+    rt.summary.energy_j = rt.log.energy_j;
     if rt.summary.crashed {
         rt.summary.completed = false;
         rt.summary.reason.get_or_insert_with(|| "the vehicle crashed".into());
     }
     Flight {
         summary: rt.summary,
-        log: rt.log,
+        mission_span_s: rt.log.mission_span_s,
+        log: rt.log.into_rows(),
         route: rt.route,
         origin: rt.origin,
         recording: None,
     }
-}
-
-/// Horizontal distance flown in the mission phase (m) and the propulsion energy of the commanded
-/// thrust while airborne (J), from the control log.
-fn flown_length_and_energy(log: &[super::LogRow]) -> (f64, f64) {
-    let energy_model = crate::planning::back_end::EnergyConfig::default();
-    let (mut length, mut energy) = (0.0, 0.0);
-    for w in log.windows(2) {
-        let dt = (w[1].t - w[0].t).clamp(0.0, 0.1);
-        if w[1].phase == "mission" && w[0].phase == "mission" {
-            length += ((w[1].n - w[0].n).powi(2) + (w[1].e - w[0].e).powi(2)).sqrt();
-        }
-        if matches!(w[1].phase, "mission" | "land") {
-            energy += energy_model.power(w[1].thrust_n) * dt;
-        }
-    }
-    (length, energy)
 }
 
 /// What a pilot watches while flying: phase, mission progress, altitude above the takeoff point,

@@ -11,6 +11,7 @@
 
 pub mod engage;
 pub mod fence;
+pub mod flight_log;
 mod fly;
 pub mod mission;
 mod own_commands;

@@ -53,9 +53,8 @@ pub(super) struct Runtime {
     landing: Option<(Trajectory, f64)>,
     pub armed_at: Option<f64>,
     /// Tracking errors judged after the takeoff settles (m).
-    pub errors: Vec<f64>,
     pub summary: FlightSummary,
-    pub log: Vec<LogRow>,
+    pub log: super::flight_log::FlightLog,
     pub vehicle_t: f64,
     /// The planned route over the world, its replanner, and when each leg starts (mission s).
     pub route: Option<Route>,
@@ -150,7 +149,6 @@ impl Runtime {
             mission: None,
             landing: None,
             armed_at: None,
-            errors: Vec::new(),
             summary: FlightSummary {
                 position_control: if opts.track_with_autopilot {
                     "autopilot"
@@ -159,7 +157,7 @@ impl Runtime {
                 },
                 ..Default::default()
             },
-            log: Vec::new(),
+            log: Default::default(),
             vehicle_t: 0.0,
             opts,
         })
@@ -327,7 +325,7 @@ impl Runtime {
                     let rel = s.t - t0;
                     self.tracking_error = (s.position - r.position).norm();
                     if rel > takeoff + 2.0 && rel <= tr.duration() {
-                        self.errors.push(self.tracking_error);
+                        self.log.track(self.tracking_error);
                     }
                     (r, true)
                 }

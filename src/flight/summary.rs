@@ -129,7 +129,10 @@ pub struct FlightSummary {
 /// A finished flight.
 pub struct Flight {
     pub summary: FlightSummary,
+    /// The control log, thinned on a long flight (`flight_log`).
     pub log: Vec<LogRow>,
+    /// Vehicle time of the first and last control step of the mission phase (s), exact.
+    pub mission_span_s: Option<(f64, f64)>,
     /// The route over the world, with every plan flown or replaced (takeoff-relative NED).
     pub route: Option<super::route::Route>,
     /// Where the mission started (local NED): the route's origin.

@@ -215,6 +215,7 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
         "defaults" => defaults_figure(rows),
         "mismatch" => super::mismatch::figure(rows),
         "lossy" => super::lossy::figure(rows),
+        "soak" => super::soak::figure(rows),
         "r5" => Figure::new(
             "Table R5: a tailwind along a straight mission: peak speed, peak acceleration and energy, this run against the paper",
             "tailwind v_w^x (m/s)",

@@ -11,6 +11,7 @@ mod lossy;
 mod mismatch;
 mod observer;
 mod planner;
+mod soak;
 
 pub use backend::{r1, r2, r5};
 pub use defaults::{SCENARIOS, defaults};
@@ -19,6 +20,7 @@ pub use mismatch::{CASES, Mismatch, hover_rmse, mismatch, mismatched};
 pub use observer::*;
 pub use planner::TABLE_R3_WORLD;
 pub use planner::{R6_PAIRS, r3, r3_top_view, r6};
+pub use soak::{repeated_mission, soak};
 
 use super::{fail, load_config};
 use crate::config::CompanionConfig;
@@ -31,7 +33,7 @@ pub struct Args {
     /// r4 | r10 | r7 | delay (observers); r3 | r6 (planner); r1 | r2 | r5 (back end);
     /// defaults (the default configuration against the paper's gains, flown); mismatch (a
     /// wrong vehicle model in the companion: mass, drag, hover throttle); lossy (a bad link,
-    /// real time)
+    /// real time); soak (an hour of simulated flight: memory, tracking, clocks)
     name: String,
     /// Print one JSON object {"experiment": NAME, "rows": [...]}.
     #[arg(long)]
@@ -51,6 +53,12 @@ pub struct Args {
     /// give the median and the worst).
     #[arg(long, default_value_t = 3)]
     repeats: usize,
+    /// `soak`: simulated minutes of flight.
+    #[arg(long, default_value_t = 60.0)]
+    minutes: f64,
+    /// `soak`: simulated seconds per wall second.
+    #[arg(long, default_value_t = 20.0)]
+    speed: f64,
 }
 
 /// Run one experiment, write its CSV and PNG, print its rows.
@@ -62,6 +70,8 @@ pub fn run(a: Args) -> ExitCode {
         config,
         seed,
         repeats,
+        minutes,
+        speed,
     } = a;
     if !(1..=20).contains(&repeats) {
         return fail(format!("--repeats {repeats}: must be 1..=20"), 2);
@@ -69,7 +79,7 @@ pub fn run(a: Args) -> ExitCode {
     // The paper's reproductions use the paper's gains unless told otherwise; `defaults`
     // compares a candidate (the bundled default unless told otherwise) with them.
     let config = match (config, name.as_str()) {
-        (None, "defaults" | "mismatch" | "lossy") => Ok(CompanionConfig::bundled()),
+        (None, "defaults" | "mismatch" | "lossy" | "soak") => Ok(CompanionConfig::bundled()),
         (None, _) => Ok(CompanionConfig::paper()),
         (path, _) => load_config(path),
     };
@@ -105,9 +115,15 @@ pub fn run(a: Args) -> ExitCode {
             ],
             repeats,
         ),
+        "soak" => {
+            if !(speed.is_finite() && (1.0..=100.0).contains(&speed)) {
+                return fail(format!("--speed {speed}: must be 1..=100"), 2);
+            }
+            soak::soak(&config, minutes, speed, seed, Some(out.join("soak.tlog")))
+        }
         other => {
             return fail(
-                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults, mismatch, lossy)"),
+                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults, mismatch, lossy, soak)"),
                 2,
             );
         }
@@ -132,6 +148,7 @@ pub fn run(a: Args) -> ExitCode {
         "r5" => "v_w_x",
         "defaults" => "scenario",
         "mismatch" | "lossy" => "case",
+        "soak" => "minute",
         _ => "v_w_max",
     };
     let png = out.join(format!("{name}.png"));
