@@ -94,7 +94,9 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         opening.await.map_err(|e| e.to_string())?
     };
     rt.restart_clock();
-    let mut tick = tokio::time::interval(Duration::from_millis(20));
+    // Telemetry drives the control loop; the tick is for when none arrives (timeouts, the
+    // heartbeat, stale state): 50 ms is well inside every timeout, and wakes the loop less.
+    let mut tick = tokio::time::interval(Duration::from_millis(50));
     let mut fault_at: Option<f64> = None;
     let progress = if rt.opts.progress {
         indicatif::ProgressBar::new_spinner()

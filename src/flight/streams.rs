@@ -1,7 +1,8 @@
 //! The telemetry the companion asks for, once per link (re)connection, and what it actually gets.
 //!
 //! Asked: ATTITUDE_QUATERNION and LOCAL_POSITION_NED at the rates the link allows (`budget`),
-//! EXTENDED_SYS_STATE at 5 Hz; on a limited link also "off" for the heavy streams it never reads.
+//! EXTENDED_SYS_STATE at 5 Hz, and "off" for the heavy streams it never reads (on its own link
+//! only: PX4 and ArduPilot keep stream rates per link, so a ground station keeps them).
 //! If an essential stream has not arrived 3 s after the request, its fallback is asked once
 //! (ATTITUDE for the attitude, ODOMETRY for the position). Nothing is asked again after that: an
 //! autopilot that refuses a stream (ArduCopter has no ODOMETRY) is not asked for the whole
@@ -15,10 +16,11 @@ pub const ATTITUDE_QUATERNION: u32 = 31;
 pub const LOCAL_POSITION_NED: u32 = 32;
 pub const ODOMETRY: u32 = 331;
 pub const EXTENDED_SYS_STATE: u32 = 245;
-/// Streams the companion does not read, turned off on a limited link: ATTITUDE (Euler; the
-/// quaternion is used), HIGHRES_IMU, ATTITUDE_TARGET, ODOMETRY. The ground station's map and
-/// status streams are left alone.
-const UNUSED_ON_LIMITED_LINK: [u32; 4] = [ATTITUDE, 105, 83, ODOMETRY];
+/// Streams the companion does not read, turned off on its link: ATTITUDE (Euler; the quaternion
+/// is used), HIGHRES_IMU, ATTITUDE_TARGET, ODOMETRY. Each costs a datagram, a wake-up and a
+/// decode: at 100 Hz they were half of the companion's CPU. The ground station's map and status
+/// streams are left alone. A fallback that asks for one of them turns it back on.
+pub const UNUSED: [u32; 4] = [ATTITUDE, 105, 83, ODOMETRY];
 /// Without any attitude this long after the request, ATTITUDE is asked for instead.
 const ATTITUDE_FALLBACK_AFTER_S: f64 = 3.0;
 /// Without any position this long, ODOMETRY is asked for. Longer: an autopilot sends no local
@@ -61,7 +63,8 @@ impl StreamWatch {
     }
 
     /// The requests for a fresh connection: (message id, Hz; a negative rate turns it off).
-    pub fn on_connect(&mut self, now: f64) -> Vec<(u32, f64)> {
+    /// `has_odometry`: false for ArduCopter, which streams none (turning it off is DENIED).
+    pub fn on_connect(&mut self, now: f64, has_odometry: bool) -> Vec<(u32, f64)> {
         self.requested_at = Some(now);
         self.fallbacks_asked = (false, false);
         let mut out = vec![
@@ -69,9 +72,8 @@ impl StreamWatch {
             (LOCAL_POSITION_NED, self.rates.position_hz),
             (EXTENDED_SYS_STATE, 5.0),
         ];
-        if self.rates.link_bytes_per_s.is_some() {
-            out.extend(UNUSED_ON_LIMITED_LINK.iter().map(|&id| (id, -1.0)));
-        }
+        let off = UNUSED.iter().filter(|&&id| has_odometry || id != ODOMETRY);
+        out.extend(off.map(|&id| (id, -1.0)));
         out
     }
 
@@ -130,8 +132,19 @@ mod tests {
     #[test]
     fn asks_once_and_falls_back_once() {
         let mut w = StreamWatch::new(rates(false));
-        let asked = w.on_connect(0.0);
-        assert_eq!(asked, vec![(31, 100.0), (32, 50.0), (245, 5.0)]);
+        let asked = w.on_connect(0.0, true);
+        assert_eq!(
+            asked,
+            vec![
+                (31, 100.0),
+                (32, 50.0),
+                (245, 5.0),
+                (30, -1.0),
+                (105, -1.0),
+                (83, -1.0),
+                (331, -1.0)
+            ]
+        );
         // Attitude arrives, position never does (ArduCopter with no estimator origin yet).
         for k in 0..300 {
             w.on_message(31, k as f64 * 0.01);
@@ -145,13 +158,17 @@ mod tests {
         }
         assert_eq!(w.received_hz()["ATTITUDE_QUATERNION"], 100.0);
         // A reconnection asks again, once.
-        assert_eq!(w.on_connect(200.0).len(), 3);
+        assert_eq!(
+            w.on_connect(200.0, false).len(),
+            6,
+            "ArduCopter: no ODOMETRY to turn off"
+        );
     }
 
     #[test]
     fn a_limited_link_turns_off_what_is_not_read() {
         let mut w = StreamWatch::new(rates(true));
-        let asked = w.on_connect(0.0);
+        let asked = w.on_connect(0.0, true);
         assert!(
             asked.contains(&(105, -1.0)) && asked.contains(&(ODOMETRY, -1.0)),
             "{asked:?}"

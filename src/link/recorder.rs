@@ -15,8 +15,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 /// Frames queued between the link and the writer thread (about 4 s at full telemetry rates).
 const QUEUE_FRAMES: usize = 2048;
 const FLUSH_EVERY: Duration = Duration::from_millis(500);
-/// How often the writer takes the queued frames.
-const BATCH: Duration = Duration::from_millis(20);
+/// How often the writer takes the queued frames (27 frames at the default rates; the queue holds
+/// 2048).
+const BATCH: Duration = Duration::from_millis(100);
 
 #[derive(Debug, Default)]
 pub struct RecorderStats {

@@ -38,6 +38,8 @@ pub struct Seen {
     pub companion_wind: Vec<[f32; 2]>,
     /// Vehicle clock of the last ATTITUDE_QUATERNION (s).
     pub vehicle_t: f64,
+    /// ATTITUDE (Euler) frames from the vehicle.
+    pub attitude_euler: u64,
 }
 
 impl Seen {
@@ -109,6 +111,7 @@ impl Gcs {
                             seen.texts.push(text);
                         }
                         MavMessage::COMMAND_ACK(a) => seen.acks.push((a.command, a.result)),
+                        MavMessage::ATTITUDE(_) => seen.attitude_euler += 1,
                         _ => {}
                     }
                 }

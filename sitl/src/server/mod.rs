@@ -6,6 +6,7 @@
 //! `vehicle`; nothing else in the simulator uses this folder (the vehicle has no I/O).
 
 pub mod link;
+pub mod link_streams;
 pub mod router;
 pub mod signing;
 pub mod tlog;
@@ -157,18 +158,16 @@ const MAX_BACKLOG_S: f64 = 0.1;
 const MAX_BACKLOG_WALL_S: f64 = 0.01;
 
 struct Sender {
-    seq: u8,
     header: MavHeader,
     v1: bool,
 }
 
 impl Sender {
-    fn frame(&mut self, msg: &MavMessage, signing: Option<&mavlink::SigningData>) -> Vec<u8> {
+    fn frame(&self, msg: &MavMessage, signing: Option<&mavlink::SigningData>, sequence: u8) -> Vec<u8> {
         let header = MavHeader {
-            sequence: self.seq,
+            sequence,
             ..self.header
         };
-        self.seq = self.seq.wrapping_add(1);
         match signing {
             // MAVLink 1 has no signature: a signed link speaks 2.
             Some(s) => link::encode_signed(header, msg, s),
@@ -203,8 +202,7 @@ async fn vehicle_loop(
     let stamp = |t: f64| unix0 + ((t - t0) * 1e6) as u64;
     let c = &v.autopilot.cfg;
     let c_sys = c.system_id;
-    let mut sender = Sender {
-        seq: 0,
+    let sender = Sender {
         header: MavHeader {
             system_id: u32::from(c.system_id),
             component_id: c.component_id,
@@ -215,6 +213,9 @@ async fn vehicle_loop(
     let mut summary = RunSummary::default();
     let mut router = Router::new(c.system_id, c.component_id, cfg.links.len());
     let mut signing = signing::VehicleSigning::new(cfg.signing_key);
+    let own = (c.system_id, c.component_id);
+    let n_links = cfg.links.len().min(MAX_LINKS);
+    let mut streams = link_streams::LinkStreams::new(n_links);
     let dt = v.dt();
     let mut last_flush = Instant::now();
     // Simulated seconds dropped because the host fell behind (see MAX_BACKLOG_S).
@@ -256,7 +257,10 @@ async fn vehicle_loop(
                             let bytes = frame_bytes(&m.raw).to_vec();
                             let _ = out.send(Arc::new(Outgoing { bytes, to }));
                         }
-                        v.handle(&header, &msg);
+                        match streams.on_message(m.link, sender, own, &msg, |id| v.stream_rate_hz(id) > 0.0) {
+                            link_streams::Handled::Vehicle => v.handle(&header, &msg),
+                            link_streams::Handled::Answer(a) => v.outbox.push(MavMessage::COMMAND_ACK(a)),
+                        }
                     }
                     None => summary.undecodable += 1,
                 }
@@ -275,13 +279,18 @@ async fn vehicle_loop(
             }
             let now_us = stamp(v.time());
             for msg in v.outbox.drain(..) {
-                let bytes = sender.frame(&msg, signing.outgoing());
-                let to = router.route_own(&msg);
-                if let Some(r) = recorder.as_mut() {
-                    let _ = r.write(now_us, &bytes);
-                }
+                let to = streams.mask(&msg, router.route_own(&msg));
                 summary.frames_sent += 1;
-                let _ = out.send(Arc::new(Outgoing { bytes, to }));
+                // Encoded for each link with that link's sequence number.
+                let mut recorded = false;
+                for i in (0..n_links).filter(|i| to & (1 << i) != 0) {
+                    let bytes = sender.frame(&msg, signing.outgoing(), streams.sequence(i));
+                    if let Some(r) = recorder.as_mut().filter(|_| !recorded) {
+                        let _ = r.write(now_us, &bytes);
+                        recorded = true;
+                    }
+                    let _ = out.send(Arc::new(Outgoing { bytes, to: 1 << i }));
+                }
             }
         }
         // Flush the tlog twice a second so a killed process loses little of it.
