@@ -54,11 +54,23 @@ pub fn run(name: &str, input: &[u8]) -> Result<(), String> {
 }
 
 /// The frames of a datagram and their messages, parsed as the companion's link parses them.
+/// Each frame also goes through both signing checks, the companion's and the simulator's
+/// (their verdicts are not used: most fuzzed frames are unsigned).
 fn frames(input: &[u8]) -> Vec<(mavlink::MavHeader, MavMessage)> {
-    crate::link::udpin::frames(input)
-        .iter()
-        .filter_map(crate::link::connection::decode)
-        .collect()
+    let raws = crate::link::udpin::frames(input);
+    let key = crate::link::signing::SigningKey::parse(&"5a".repeat(32)).expect("a valid key");
+    let companion = crate::link::signing::Signing::new(key.clone(), 0);
+    let mut vehicle = wind_sitl::server::signing::VehicleSigning::new(Some(*key.bytes()));
+    for r in &raws {
+        companion.admit(r);
+        vehicle.admit(r);
+        if let Some((_, m)) = crate::link::connection::decode(r)
+            && let Some(setup) = wind_sitl::server::signing::setup_signing_of(&m, 1)
+        {
+            vehicle.setup(setup, false);
+        }
+    }
+    raws.iter().filter_map(crate::link::connection::decode).collect()
 }
 
 /// The companion's receive path: frames -> state assembly (rejecting what is bad) -> the

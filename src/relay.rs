@@ -78,8 +78,8 @@ struct Shared {
     blocked: std::collections::BTreeSet<u32>,
     /// Frames of blocked ids cut out.
     blocked_frames: u64,
-    /// COMMAND_LONGs the companion sent: (when, command id, param1).
-    commands: Vec<(Instant, u32, f32)>,
+    /// COMMAND_LONGs the companion sent: (when, command id, param1, param2).
+    commands: Vec<(Instant, u32, f32, f32)>,
 }
 
 /// A running relay; dropping it stops it.
@@ -160,8 +160,8 @@ impl Relay {
         self.lock().blocked_frames
     }
 
-    /// The COMMAND_LONGs the companion sent so far: (when, MAV_CMD id, param1).
-    pub fn commands(&self) -> Vec<(Instant, u32, f32)> {
+    /// The COMMAND_LONGs the companion sent so far: (when, MAV_CMD id, param1, param2).
+    pub fn commands(&self) -> Vec<(Instant, u32, f32, f32)> {
         self.lock().commands.clone()
     }
 
@@ -373,7 +373,7 @@ fn counts(s: &mut Shared, target: Target) -> &mut DirectionCounts {
 fn observe(
     t: &mut Timing,
     c: &mut DirectionCounts,
-    commands: &mut Vec<(Instant, u32, f32)>,
+    commands: &mut Vec<(Instant, u32, f32, f32)>,
     datagram: &[u8],
     target: Target,
 ) {
@@ -384,7 +384,7 @@ fn observe(
             *c.by_id.entry(mavlink::Message::message_id(m)).or_default() += 1;
         }
         if let (Target::Vehicle, Some((_, MavMessage::COMMAND_LONG(c)))) = (target, &msg) {
-            commands.push((now, c.command as u32, c.param1));
+            commands.push((now, c.command as u32, c.param1, c.param2));
         }
         let (start, stop) = t.window.unwrap_or((now, now));
         match (target, msg) {

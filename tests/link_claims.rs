@@ -126,7 +126,9 @@ async fn without_local_position_the_companion_asks_for_odometry_and_flies_on_it(
         relay.block(ODOMETRY);
     })
     .await;
-    let asked = |id: u32| move |c: &(Instant, u32, f32)| c.1 == SET_MESSAGE_INTERVAL && c.2 as u32 == id;
+    // Asked for at a rate (the companion also turns ODOMETRY off at first: -1).
+    let asked =
+        |id: u32| move |c: &(Instant, u32, f32, f32)| c.1 == SET_MESSAGE_INTERVAL && c.2 as u32 == id && c.3 > 0.0;
     let first = wait_until(Duration::from_secs(30), "the stream requests", || {
         r.relay.commands().iter().any(asked(LOCAL_POSITION_NED))
     })

@@ -129,7 +129,7 @@ impl Runtime {
                 c.observer.feedforward,
                 1.0 / rates.attitude_hz,
             ),
-            streams: StreamWatch::new(rates),
+            streams: StreamWatch::new(rates).with_attitude_target(opts.record.is_some()),
             refusals: Default::default(),
             sources: SourceCheck::default(),
             last_wind_cov: f64::NEG_INFINITY,

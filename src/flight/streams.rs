@@ -17,10 +17,13 @@ pub const LOCAL_POSITION_NED: u32 = 32;
 pub const ODOMETRY: u32 = 331;
 pub const EXTENDED_SYS_STATE: u32 = 245;
 /// Streams the companion does not read, turned off on its link: ATTITUDE (Euler; the quaternion
-/// is used), HIGHRES_IMU, ATTITUDE_TARGET, ODOMETRY. Each costs a datagram, a wake-up and a
-/// decode: at 100 Hz they were half of the companion's CPU. The ground station's map and status
-/// streams are left alone. A fallback that asks for one of them turns it back on.
-pub const UNUSED: [u32; 4] = [ATTITUDE, 105, 83, ODOMETRY];
+/// is used), HIGHRES_IMU, ODOMETRY. Each costs a datagram, a wake-up and a decode: at 100 Hz
+/// they were half of the companion's CPU. The ground station's map and status streams are left
+/// alone. A fallback that asks for one of them turns it back on.
+pub const UNUSED: [u32; 3] = [ATTITUDE, 105, ODOMETRY];
+/// ATTITUDE_TARGET, what the autopilot applies: off too, but kept (20 Hz) when the flight is
+/// recorded, for `replay`'s comparison of commanded and applied (not on a limited link).
+const ATTITUDE_TARGET: u32 = 83;
 /// Without any attitude this long after the request, ATTITUDE is asked for instead.
 const ATTITUDE_FALLBACK_AFTER_S: f64 = 3.0;
 /// Without any position this long, ODOMETRY is asked for. Longer: an autopilot sends no local
@@ -44,6 +47,8 @@ pub struct StreamWatch {
     rates: StreamRates,
     requested_at: Option<f64>,
     fallbacks_asked: (bool, bool),
+    /// Keep ATTITUDE_TARGET on (a recorded flight).
+    attitude_target: bool,
     /// Per id: count, first and last vehicle time (s).
     seen: BTreeMap<u32, (u64, f64, f64)>,
 }
@@ -54,8 +59,15 @@ impl StreamWatch {
             rates,
             requested_at: None,
             fallbacks_asked: (false, false),
+            attitude_target: false,
             seen: BTreeMap::new(),
         }
+    }
+
+    /// Keep ATTITUDE_TARGET streaming (for a recorded flight), unless the link is limited.
+    pub fn with_attitude_target(mut self, keep: bool) -> Self {
+        self.attitude_target = keep;
+        self
     }
 
     pub fn rates(&self) -> &StreamRates {
@@ -74,6 +86,9 @@ impl StreamWatch {
         ];
         let off = UNUSED.iter().filter(|&&id| has_odometry || id != ODOMETRY);
         out.extend(off.map(|&id| (id, -1.0)));
+        if !self.attitude_target || self.rates.link_bytes_per_s.is_some() {
+            out.push((ATTITUDE_TARGET, -1.0));
+        }
         out
     }
 
@@ -141,8 +156,8 @@ mod tests {
                 (245, 5.0),
                 (30, -1.0),
                 (105, -1.0),
-                (83, -1.0),
-                (331, -1.0)
+                (331, -1.0),
+                (83, -1.0)
             ]
         );
         // Attitude arrives, position never does (ArduCopter with no estimator origin yet).
@@ -170,7 +185,7 @@ mod tests {
         let mut w = StreamWatch::new(rates(true));
         let asked = w.on_connect(0.0, true);
         assert!(
-            asked.contains(&(105, -1.0)) && asked.contains(&(ODOMETRY, -1.0)),
+            asked.contains(&(105, -1.0)) && asked.contains(&(ODOMETRY, -1.0)) && asked.contains(&(83, -1.0)),
             "{asked:?}"
         );
         assert!(asked[0].1 < 50.0, "{asked:?}");
