@@ -82,7 +82,7 @@ async fn a_wrong_key_or_no_key_flies_nothing() {
 }
 
 /// The same through the `mavlink` crate's own transport (`udpout:`; serial and TCP share its
-/// path): signed both ways, and a replayed companion frame is refused by the vehicle.
+/// path): signed both ways. (Replays are refused in `tests/interop/test_sitl_signing.py`.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signing_on_the_crate_transport() {
     use wind_sitl::server::{self, ServerConfig, link::LinkSpec};

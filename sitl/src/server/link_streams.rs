@@ -9,7 +9,7 @@
 
 use super::router::LinkMask;
 use mavlink::Message;
-use mavlink::dialects::ardupilotmega::{COMMAND_ACK_DATA, MavCmd, MavMessage, MavResult};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
 use std::collections::HashSet;
 
 pub struct LinkStreams {
@@ -21,8 +21,8 @@ pub struct LinkStreams {
 pub enum Handled {
     /// Give it to the vehicle.
     Vehicle,
-    /// Answered here; send this COMMAND_ACK.
-    Answer(COMMAND_ACK_DATA),
+    /// Taken here (the stream is off on this link): the vehicle only acknowledges it.
+    Accepted,
 }
 
 impl LinkStreams {
@@ -38,7 +38,6 @@ impl LinkStreams {
     pub fn on_message(
         &mut self,
         link: usize,
-        sender: (u8, u8),
         own: (u8, u8),
         msg: &MavMessage,
         streamed: impl Fn(u32) -> bool,
@@ -59,14 +58,7 @@ impl LinkStreams {
         let id = p1 as u32;
         if p2 < -0.5 && streamed(id) {
             self.off[link].insert(id);
-            return Handled::Answer(COMMAND_ACK_DATA {
-                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                result: MavResult::MAV_RESULT_ACCEPTED,
-                progress: 0,
-                result_param2: 0,
-                target_system: sender.0,
-                target_component: sender.1,
-            });
+            return Handled::Accepted;
         }
         // A rate (or the default): the vehicle sets it; this link has the stream again.
         self.off[link].remove(&id);
@@ -114,18 +106,18 @@ mod tests {
         let attitude = MavMessage::ATTITUDE(Default::default());
         let streamed = |id: u32| id == 30;
         assert!(matches!(
-            s.on_message(0, (1, 191), (1, 1), &interval(30.0, -1.0), streamed),
-            Handled::Answer(a) if a.result == MavResult::MAV_RESULT_ACCEPTED && a.target_component == 191
+            s.on_message(0, (1, 1), &interval(30.0, -1.0), streamed),
+            Handled::Accepted
         ));
         assert_eq!(s.mask(&attitude, 0b11), 0b10);
         // A message the vehicle does not stream goes to the vehicle, which denies it.
         assert!(matches!(
-            s.on_message(0, (1, 191), (1, 1), &interval(331.0, -1.0), streamed),
+            s.on_message(0, (1, 1), &interval(331.0, -1.0), streamed),
             Handled::Vehicle
         ));
         // A rate turns it back on for that link, and the vehicle sets the rate.
         assert!(matches!(
-            s.on_message(0, (1, 191), (1, 1), &interval(30.0, 20_000.0), streamed),
+            s.on_message(0, (1, 1), &interval(30.0, 20_000.0), streamed),
             Handled::Vehicle
         ));
         assert_eq!(s.mask(&attitude, 0b11), 0b11);

@@ -257,9 +257,13 @@ async fn vehicle_loop(
                             let bytes = frame_bytes(&m.raw).to_vec();
                             let _ = out.send(Arc::new(Outgoing { bytes, to }));
                         }
-                        match streams.on_message(m.link, sender, own, &msg, |id| v.stream_rate_hz(id) > 0.0) {
+                        match streams.on_message(m.link, own, &msg, |id| v.stream_rate_hz(id) > 0.0) {
                             link_streams::Handled::Vehicle => v.handle(&header, &msg),
-                            link_streams::Handled::Answer(a) => v.outbox.push(MavMessage::COMMAND_ACK(a)),
+                            link_streams::Handled::Accepted => v.ack(
+                                mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                                mavlink::dialects::ardupilotmega::MavResult::MAV_RESULT_ACCEPTED,
+                                sender,
+                            ),
                         }
                     }
                     None => summary.undecodable += 1,

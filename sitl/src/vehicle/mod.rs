@@ -437,7 +437,8 @@ impl SimVehicle {
         }
     }
 
-    fn ack(&mut self, command: MavCmd, result: MavResult, sender: (u8, u8)) {
+    /// COMMAND_ACK `result` for `command` to `sender`.
+    pub fn ack(&mut self, command: MavCmd, result: MavResult, sender: (u8, u8)) {
         self.outbox.push(MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA {
             command,
             result,
