@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{Gcs, PX4_HOLD, PX4_OFFBOARD};
+use common::{Gcs, PX4_OFFBOARD, PX4_RTL};
 use std::time::Duration;
 use tokio::sync::watch;
 use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
@@ -88,23 +88,21 @@ async fn a_second_vehicle_appearing_mid_flight_stops_the_commanding() {
         why.contains("answer as") && why.contains("MAV_SYS_ID") && why.contains("stopped commanding"),
         "{why}"
     );
-    // Vehicle A afterwards: PX4's offboard-loss failsafe holds it, armed, at its altitude.
-    let held = gcs
-        .wait_for(Duration::from_secs(5), |g| g.switched(PX4_OFFBOARD, PX4_HOLD).is_some())
+    // Vehicle A afterwards: PX4's offboard-loss failsafe (Return, since its default action,
+    // Position, needs RC) brings it home and lands it there: disarmed by landing, not crashed.
+    let returned = gcs
+        .wait_for(Duration::from_secs(5), |g| g.switched(PX4_OFFBOARD, PX4_RTL).is_some())
         .await;
-    assert!(held, "vehicle A never went to Hold: {:?}", gcs.snapshot().last_beat());
+    assert!(returned, "vehicle A never returned: {:?}", gcs.snapshot().last_beat());
     let seen = gcs.snapshot();
-    assert!(seen.texts_with("offboard signal lost").len() == 1, "{:?}", seen.texts);
-    let n0 = seen.positions.len();
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    let after = gcs.snapshot();
-    let z: Vec<f32> = after.positions[n0..].iter().map(|p| p.2[2]).collect();
-    let (lo, hi) = z.iter().fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
-    println!("vehicle A afterwards at {:.2}..{:.2} m", -hi, -lo);
-    assert!(
-        after.last_beat().unwrap().armed && hi < -1.0 && hi - lo < 0.3,
-        "{lo}..{hi}"
-    );
+    assert_eq!(seen.texts_with("Failsafe activated").len(), 1, "{:?}", seen.texts);
+    // PX4 reports the disarm in its next 1 Hz HEARTBEAT.
+    let landed = gcs
+        .wait_for(Duration::from_secs(20), |g| {
+            !g.texts_with("Disarmed by landing").is_empty() && g.last_beat().is_some_and(|b| !b.armed)
+        })
+        .await;
+    assert!(landed, "{:?}", gcs.snapshot().texts);
     assert!(sim_a.stop().await.crash.is_none());
     assert!(sim_b.stop().await.crash.is_none());
 }

@@ -72,11 +72,12 @@ async fn ground_station_sees_and_commands_the_companion_through_the_vehicle() {
     // companion went to the companion's link only: no ack from the autopilot here.
     assert!(seen.acks.is_empty(), "{:?}", seen.acks);
     // Streams are per link: the companion turned off what it does not read (ATTITUDE, ODOMETRY,
-    // HIGHRES_IMU, ATTITUDE_TARGET) on its link; the ground station still gets them.
+    // HIGHRES_IMU, ATTITUDE_TARGET) on its link; the ground station still gets ATTITUDE at its
+    // own link's rate (PX4 SITL's ground-station link: 50 Hz).
     let att_hz = seen.attitude_euler as f64 / sim.sim_time_s;
     let companion_hz = flight.summary.messages_received as f64 / sim.sim_time_s;
     println!("ATTITUDE at the GCS {att_hz:.0} Hz; the companion receives {companion_hz:.0} messages/s");
-    assert!(att_hz > 80.0, "{att_hz}");
+    assert!((40.0..60.0).contains(&att_hz), "{att_hz}");
     assert!(companion_hz < 250.0, "{companion_hz}");
     assert!(flight.summary.completed, "{:?}", flight.summary.reason);
     // The companion's HEARTBEAT, 1 Hz of wall time, all the way (the simulator runs at 5x).

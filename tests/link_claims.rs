@@ -59,13 +59,15 @@ async fn wait_until(timeout: Duration, what: &str, mut pred: impl FnMut() -> boo
 async fn heartbeats_stop_telemetry_flows_the_companion_lets_go_at_the_timeout() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
     f.speed = 4.0;
+    // Shorter than the default (10 s), so the cut comes well before the mission ends at 4x.
+    f.config.link.heartbeat_timeout_s = 5.0;
     let r = fly_through_relay(&f, |_| {}).await;
     // Flying with the observer on (its first WIND_COV), then 1 s more.
     wait_until(Duration::from_secs(60), "WIND_COV", || sent(&r.relay, WIND_COV) > 0).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
     let cut_at = Instant::now();
     r.relay.block(HEARTBEAT);
-    // Commanding stops when the last HEARTBEAT is `heartbeat_timeout_s` (5 s) old.
+    // Commanding stops when the last HEARTBEAT is `heartbeat_timeout_s` old.
     let timeout = f.config.link.heartbeat_timeout_s;
     let mut last = (sent(&r.relay, SET_ATTITUDE_TARGET), Instant::now());
     while last.1.elapsed() < Duration::from_secs(1) {

@@ -105,10 +105,11 @@ impl Proxy {
 }
 
 const OFFBOARD: u32 = 6 << 16;
-const HOLD: u32 = (4 << 16) | (3 << 24);
+/// AUTO.RTL: PX4's offboard-loss action without RC (its default, Position, needs sticks).
+const RTL: u32 = (4 << 16) | (5 << 24);
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_holds() {
+async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_takes_over() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
     f.speed = 4.0;
     let (sim_side, companion_side) = (free_loopback_addr().unwrap(), free_loopback_addr().unwrap());
@@ -185,7 +186,7 @@ async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_holds() {
         flight.summary
     );
     let last_hb = seen.heartbeats.last().unwrap();
-    assert_eq!(last_hb.1, HOLD, "the autopilot's failsafe holds");
+    assert_eq!(last_hb.1, RTL, "the autopilot's failsafe returns it");
     assert!(sim.crash.is_none(), "{sim:?}");
 }
 
@@ -360,9 +361,10 @@ async fn ardupilot_streams_are_asked_for_once_and_odometry_never() {
         .count();
     println!("SET_MESSAGE_INTERVAL sent {asked} times; received {:?}", s.telemetry_hz);
     assert_eq!(
-        asked, 6,
-        "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, EXTENDED_SYS_STATE on, ATTITUDE, HIGHRES_IMU and \
-         ATTITUDE_TARGET off, once each; nothing about ODOMETRY, which ArduCopter does not have"
+        asked, 7,
+        "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, EXTENDED_SYS_STATE on, ATTITUDE, \
+         GLOBAL_POSITION_INT, HIGHRES_IMU and ATTITUDE_TARGET off, once each; nothing about \
+         ODOMETRY, which ArduCopter does not have"
     );
     assert!(!s.telemetry_hz.contains_key("ODOMETRY"));
     assert!(s.telemetry_hz["ATTITUDE_QUATERNION"] > 95.0 && s.telemetry_hz["LOCAL_POSITION_NED"] > 45.0);

@@ -320,11 +320,9 @@ async fn real_px4_sigterm_hands_the_vehicle_back_in_hold() {
     let seen = gcs.snapshot();
     let b = seen.last_beat().unwrap();
     assert_eq!((b.custom_mode, b.armed), (PX4_HOLD, true), "{b:?}");
+    // PX4's offboard-loss failsafe says "Failsafe activated" (measured), and then returns home.
     assert!(
-        !seen
-            .texts
-            .iter()
-            .any(|t| t.to_lowercase().contains("offboard") && t.to_lowercase().contains("lost")),
+        seen.texts_with("Failsafe activated").is_empty(),
         "PX4 ran its offboard-loss failsafe instead: {:?}",
         seen.texts
     );

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{APM_GUIDED_NOGPS, APM_LAND, Gcs, PX4_HOLD, PX4_OFFBOARD};
+use common::{APM_GUIDED_NOGPS, APM_LAND, Gcs, PX4_HOLD, PX4_OFFBOARD, PX4_RTL};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use wind_driver::cmd::demo::{SimFlight, free_loopback_addr, start_sim};
@@ -89,7 +89,7 @@ async fn px4_is_handed_back_in_hold(signal: &str) {
     let b = after.last_beat().unwrap();
     assert_eq!((b.custom_mode, b.armed), (PX4_HOLD, true), "{b:?}");
     assert!(
-        !after.texts.iter().any(|t| t.contains("offboard signal lost")),
+        !after.texts.iter().any(|t| t.contains("Failsafe activated")),
         "PX4 ran its failsafe instead of the hand-back: {:?}",
         after.texts
     );
@@ -162,11 +162,13 @@ async fn a_killed_process_leaves_a_tlog_readable_to_its_last_flush() {
     println!("after SIGKILL: {} messages readable, {:?}", c.messages, c);
     // At 2x, airborne takes several seconds of flight: flushed every 0.5 s, most of it is there.
     assert!(c.messages > 1000 && c.bad_frames <= 1, "{c:?}");
-    // The vehicle afterwards: PX4's own offboard-loss failsafe holds it.
-    let held = gcs
-        .wait_for(Duration::from_secs(5), |g| g.switched(PX4_OFFBOARD, PX4_HOLD).is_some())
+    // The vehicle afterwards: PX4's own offboard-loss failsafe takes it home (Return: its default
+    // action, Position, needs RC).
+    let returned = gcs
+        .wait_for(Duration::from_secs(5), |g| g.switched(PX4_OFFBOARD, PX4_RTL).is_some())
         .await;
-    assert!(held, "{:?}", gcs.snapshot().last_beat());
+    assert!(returned, "{:?}", gcs.snapshot().last_beat());
+    assert_eq!(gcs.snapshot().texts_with("Failsafe activated").len(), 1);
     std::fs::remove_dir_all(&out_dir).ok();
     assert!(sitl.stop().await.crash.is_none());
 }

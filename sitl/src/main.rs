@@ -8,7 +8,7 @@ use wind_sitl::physics::vehicle_params::VehicleParams;
 use wind_sitl::physics::wind::parse_wind_spec;
 use wind_sitl::physics::world::World;
 use wind_sitl::server::link::LinkSpec;
-use wind_sitl::server::{self, ServerConfig};
+use wind_sitl::server::{self, ServerConfig, StreamProfile};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 #[derive(Parser)]
@@ -64,6 +64,10 @@ struct RunArgs {
     /// Default: udpout:127.0.0.1:14540 and udpout:127.0.0.1:14550.
     #[arg(long = "link")]
     links: Vec<String>,
+    /// A ground-station link, repeatable, same forms as --link: served, after the --link ones,
+    /// with PX4's ground-station streams (PX4 SITL's UDP 18570) instead of its onboard ones.
+    #[arg(long = "gcs-link")]
+    gcs_links: Vec<String>,
     /// Simulated seconds per wall second.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
@@ -157,12 +161,16 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
     if args.mavlink1 && server.signing_key.is_some() {
         return Err("--mavlink1 with --signing-key: MAVLink 1 frames cannot be signed".into());
     }
-    if !args.links.is_empty() {
-        server.links = args
-            .links
-            .iter()
-            .map(|u| LinkSpec::parse(u).map_err(|e| e.to_string()))
-            .collect::<Result<_, _>>()?;
+    if !args.links.is_empty() || !args.gcs_links.is_empty() {
+        let parse = |u: &String| LinkSpec::parse(u).map_err(|e| e.to_string());
+        server.links = args.links.iter().map(parse).collect::<Result<_, _>>()?;
+        server.link_profiles = vec![StreamProfile::Onboard; server.links.len()];
+        for u in &args.gcs_links {
+            server
+                .links
+                .push(parse(u).map_err(|e| e.replacen("--link", "--gcs-link", 1))?);
+            server.link_profiles.push(StreamProfile::GroundStation);
+        }
     }
     let mut vehicle = SimVehicle::new(cfg);
     set_params(&mut vehicle, args)?;

@@ -18,7 +18,8 @@ fn vehicle(p: Personality) -> SimVehicle {
 fn px4_refuses_to_arm_before_the_estimator_has_an_origin() {
     let mut v = vehicle(Personality::Px4);
     run(&mut v, 1.0);
-    assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_DENIED));
+    // PX4 answers a refused arm TEMPORARILY_REJECTED (measured on upstream PX4 SITL).
+    assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED));
     run(&mut v, 2.5);
     assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
     assert!(v.autopilot.armed);
@@ -60,8 +61,12 @@ fn px4_takeoff_then_hold_in_wind() {
 fn px4_offboard_needs_a_fresh_setpoint_and_fails_safe_when_it_stops() {
     let mut v = vehicle(Personality::Px4);
     run(&mut v, 3.5);
+    // Disarmed, PX4 takes OFFBOARD without a stream (the user's intention); arming in it then
+    // needs a setpoint fresher than COM_OF_LOSS_T.
+    assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(v.autopilot.mode, Mode::Offboard);
     assert_eq!(
-        set_mode(&mut v, 6.0, 0.0),
+        arm(&mut v),
         Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
         "no setpoint yet"
     );
@@ -70,7 +75,7 @@ fn px4_offboard_needs_a_fresh_setpoint_and_fails_safe_when_it_stops() {
     run_streaming(&mut v, 0.3, 50.0, &climb);
     run(&mut v, 1.05);
     assert_eq!(
-        set_mode(&mut v, 6.0, 0.0),
+        arm(&mut v),
         Some(MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
         "last setpoint 1.05 s old"
     );
@@ -82,13 +87,39 @@ fn px4_offboard_needs_a_fresh_setpoint_and_fails_safe_when_it_stops() {
     run_streaming(&mut v, 3.0, 50.0, &climb);
     assert!(v.state.position.z > 1.0, "climbed to {}", v.state.position.z);
     assert_eq!(v.autopilot.mode, Mode::Offboard);
-    // Stop streaming: Hold after COM_OF_LOSS_T = 1 s.
+    // Stop streaming: after COM_OF_LOSS_T = 1 s, the offboard-loss action. Its default
+    // (Position) needs RC, so PX4 falls back to Return.
     run(&mut v, 0.95);
     assert_eq!(v.autopilot.mode, Mode::Offboard);
     run(&mut v, 0.1);
-    assert_eq!(v.autopilot.mode, Mode::Hold);
-    // Arming in offboard likewise needs the fresh setpoint.
+    assert_eq!(v.autopilot.mode, Mode::Rtl);
     assert!(v.autopilot.armed);
+    // In the air without a stream, OFFBOARD is acknowledged but refused, the mode unchanged.
+    assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(v.autopilot.mode, Mode::Rtl);
+    // The return lands at home, in the same mode, and PX4 disarms on landing.
+    run(&mut v, 20.0);
+    assert!(v.on_ground() && !v.autopilot.armed, "z {}", v.state.position.z);
+    assert_eq!(v.autopilot.mode, Mode::Rtl);
+}
+
+#[test]
+fn px4_offboard_loss_action_follows_com_obl_rc_act() {
+    for (action, mode) in [(4.0, Some(Mode::Land)), (5.0, Some(Mode::Hold)), (7.0, None)] {
+        let mut v = vehicle(Personality::Px4);
+        v.autopilot.params.set("COM_OBL_RC_ACT", action).unwrap();
+        run(&mut v, 3.5);
+        let climb = attitude_target([1.0, 0.0, 0.0, 0.0], 0.6);
+        v.handle(&GCS, &climb);
+        assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
+        assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
+        run_streaming(&mut v, 2.0, 50.0, &climb);
+        run(&mut v, 1.1);
+        match mode {
+            Some(m) => assert_eq!((v.autopilot.mode, v.autopilot.armed), (m, true), "action {action}"),
+            None => assert!(!v.autopilot.armed, "action {action} disarms"),
+        }
+    }
 }
 
 #[test]

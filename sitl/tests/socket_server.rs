@@ -41,6 +41,7 @@ async fn garbage_on_the_socket_neither_panics_nor_moves_the_vehicle() {
         send_v1: false,
         truth_hz: None,
         signing_key: None,
+        ..Default::default()
     };
     let running = server::start(SimVehicle::new(SimConfig::new(Personality::Px4)), cfg)
         .await
@@ -139,6 +140,7 @@ async fn serial_link_over_a_pseudo_terminal() {
         send_v1: false,
         truth_hz: None,
         signing_key: None,
+        ..Default::default()
     };
     let running = server::start(SimVehicle::new(SimConfig::new(Personality::ArduPilot)), cfg)
         .await

@@ -15,7 +15,7 @@ use wind_sitl::autopilot::Personality;
 use wind_sitl::physics::wind::parse_wind_spec;
 use wind_sitl::physics::world::{World, WorldFile};
 use wind_sitl::server::link::LinkSpec;
-use wind_sitl::server::{self, RunSummary, ServerConfig};
+use wind_sitl::server::{self, RunSummary, ServerConfig, StreamProfile};
 use wind_sitl::vehicle::estimator::Telemetry;
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
@@ -98,6 +98,8 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
     links.extend(f.gcs.map(LinkSpec::UdpOut));
     let cfg = ServerConfig {
         links,
+        // The companion's link gets PX4's onboard streams, a ground station its own.
+        link_profiles: vec![StreamProfile::Onboard, StreamProfile::GroundStation],
         speed: f.speed,
         // The companion records the flight (as `fly` does); the simulator keeps no second copy.
         record: None,

@@ -510,18 +510,15 @@ impl Runtime {
         }
     }
 
-    /// Fallbacks for essential streams that never came (once).
+    /// Fallbacks for essential streams that never came (once), and requests that did not take.
     pub fn stream_follow_up(&mut self, link: &link::Link) {
-        for (id, hz) in self.streams.follow_up(self.wall()) {
-            tracing::warn!(
-                "no {} yet: asking for {} instead",
-                if id == streams::ATTITUDE {
-                    "ATTITUDE_QUATERNION"
-                } else {
-                    "LOCAL_POSITION_NED"
-                },
-                streams::name(id)
-            );
+        for (id, hz, why) in self.streams.follow_ups(self.wall()) {
+            let rate = if hz < 0.0 {
+                "off".to_string()
+            } else {
+                format!("{hz:.0} Hz")
+            };
+            tracing::warn!("{} {rate} ({why})", streams::name(id));
             link.send(messages::message_interval(self.target, id, hz));
         }
     }

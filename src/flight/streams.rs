@@ -17,10 +17,11 @@ pub const LOCAL_POSITION_NED: u32 = 32;
 pub const ODOMETRY: u32 = 331;
 pub const EXTENDED_SYS_STATE: u32 = 245;
 /// Streams the companion does not read, turned off on its link: ATTITUDE (Euler; the quaternion
-/// is used), HIGHRES_IMU, ODOMETRY. Each costs a datagram, a wake-up and a decode: at 100 Hz
-/// they were half of the companion's CPU. The ground station's map and status streams are left
-/// alone. A fallback that asks for one of them turns it back on.
-pub const UNUSED: [u32; 3] = [ATTITUDE, 105, ODOMETRY];
+/// is used), GLOBAL_POSITION_INT (PX4 sends it at 50 Hz on its onboard link), HIGHRES_IMU,
+/// ODOMETRY. Each costs a datagram, a wake-up and a decode: at 100 Hz they were half of the
+/// companion's CPU. The ground station's link keeps its own. A fallback that asks for one of
+/// them turns it back on.
+pub const UNUSED: [u32; 4] = [ATTITUDE, 33, 105, ODOMETRY];
 /// ATTITUDE_TARGET, what the autopilot applies: off too, but kept (20 Hz) when the flight is
 /// recorded, for `replay`'s comparison of commanded and applied (not on a limited link).
 const ATTITUDE_TARGET: u32 = 83;
@@ -29,6 +30,15 @@ const ATTITUDE_FALLBACK_AFTER_S: f64 = 3.0;
 /// Without any position this long, ODOMETRY is asked for. Longer: an autopilot sends no local
 /// position at all until its estimator has an origin, which is no reason to change streams.
 const POSITION_FALLBACK_AFTER_S: f64 = 15.0;
+/// A request that did not take effect is asked again, checked over windows this long (from
+/// `CHECK_FROM_S` after the request), at most `MAX_REASKS` times. A SET_MESSAGE_INTERVAL lost on
+/// a lossy radio would otherwise leave the autopilot's defaults, which on PX4's onboard link are
+/// 50 Hz of attitude and 30 Hz of position, and 50 Hz of GLOBAL_POSITION_INT left on.
+const CHECK_FROM_S: f64 = 0.5;
+const REASK_WINDOW_S: f64 = 2.0;
+const MAX_REASKS: u32 = 3;
+/// Below this share of the asked rate a stream that arrives is asked again.
+const RATE_TAKEN: f64 = 0.7;
 
 /// MAVLink names of the ids counted.
 pub fn name(id: u32) -> &'static str {
@@ -38,9 +48,15 @@ pub fn name(id: u32) -> &'static str {
         LOCAL_POSITION_NED => "LOCAL_POSITION_NED",
         ODOMETRY => "ODOMETRY",
         EXTENDED_SYS_STATE => "EXTENDED_SYS_STATE",
+        33 => "GLOBAL_POSITION_INT",
+        83 => "ATTITUDE_TARGET",
+        105 => "HIGHRES_IMU",
         _ => "other",
     }
 }
+
+/// Per message id: how many arrived, and the vehicle time of the last (s).
+type Counts = BTreeMap<u32, (u64, f64)>;
 
 #[derive(Debug, Clone)]
 pub struct StreamWatch {
@@ -51,6 +67,12 @@ pub struct StreamWatch {
     attitude_target: bool,
     /// Per id: count, first and last vehicle time (s).
     seen: BTreeMap<u32, (u64, f64, f64)>,
+    /// What was asked (Hz; negative: off), by id.
+    asked: BTreeMap<u32, f64>,
+    /// Start of the current check window: local time, and per id the count and last vehicle
+    /// time then.
+    window: Option<(f64, Counts)>,
+    reasks: u32,
 }
 
 impl StreamWatch {
@@ -61,6 +83,9 @@ impl StreamWatch {
             fallbacks_asked: (false, false),
             attitude_target: false,
             seen: BTreeMap::new(),
+            asked: BTreeMap::new(),
+            window: None,
+            reasks: 0,
         }
     }
 
@@ -89,6 +114,9 @@ impl StreamWatch {
         if !self.attitude_target || self.rates.link_bytes_per_s.is_some() {
             out.push((ATTITUDE_TARGET, -1.0));
         }
+        self.asked = out.iter().copied().collect();
+        self.window = None;
+        self.reasks = 0;
         out
     }
 
@@ -96,7 +124,7 @@ impl StreamWatch {
     pub fn on_message(&mut self, id: u32, t: f64) {
         if matches!(
             id,
-            ATTITUDE | ATTITUDE_QUATERNION | LOCAL_POSITION_NED | ODOMETRY | EXTENDED_SYS_STATE
+            ATTITUDE | ATTITUDE_QUATERNION | LOCAL_POSITION_NED | ODOMETRY | EXTENDED_SYS_STATE | 33 | 83 | 105
         ) {
             let e = self.seen.entry(id).or_insert((0, t, t));
             e.0 += 1;
@@ -122,7 +150,70 @@ impl StreamWatch {
                 out.push((ODOMETRY, self.rates.position_hz));
             }
         }
+        for &(id, hz) in &out {
+            self.asked.insert(id, hz);
+        }
         out
+    }
+
+    /// `follow_up` and `not_taken` together, each request with why it is sent.
+    pub fn follow_ups(&mut self, now: f64) -> Vec<(u32, f64, &'static str)> {
+        let mut out: Vec<_> = self
+            .follow_up(now)
+            .into_iter()
+            .map(|(id, hz)| (id, hz, "fallback"))
+            .collect();
+        let again = self.not_taken(now).into_iter();
+        out.extend(again.map(|(id, hz)| (id, hz, "the request did not take: asked again")));
+        out
+    }
+
+    /// Requests to send again (local clock, s): streams asked off that still arrive, and
+    /// streams asked on that arrive slower than asked (one that does not arrive at all is the
+    /// fallbacks' business).
+    pub fn not_taken(&mut self, now: f64) -> Vec<(u32, f64)> {
+        if self.requested_at.is_none_or(|at| now - at < CHECK_FROM_S) {
+            return Vec::new();
+        }
+        let Some((t0, before)) = &self.window else {
+            self.window = Some((now, self.snapshot()));
+            return Vec::new();
+        };
+        if now - t0 < REASK_WINDOW_S || self.reasks >= MAX_REASKS {
+            return Vec::new();
+        }
+        let again: Vec<(u32, f64)> = self
+            .asked
+            .iter()
+            .filter(|&(id, &hz)| {
+                let (n0, last0) = before.get(id).copied().unwrap_or((0, f64::NAN));
+                let Some(&(n, _, last)) = self.seen.get(id) else {
+                    return false;
+                };
+                let new = n - n0;
+                if hz < 0.0 {
+                    return new > 0;
+                }
+                // Over the vehicle time the new messages span (the first one new, if none before).
+                let span = if last0.is_nan() {
+                    last - self.seen[id].1
+                } else {
+                    last - last0
+                };
+                let count = if last0.is_nan() { new.saturating_sub(1) } else { new };
+                count >= 2 && span > 0.0 && (count as f64 / span) < RATE_TAKEN * hz
+            })
+            .map(|(&id, &hz)| (id, hz))
+            .collect();
+        if !again.is_empty() {
+            self.reasks += 1;
+        }
+        self.window = Some((now, self.snapshot()));
+        again
+    }
+
+    fn snapshot(&self) -> Counts {
+        self.seen.iter().map(|(&id, &(n, _, last))| (id, (n, last))).collect()
     }
 
     /// Rates received (Hz, on the vehicle clock) by message name, for streams that lasted.
@@ -155,6 +246,7 @@ mod tests {
                 (32, 50.0),
                 (245, 5.0),
                 (30, -1.0),
+                (33, -1.0),
                 (105, -1.0),
                 (331, -1.0),
                 (83, -1.0)
@@ -175,9 +267,72 @@ mod tests {
         // A reconnection asks again, once.
         assert_eq!(
             w.on_connect(200.0, false).len(),
-            6,
+            7,
             "ArduCopter: no ODOMETRY to turn off"
         );
+    }
+
+    #[test]
+    fn a_request_that_did_not_take_is_asked_again_three_times_at_most() {
+        let mut w = StreamWatch::new(rates(false));
+        w.on_connect(0.0, true);
+        // PX4's onboard defaults, as if every request had been lost: attitude at 50 Hz (asked
+        // 100), position at 30 (asked 50), GLOBAL_POSITION_INT on (asked off), events at 5 Hz.
+        let mut again = Vec::new();
+        for step in 0..2000 {
+            let t = f64::from(step) * 0.01;
+            if step % 2 == 0 {
+                w.on_message(ATTITUDE_QUATERNION, t);
+                w.on_message(33, t);
+            }
+            if step % 3 == 0 {
+                w.on_message(LOCAL_POSITION_NED, t);
+            }
+            if step % 20 == 0 {
+                w.on_message(EXTENDED_SYS_STATE, t);
+            }
+            assert!(w.follow_up(t).is_empty(), "no fallback: every stream arrives");
+            again.extend(w.not_taken(t).into_iter().map(|r| (t, r)));
+        }
+        let times: Vec<f64> = again.iter().map(|(t, _)| *t).collect();
+        println!("{again:?}");
+        // Checked over 2 s windows from 0.5 s: asked again at 2.5, 4.5 and 6.5 s, then never.
+        let asked_at = |id| {
+            again
+                .iter()
+                .filter(|(_, r)| r.0 == id)
+                .map(|(t, r)| (*t, r.1))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            asked_at(ATTITUDE_QUATERNION),
+            vec![(2.5, 100.0), (4.5, 100.0), (6.5, 100.0)]
+        );
+        assert_eq!(
+            asked_at(LOCAL_POSITION_NED),
+            vec![(2.5, 50.0), (4.5, 50.0), (6.5, 50.0)]
+        );
+        assert_eq!(asked_at(33), vec![(2.5, -1.0), (4.5, -1.0), (6.5, -1.0)]);
+        // EXTENDED_SYS_STATE came at the 5 Hz asked; the streams never seen are not re-asked.
+        assert!(
+            asked_at(EXTENDED_SYS_STATE).is_empty() && asked_at(105).is_empty(),
+            "{again:?}"
+        );
+        assert_eq!(times.len(), 9);
+        // Once they take, nothing more.
+        let mut w = StreamWatch::new(rates(false));
+        w.on_connect(0.0, true);
+        for step in 0..2000 {
+            let t = f64::from(step) * 0.01;
+            w.on_message(ATTITUDE_QUATERNION, t);
+            if step % 2 == 0 {
+                w.on_message(LOCAL_POSITION_NED, t);
+            }
+            assert!(
+                w.follow_up(t).is_empty() && w.not_taken(t).is_empty(),
+                "asked again at {t}"
+            );
+        }
     }
 
     #[test]

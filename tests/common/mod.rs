@@ -206,6 +206,7 @@ impl Gcs {
 
 pub const PX4_OFFBOARD: u32 = 6 << 16;
 pub const PX4_HOLD: u32 = (4 << 16) | (3 << 24);
+pub const PX4_RTL: u32 = (4 << 16) | (5 << 24);
 pub const APM_GUIDED_NOGPS: u32 = 20;
 pub const APM_LAND: u32 = 9;
 

@@ -12,7 +12,6 @@ import asyncio
 import json
 import math
 import os
-import shutil
 import socket
 import subprocess
 import tempfile
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from real_px4 import RealPx4, real_px4_home
 
 try:
     import mavsdk  # noqa: F401
@@ -336,56 +336,6 @@ def test_px4_mavsdk_telemetry_action_offboard(sim_factory):
     t0 = time.monotonic()
     run(px4_flow(sim, "px4"))
     print(f"px4 test body: {time.monotonic() - t0:.1f} s")
-
-
-class RealPx4:
-    """Upstream PX4 SITL (SIH) instance N from ../shared/px4-sitl (or $WIND_PX4_SITL): MAVSDK
-    talks first to its ground-station port 18570 + N, as QGC does, and PX4 answers there."""
-
-    def __init__(self, home, instance):
-        self.instance, self.sysid, self.port = instance, instance + 1, 18570 + instance
-        self.work = Path(tempfile.mkdtemp(prefix=f"wd-px4-mavsdk-{instance}-"))
-        bin_dir = self.work / "bin"
-        bin_dir.mkdir()
-        # PX4 runs its startup commands through px4-NAME links to its binary; a copied build may
-        # hold them as small text files, so make real links.
-        (bin_dir / "px4").symlink_to(home / "bin" / "px4")
-        for f in (home / "bin").iterdir():
-            if f.name.startswith("px4-"):
-                if f.read_text(errors="replace").strip() == "px4":
-                    (bin_dir / f.name).symlink_to("px4")
-                else:
-                    (bin_dir / f.name).write_bytes(f.read_bytes())
-        self.log = open(self.work / "px4.log", "w+b")
-        env = dict(os.environ, PX4_SIM_MODEL="sihsim_quadx", PX4_SIMULATOR="sihsim")
-        self.proc = subprocess.Popen([str(bin_dir / "px4"), "-d", "-i", str(instance), str(home / "etc")],
-                                     cwd=self.work, env=env, stdin=subprocess.DEVNULL,
-                                     stdout=self.log, stderr=subprocess.STDOUT)
-
-    def output(self):
-        self.log.seek(0)
-        return self.log.read().decode(errors="replace")[-4000:]
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        self.log.close()
-        shutil.rmtree(self.work, ignore_errors=True)
-
-
-def real_px4_home():
-    home = Path(os.environ.get("WIND_PX4_SITL", REPO.parent / "shared" / "px4-sitl"))
-    if (home / "bin" / "px4").is_file():
-        return home
-    msg = f"real PX4 interop NOT RUN: no PX4 SITL at {home} (set WIND_PX4_SITL)"
-    if os.environ.get("CI") == "true":
-        pytest.fail(msg)
-    pytest.skip(msg)
 
 
 def test_real_px4_mavsdk_same_assertions():

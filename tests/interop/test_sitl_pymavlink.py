@@ -1,8 +1,10 @@
-"""Interoperability of `wind-sitl` with pymavlink 2.4.50 acting as a ground station.
+"""Interoperability of `wind-sitl` with pymavlink 2.4.50 on the vehicle's onboard link.
 
 Run by `.ci/run` (`python -m pytest tests/interop`). Needs the debug binary built by
 `cargo build -p wind-driver-sitl`; override with WIND_SITL=/path/to/wind-sitl.
-Timing is judged on the simulator's own clock (time_boot_ms), so a loaded machine does not
+The PX4 flow runs twice with the same assertions: against the bundled PX4 personality and
+against upstream PX4 SITL (`real_px4`); where they differ, the personality is wrong.
+Timing is judged on the vehicle's own clock (time_boot_ms), so a loaded machine does not
 make the assertions flaky.
 """
 import os
@@ -15,13 +17,20 @@ os.environ.setdefault("MAVLINK_DIALECT", "ardupilotmega")
 
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
+from real_px4 import RealPx4, real_px4_home  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SITL = os.environ.get("WIND_SITL", os.path.join(ROOT, "target", "debug", "wind-sitl"))
 
 PX4_HOLD = (4 << 16) | (3 << 24)
+PX4_RTL = (4 << 16) | (5 << 24)
 PX4_OFFBOARD = 6 << 16
 LANDED_IN_AIR = 2
+# PX4's onboard link (mode "onboard"), as upstream PX4 SITL streamed it: Hz.
+PX4_ONBOARD_RATES = [("HEARTBEAT", 1), ("ATTITUDE", 100), ("ATTITUDE_QUATERNION", 50), ("LOCAL_POSITION_NED", 30),
+                     ("ODOMETRY", 30), ("HIGHRES_IMU", 50), ("GLOBAL_POSITION_INT", 50), ("GPS_RAW_INT", 8),
+                     ("SYS_STATUS", 5), ("EXTENDED_SYS_STATE", 5), ("ATTITUDE_TARGET", 10), ("HOME_POSITION", 0.5),
+                     ("BATTERY_STATUS", 0.5)]
 
 
 def free_port():
@@ -33,13 +42,21 @@ def free_port():
 
 
 class Gcs:
-    """A pymavlink ground station with a clock taken from the vehicle's ATTITUDE time_boot_ms."""
+    """pymavlink on a vehicle's link, with a clock taken from the vehicle's ATTITUDE time_boot_ms.
+    By default it starts the bundled simulator; `real` is a running RealPx4 to talk to instead,
+    on its onboard link."""
 
-    def __init__(self, autopilot, extra=()):
-        self.port = free_port()
-        args = [SITL, "--autopilot", autopilot, "--link", f"udpin:127.0.0.1:{self.port}", "--speed", "1", "--ekf-delay", "1", *extra]
-        self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    def __init__(self, autopilot, extra=(), real=None):
+        self.real = real
+        if real is None:
+            self.port, self.sysid = free_port(), 1
+            args = [SITL, "--autopilot", autopilot, "--link", f"udpin:127.0.0.1:{self.port}", "--speed", "1",
+                    "--ekf-delay", "1", *extra]
+            self.proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        else:
+            self.port, self.sysid = real.onboard_port, real.sysid
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{self.port}", source_system=255, source_component=190)
+        self.counts = {}  # every message type since the start
         self.sim_ms = 0
         self.seen = {}
         self.last_hb_sent = 0.0
@@ -52,6 +69,9 @@ class Gcs:
         self.last_sp_sim_ms = None
 
     def close(self):
+        if self.real is not None:
+            self.real.stop()
+            return
         self.proc.terminate()
         try:
             self.proc.wait(timeout=5)
@@ -66,7 +86,7 @@ class Gcs:
             self.last_hb_sent = now
         if self.setpoint is not None and now - self.last_sp_sent >= 0.05:
             q, thrust = self.setpoint
-            self.conn.mav.set_attitude_target_send(0, 1, 1, 7, q, 0, 0, 0, thrust)
+            self.conn.mav.set_attitude_target_send(0, self.sysid, 1, 7, q, 0, 0, 0, thrust)
             self.last_sp_sent = now
             self.last_sp_sim_ms = self.sim_ms
 
@@ -80,19 +100,20 @@ class Gcs:
                 continue
             t = m.get_type()
             self.seen[t] = self.seen.get(t, 0) + 1
+            self.counts[t] = self.counts.get(t, 0) + 1
             if t == "ATTITUDE":
                 self.sim_ms = m.time_boot_ms
             elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
                 self.heartbeat_msg = m
             elif t == "STATUSTEXT":
                 if m.id == 0:
-                    self.texts.append((self.sim_ms, m.text))
+                    self.texts.append((self.sim_ms, m.text.rstrip("\t")))
                 else:
                     # MAVLink 2 chunks: same id, chunk_seq 0.., the last one shorter than 50.
                     parts = self._chunks.setdefault(m.id, {})
                     parts[m.chunk_seq] = m.text
                     if len(m.text) < 50:
-                        whole = "".join(parts[i] for i in sorted(parts))
+                        whole = "".join(parts[i] for i in sorted(parts)).rstrip("\t")
                         del self._chunks[m.id]
                         self.texts.append((self.sim_ms, whole))
                         self.chunked.append((len(parts), whole))
@@ -114,16 +135,29 @@ class Gcs:
 
     def command(self, cmd, *params):
         p = list(params) + [0] * (7 - len(params))
-        self.conn.mav.command_long_send(1, 1, cmd, 0, *p)
+        self.conn.mav.command_long_send(self.sysid, 1, cmd, 0, *p)
         ack = self.pump(lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd, wall_timeout=10)
         return ack.result
 
+    def request(self, msg_id, name):
+        """REQUEST_MESSAGE: True when accepted and the message came (PX4 sends it before its ACK)."""
+        before = self.counts.get(name, 0)
+        if self.command(512, msg_id) != 0:
+            return False
+        if self.counts.get(name, 0) == before:
+            self.pump(lambda m: m.get_type() == name, wall_timeout=5)
+        return True
+
+    def heartbeat(self, pred, wall_timeout=5):
+        return self.pump(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and pred(m),
+                         wall_timeout=wall_timeout)
+
     def param_set(self, name, value, ptype):
-        self.conn.mav.param_set_send(1, 1, name.encode(), value, ptype)
+        self.conn.mav.param_set_send(self.sysid, 1, name.encode(), value, ptype)
         return self.pump(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, wall_timeout=10).param_value
 
     def param_read(self, name):
-        self.conn.mav.param_request_read_send(1, 1, name.encode(), -1)
+        self.conn.mav.param_request_read_send(self.sysid, 1, name.encode(), -1)
         return self.pump(lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name, wall_timeout=10).param_value
 
 
@@ -151,9 +185,9 @@ def check_tlog(path):
         last_ts = m._timestamp
     assert n > 1000, n
     assert counts.get(("HEARTBEAT", 1), 0) >= 5, counts
-    # The whole session is there: ATTITUDE (100 Hz) and ATTITUDE_TARGET (20 Hz) keep their ratio.
+    # The whole session is there: ATTITUDE (100 Hz) and ATTITUDE_TARGET (10 Hz) keep their ratio.
     att, target = counts.get(("ATTITUDE", 1), 0), counts.get(("ATTITUDE_TARGET", 1), 1)
-    assert att > 500 and abs(att / target - 5.0) < 0.5, counts
+    assert att > 500 and abs(att / target - 10.0) < 1.0, counts
     assert counts.get(("SET_ATTITUDE_TARGET", 255), 0) > 20, counts
     assert counts.get(("COMMAND_LONG", 255), 0) >= 4, counts
 
@@ -201,39 +235,71 @@ def climb_and_failsafe(gcs, engage, hover, failsafe_seen):
     return delay
 
 
-def test_px4_message_set_rates_offboard_and_failsafe(px4):
+def px4_flow(px4, name):
+    """The PX4 assertions, the same for the bundled personality and for real PX4."""
     rates = measure_rates(px4)
-    for name, hz in [("HEARTBEAT", 1), ("ATTITUDE", 100), ("ATTITUDE_QUATERNION", 100), ("LOCAL_POSITION_NED", 50),
-                     ("ODOMETRY", 50), ("HIGHRES_IMU", 100), ("GLOBAL_POSITION_INT", 5), ("GPS_RAW_INT", 5),
-                     ("SYS_STATUS", 1), ("EXTENDED_SYS_STATE", 1), ("ATTITUDE_TARGET", 20)]:
-        check(rates, name, hz)
+    print(f"{name} onboard-link rates: " + ", ".join(f"{k} {v:.1f}" for k, v in sorted(rates.items())))
+    for msg, hz in PX4_ONBOARD_RATES:
+        check(rates, msg, hz)
     assert px4.heartbeat_msg.autopilot == mavutil.mavlink.MAV_AUTOPILOT_PX4
     assert px4.param_read("MPC_THR_HOVER") == pytest.approx(0.5)
-    # SET_MESSAGE_INTERVAL and REQUEST_MESSAGE
+    # SET_MESSAGE_INTERVAL takes effect on this link; REQUEST_MESSAGE is answered.
     assert px4.command(511, 245, 500000) == 0
-    assert px4.command(512, 148) == 0
-    px4.pump(lambda m: m.get_type() == "AUTOPILOT_VERSION", wall_timeout=5)
-    assert px4.command(512, 242) == 0
-    px4.pump(lambda m: m.get_type() == "HOME_POSITION", wall_timeout=5)
-    # Offboard is refused without a setpoint stream, and the reason (longer than one
-    # STATUSTEXT) arrives whole in chunks.
-    assert px4.command(176, 1, 6, 0) != 0
-    px4.pump(lambda m: any("rejected" in t for _, t in px4.chunked), wall_timeout=5)
+    assert px4.command(511, 331, -1) == 0
+    after = measure_rates(px4, window_s=3.0)
+    check(after, "EXTENDED_SYS_STATE", 2)
+    assert after.get("ODOMETRY", 0) == 0, after
+    assert px4.request(148, "AUTOPILOT_VERSION")
+    assert px4.request(242, "HOME_POSITION")
+    # OFFBOARD without a setpoint stream, disarmed: taken (PX4's user intention), but arming
+    # is then refused, with a reason longer than one STATUSTEXT that arrives whole in chunks.
+    assert px4.command(176, 1, 6, 0) == 0
+    px4.heartbeat(lambda m: m.custom_mode == PX4_OFFBOARD and not m.base_mode & 128, wall_timeout=5)
+    assert px4.command(400, 1) == mavutil.mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    px4.pump(lambda m: any(t.startswith("Arming denied") for _, t in px4.chunked), wall_timeout=5)
     n, whole = px4.chunked[-1]
-    print(f"chunked STATUSTEXT ({n} chunks): {whole}")
-    assert n >= 2 and len(whole) > 50 and whole.startswith("Offboard rejected") and "COM_OF_LOSS_T" in whole
+    print(f"{name}: chunked STATUSTEXT ({n} chunks): {whole}")
+    assert n >= 2 and len(whole) > 50, (n, whole)
+    assert px4.command(176, 1, 4, 3) == 0
+    px4.heartbeat(lambda m: m.custom_mode == PX4_HOLD, wall_timeout=5)
 
     def engage():
         px4.run_for(1.5)  # the companion's own pre-stream (PX4 would take one fresh setpoint)
         assert px4.command(176, 1, 6, 0) == 0
-        assert px4.command(400, 1) == 0
-        px4.pump(lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == PX4_OFFBOARD
-                 and m.base_mode & 128, wall_timeout=5)
+        # Real PX4 refuses to arm until its heading reference settles (a few seconds after boot).
+        for _ in range(10):
+            if px4.command(400, 1) == 0:
+                break
+            px4.run_for(1.0)
+        # PX4 reports mode and arming in its next 1 Hz HEARTBEAT.
+        px4.heartbeat(lambda m: m.custom_mode == PX4_OFFBOARD and m.base_mode & 128, wall_timeout=5)
 
-    delay = climb_and_failsafe(px4, engage, 0.5,
-                               lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == PX4_HOLD)
-    print(f"PX4 offboard-loss failsafe after {delay:.3f} s")
-    assert any("offboard" in t.lower() for _, t in px4.texts)
+    def failsafe_text(m):
+        return m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe activated")
+
+    delay = climb_and_failsafe(px4, engage, 0.5, failsafe_text)
+    print(f"{name}: offboard-loss failsafe after {delay:.3f} s")
+    assert any(t == "Takeoff detected" for _, t in px4.texts), px4.texts
+    # Without RC the offboard-loss action (COM_OBL_RC_ACT 0, Position) falls back to Return.
+    px4.heartbeat(lambda m: m.custom_mode == PX4_RTL and m.base_mode & 128, wall_timeout=5)
+    # In the air without a stream, OFFBOARD is acknowledged but refused in a STATUSTEXT.
+    assert px4.command(176, 1, 6, 0) == 0
+    px4.pump(lambda m: any("Offboard is currently not available" in t for _, t in px4.texts), wall_timeout=5)
+    px4.run_for(1.5)
+    assert px4.heartbeat_msg.custom_mode == PX4_RTL
+
+
+def test_px4_message_set_rates_offboard_and_failsafe(px4):
+    px4_flow(px4, "bundled px4")
+
+
+def test_real_px4_pymavlink_same_assertions():
+    """The bundled personality's flow against upstream PX4 SITL, on its onboard link."""
+    g = Gcs("px4", real=RealPx4(real_px4_home(), 2))
+    try:
+        px4_flow(g, "real px4")
+    finally:
+        g.close()
 
 
 def test_ardupilot_guided_nogps_thrust_and_timeout(ardupilot):

@@ -32,9 +32,11 @@ impl Autopilot {
         } else {
             self.setpoint_for_mode(t, est, dt)
         };
-        // ArduCopter's land mode winds the throttle down once it touches: the land detector
-        // sees the motors at their lower limit.
-        self.demand = if on_ground && self.mode == Mode::Land {
+        // A landing (Land, or Return over home) winds the throttle down once it touches, as
+        // ArduCopter's land mode and PX4's position control on ground contact do: the land
+        // detector sees the motors at their lower limit.
+        let landing = self.mode == Mode::Land || (self.mode == Mode::Rtl && self.over_home(est));
+        self.demand = if on_ground && landing {
             AttitudeSetpoint { thrust_n: 0.0, ..sp }
         } else {
             sp
@@ -86,6 +88,23 @@ impl Autopilot {
         }
     }
 
+    /// Within 0.3 m of home horizontally (where a return descends).
+    pub(super) fn over_home(&self, s: &RigidState) -> bool {
+        s.position.x.hypot(s.position.y) < 0.3
+    }
+
+    /// Descend at the landing speed over `target`'s horizontal position.
+    fn descend(&mut self, s: &RigidState, target: V3, dt: f64) -> AttitudeSetpoint {
+        let speed = match self.cfg.personality {
+            Personality::Px4 => self.params.value("MPC_LAND_SPEED"),
+            Personality::ArduPilot => self.params.value("LAND_SPEED") / 100.0,
+        };
+        let mut v = self.pos.velocity_toward(s, &target);
+        v.z = -speed;
+        let a = self.pos.acceleration(s, &v, dt);
+        acceleration_to_attitude(self.mass, &a, self.hold_yaw, self.max_tilt(), self.max_thrust)
+    }
+
     fn setpoint_for_mode(&mut self, t: f64, s: &RigidState, dt: f64) -> AttitudeSetpoint {
         match self.mode {
             Mode::Offboard => match (self.setpoint, self.position_sp) {
@@ -125,24 +144,19 @@ impl Autopilot {
                 }
             }
             Mode::Hold | Mode::Position | Mode::Brake | Mode::Takeoff => self.hold(s, self.hold_target, dt),
+            // PX4's Return lands at home without leaving the mode ("RTL: land at destination").
+            Mode::Rtl if self.over_home(s) => {
+                let above_home = V3::new(0.0, 0.0, s.position.z);
+                self.descend(s, above_home, dt)
+            }
             Mode::Rtl => {
                 let home = V3::new(0.0, 0.0, s.position.z.max(3.0));
-                let d = home - s.position;
-                if (d.x * d.x + d.y * d.y).sqrt() < 0.3 {
+                if self.cfg.personality == Personality::ArduPilot && self.over_home(s) {
                     self.set_mode(t, Mode::Land, s);
                 }
                 self.hold(s, home, dt)
             }
-            Mode::Land => {
-                let speed = match self.cfg.personality {
-                    Personality::Px4 => self.params.value("MPC_LAND_SPEED"),
-                    Personality::ArduPilot => self.params.value("LAND_SPEED") / 100.0,
-                };
-                let mut v = self.pos.velocity_toward(s, &self.hold_target);
-                v.z = -speed;
-                let a = self.pos.acceleration(s, &v, dt);
-                acceleration_to_attitude(self.mass, &a, self.hold_yaw, self.max_tilt(), self.max_thrust)
-            }
+            Mode::Land => self.descend(s, self.hold_target, dt),
             Mode::Manual => AttitudeSetpoint {
                 attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_of(&s.attitude)),
                 thrust_n: self.thrust_from_normalised(0.0),

@@ -6,11 +6,13 @@
 
 pub mod ardupilot;
 pub mod control;
+mod failsafes;
 mod flight;
 pub mod land_detector;
 pub mod params;
 pub mod position_target;
 pub mod px4;
+pub mod px4_land_detector;
 mod setpoint;
 
 use crate::frames;
@@ -106,8 +108,10 @@ pub struct Autopilot {
     pub applied: AttitudeSetpoint,
     /// What the flight mode asked for before the on-ground override (the land detector's input).
     demand: AttitudeSetpoint,
-    /// ArduCopter's land detector (PX4 reports ground contact directly).
+    /// ArduCopter's land detector.
     pub land: land_detector::CopterLandDetector,
+    /// PX4's land detector.
+    pub px4_land: px4_land_detector::Px4LandDetector,
     /// Replies waiting to be sent.
     pub outbox: Vec<MavMessage>,
     /// Set when the mode or arming changed, so a HEARTBEAT goes out at once.
@@ -156,6 +160,7 @@ impl Autopilot {
                 rates_ff: V3::zeros(),
             },
             land: Default::default(),
+            px4_land: Default::default(),
             outbox: Vec::new(),
             heartbeat_now: false,
             text_times: HashMap::new(),
@@ -259,7 +264,9 @@ impl Autopilot {
             return Err("Arming denied: estimator has no position yet");
         }
         if self.cfg.personality == Personality::Px4 && self.mode == Mode::Offboard && !self.offboard_stream_ok(t) {
-            return Err("Arming denied: no offboard setpoint stream");
+            // Longer than one STATUSTEXT, as PX4's own "Arming denied: Resolve system health
+            // failures first" is: it goes out in two chunks.
+            return Err("Arming denied: Offboard has no setpoint stream (COM_OF_LOSS_T)");
         }
         self.armed = true;
         self.arm_time = t;
@@ -289,21 +296,27 @@ impl Autopilot {
         t - self.last_sp_t < self.params.value("COM_OF_LOSS_T").max(0.1)
     }
 
-    fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), &'static str> {
+    /// A mode request: Err carries the STATUSTEXT and the COMMAND_ACK result.
+    fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), (&'static str, MavResult)> {
+        let rejected = |msg| Err((msg, MavResult::MAV_RESULT_TEMPORARILY_REJECTED));
         match (self.cfg.personality, mode) {
-            (Personality::Px4, Mode::Offboard) if !self.offboard_stream_ok(t) => {
-                Err("Offboard rejected: no setpoint within COM_OF_LOSS_T; send setpoints, then switch")
-            }
+            // PX4 takes OFFBOARD as the user's intention while disarmed (arming then needs the
+            // stream). In the air without a stream it acknowledges the command as ACCEPTED and
+            // refuses in a STATUSTEXT, the mode unchanged (both measured on upstream PX4 SITL).
+            (Personality::Px4, Mode::Offboard) if self.armed && !self.offboard_stream_ok(t) => Err((
+                "Switching to Offboard is currently not available",
+                MavResult::MAV_RESULT_ACCEPTED,
+            )),
             (Personality::Px4, Mode::Hold | Mode::Position | Mode::Takeoff | Mode::Rtl) if !self.estimator_ready(t) => {
-                Err("Mode change rejected: no local position")
+                rejected("Mode change rejected: no local position")
             }
             (Personality::ArduPilot, Mode::Guided | Mode::Hold | Mode::Brake | Mode::Rtl | Mode::Position)
                 if !self.estimator_ready(t) =>
             {
-                Err("Mode change failed: requires position")
+                rejected("Mode change failed: requires position")
             }
-            (Personality::Px4, Mode::Guided | Mode::GuidedNoGps | Mode::Brake) => Err("Mode not supported"),
-            (Personality::ArduPilot, Mode::Offboard | Mode::Takeoff) => Err("Mode not supported"),
+            (Personality::Px4, Mode::Guided | Mode::GuidedNoGps | Mode::Brake) => rejected("Mode not supported"),
+            (Personality::ArduPilot, Mode::Offboard | Mode::Takeoff) => rejected("Mode not supported"),
             _ => {
                 self.set_mode(t, mode, s);
                 if matches!(mode, Mode::GuidedNoGps | Mode::Guided) {
@@ -311,6 +324,15 @@ impl Autopilot {
                 }
                 Ok(())
             }
+        }
+    }
+
+    /// COMMAND_ACK result of a refused arm or disarm: PX4 answers TEMPORARILY_REJECTED (as
+    /// measured for "Arming denied" and "Disarming denied: not landed"), ArduPilot DENIED.
+    fn arming_refused(&self) -> MavResult {
+        match self.cfg.personality {
+            Personality::Px4 => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+            Personality::ArduPilot => MavResult::MAV_RESULT_DENIED,
         }
     }
 
@@ -328,12 +350,12 @@ impl Autopilot {
         let result = match cmd {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 if p[0] > 0.5 {
-                    self.arm(t, s, on_ground).map_err(|m| (m, MavResult::MAV_RESULT_DENIED))
-                } else if self.reports_landed(on_ground) || (p[1] - 21196.0).abs() < 0.5 {
+                    self.arm(t, s, on_ground).map_err(|m| (m, self.arming_refused()))
+                } else if self.reports_landed() || (p[1] - 21196.0).abs() < 0.5 {
                     self.disarm();
                     Ok(())
                 } else {
-                    Err(("Disarming denied: not landed", MavResult::MAV_RESULT_DENIED))
+                    Err(("Disarming denied: not landed", self.arming_refused()))
                 }
             }
             MavCmd::MAV_CMD_DO_SET_MODE => {
@@ -348,9 +370,7 @@ impl Autopilot {
                 };
                 match mode {
                     None => Err(("Unknown mode", MavResult::MAV_RESULT_UNSUPPORTED)),
-                    Some(m) => self
-                        .request_mode(t, m, s)
-                        .map_err(|e| (e, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)),
+                    Some(m) => self.request_mode(t, m, s),
                 }
             }
             MavCmd::MAV_CMD_NAV_TAKEOFF => self.takeoff(t, p[6], s).map_err(|m| (m, MavResult::MAV_RESULT_DENIED)),
@@ -358,9 +378,7 @@ impl Autopilot {
                 self.set_mode(t, Mode::Land, s);
                 Ok(())
             }
-            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self
-                .request_mode(t, Mode::Rtl, s)
-                .map_err(|m| (m, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)),
+            MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self.request_mode(t, Mode::Rtl, s),
             _ => return false,
         };
         match result {
@@ -384,7 +402,7 @@ impl Autopilot {
         };
         match mode.map(|m| self.request_mode(t, m, s)) {
             Some(Ok(())) => {}
-            Some(Err(msg)) => self.outbox.extend(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg)),
+            Some(Err((msg, _))) => self.outbox.extend(statustext(MavSeverity::MAV_SEVERITY_CRITICAL, msg)),
             None => self
                 .outbox
                 .extend(statustext(MavSeverity::MAV_SEVERITY_WARNING, "Unknown mode")),
@@ -470,80 +488,12 @@ impl Autopilot {
         }
     }
 
-    /// Whether the autopilot says it is on the ground (EXTENDED_SYS_STATE, disarm checks): PX4
-    /// from ground contact, ArduCopter from its land detector.
-    pub fn reports_landed(&self, on_ground: bool) -> bool {
+    /// Whether the autopilot says it is on the ground (EXTENDED_SYS_STATE, disarm checks): each
+    /// from its own land detector, never from ground contact alone.
+    pub fn reports_landed(&self) -> bool {
         match self.cfg.personality {
-            Personality::Px4 => on_ground,
+            Personality::Px4 => self.px4_land.landed(),
             Personality::ArduPilot => self.land.landed,
-        }
-    }
-
-    /// Timers and failsafes; call every control step.
-    pub fn tick(&mut self, t: f64, s: &RigidState, on_ground: bool) {
-        if self.cfg.personality == Personality::ArduPilot {
-            let (idle, hover) = (0.05 * self.max_thrust, self.mass * GRAVITY);
-            self.land.update(t, s, &self.demand, idle, hover, self.armed);
-        }
-        if self.armed && !on_ground {
-            self.has_flown = true;
-        }
-        match self.cfg.personality {
-            Personality::Px4 => {
-                if self.mode == Mode::Offboard && t - self.last_sp_t > self.params.value("COM_OF_LOSS_T") {
-                    self.set_mode(t, Mode::Hold, s);
-                    self.outbox.extend(statustext(
-                        MavSeverity::MAV_SEVERITY_CRITICAL,
-                        "Failsafe activated: offboard signal lost, holding",
-                    ));
-                }
-                if self.mode == Mode::Takeoff && (s.position.z - self.hold_target.z).abs() < 0.15 {
-                    // Hold where the takeoff was aimed, not where the climb happened to end.
-                    let (target, yaw) = (self.hold_target, self.hold_yaw);
-                    self.set_mode(t, Mode::Hold, s);
-                    self.hold_target = target;
-                    self.hold_yaw = yaw;
-                }
-            }
-            Personality::ArduPilot => {
-                let timeout = self.params.value("GUID_TIMEOUT");
-                if matches!(self.mode, Mode::Guided | Mode::GuidedNoGps)
-                    && self.setpoint.is_some()
-                    && !self.guided_timed_out
-                    && t - self.last_sp_t > timeout
-                {
-                    self.guided_timed_out = true;
-                    self.hold_target = s.position;
-                    self.hold_yaw = yaw_of(&s.attitude);
-                    self.outbox.extend(statustext(
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        "Guided target timed out: level, hold altitude",
-                    ));
-                }
-            }
-        }
-        // Auto-disarm after landing (PX4 COM_DISARM_LAND; ArduPilot disarms at the end of LAND).
-        let landed = self.reports_landed(on_ground);
-        if self.armed && landed && (self.has_flown || self.mode == Mode::Land) {
-            let since = *self.landed_since.get_or_insert(t);
-            let delay = match self.cfg.personality {
-                Personality::Px4 => self.params.value("COM_DISARM_LAND"),
-                Personality::ArduPilot => {
-                    if self.mode == Mode::Land {
-                        1.0
-                    } else {
-                        self.params.value("DISARM_DELAY")
-                    }
-                }
-            };
-            let thrust_low = self.applied.thrust_n < 0.9 * self.mass * GRAVITY;
-            if delay > 0.0 && t - since >= delay && thrust_low {
-                self.disarm();
-                self.outbox
-                    .extend(statustext(MavSeverity::MAV_SEVERITY_INFO, "Landing detected, disarmed"));
-            }
-        } else {
-            self.landed_since = None;
         }
     }
 

@@ -57,6 +57,8 @@ pub fn params() -> Vec<Param> {
     vec![
         real("MPC_THR_HOVER", 0.5, 0.1, 0.8),
         real("COM_OF_LOSS_T", 1.0, 0.0, 60.0),
+        // Offboard-loss action; 0 (Position) needs RC, which this vehicle lacks: Return.
+        int("COM_OBL_RC_ACT", 0.0, 0.0, 7.0),
         real("COM_DISARM_LAND", 2.0, -1.0, 20.0),
         real("MIS_TAKEOFF_ALT", 2.5, 0.0, 100.0),
         real("MPC_LAND_SPEED", 0.7, 0.2, 3.0),

@@ -1,47 +1,46 @@
-//! Streams turned off per link, as PX4 and ArduPilot do it: SET_MESSAGE_INTERVAL with -1 applies
-//! to the link (MAVLink instance, channel) it arrived on. A companion that reads only two
-//! streams turns the rest off on its link, and the ground station's link keeps them.
+//! Telemetry streams per link, as PX4 and ArduPilot keep them: each link (MAVLink instance,
+//! channel) has its own stream table, started from its profile (PX4's onboard and
+//! ground-station sets differ), and SET_MESSAGE_INTERVAL changes only the table of the link it
+//! arrived on ("only applies to the link the command was received on"). A companion that reads
+//! two streams turns the rest off on its link, and the ground station's link keeps them.
 //!
-//! The vehicle itself has one stream table (`vehicle::telemetry`): a positive interval still
-//! sets the rate for every link, and turns the stream back on for the link that asked. Each link
-//! also numbers its frames on its own (`sequence`), so a link that is sent fewer frames sees no
-//! gaps in the numbers and counts no loss.
+//! Each link also numbers its frames on its own (`sequence`), so a link that is sent fewer
+//! frames sees no gaps in the numbers and counts no loss.
 
 use super::router::LinkMask;
-use mavlink::Message;
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
-use std::collections::HashSet;
+use crate::autopilot::Personality;
+use crate::vehicle::telemetry::{StreamProfile, StreamTable};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, MavResult};
 
 pub struct LinkStreams {
-    off: Vec<HashSet<u32>>,
+    tables: Vec<StreamTable>,
     seq: Vec<u8>,
+    scratch: Vec<u32>,
 }
 
 /// What to do with a received frame.
 pub enum Handled {
     /// Give it to the vehicle.
     Vehicle,
-    /// Taken here (the stream is off on this link): the vehicle only acknowledges it.
-    Accepted,
+    /// A SET_MESSAGE_INTERVAL for this vehicle, applied (or refused) here: the vehicle only
+    /// acknowledges it with this result.
+    Interval(MavResult),
 }
 
 impl LinkStreams {
-    pub fn new(links: usize) -> LinkStreams {
+    /// One table per link, from `profiles` by index (links beyond it are onboard links).
+    pub fn new(personality: Personality, profiles: &[StreamProfile], links: usize) -> LinkStreams {
+        let profile = |i: usize| profiles.get(i).copied().unwrap_or_default();
         LinkStreams {
-            off: vec![HashSet::new(); links],
+            tables: (0..links).map(|i| StreamTable::new(personality, profile(i))).collect(),
             seq: vec![0; links],
+            scratch: Vec::new(),
         }
     }
 
-    /// A message that arrived on `link` for this vehicle (`own`: system, component). `streamed`
-    /// says whether the vehicle streams a message id at all.
-    pub fn on_message(
-        &mut self,
-        link: usize,
-        own: (u8, u8),
-        msg: &MavMessage,
-        streamed: impl Fn(u32) -> bool,
-    ) -> Handled {
+    /// A message that arrived on `link` for this vehicle (`own`: system, component), at
+    /// vehicle time `t`.
+    pub fn on_message(&mut self, link: usize, own: (u8, u8), msg: &MavMessage, t: f64) -> Handled {
         let (target, p1, p2) = match msg {
             MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
                 ((c.target_system, c.target_component), c.param1, c.param2)
@@ -52,27 +51,35 @@ impl LinkStreams {
             _ => return Handled::Vehicle,
         };
         let for_us = (target.0 == own.0 || target.0 == 0) && (target.1 == own.1 || target.1 == 0);
-        if !for_us || link >= self.off.len() || !(p1.is_finite() && p1 >= 0.0 && p2.is_finite()) {
+        let Some(table) = self.tables.get_mut(link).filter(|_| for_us) else {
             return Handled::Vehicle;
-        }
-        let id = p1 as u32;
-        if p2 < -0.5 && streamed(id) {
-            self.off[link].insert(id);
-            return Handled::Accepted;
-        }
-        // A rate (or the default): the vehicle sets it; this link has the stream again.
-        self.off[link].remove(&id);
-        Handled::Vehicle
+        };
+        let ok = (0.0..65_536.0).contains(&p1) && table.set_interval(p1 as u32, p2, t);
+        Handled::Interval(if ok {
+            MavResult::MAV_RESULT_ACCEPTED
+        } else {
+            MavResult::MAV_RESULT_DENIED
+        })
     }
 
-    /// `to` without the links that turned this message off.
-    pub fn mask(&self, msg: &MavMessage, to: LinkMask) -> LinkMask {
-        let id = msg.message_id();
-        self.off
-            .iter()
-            .enumerate()
-            .filter(|(_, off)| off.contains(&id))
-            .fold(to, |m, (i, _)| m & !(1 << i))
+    /// The streamed ids due at `t`, each once, with the links it is due on (`out` is cleared).
+    pub fn due(&mut self, t: f64, out: &mut Vec<(u32, LinkMask)>) {
+        out.clear();
+        for (i, table) in self.tables.iter_mut().enumerate() {
+            self.scratch.clear();
+            table.due(t, &mut self.scratch);
+            for &id in &self.scratch {
+                match out.iter_mut().find(|(d, _)| *d == id) {
+                    Some((_, mask)) => *mask |= 1 << i,
+                    None => out.push((id, 1 << i)),
+                }
+            }
+        }
+    }
+
+    /// The rate of `id` on `link` (Hz; 0 when off).
+    pub fn rate_hz(&self, link: usize, id: u32) -> f64 {
+        self.tables.get(link).map_or(0.0, |t| t.rate_hz(id))
     }
 
     /// The next sequence number of `link`.
@@ -100,28 +107,71 @@ mod tests {
         })
     }
 
+    fn accepted(h: Handled) -> bool {
+        matches!(h, Handled::Interval(MavResult::MAV_RESULT_ACCEPTED))
+    }
+
+    /// Messages of `id` sent to each of two links over one simulated second.
+    fn counts(s: &mut LinkStreams, id: u32, t0: f64) -> [u32; 2] {
+        let mut out = Vec::new();
+        let mut n = [0; 2];
+        for k in 0..1000 {
+            s.due(t0 + f64::from(k) * 1e-3, &mut out);
+            for (_, mask) in out.iter().filter(|(d, _)| *d == id) {
+                for (i, c) in n.iter_mut().enumerate() {
+                    *c += u32::from(mask & (1 << i) != 0);
+                }
+            }
+        }
+        n
+    }
+
     #[test]
-    fn a_stream_turned_off_on_one_link_stays_on_the_others() {
-        let mut s = LinkStreams::new(2);
-        let attitude = MavMessage::ATTITUDE(Default::default());
-        let streamed = |id: u32| id == 30;
-        assert!(matches!(
-            s.on_message(0, (1, 1), &interval(30.0, -1.0), streamed),
-            Handled::Accepted
-        ));
-        assert_eq!(s.mask(&attitude, 0b11), 0b10);
-        // A message the vehicle does not stream goes to the vehicle, which denies it.
-        assert!(matches!(
-            s.on_message(0, (1, 1), &interval(331.0, -1.0), streamed),
-            Handled::Vehicle
-        ));
-        // A rate turns it back on for that link, and the vehicle sets the rate.
-        assert!(matches!(
-            s.on_message(0, (1, 1), &interval(30.0, 20_000.0), streamed),
-            Handled::Vehicle
-        ));
-        assert_eq!(s.mask(&attitude, 0b11), 0b11);
+    fn each_link_keeps_its_own_rates() {
+        let mut s = LinkStreams::new(
+            Personality::Px4,
+            &[StreamProfile::Onboard, StreamProfile::GroundStation],
+            2,
+        );
+        // PX4's two sets: ATTITUDE 100 Hz onboard and 50 Hz to the ground station; ODOMETRY
+        // only onboard.
+        assert_eq!(counts(&mut s, 30, 0.0), [100, 50]);
+        assert_eq!(counts(&mut s, 331, 1.0), [30, 0]);
+        // Off on link 0 only.
+        assert!(accepted(s.on_message(0, (1, 1), &interval(30.0, -1.0), 2.0)));
+        assert_eq!(counts(&mut s, 30, 2.0), [0, 50]);
+        // A rate on link 1 only: 200 Hz there, link 0 still off.
+        assert!(accepted(s.on_message(1, (1, 1), &interval(30.0, 5_000.0), 3.0)));
+        assert_eq!(counts(&mut s, 30, 3.0), [0, 200]);
+        // 0 restores link 0's default.
+        assert!(accepted(s.on_message(0, (1, 1), &interval(30.0, 0.0), 4.0)));
+        assert_eq!(counts(&mut s, 30, 4.0), [100, 200]);
+        // A message this vehicle cannot stream, or a meaningless id, is denied.
+        for bad in [interval(332.0, 10_000.0), interval(f32::NAN, 0.0), interval(-1.0, 0.0)] {
+            assert!(matches!(
+                s.on_message(0, (1, 1), &bad, 5.0),
+                Handled::Interval(MavResult::MAV_RESULT_DENIED)
+            ));
+        }
+        // Addressed to another vehicle: not ours to take.
+        let mut other = interval(30.0, -1.0);
+        if let MavMessage::COMMAND_LONG(c) = &mut other {
+            c.target_system = 7;
+        }
+        assert!(matches!(s.on_message(0, (1, 1), &other, 5.0), Handled::Vehicle));
+        assert_eq!(s.rate_hz(0, 30), 100.0);
         // Each link numbers its own frames.
         assert_eq!((s.sequence(0), s.sequence(0), s.sequence(1)), (0, 1, 0));
+    }
+
+    #[test]
+    fn ardupilot_has_one_set_for_every_link() {
+        let mut s = LinkStreams::new(
+            Personality::ArduPilot,
+            &[StreamProfile::Onboard, StreamProfile::GroundStation],
+            2,
+        );
+        assert_eq!(counts(&mut s, 30, 0.0), [100, 100]);
+        assert_eq!(counts(&mut s, 331, 1.0), [0, 0]);
     }
 }

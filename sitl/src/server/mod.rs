@@ -12,9 +12,11 @@ pub mod signing;
 pub mod tlog;
 
 use crate::vehicle::SimVehicle;
+use crate::vehicle::telemetry;
+pub use crate::vehicle::telemetry::StreamProfile;
 use link::{Incoming, LinkInfo, LinkSpec, Outgoing};
-use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MavHeader, Message};
 use router::{MAX_LINKS, Router};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -27,6 +29,9 @@ use tokio::task::JoinHandle;
 #[derive(Debug, Clone)]
 pub struct ServerConfig {
     pub links: Vec<LinkSpec>,
+    /// The stream set of each link, by index (`links` beyond it are onboard links): PX4 gives
+    /// its ground-station link other streams and rates than its onboard link.
+    pub link_profiles: Vec<StreamProfile>,
     /// Simulated seconds per wall second.
     pub speed: f64,
     /// Write every frame sent and received here.
@@ -51,6 +56,7 @@ impl Default for ServerConfig {
                 LinkSpec::UdpOut("127.0.0.1:14540".parse().expect("addr")),
                 LinkSpec::UdpOut("127.0.0.1:14550".parse().expect("addr")),
             ],
+            link_profiles: vec![StreamProfile::Onboard, StreamProfile::GroundStation],
             speed: 1.0,
             record: None,
             duration_s: None,
@@ -215,7 +221,11 @@ async fn vehicle_loop(
     let mut signing = signing::VehicleSigning::new(cfg.signing_key);
     let own = (c.system_id, c.component_id);
     let n_links = cfg.links.len().min(MAX_LINKS);
-    let mut streams = link_streams::LinkStreams::new(n_links);
+    let mut streams = link_streams::LinkStreams::new(v.autopilot.cfg.personality, &cfg.link_profiles, n_links);
+    // The vehicle's own table is for a single link; here each link has one (`link_streams`).
+    v.telemetry_enabled = false;
+    let mut due = Vec::new();
+    let mut ids = Vec::new();
     let dt = v.dt();
     let mut last_flush = Instant::now();
     // Simulated seconds dropped because the host fell behind (see MAX_BACKLOG_S).
@@ -257,11 +267,11 @@ async fn vehicle_loop(
                             let bytes = frame_bytes(&m.raw).to_vec();
                             let _ = out.send(Arc::new(Outgoing { bytes, to }));
                         }
-                        match streams.on_message(m.link, own, &msg, |id| v.stream_rate_hz(id) > 0.0) {
+                        match streams.on_message(m.link, own, &msg, v.time()) {
                             link_streams::Handled::Vehicle => v.handle(&header, &msg),
-                            link_streams::Handled::Accepted => v.ack(
+                            link_streams::Handled::Interval(result) => v.ack(
                                 mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                                mavlink::dialects::ardupilotmega::MavResult::MAV_RESULT_ACCEPTED,
+                                result,
                                 sender,
                             ),
                         }
@@ -282,8 +292,23 @@ async fn vehicle_loop(
                 v.outbox.extend(crate::autopilot::statustext(sev, &text));
             }
             let now_us = stamp(v.time());
-            for msg in v.outbox.drain(..) {
-                let to = streams.mask(&msg, router.route_own(&msg));
+            streams.due(v.time(), &mut due);
+            if v.take_heartbeat_now() {
+                match due.iter_mut().find(|(id, _)| *id == telemetry::ID_HEARTBEAT) {
+                    Some((_, mask)) => *mask = router::ALL_LINKS,
+                    None => due.push((telemetry::ID_HEARTBEAT, router::ALL_LINKS)),
+                }
+            }
+            ids.clear();
+            ids.extend(due.iter().map(|(id, _)| *id));
+            let streamed = v.telemetry_for(&ids);
+            let streamed = streamed.into_iter().map(|msg| {
+                let mask = due.iter().find(|(id, _)| *id == msg.message_id()).map_or(0, |d| d.1);
+                (msg, mask)
+            });
+            let said: Vec<_> = v.outbox.drain(..).map(|msg| (msg, router::ALL_LINKS)).collect();
+            for (msg, mask) in said.into_iter().chain(streamed) {
+                let to = router.route_own(&msg) & mask;
                 summary.frames_sent += 1;
                 // Encoded for each link with that link's sequence number.
                 let mut recorded = false;

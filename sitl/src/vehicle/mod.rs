@@ -21,7 +21,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
-use telemetry::{StreamTable, TelemetryInput};
+use telemetry::{StreamProfile, StreamTable, TelemetryInput};
 
 type V3 = Vector3<f64>;
 
@@ -98,7 +98,9 @@ pub struct SimVehicle {
     estimator: estimator::Estimator,
     /// Messages waiting to be sent, in order.
     pub outbox: Vec<MavMessage>,
-    /// Build telemetry (off for batch runs that read the truth directly).
+    /// Stream telemetry from the vehicle's own table (one link's worth, onboard rates). Off for
+    /// batch runs that read the truth directly, and in the server, which keeps a table per link
+    /// and asks `telemetry_for` what is due.
     pub telemetry_enabled: bool,
     pub counters: InputCounters,
     due: Vec<u32>,
@@ -108,7 +110,7 @@ impl SimVehicle {
     pub fn new(cfg: SimConfig) -> Self {
         let airframe = Airframe::new(&cfg.vehicle);
         let autopilot = Autopilot::new(cfg.autopilot.clone(), &airframe);
-        let streams = StreamTable::new(cfg.autopilot.personality);
+        let streams = StreamTable::new(cfg.autopilot.personality, StreamProfile::Onboard);
         let mut state = RigidState::at_rest(cfg.start_position, cfg.start_yaw);
         state.position.z = state.position.z.max(0.0);
         SimVehicle {
@@ -275,19 +277,31 @@ impl SimVehicle {
         let mut due = std::mem::take(&mut self.due);
         due.clear();
         self.streams.due(self.t, &mut due);
-        if self.autopilot.heartbeat_now {
-            self.autopilot.heartbeat_now = false;
-            if !due.contains(&telemetry::ID_HEARTBEAT) {
-                due.push(telemetry::ID_HEARTBEAT);
-            }
+        if self.take_heartbeat_now() && !due.contains(&telemetry::ID_HEARTBEAT) {
+            due.push(telemetry::ID_HEARTBEAT);
         }
-        if !due.is_empty() {
-            let imu = due.contains(&telemetry::ID_HIGHRES_IMU);
-            let input = self.input(imu);
-            let msgs: Vec<MavMessage> = due.iter().filter_map(|id| telemetry::build(*id, &input)).collect();
-            self.outbox.extend(msgs);
-        }
+        let msgs = self.telemetry_for(&due);
+        self.outbox.extend(msgs);
         self.due = due;
+    }
+
+    /// The streamed messages `ids` as of now, in that order (ids it cannot build are skipped).
+    pub fn telemetry_for(&mut self, ids: &[u32]) -> Vec<MavMessage> {
+        if ids.is_empty() {
+            return Vec::new();
+        }
+        let imu = ids.contains(&telemetry::ID_HIGHRES_IMU);
+        let input = self.input(imu);
+        ids.iter().filter_map(|id| telemetry::build(*id, &input)).collect()
+    }
+
+    /// Whether a HEARTBEAT is owed now, out of its 1 Hz turn (a mode or arming change, a crash).
+    /// Only ArduCopter's personality sends one: upstream PX4 SITL reported every mode and
+    /// arming change only in its next regular 1 Hz HEARTBEAT (measured 212-840 ms after the
+    /// accepted DO_SET_MODE), so a companion on PX4 learns of a pilot's mode switch that late.
+    pub fn take_heartbeat_now(&mut self) -> bool {
+        let owed = std::mem::take(&mut self.autopilot.heartbeat_now);
+        owed && self.autopilot.cfg.personality != Personality::Px4
     }
 
     fn for_us(&self, target_system: u8, target_component: u8) -> bool {

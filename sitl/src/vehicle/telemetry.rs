@@ -35,38 +35,82 @@ struct Stream {
     next_t: f64,
 }
 
-/// The streamed messages and their intervals (SET_MESSAGE_INTERVAL changes them for every link).
+/// Which stream set a link gets, as PX4 gives each MAVLink instance a mode: its onboard link
+/// (a companion's, UDP 14580 on SITL) and its ground-station link (UDP 18570) start with
+/// different messages at different rates. ArduPilot has one set for every link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StreamProfile {
+    #[default]
+    Onboard,
+    GroundStation,
+}
+
+/// PX4's default rates (Hz) for the messages this simulator builds, as upstream PX4 SITL (SIH)
+/// streamed them, counted over 5 s on each link. GPS_RAW_INT is unlimited on the onboard link,
+/// so it comes at the GPS's own 8 Hz.
+const PX4_ONBOARD: [(u32, f64); 13] = [
+    (ID_HEARTBEAT, 1.0),
+    (ID_SYS_STATUS, 5.0),
+    (ID_BATTERY_STATUS, 0.5),
+    (ID_EXTENDED_SYS_STATE, 5.0),
+    (ID_ATTITUDE, 100.0),
+    (ID_ATTITUDE_QUATERNION, 50.0),
+    (ID_LOCAL_POSITION_NED, 30.0),
+    (ID_ODOMETRY, 30.0),
+    (ID_HIGHRES_IMU, 50.0),
+    (ID_GLOBAL_POSITION_INT, 50.0),
+    (ID_GPS_RAW_INT, 8.0),
+    (ID_ATTITUDE_TARGET, 10.0),
+    (ID_HOME_POSITION, 0.5),
+];
+/// PX4 SITL's ground-station link: no ODOMETRY and no HIGHRES_IMU.
+const PX4_GROUND_STATION: [(u32, f64); 11] = [
+    (ID_HEARTBEAT, 1.0),
+    (ID_SYS_STATUS, 1.0),
+    (ID_BATTERY_STATUS, 0.5),
+    (ID_EXTENDED_SYS_STATE, 1.0),
+    (ID_ATTITUDE, 50.0),
+    (ID_ATTITUDE_QUATERNION, 50.0),
+    (ID_LOCAL_POSITION_NED, 50.0),
+    (ID_GLOBAL_POSITION_INT, 50.0),
+    (ID_GPS_RAW_INT, 5.0),
+    (ID_ATTITUDE_TARGET, 50.0),
+    (ID_HOME_POSITION, 0.5),
+];
+/// ArduCopter, every link. It has no ODOMETRY stream: SET_MESSAGE_INTERVAL for 331 is DENIED
+/// ("No ap_message for mavlink id (331)").
+const ARDUPILOT: [(u32, f64); 13] = [
+    (ID_HEARTBEAT, 1.0),
+    (ID_SYS_STATUS, 1.0),
+    (ID_BATTERY_STATUS, 1.0),
+    (ID_EXTENDED_SYS_STATE, 1.0),
+    (ID_ATTITUDE, 100.0),
+    (ID_ATTITUDE_QUATERNION, 100.0),
+    (ID_LOCAL_POSITION_NED, 50.0),
+    (ID_HIGHRES_IMU, 100.0),
+    (ID_GLOBAL_POSITION_INT, 5.0),
+    (ID_GPS_RAW_INT, 5.0),
+    (ID_ATTITUDE_TARGET, 20.0),
+    (ID_HOME_POSITION, 0.5),
+    (ID_EKF_STATUS_REPORT, 1.0),
+];
+
+/// The streamed messages of one link and their intervals (SET_MESSAGE_INTERVAL changes them).
 pub struct StreamTable {
     streams: Vec<Stream>,
 }
 
 impl StreamTable {
-    pub fn new(personality: Personality) -> Self {
-        let mut rates = vec![
-            (ID_HEARTBEAT, 1.0),
-            (ID_SYS_STATUS, 1.0),
-            (ID_BATTERY_STATUS, 1.0),
-            (ID_EXTENDED_SYS_STATE, 1.0),
-            (ID_ATTITUDE, 100.0),
-            (ID_ATTITUDE_QUATERNION, 100.0),
-            (ID_LOCAL_POSITION_NED, 50.0),
-            (ID_ODOMETRY, 50.0),
-            (ID_HIGHRES_IMU, 100.0),
-            (ID_GLOBAL_POSITION_INT, 5.0),
-            (ID_GPS_RAW_INT, 5.0),
-            (ID_ATTITUDE_TARGET, 20.0),
-            (ID_HOME_POSITION, 0.5),
-        ];
-        if personality == Personality::ArduPilot {
-            rates.push((ID_EKF_STATUS_REPORT, 1.0));
-            // ArduCopter has no ODOMETRY stream: SET_MESSAGE_INTERVAL for 331 is DENIED
-            // ("No ap_message for mavlink id (331)").
-            rates.retain(|r| r.0 != ID_ODOMETRY);
-        }
+    pub fn new(personality: Personality, profile: StreamProfile) -> Self {
+        let rates: &[(u32, f64)] = match (personality, profile) {
+            (Personality::Px4, StreamProfile::Onboard) => &PX4_ONBOARD,
+            (Personality::Px4, StreamProfile::GroundStation) => &PX4_GROUND_STATION,
+            (Personality::ArduPilot, _) => &ARDUPILOT,
+        };
         StreamTable {
             streams: rates
-                .into_iter()
-                .map(|(id, hz)| Stream {
+                .iter()
+                .map(|&(id, hz)| Stream {
                     id,
                     default_interval_s: 1.0 / hz,
                     interval_s: 1.0 / hz,
@@ -150,7 +194,7 @@ pub fn ned_to_geodetic(north: f64, east: f64) -> (f64, f64) {
 fn landed_state(i: &TelemetryInput) -> apm::MavLandedState {
     use crate::autopilot::Mode;
     use apm::MavLandedState::*;
-    if i.autopilot.reports_landed(i.on_ground) {
+    if i.autopilot.reports_landed() {
         MAV_LANDED_STATE_ON_GROUND
     } else if i.autopilot.mode == Mode::Land {
         MAV_LANDED_STATE_LANDING

@@ -163,6 +163,11 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
         &me,
         &command::attitude_target((1, 1), 0, &level, c.vehicle.mass_kg, hover_throttle),
     );
+    // ATTITUDE_QUATERNION (31) and LOCAL_POSITION_NED (32) at the rates a flight asks for (PX4's
+    // onboard link defaults to 50 and 30 Hz).
+    for (id, hz) in [(31, c.link.attitude_rate_hz), (32, c.link.position_rate_hz)] {
+        v.handle(&me, &crate::link::messages::message_interval((1, 1), id, hz));
+    }
     let mut run = HoverRun::default();
     let mut last_t: Option<f64> = None;
     let mut prior_set = false;
