@@ -99,9 +99,10 @@ impl Px4 {
         gcs
     }
 
-    /// The bundled companion config aimed at this instance's system id.
+    /// The companion's config for PX4's SIH quadrotor (`config/companion-px4-sih.toml`: the
+    /// bundled one with SIH's mass and drag as its model), aimed at this instance's system id.
     fn companion_config(&self) -> PathBuf {
-        let text = include_str!("../config/companion.toml");
+        let text = include_str!("../config/companion-px4-sih.toml");
         let line = text
             .lines()
             .find(|l| l.starts_with("target_system"))
