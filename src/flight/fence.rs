@@ -10,6 +10,9 @@ use nalgebra::Vector3;
 
 type V3 = Vector3<f64>;
 
+/// How far above the floor the climb must get before the floor is enforced in flight (m).
+pub const FLOOR_MARGIN_M: f64 = 0.3;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geofence {
     pub max_distance_m: f64,

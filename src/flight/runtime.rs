@@ -173,7 +173,8 @@ impl Runtime {
             return None;
         }
         let rel = p - home;
-        if self.eng.phase == Phase::Mission && -rel.z >= self.fence.min_altitude_m {
+        // Enforced once clear of the floor by a margin (a noisy climb crosses it more than once).
+        if self.eng.phase == Phase::Mission && -rel.z >= self.fence.min_altitude_m + super::fence::FLOOR_MARGIN_M {
             self.cleared_floor = true;
         }
         let with_floor = self.cleared_floor && self.eng.phase == Phase::Mission && !self.obs.mission_done;
