@@ -114,7 +114,8 @@ pub struct Autopilot {
     pub px4_land: px4_land_detector::Px4LandDetector,
     /// Replies waiting to be sent.
     pub outbox: Vec<MavMessage>,
-    /// Set when the mode or arming changed, so a HEARTBEAT goes out at once.
+    /// Set when the mode or arming changed (or a crash); `SimVehicle::take_heartbeat_now` decides
+    /// whether a HEARTBEAT goes out at once (ArduCopter) or waits for its 1 Hz turn (PX4).
     pub heartbeat_now: bool,
     text_times: HashMap<&'static str, f64>,
     /// Count of setpoints rejected (invalid or not applicable).

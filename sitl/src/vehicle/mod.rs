@@ -173,10 +173,6 @@ impl SimVehicle {
         self.crash.as_deref()
     }
 
-    pub fn stream_rate_hz(&self, id: u32) -> f64 {
-        self.streams.rate_hz(id)
-    }
-
     /// Advance one physics step.
     pub fn step(&mut self) {
         let dt = self.dt;
