@@ -46,6 +46,16 @@ fn r5_tailwind_is_faster_harder_cheaper() {
     assert!(e.windows(2).all(|w| w[1] < w[0]), "{e:?}");
     let t = col(&rows, "duration_s");
     assert!(t.windows(2).all(|w| w[1] < w[0]), "{t:?}");
+    // At rest at the goal: soft-feasible, at most 15 % slower than the time-optimal bound, and
+    // like the bound fastest at 2-3 m/s of tailwind, dearer at 6 than at 1.
+    let (rest, bound) = (col(&rows, "rest_duration_s"), col(&rows, "bound_duration_s"));
+    assert!(rows.iter().all(|r| r["rest_soft_feasible"] == true));
+    for (t, b) in rest.iter().zip(&bound) {
+        assert!(t >= b && *t < 1.15 * b, "{rest:?} against {bound:?}");
+    }
+    let e = col(&rows, "rest_energy_j");
+    assert!(e[1] < e[0] && e[5] > e[0], "{e:?}");
+    assert!(bound[1] < bound[0] && bound[5] > bound[2], "{bound:?}");
 }
 
 #[test]

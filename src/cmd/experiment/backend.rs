@@ -1,7 +1,8 @@
 //! The back-end experiments of the supplementary, through the companion's own optimiser: r1
 //! (Table R1, the jerk weight k_e) and r2 (Table R2, the feasibility weight k_f) on the lee path
 //! W-A* finds in the Table R3 world, and r5 (Table R5, a tailwind along a straight mission flown
-//! in receding horizons: faster, harder, cheaper).
+//! in receding horizons: faster, harder, cheaper with an open end; with a stop at the goal, as
+//! far as braking against the tailwind allows).
 //!
 //! Paper frame x east, y north; the planner's NED is (y, x). The R1/R2 solves are wind-free at a
 //! fixed nominal speed, as the oracle (`backend_socp2.py`, A/m = 0) and the back end's own tests.
@@ -10,7 +11,7 @@ use super::planner::TABLE_R3_WORLD;
 use crate::frames::enu_to_ned;
 use crate::planning::back_end::{
     BackendConfig, BoxObstacles, EndState, EnergyConfig, Plan, PlanRequest, RecedingConfig, TerminalCondition,
-    TimeAllocation, Wind, plan, plan_receding, propulsion_energy,
+    TimeAllocation, Wind, plan, plan_receding, propulsion_energy, rest_to_rest_min_time,
 };
 use crate::planning::front_end::grid::Grid;
 use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
@@ -186,9 +187,13 @@ pub fn r2() -> Result<Vec<serde_json::Value>, String> {
 }
 
 /// Table R5: a 20 m straight mission toward paper +x with a tailwind v_w^x = 1..6 m/s, min time
-/// in 7.5 m receding horizons with a free end velocity, as the back end's own R5 test (at rest at
-/// the goal, braking against the tailwind dominates and the trend reverses, spec §7); the full
-/// rotor-drag model (A/m = 0.41); energy by momentum theory.
+/// in 7.5 m receding horizons; the full rotor-drag model (A/m = 0.41); energy by momentum theory.
+/// Two missions per wind. The main columns end with a free velocity (the goal is a gate passed at
+/// speed, as the back end's own R5 test): the paper's trends. The `rest_` columns stop at the
+/// goal, every horizon's end speed leaving room to stop: the tailwind helps up to 2-3 m/s and
+/// then costs, because braking against it leaves only a_max − (A/m)·v_w at low speed; the
+/// time-optimal bound (`bound_duration_s`, one switch from full thrust to full braking) has the
+/// same shape, so that is the physics of this vehicle, not the planner (spec §7).
 pub fn r5() -> Result<Vec<serde_json::Value>, String> {
     let path = vec![paper(0.0, 0.0), paper(20.0, 0.0)];
     let cfg = BackendConfig {
@@ -200,32 +205,46 @@ pub fn r5() -> Result<Vec<serde_json::Value>, String> {
     for (i, (pv, pa, pe)) in PAPER_R5.into_iter().enumerate() {
         let vw = (i + 1) as f64;
         let wind = Wind::with_self_drag(enu_to_ned(&V3::new(vw, 0.0, 0.0)), DRAG_PER_MASS);
-        let req = PlanRequest {
-            path: path.clone(),
-            start: EndState::rest(path[0]),
-            terminal: TerminalCondition::Free,
-            time: TimeAllocation::MinTime,
-            wind,
-            initial_yaw: 0.0,
+        let fly = |terminal| {
+            let req = PlanRequest {
+                path: path.clone(),
+                start: EndState::rest(path[0]),
+                terminal,
+                time: TimeAllocation::MinTime,
+                wind,
+                initial_yaw: 0.0,
+            };
+            let t0 = Instant::now();
+            let p = plan_receding(&req, &cfg, &RecedingConfig::default(), &BoxObstacles::default())
+                .map_err(|e| format!("v_w {vw}: {e}"))?;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            let e = propulsion_energy(&p.samples, &wind, &ecfg).map_err(|e| e.to_string())?;
+            Ok::<_, String>((p, e.energy_j, ms))
         };
-        let t0 = Instant::now();
-        let p = plan_receding(&req, &cfg, &RecedingConfig::default(), &BoxObstacles::default())
-            .map_err(|e| format!("v_w {vw}: {e}"))?;
-        let ms = t0.elapsed().as_secs_f64() * 1e3;
-        let e = propulsion_energy(&p.samples, &wind, &ecfg).map_err(|e| e.to_string())?;
+        let (p, energy, ms) = fly(TerminalCondition::Free)?;
+        let (rest, rest_energy, rest_ms) = fly(TerminalCondition::Rest)?;
+        let bound = rest_to_rest_min_time(20.0, cfg.a_max, DRAG_PER_MASS, vw);
         rows.push(json!({
             "v_w_x": vw,
             "max_vel": p.max_speed,
             "max_acc": p.max_acc,
             "max_ctrl_acc": p.max_ctrl_acc,
-            "energy_j": e.energy_j,
+            "energy_j": energy,
             "duration_s": p.duration,
+            "end_speed_m_s": p.samples.last().map_or(0.0, |s| s.v.norm()),
             "paper_max_vel": pv,
             "paper_max_acc": pa,
             "paper_energy_j": pe,
             "horizons": p.segments.len(),
             "solves": p.stats.solves,
             "plan_ms": ms,
+            "rest_max_vel": rest.max_speed,
+            "rest_max_acc": rest.max_acc,
+            "rest_energy_j": rest_energy,
+            "rest_duration_s": rest.duration,
+            "rest_soft_feasible": rest.soft_feasible,
+            "rest_plan_ms": rest_ms,
+            "bound_duration_s": bound,
         }));
     }
     Ok(rows)

@@ -226,7 +226,8 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
                     "peak speed",
                     "max speed (m/s)",
                     &[
-                        ("max_vel", "this run", OURS, Mark::LineDots),
+                        ("max_vel", "this run: goal passed at speed", OURS, Mark::LineDots),
+                        ("rest_max_vel", "this run: at rest at the goal", THIRD, Mark::LineDots),
                         ("paper_max_vel", "paper, Table R5", PAPER, Mark::Paper),
                     ],
                 ),
@@ -249,7 +250,8 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
                         "propulsion energy over the flight (momentum theory)",
                         "energy (J)",
                         &[
-                            ("energy_j", "this run", OURS, Mark::LineDots),
+                            ("energy_j", "this run: goal passed at speed", OURS, Mark::LineDots),
+                            ("rest_energy_j", "this run: at rest at the goal", THIRD, Mark::LineDots),
                             ("paper_energy_j", "paper, Table R5", PAPER, Mark::Paper),
                         ],
                     )
@@ -257,8 +259,10 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
             ],
         )
         .note(
-            "20 m toward paper +x, minimum time in 7.5 m receding horizons, free end velocity. The paper's flight is not \
-             the same mission (its length and vehicle are not given): compare the trends, not the levels.",
+            "20 m toward paper +x, minimum time in 7.5 m receding horizons. Goal passed at speed: a free end velocity. \
+             At rest at the goal: braking against the tailwind (a_max - 0.41 v_w at low speed) makes it dearer from \
+             3 m/s on, as the time-optimal bound does. The paper's flight is not the same mission (its length and \
+             vehicle are not given): compare the trends, not the levels.",
         ),
         "r6" => {
             let mut p = Plot::new(
@@ -481,11 +485,13 @@ mod tests {
                     "v_w_x",
                     &[
                         "max_vel",
+                        "rest_max_vel",
                         "paper_max_vel",
                         "max_acc",
                         "max_ctrl_acc",
                         "paper_max_acc",
                         "energy_j",
+                        "rest_energy_j",
                         "paper_energy_j",
                     ],
                 ),

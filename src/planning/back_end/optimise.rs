@@ -14,6 +14,9 @@ pub enum TerminalCondition {
     Rest,
     /// Only the end position is fixed; velocity and acceleration are free (receding horizon).
     Free,
+    /// As `Free`, with the end speed at most this, m/s: a receding horizon that must leave the
+    /// next ones room to stop at the goal.
+    FreeBelow(f64),
     /// A given end velocity and acceleration at the last waypoint.
     State { v: Vector3<f64>, a: Vector3<f64> },
 }
@@ -103,6 +106,11 @@ pub(crate) fn prepare(req: &PlanRequest, cfg: &BackendConfig) -> Result<Setup, P
     {
         return invalid("non-finite terminal state");
     }
+    if let TerminalCondition::FreeBelow(v) = req.terminal
+        && !(v.is_finite() && v >= 0.0)
+    {
+        return invalid(format!("terminal speed bound must be finite and ≥ 0, got {v}"));
+    }
     if req.path.len() < 2 {
         return invalid(format!("path needs at least 2 waypoints, got {}", req.path.len()));
     }
@@ -155,7 +163,9 @@ fn solve_fixed(
     let dt = cfg.ds / v_nom;
     let head = s.start.control_points(dt);
     let tail = match req.terminal {
-        TerminalCondition::Rest | TerminalCondition::Free => EndState::rest(s.goal).control_points(dt),
+        TerminalCondition::Rest | TerminalCondition::Free | TerminalCondition::FreeBelow(_) => {
+            EndState::rest(s.goal).control_points(dt)
+        }
         TerminalCondition::State { v, a } => {
             let (mut v, mut a) = (v, a);
             if cfg.planar {
@@ -170,8 +180,12 @@ fn solve_fixed(
     q0.extend_from_slice(&tail);
     let n = q0.len();
     let mut fixed: Vec<(usize, Vector3<f64>)> = (0..3).map(|i| (i, head[i])).collect();
+    let end_speed_max = match req.terminal {
+        TerminalCondition::FreeBelow(v) => Some(v),
+        _ => None,
+    };
     let end_position = match req.terminal {
-        TerminalCondition::Free => Some(s.goal),
+        TerminalCondition::Free | TerminalCondition::FreeBelow(_) => Some(s.goal),
         _ => {
             fixed.extend((0..3).map(|i| (n - 3 + i, tail[i])));
             None
@@ -210,6 +224,7 @@ fn solve_fixed(
             q0: &q0,
             fixed: &fixed,
             end_position,
+            end_speed_max,
             point_planes: &pp,
             curve_planes: &cp,
             dt,
@@ -312,7 +327,10 @@ pub fn plan(req: &PlanRequest, cfg: &BackendConfig, map: &dyn Clearance) -> Resu
 /// Largest soft-feasible v_nom: a descending geometric scan from v_nom_max (factor scan_ratio)
 /// to the first acceptable speed, then bisection between it and the rejected speed above it.
 /// Plain bisection from v_nom_min is not enough: with a moving start state the acceptable speeds
-/// form an interval (too slow fights the initial velocity as much as too fast).
+/// form an interval (too slow fights the initial velocity as much as too fast). That interval
+/// can be narrower than one scan step at speed (a fast start that must slow a little for the
+/// stop ahead was feasible only near 10 m/s, between the scan's 12 and 8.4), so the start speed
+/// and, for a capped end, its mean with the cap are scanned too.
 ///
 /// If no scanned speed is soft-feasible and `soft_fallback` is set, the threshold is relaxed to
 /// (smallest excess seen + slack_tol) and the same search returns the fastest plan within it.
@@ -324,6 +342,15 @@ fn min_time(
     stats: &mut SolveStats,
 ) -> Result<Plan, PlanError> {
     let mut scanned: Vec<(f64, Result<Plan, PlanError>)> = vec![];
+    // Extra candidates, descending: the start speed and, when the end speed is capped below it,
+    // the mean of the two (a horizon that must slow down flies near that mean).
+    let v0 = s.start.v.norm();
+    let mut extra: Vec<f64> = vec![v0];
+    if let TerminalCondition::FreeBelow(cap) = req.terminal
+        && cap < v0
+    {
+        extra.push(0.5 * (v0 + cap));
+    }
     let mut v = cfg.v_nom_max;
     loop {
         let r = solve_fixed(s, req, cfg, map, v, stats);
@@ -332,7 +359,8 @@ fn min_time(
         if done {
             break;
         }
-        v = (v * cfg.scan_ratio).max(cfg.v_nom_min);
+        let next = (v * cfg.scan_ratio).max(cfg.v_nom_min);
+        v = extra.iter().copied().find(|&x| x > next && x < v).unwrap_or(next);
     }
     let ok_within = |r: &Result<Plan, PlanError>, tol: f64| r.as_ref().is_ok_and(|p| p.max_excess < tol);
     let mut tol = cfg.slack_tol;

@@ -15,6 +15,10 @@ pub struct RecedingConfig {
     pub horizon_m: f64,
     /// Upper bound on the number of horizons.
     pub max_segments: usize,
+    /// Share of `a_max` a horizon's end speed reserves for stopping at the goal (0..1]: its end
+    /// speed is one from which braking at this share, against the wind along the rest of the
+    /// route, still stops by the goal. Below 1 because a uniform B-spline cannot brake bang-bang.
+    pub brake_fraction: f64,
 }
 
 impl Default for RecedingConfig {
@@ -22,6 +26,7 @@ impl Default for RecedingConfig {
         RecedingConfig {
             horizon_m: 7.5,
             max_segments: 64,
+            brake_fraction: 0.6,
         }
     }
 }
@@ -30,6 +35,11 @@ impl Default for RecedingConfig {
 /// (so a tailwind is used to go faster); the last uses `req.terminal`. Each horizon starts from
 /// the previous end state (p, v, a), so the chain is C². The path is cut into equal pieces no
 /// longer than `horizon_m` (no tiny last piece). Executes every horizon fully (offline model).
+///
+/// When the chain must end at rest, a free end is capped at the speed from which the rest of the
+/// route can still stop (`stopping_speed`): without the cap a greedy horizon arrives too fast for
+/// the last one, which then cannot brake within a_max (in a tailwind, where braking fights the
+/// wind, the whole chain turned soft-infeasible and twice as slow).
 pub fn plan_receding(
     req: &PlanRequest,
     cfg: &BackendConfig,
@@ -39,6 +49,9 @@ pub fn plan_receding(
     prepare(req, cfg)?; // validates everything once
     if !(rh.horizon_m.is_finite() && rh.horizon_m > 0.0) {
         return invalid(format!("horizon_m must be finite and > 0, got {}", rh.horizon_m));
+    }
+    if !(rh.brake_fraction > 0.0 && rh.brake_fraction <= 1.0) {
+        return invalid(format!("brake_fraction must be in (0, 1], got {}", rh.brake_fraction));
     }
     let mut path = req.path.clone();
     path[0] = req.start.p;
@@ -56,10 +69,16 @@ pub fn plan_receding(
         } else {
             split_polyline(&rest, piece_len)
         };
+        let terminal = match req.terminal {
+            _ if last => req.terminal,
+            TerminalCondition::Free => TerminalCondition::Free,
+            // A State end is treated as a stop: conservative, and the only one flights use.
+            _ => TerminalCondition::FreeBelow(stopping_speed(&tail, cfg.a_max, rh.brake_fraction, &req.wind)),
+        };
         let sub = PlanRequest {
             path: local,
             start,
-            terminal: if last { req.terminal } else { TerminalCondition::Free },
+            terminal,
             time: req.time,
             wind: req.wind,
             initial_yaw: yaw,
@@ -88,6 +107,85 @@ pub fn plan_receding(
     let mut out = evaluate(segments, samples, &req.wind, cfg, map, excess)?;
     out.stats = stats;
     Ok(out)
+}
+
+/// Fastest speed from which braking with thrust acceleration `a_max` stops within the length of
+/// `route`, against the wind wherever on it the wind is worst: its push along a segment
+/// (`wind.acc·d`, which braking must overcome) and across it (which takes thrust off the budget:
+/// `√(a_max² − cross²)` is left). Along-track motion obeys `dv/dt = −f·(c + k·v)`, c the worst net
+/// deceleration at rest, k the self-drag (the airspeed's drag helps to brake) and f the share
+/// `fraction` kept as a reserve, so the stopping distance from v is
+/// `(v/k − (c/k²)·ln(1 + k·v/c))/f` (`v²/2fc` without drag), inverted by bisection. 0 if the wind
+/// is too strong to stop against at all.
+pub fn stopping_speed(route: &[Vector3<f64>], a_max: f64, fraction: f64, wind: &Wind) -> f64 {
+    let length = polyline_length(route);
+    let mut c = f64::INFINITY;
+    for w in route.windows(2) {
+        let seg = w[1] - w[0];
+        let len = seg.norm();
+        if len < 1e-9 {
+            continue;
+        }
+        let d = seg / len;
+        let along = wind.acc.dot(&d);
+        let cross = (wind.acc - d * along).norm();
+        c = c.min((a_max * a_max - cross * cross).max(0.0).sqrt() - along);
+    }
+    if !c.is_finite() || c <= 1e-9 || length.is_nan() || length <= 0.0 {
+        return 0.0;
+    }
+    let k = wind.self_drag_per_mass.max(0.0);
+    let distance = |v: f64| {
+        let d = if k * v < 1e-6 * c {
+            v * v / (2.0 * c)
+        } else {
+            v / k - c / (k * k) * (k * v / c).ln_1p()
+        };
+        d / fraction
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    while distance(hi) < length && hi < 1e4 {
+        hi *= 2.0;
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if distance(mid) <= length {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// The time-optimal rest-to-rest flight along a straight line of `length` m in a wind along it
+/// (`v_w` m/s, `k` = A/m the linear rotor drag, so the wind's push is `k·(v_w − v)`) with the
+/// thrust-produced acceleration at most `a_max`: full thrust forward, then full thrust back, one
+/// switch (Pontryagin; no speed limit). A lower bound on any plan's duration, and the physics of
+/// Table R5 with a stop at the goal: braking against a tailwind leaves only `a_max − k·v_w`
+/// at low speed. None if that is ≤ 0 (the vehicle cannot stop at all).
+pub fn rest_to_rest_min_time(length: f64, a_max: f64, k: f64, v_w: f64) -> Option<f64> {
+    let (push, brake) = (a_max + k * v_w, a_max - k * v_w);
+    if !(length > 0.0 && brake > 0.0 && push > 0.0 && k > 0.0 && length.is_finite()) {
+        return None;
+    }
+    // Speeding up: dv/dt = push − k·v; slowing down: dv/dt = −(brake + k·v).
+    let x_up = |v: f64| -v / k - push / (k * k) * (-k * v / push).ln_1p();
+    let x_down = |v: f64| v / k - brake / (k * k) * (k * v / brake).ln_1p();
+    let (mut lo, mut hi) = (0.0, push / k * (1.0 - 1e-12));
+    if x_up(hi) + x_down(hi) < length {
+        return None; // only with a cruise phase at the drag-limited speed: not modelled
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if x_up(mid) + x_down(mid) < length {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let v = 0.5 * (lo + hi);
+    Some(-(-k * v / push).ln_1p() / k + (k * v / brake).ln_1p() / k)
 }
 
 /// The Table R3 scenario (lee path round a 2 m × 3 m box) at ds = 0.4 m: 26 control points, one

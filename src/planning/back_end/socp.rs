@@ -10,6 +10,7 @@
 //!      ‖a_c,i‖ ≤ a_max + sᵢ                                      SOC (soft, wind-aware)
 //!      thrust/tilt of a_c,i − g e_z inside the real envelope      SOC (hard, no slack)
 //!      ‖Vᵢ‖ ≤ v_max                                              SOC (optional)
+//!      ‖v(t_end)‖ ≤ v_end (free end only)                         SOC (optional)
 //! ```
 //! `a_c,i = A_i − F̂_w/m(V̄_i)` is the thrust-produced part of the knot acceleration: the wind's
 //! force is free acceleration. D3 uses EGO's unscaled third differences: scaling them by Δt⁻⁶
@@ -50,6 +51,8 @@ pub struct Subproblem<'a> {
     pub fixed: &'a [(usize, Vector3<f64>)],
     /// Free terminal velocity: only the end position `(Q_{N−3}+4Q_{N−2}+Q_{N−1})/6` is fixed.
     pub end_position: Option<Vector3<f64>>,
+    /// With a free end: its speed `‖Q_{N−1} − Q_{N−3}‖/(2Δt)` at most this, m/s.
+    pub end_speed_max: Option<f64>,
     /// Soft-clearance plane per control point (N entries).
     pub point_planes: &'a [Option<HalfSpace>],
     /// Hard-clearance planes on curve points: (span j, u ∈ [0,1), plane).
@@ -296,6 +299,15 @@ fn cone_rows(
             }
             cones.push(SupportedConeT::SecondOrderConeT(1 + d));
         }
+    }
+    if let (Some(vend), Some(_)) = (sp.end_speed_max, sp.end_position) {
+        // End velocity of a uniform cubic B-spline: (Q_{N−1} − Q_{N−3}) / 2Δt.
+        let n = l.n;
+        rows.push(&[], 2.0 * sp.dt * vend);
+        for k in 0..d {
+            rows.push(&[(l.q(n - 1, k), -1.0), (l.q(n - 3, k), 1.0)], 0.0);
+        }
+        cones.push(SupportedConeT::SecondOrderConeT(1 + d));
     }
     Ok(())
 }

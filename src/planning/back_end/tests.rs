@@ -356,14 +356,87 @@ fn r5_tailwind_receding_free_end() {
         }
         prev = Some((p.max_speed, p.max_acc, e.energy_j));
     }
-    println!("  (for comparison, rest at the goal: braking against the tailwind dominates)");
-    for vw in [1.0, 3.0, 6.0] {
-        let (p, e) = run(vw, TerminalCondition::Rest);
+    // At rest at the goal: every horizon's end speed leaves room to stop, so the chain stays
+    // soft-feasible and near the time-optimal bound, which itself is fastest at 2-3 m/s: braking
+    // against a strong tailwind (a_max − 0.41·v_w at low speed) costs more than it gave.
+    println!("  at rest at the goal: v_w, T, the time-optimal bound, max vel, E");
+    let mut durations = vec![];
+    for vw in 0..=6 {
+        let (p, e) = run(vw as f64, TerminalCondition::Rest);
+        let bound = rest_to_rest_min_time(20.0, cfg.a_max, 0.41, vw as f64).unwrap();
         println!(
-            "  v_w={vw}: T {:.2} s max vel {:.2} max acc {:.2} E {:.1} J soft-feasible {}",
-            p.duration, p.max_speed, p.max_acc, e.energy_j, p.soft_feasible
+            "  v_w={vw}: T {:.2} s (bound {bound:.2}) max vel {:.2} E {:.1} J",
+            p.duration, p.max_speed, e.energy_j
         );
+        assert!(p.soft_feasible, "v_w={vw}: excess {:.3}", p.max_excess);
+        assert!(p.segments.last().unwrap().end_state().v.norm() < 1e-6);
+        assert!(
+            p.duration >= bound && p.duration < 1.15 * bound,
+            "v_w={vw}: T {:.2} s against the bound {bound:.2} s",
+            p.duration
+        );
+        assert_within_hard_limit_wind(&p, &cfg, vw as f64);
+        durations.push((p.duration, bound));
     }
+    assert!(
+        durations[2].0 < durations[0].0 && durations[6].0 > durations[3].0,
+        "{durations:?}"
+    );
+}
+
+#[test]
+fn stopping_speed_and_the_time_optimal_bound() {
+    let line = [v3(0.0, 0.0), v3(10.0, 0.0)];
+    // No wind, no drag: v = √(2·f·a·d).
+    let v = stopping_speed(&line, 3.0, 0.5, &Wind::default());
+    assert!((v - (2.0f64 * 0.5 * 3.0 * 10.0).sqrt()).abs() < 1e-6, "{v}");
+    // With the same drag, a tailwind lowers it and a headwind raises it; one too strong to brake
+    // against gives 0.
+    let calm = stopping_speed(&line, 3.0, 1.0, &Wind::with_self_drag(Vector3::zeros(), 0.41));
+    assert!(calm > 60f64.sqrt(), "the drag helps to brake: {calm}");
+    let tail = stopping_speed(
+        &line,
+        3.0,
+        1.0,
+        &Wind::with_self_drag(Vector3::new(4.0, 0.0, 0.0), 0.41),
+    );
+    let head = stopping_speed(
+        &line,
+        3.0,
+        1.0,
+        &Wind::with_self_drag(Vector3::new(-4.0, 0.0, 0.0), 0.41),
+    );
+    assert!(tail < calm && head > calm, "{tail} {calm} {head}");
+    assert_eq!(
+        stopping_speed(
+            &line,
+            3.0,
+            1.0,
+            &Wind::with_self_drag(Vector3::new(8.0, 0.0, 0.0), 0.41)
+        ),
+        0.0
+    );
+    // A crosswind takes thrust off braking; the worst segment of a turn decides.
+    let cross = stopping_speed(
+        &line,
+        3.0,
+        1.0,
+        &Wind::with_self_drag(Vector3::new(0.0, 4.0, 0.0), 0.41),
+    );
+    assert!(cross < calm && cross > tail, "{cross}");
+    let turn = [v3(0.0, 0.0), v3(5.0, 0.0), v3(5.0, 5.0)];
+    let wind = Wind::with_self_drag(Vector3::new(0.0, 4.0, 0.0), 0.41);
+    assert!(stopping_speed(&turn, 3.0, 1.0, &wind) < stopping_speed(&line, 3.0, 1.0, &wind));
+    // The bound: no wind and no drag gives 2√(D/a); with drag the numbers of a 1D integration.
+    let t0 = rest_to_rest_min_time(20.0, 3.0, 1e-9, 0.0).unwrap();
+    assert!((t0 - 2.0 * (20.0f64 / 3.0).sqrt()).abs() < 1e-3, "{t0}");
+    let t: Vec<f64> = (0..=6)
+        .map(|w| rest_to_rest_min_time(20.0, 3.0, 0.41, w as f64).unwrap())
+        .collect();
+    for (got, want) in t.iter().zip([5.66, 5.45, 5.34, 5.34, 5.48, 5.81, 6.55]) {
+        assert!((got - want).abs() < 0.02, "{t:?}");
+    }
+    assert_eq!(rest_to_rest_min_time(20.0, 3.0, 0.41, 7.4), None);
 }
 
 fn assert_within_hard_limit_wind(p: &Plan, cfg: &BackendConfig, vw: f64) {
