@@ -73,3 +73,54 @@ async fn ardupilot_lands_waits_for_its_land_detector_and_disarms() {
 async fn px4_lands_and_disarms() {
     land(AutopilotKind::Px4).await;
 }
+
+/// The estimated altitude of the ground moves during a flight (PX4 SIH: by up to 0.8 m in a
+/// minute). The descent must go on until it meets the ground, wherever the estimate puts it: one
+/// that stopped 0.5 m below the takeoff altitude hovered above a ground that had moved lower
+/// until the 60 s timeout. Here the estimate sinks steadily, 1.5 cm/s, so the case is certain.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn px4_lands_on_a_ground_its_estimate_moved_lower_during_the_flight() {
+    use wind_sitl::vehicle::estimator::{EstimatorModel, Telemetry};
+    let mut f = SimFlight::new(AutopilotKind::Px4, "calm");
+    f.speed = 10.0;
+    f.telemetry = Telemetry::Estimator(EstimatorModel {
+        altitude_drift_m: 0.0,
+        altitude_drift_rate_m_s: -0.015,
+        ..EstimatorModel::px4_sih()
+    });
+    let companion = free_loopback_addr().unwrap();
+    let sitl = start_sim(&f, companion).await.unwrap();
+    let (_stop, stop_rx) = watch::channel(None);
+    let flight = tokio::time::timeout(
+        Duration::from_secs(90),
+        flight::fly(fly_options(&f, companion), stop_rx),
+    )
+    .await
+    .expect("the companion returns")
+    .unwrap();
+    let at = |phase: &str| {
+        flight
+            .log
+            .iter()
+            .filter(|r| r.phase == phase)
+            .map(|r| (r.t, r.d))
+            .collect::<Vec<_>>()
+    };
+    let (mission, land) = (at("mission"), at("land"));
+    let (takeoff_d, ground_d) = (mission[0].1, flight.log.last().unwrap().d);
+    let land_s = land.last().unwrap().0 - land[0].0;
+    println!(
+        "estimated ground {takeoff_d:+.3} m at takeoff, {ground_d:+.3} m after the landing ({:+.3} m lower); landing {land_s:.1} s",
+        ground_d - takeoff_d
+    );
+    assert!(flight.summary.completed, "{:?}", flight.summary);
+    assert!(
+        land_s < 25.0,
+        "landing took {land_s:.1} s (a descent that stops above the ground times out at 60 s)"
+    );
+    assert!(
+        ground_d - takeoff_d > 0.6,
+        "the case is not made: {takeoff_d} -> {ground_d}"
+    );
+    assert!(sitl.stop().await.crash.is_none());
+}

@@ -134,6 +134,10 @@ const RETRY_S: f64 = 1.0;
 /// the companion stops commanding and leaves the vehicle to the autopilot, instead of pushing
 /// down for ever (a default descent takes about 5 s).
 pub const LAND_TIMEOUT_S: f64 = 60.0;
+/// How far below the takeoff altitude the landing's descent reference goes (m, down): far enough
+/// that an estimate whose altitude drifted during the flight still meets the ground, so the
+/// touchdown is found by pushing into it, not by reaching a height.
+pub const LAND_BELOW_TAKEOFF_M: f64 = 3.0;
 const MAX_TRIES: u32 = 6;
 /// Vehicle seconds between the first sign of a takeover (commanding stops at once) and the
 /// verdict: long enough for the duplicate-vehicle check to speak first when a second vehicle's

@@ -2,7 +2,7 @@
 //! Commands go out from here, on each new attitude sample, never from a timer: when telemetry
 //! stops, commanding stops. `fly` drives it; this file owns no loop of its own.
 
-use super::engage::{Action, AutopilotKind, Engagement, Observed, Phase, Streaming};
+use super::engage::{Action, AutopilotKind, Engagement, LAND_BELOW_TAKEOFF_M, Observed, Phase, Streaming};
 use super::fence::Geofence;
 use super::own_commands;
 use super::route::{Replanner, Route};
@@ -557,14 +557,16 @@ impl Runtime {
                 let mut tr = Trajectory::new(from, yaw);
                 let m = &self.opts.mission;
                 // Over a world the vehicle lands below its last waypoint (a straight line home
-                // could cross obstacles); otherwise where it took off. Aim half a metre below the
-                // ground so it settles firmly.
+                // could cross obstacles); otherwise where it took off. The descent goes on until
+                // touchdown is seen: on PX4 SIH the estimate's altitude drifted so far that one
+                // ending 0.5 m below the takeoff altitude hovered above the ground for 60 s.
                 let (x, y) = if self.route.is_some() {
                     (from.x, from.y)
                 } else {
                     (start.x, start.y)
                 };
-                tr.move_to(V3::new(x, y, start.z + 0.5), m.land_speed_m_s, m.accel_m_s2.min(0.5));
+                let floor = V3::new(x, y, start.z + LAND_BELOW_TAKEOFF_M);
+                tr.move_to(floor, m.land_speed_m_s, m.accel_m_s2.min(0.5));
                 self.landing = Some((tr, self.vehicle_t));
                 tracing::info!("landing");
             }

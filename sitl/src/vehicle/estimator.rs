@@ -41,6 +41,14 @@ pub struct EstimatorModel {
     pub attitude_white_deg: f64,
     /// White error of the reported body rates (deg/s).
     pub rates_white_deg_s: f64,
+    /// A slower vertical error, as a barometer's drift (m; Gauss-Markov, its correlation time
+    /// in s). It starts at zero, where the EKF set its origin at boot: over a flight the
+    /// estimated altitude of the ground moves, so the ground is not where it was at takeoff.
+    pub altitude_drift_m: f64,
+    pub altitude_drift_tau_s: f64,
+    /// A steady part of it (m/s, up; 0 in the measured model): a barometer warming up, and a
+    /// drift the tests can make large and certain.
+    pub altitude_drift_rate_m_s: f64,
     /// First-order lag of the estimate behind the truth at its stamp (s).
     pub lag_s: f64,
     /// The sample leaves this much later than its stamp (s).
@@ -71,7 +79,10 @@ impl EstimatorModel {
     /// EKF2 of upstream PX4 SITL (SIH quadrotor, GNSS + barometer + magnetometer), measured
     /// against its own ground truth in three hover-and-step flights of 2 minutes (docs/maths.md
     /// §10): the errors are slow, the white parts millimetres; no lag at the stamp; samples
-    /// reach the link about 3 ms after their stamp.
+    /// reach the link about 3 ms after their stamp. The altitude drift was measured apart, on
+    /// the ground before and after eight flights of 60-110 s over 17 minutes on one instance:
+    /// the estimated ground moved by -0.82 to +0.75 m (0.51 m RMS) within a flight, and stood at
+    /// -0.83 to +0.60 m (0.47 m RMS) at the takeoffs, 90-140 s apart and not correlated.
     pub fn px4_sih() -> Self {
         EstimatorModel {
             position_error_m: [0.10, 0.07],
@@ -84,6 +95,9 @@ impl EstimatorModel {
             attitude_error_tau_s: 6.0,
             attitude_white_deg: 0.03,
             rates_white_deg_s: 0.3,
+            altitude_drift_m: 0.5,
+            altitude_drift_tau_s: 70.0,
+            altitude_drift_rate_m_s: 0.0,
             lag_s: 0.0,
             transport_delay_s: 0.003,
         }
@@ -105,6 +119,7 @@ impl EstimatorModel {
             ("attitude_error_deg", ay),
             ("attitude_white_deg", self.attitude_white_deg),
             ("rates_white_deg_s", self.rates_white_deg_s),
+            ("altitude_drift_m", self.altitude_drift_m),
             ("lag_s", self.lag_s),
             ("transport_delay_s", self.transport_delay_s),
         ];
@@ -117,11 +132,18 @@ impl EstimatorModel {
             ("position_error_tau_s", self.position_error_tau_s),
             ("velocity_error_tau_s", self.velocity_error_tau_s),
             ("attitude_error_tau_s", self.attitude_error_tau_s),
+            ("altitude_drift_tau_s", self.altitude_drift_tau_s),
         ];
         for (name, v) in taus {
             if !(v.is_finite() && v > 0.0 && v <= 3600.0) {
                 return Err(format!("telemetry.{name} {v}: must be in (0, 3600] s"));
             }
+        }
+        if !(self.altitude_drift_rate_m_s.is_finite() && self.altitude_drift_rate_m_s.abs() <= 1.0) {
+            return Err(format!(
+                "telemetry.altitude_drift_rate_m_s {}: must be in [-1, 1] m/s",
+                self.altitude_drift_rate_m_s
+            ));
         }
         if self.transport_delay_s > 0.5 {
             return Err(format!(
@@ -143,6 +165,10 @@ pub struct Estimator {
     slow_p: V3,
     slow_v: V3,
     slow_att: V3,
+    /// The altitude drift (m, up), on numbers of its own so that it leaves the other errors'
+    /// draws as they were.
+    drift: f64,
+    drift_rng: StdRng,
     /// Estimates of the last `transport_delay_s`, newest last: (stamp, estimate).
     history: VecDeque<(f64, RigidState)>,
     /// The white parts, drawn once an output sample (position, velocity, rates, attitude) and
@@ -193,6 +219,8 @@ impl Estimator {
             slow_p,
             slow_v,
             slow_att,
+            drift: 0.0,
+            drift_rng: StdRng::seed_from_u64(seed ^ 0x0a17_d21f_0a17_d21f),
             history: VecDeque::new(),
             white: [V3::zeros(); 4],
             next_output_t: 0.0,
@@ -219,6 +247,8 @@ impl Estimator {
         gauss_markov(&mut self.slow_v, m.velocity_error_m_s, m.velocity_error_tau_s, dt, rng);
         let att = m.attitude_error_deg.map(f64::to_radians);
         gauss_markov(&mut self.slow_att, att, m.attitude_error_tau_s, dt, rng);
+        let a = (-dt / m.altitude_drift_tau_s).exp();
+        self.drift = a * self.drift + m.altitude_drift_m * (1.0 - a * a).sqrt() * normal(&mut self.drift_rng);
         if t >= self.next_output_t {
             self.next_output_t = t + OUTPUT_PERIOD_S;
             let mut white = |s: f64| V3::new(normal(rng), normal(rng), normal(rng)) * s;
@@ -230,7 +260,8 @@ impl Estimator {
             ];
         }
         let [wp, wv, wr, wa] = self.white;
-        e.position += self.slow_p + wp;
+        let drift = self.drift + m.altitude_drift_rate_m_s * t;
+        e.position += self.slow_p + wp + V3::new(0.0, 0.0, drift);
         e.velocity += self.slow_v + wv;
         e.body_rates += wr;
         let tilt = self.slow_att + wa;
@@ -303,5 +334,26 @@ mod tests {
             "attitude {}",
             rms(sa).to_degrees()
         );
+    }
+
+    #[test]
+    fn the_altitude_drifts_from_zero_to_its_spread() {
+        let mut m = EstimatorModel::px4_sih();
+        m.position_error_m = [0.0, 0.0];
+        m.position_white_m = 0.0;
+        let mut e = Estimator::new(Telemetry::Estimator(m), 3);
+        let s = hover();
+        let dt = 0.05;
+        e.step(dt, &s, dt);
+        let z0 = e.latest(&s).position.z - s.position.z;
+        assert!(z0.abs() < 0.05, "the origin is set at boot: {z0}");
+        // 20 000 s is about 290 correlation times: the spread within 15 %.
+        let (mut sum, n) = (0.0, 400_000);
+        for i in 2..=n {
+            e.step(i as f64 * dt, &s, dt);
+            sum += (e.latest(&s).position.z - s.position.z).powi(2);
+        }
+        let rms = (sum / n as f64).sqrt();
+        assert!((rms - 0.5).abs() < 0.075, "altitude drift {rms}");
     }
 }
