@@ -255,6 +255,8 @@ def px4_flow(px4, name):
     # is then refused, with a reason longer than one STATUSTEXT that arrives whole in chunks.
     assert px4.command(176, 1, 6, 0) == 0
     px4.heartbeat(lambda m: m.custom_mode == PX4_OFFBOARD and not m.base_mode & 128, wall_timeout=5)
+    # base_mode: custom mode only, no stream to stabilise on (real PX4: 1).
+    assert px4.heartbeat_msg.base_mode == 1, px4.heartbeat_msg.base_mode
     assert px4.command(400, 1) == mavutil.mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     px4.pump(lambda m: any(t.startswith("Arming denied") for _, t in px4.chunked), wall_timeout=5)
     n, whole = px4.chunked[-1]
@@ -262,6 +264,7 @@ def px4_flow(px4, name):
     assert n >= 2 and len(whole) > 50, (n, whole)
     assert px4.command(176, 1, 4, 3) == 0
     px4.heartbeat(lambda m: m.custom_mode == PX4_HOLD, wall_timeout=5)
+    assert px4.heartbeat_msg.base_mode == 29, px4.heartbeat_msg.base_mode  # auto, guided, stabilize, custom
 
     def engage():
         px4.run_for(1.5)  # the companion's own pre-stream (PX4 would take one fresh setpoint)
@@ -273,6 +276,7 @@ def px4_flow(px4, name):
             px4.run_for(1.0)
         # PX4 reports mode and arming in its next 1 Hz HEARTBEAT.
         px4.heartbeat(lambda m: m.custom_mode == PX4_OFFBOARD and m.base_mode & 128, wall_timeout=5)
+        assert px4.heartbeat_msg.base_mode == 145, px4.heartbeat_msg.base_mode  # armed, stabilize, custom
 
     def failsafe_text(m):
         return m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe activated")
@@ -282,6 +286,7 @@ def px4_flow(px4, name):
     assert any(t == "Takeoff detected" for _, t in px4.texts), px4.texts
     # Without RC the offboard-loss action (COM_OBL_RC_ACT 0, Position) falls back to Return.
     px4.heartbeat(lambda m: m.custom_mode == PX4_RTL and m.base_mode & 128, wall_timeout=5)
+    assert px4.heartbeat_msg.base_mode == 157, px4.heartbeat_msg.base_mode  # armed, auto, guided, stabilize, custom
     # In the air without a stream, OFFBOARD is acknowledged but refused in a STATUSTEXT.
     assert px4.command(176, 1, 6, 0) == 0
     px4.pump(lambda m: any("Offboard is currently not available" in t for _, t in px4.texts), wall_timeout=5)
@@ -325,3 +330,5 @@ def test_ardupilot_guided_nogps_thrust_and_timeout(ardupilot):
     # Still armed and in GUIDED_NOGPS: ArduPilot levels and holds altitude, it does not land.
     ap.run_for(1.0)
     assert ap.heartbeat_msg.base_mode & 128 and ap.heartbeat_msg.custom_mode == 20
+    # ArduCopter: stabilize and manual input always; no guided bit without position control.
+    assert ap.heartbeat_msg.base_mode == 209, ap.heartbeat_msg.base_mode

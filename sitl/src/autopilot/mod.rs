@@ -297,6 +297,36 @@ impl Autopilot {
         t - self.last_sp_t < self.params.value("COM_OF_LOSS_T").max(0.1)
     }
 
+    /// HEARTBEAT base_mode bits (MAV_MODE_FLAG) as each autopilot sets them. PX4 (measured on
+    /// SITL main 2b79738a): Hold 29 (auto, guided, stabilize, custom), OFFBOARD 145 armed with an
+    /// attitude stream (stabilize only) and 1 disarmed without one. ArduCopter: stabilize and
+    /// manual input always, guided while its horizontal position controller runs.
+    pub fn base_mode_bits(&self, t: f64) -> u8 {
+        const CUSTOM: u8 = 1;
+        const AUTO: u8 = 4;
+        const GUIDED: u8 = 8;
+        const STABILIZE: u8 = 16;
+        const MANUAL_INPUT: u8 = 64;
+        const ARMED: u8 = 128;
+        let mode = match self.cfg.personality {
+            Personality::Px4 => match self.mode {
+                Mode::Manual | Mode::Position => MANUAL_INPUT | STABILIZE,
+                Mode::Hold | Mode::Takeoff | Mode::Land | Mode::Rtl => AUTO | GUIDED | STABILIZE,
+                Mode::Offboard if self.offboard_stream_ok(t) => STABILIZE,
+                _ => 0,
+            },
+            Personality::ArduPilot => {
+                let position_control = match self.mode {
+                    Mode::Position | Mode::Hold | Mode::Land | Mode::Rtl | Mode::Brake | Mode::Takeoff => true,
+                    Mode::Guided => self.setpoint.is_none() || self.position_sp.is_some(),
+                    _ => false,
+                };
+                STABILIZE | MANUAL_INPUT | if position_control { GUIDED } else { 0 }
+            }
+        };
+        CUSTOM | mode | if self.armed { ARMED } else { 0 }
+    }
+
     /// A mode request: Err carries the STATUSTEXT and the COMMAND_ACK result.
     fn request_mode(&mut self, t: f64, mode: Mode, s: &RigidState) -> Result<(), (&'static str, MavResult)> {
         let rejected = |msg| Err((msg, MavResult::MAV_RESULT_TEMPORARILY_REJECTED));

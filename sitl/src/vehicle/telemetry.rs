@@ -386,10 +386,7 @@ fn battery_status(b: &super::battery::Battery) -> MavMessage {
 /// The vehicle's HEARTBEAT.
 pub fn heartbeat(i: &TelemetryInput) -> MavMessage {
     let ap = i.autopilot;
-    let mut base = apm::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-    if ap.armed {
-        base |= apm::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
-    }
+    let base = apm::MavModeFlag::from_bits_truncate(ap.base_mode_bits(i.t));
     MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
         custom_mode: ap.custom_mode(),
         mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
