@@ -505,8 +505,8 @@ impl Runtime {
 
     /// Ask for the telemetry (once per link connection; see `streams`).
     pub fn request_streams(&mut self, link: &link::Link) {
-        let odometry = self.obs.autopilot != Some(AutopilotKind::ArduPilot);
-        for (id, hz) in self.streams.on_connect(self.wall(), odometry) {
+        let px4 = self.obs.autopilot != Some(AutopilotKind::ArduPilot);
+        for (id, hz) in self.streams.on_connect(self.wall(), px4) {
             link.send(messages::message_interval(self.target, id, hz));
         }
     }

@@ -22,6 +22,11 @@ pub const EXTENDED_SYS_STATE: u32 = 245;
 /// companion's CPU. The ground station's link keeps its own. A fallback that asks for one of
 /// them turns it back on.
 pub const UNUSED: [u32; 4] = [ATTITUDE, 33, 105, ODOMETRY];
+/// PX4's onboard link also streams, unread here (measured on PX4 SITL main 2b79738a, Hz): GPS_RAW_INT
+/// 8, and at 10 each VFR_HUD, ALTITUDE, DISTANCE_SENSOR, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW
+/// and TIMESYNC (no time sync is needed: the companion works on the vehicle's stamps). About 2.9
+/// kB/s with their headers, half of a 57600-baud radio: turned off on PX4 too.
+pub const PX4_UNUSED: [u32; 7] = [24, 74, 141, 132, 85, 36, 111];
 /// ATTITUDE_TARGET, what the autopilot applies: off too, but kept (20 Hz) when the flight is
 /// recorded, for `replay`'s comparison of commanded and applied (not on a limited link).
 const ATTITUDE_TARGET: u32 = 83;
@@ -100,8 +105,9 @@ impl StreamWatch {
     }
 
     /// The requests for a fresh connection: (message id, Hz; a negative rate turns it off).
-    /// `has_odometry`: false for ArduCopter, which streams none (turning it off is DENIED).
-    pub fn on_connect(&mut self, now: f64, has_odometry: bool) -> Vec<(u32, f64)> {
+    /// `px4`: PX4 or not known yet; false for ArduCopter, which streams no ODOMETRY (turning it
+    /// off is DENIED) and none of `PX4_UNUSED` by default.
+    pub fn on_connect(&mut self, now: f64, px4: bool) -> Vec<(u32, f64)> {
         self.requested_at = Some(now);
         self.fallbacks_asked = (false, false);
         let mut out = vec![
@@ -109,8 +115,11 @@ impl StreamWatch {
             (LOCAL_POSITION_NED, self.rates.position_hz),
             (EXTENDED_SYS_STATE, 5.0),
         ];
-        let off = UNUSED.iter().filter(|&&id| has_odometry || id != ODOMETRY);
+        let off = UNUSED.iter().filter(|&&id| px4 || id != ODOMETRY);
         out.extend(off.map(|&id| (id, -1.0)));
+        if px4 {
+            out.extend(PX4_UNUSED.iter().map(|&id| (id, -1.0)));
+        }
         if !self.attitude_target || self.rates.link_bytes_per_s.is_some() {
             out.push((ATTITUDE_TARGET, -1.0));
         }
@@ -249,6 +258,13 @@ mod tests {
                 (33, -1.0),
                 (105, -1.0),
                 (331, -1.0),
+                (24, -1.0),
+                (74, -1.0),
+                (141, -1.0),
+                (132, -1.0),
+                (85, -1.0),
+                (36, -1.0),
+                (111, -1.0),
                 (83, -1.0)
             ]
         );

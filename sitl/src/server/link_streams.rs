@@ -153,6 +153,10 @@ mod tests {
                 Handled::Interval(MavResult::MAV_RESULT_DENIED)
             ));
         }
+        // Real PX4 streams VFR_HUD (74) and the simulator does not build it: turning it off is
+        // accepted, a rate is not; ArduPilot's table below denies both.
+        assert!(accepted(s.on_message(0, (1, 1), &interval(74.0, -1.0), 5.0)));
+        assert!(!accepted(s.on_message(0, (1, 1), &interval(74.0, 100_000.0), 5.0)));
         // Addressed to another vehicle: not ours to take.
         let mut other = interval(30.0, -1.0);
         if let MavMessage::COMMAND_LONG(c) = &mut other {
@@ -173,5 +177,6 @@ mod tests {
         );
         assert_eq!(counts(&mut s, 30, 0.0), [100, 100]);
         assert_eq!(counts(&mut s, 331, 1.0), [0, 0]);
+        assert!(!accepted(s.on_message(0, (1, 1), &interval(74.0, -1.0), 1.0)));
     }
 }

@@ -98,7 +98,13 @@ const ARDUPILOT: [(u32, f64); 13] = [
 /// The streamed messages of one link and their intervals (SET_MESSAGE_INTERVAL changes them).
 pub struct StreamTable {
     streams: Vec<Stream>,
+    accepted_unbuilt: &'static [u32],
 }
+
+/// What real PX4's onboard link streams besides the simulated set, and the simulator does not
+/// build: VFR_HUD, ALTITUDE, DISTANCE_SENSOR, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW and
+/// TIMESYNC (10 Hz each on PX4 SITL). Turning them off is accepted, as PX4 does.
+const PX4_UNBUILT: [u32; 6] = [74, 141, 132, 85, 36, 111];
 
 impl StreamTable {
     pub fn new(personality: Personality, profile: StreamProfile) -> Self {
@@ -108,6 +114,10 @@ impl StreamTable {
             (Personality::ArduPilot, _) => &ARDUPILOT,
         };
         StreamTable {
+            accepted_unbuilt: match personality {
+                Personality::Px4 => &PX4_UNBUILT,
+                Personality::ArduPilot => &[],
+            },
             streams: rates
                 .iter()
                 .map(|&(id, hz)| Stream {
@@ -124,7 +134,9 @@ impl StreamTable {
     /// Returns false for a message this vehicle cannot stream or a meaningless interval.
     pub fn set_interval(&mut self, id: u32, interval_us: f32, t: f64) -> bool {
         let Some(s) = self.streams.iter_mut().find(|s| s.id == id) else {
-            return false;
+            // PX4 accepts any message it can stream; these it streams and the simulator does
+            // not build, so only "off" and "default" are honest answers.
+            return self.accepted_unbuilt.contains(&id) && interval_us.is_finite() && interval_us < 0.5;
         };
         if !interval_us.is_finite() {
             return false;
