@@ -233,16 +233,17 @@ async fn real_px4_default_mission_companion_against_px4s_own_position_control() 
         rmse(&calm),
         rmse(&windy)
     );
-    // Better than PX4's own tracking of the same reference, in calm air and in wind. (The aim is
-    // half of it; the ratios printed above say how far it stands.)
+    // Better than PX4's own tracking of the same reference, in calm air and in wind. The aim is
+    // half of it: measured 0.30-0.35 in four cells (two runs, config/companion-px4-sih.toml's
+    // 2/4 gains); 0.6 leaves room for PX4's own spread (0.44-0.56 m) without hiding a regression.
     assert!(
-        rmse(&calm) < 0.8 * rmse(&px4_calm),
+        rmse(&calm) < 0.6 * rmse(&px4_calm),
         "calm: {} against {}",
         rmse(&calm),
         rmse(&px4_calm)
     );
     assert!(
-        rmse(&windy) < 0.8 * rmse(&px4_windy),
+        rmse(&windy) < 0.6 * rmse(&px4_windy),
         "wind: {} against {}",
         rmse(&windy),
         rmse(&px4_windy)
