@@ -15,9 +15,10 @@ pub struct RecedingConfig {
     pub horizon_m: f64,
     /// Upper bound on the number of horizons.
     pub max_segments: usize,
-    /// Share of `a_max` a horizon's end speed reserves for stopping at the goal (0..1]: its end
-    /// speed is one from which braking at this share, against the wind along the rest of the
-    /// route, still stops by the goal. Below 1 because a uniform B-spline cannot brake bang-bang.
+    /// Share of the net braking deceleration (a_max against the wind, see `stopping_speed`) a
+    /// horizon's end speed counts on, in (0, 1]: braking at this share still stops by the goal.
+    /// Below 1 because a uniform B-spline cannot brake bang-bang (0.8 left the 6 m/s tailwind
+    /// chain of r5 soft-infeasible; 0.6 keeps every row within 12 % of the time-optimal bound).
     pub brake_fraction: f64,
 }
 
