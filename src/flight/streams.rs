@@ -9,6 +9,8 @@
 //! flight. What arrives is counted on the vehicle clock and reported as rates. Pure.
 
 use crate::link::budget::StreamRates;
+use mavlink::MessageData;
+use mavlink::dialects::ardupilotmega as apm;
 use std::collections::BTreeMap;
 
 pub const ATTITUDE: u32 = 30;
@@ -26,7 +28,15 @@ pub const UNUSED: [u32; 4] = [ATTITUDE, 33, 105, ODOMETRY];
 /// 8, and at 10 each VFR_HUD, ALTITUDE, DISTANCE_SENSOR, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW
 /// and TIMESYNC (no time sync is needed: the companion works on the vehicle's stamps). About 2.9
 /// kB/s with their headers, half of a 57600-baud radio: turned off on PX4 too.
-pub const PX4_UNUSED: [u32; 7] = [24, 74, 141, 132, 85, 36, 111];
+pub const PX4_UNUSED: [u32; 7] = [
+    apm::GPS_RAW_INT_DATA::ID,
+    apm::VFR_HUD_DATA::ID,
+    apm::ALTITUDE_DATA::ID,
+    apm::DISTANCE_SENSOR_DATA::ID,
+    apm::POSITION_TARGET_LOCAL_NED_DATA::ID,
+    apm::SERVO_OUTPUT_RAW_DATA::ID,
+    apm::TIMESYNC_DATA::ID,
+];
 /// ATTITUDE_TARGET, what the autopilot applies: off too, but kept (20 Hz) when the flight is
 /// recorded, for `replay`'s comparison of commanded and applied (not on a limited link).
 const ATTITUDE_TARGET: u32 = 83;

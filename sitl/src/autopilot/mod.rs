@@ -301,19 +301,19 @@ impl Autopilot {
     /// SITL main 2b79738a): Hold 29 (auto, guided, stabilize, custom), OFFBOARD 145 armed with an
     /// attitude stream (stabilize only) and 1 disarmed without one. ArduCopter: stabilize and
     /// manual input always, guided while its horizontal position controller runs.
-    pub fn base_mode_bits(&self, t: f64) -> u8 {
-        const CUSTOM: u8 = 1;
-        const AUTO: u8 = 4;
-        const GUIDED: u8 = 8;
-        const STABILIZE: u8 = 16;
-        const MANUAL_INPUT: u8 = 64;
-        const ARMED: u8 = 128;
+    pub fn base_mode(&self, t: f64) -> apm::MavModeFlag {
+        use apm::MavModeFlag as F;
+        let none = F::empty();
         let mode = match self.cfg.personality {
             Personality::Px4 => match self.mode {
-                Mode::Manual | Mode::Position => MANUAL_INPUT | STABILIZE,
-                Mode::Hold | Mode::Takeoff | Mode::Land | Mode::Rtl => AUTO | GUIDED | STABILIZE,
-                Mode::Offboard if self.offboard_stream_ok(t) => STABILIZE,
-                _ => 0,
+                Mode::Manual | Mode::Position => {
+                    F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | F::MAV_MODE_FLAG_STABILIZE_ENABLED
+                }
+                Mode::Hold | Mode::Takeoff | Mode::Land | Mode::Rtl => {
+                    F::MAV_MODE_FLAG_AUTO_ENABLED | F::MAV_MODE_FLAG_GUIDED_ENABLED | F::MAV_MODE_FLAG_STABILIZE_ENABLED
+                }
+                Mode::Offboard if self.offboard_stream_ok(t) => F::MAV_MODE_FLAG_STABILIZE_ENABLED,
+                _ => none,
             },
             Personality::ArduPilot => {
                 let position_control = match self.mode {
@@ -321,10 +321,20 @@ impl Autopilot {
                     Mode::Guided => self.setpoint.is_none() || self.position_sp.is_some(),
                     _ => false,
                 };
-                STABILIZE | MANUAL_INPUT | if position_control { GUIDED } else { 0 }
+                let guided = if position_control {
+                    F::MAV_MODE_FLAG_GUIDED_ENABLED
+                } else {
+                    none
+                };
+                F::MAV_MODE_FLAG_STABILIZE_ENABLED | F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | guided
             }
         };
-        CUSTOM | mode | if self.armed { ARMED } else { 0 }
+        let armed = if self.armed {
+            F::MAV_MODE_FLAG_SAFETY_ARMED
+        } else {
+            none
+        };
+        F::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mode | armed
     }
 
     /// A mode request: Err carries the STATUSTEXT and the COMMAND_ACK result.

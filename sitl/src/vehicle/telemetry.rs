@@ -6,6 +6,7 @@ use crate::frames::{
     HOME_ALT_AMSL_M, HOME_LAT_DEG, HOME_LON_DEG, enu_to_ned, euler_ned, flu_to_frd, q_enu_flu_to_ned_frd,
 };
 use crate::physics::dynamics::RigidState;
+use mavlink::MessageData;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use nalgebra::Vector3;
 
@@ -104,7 +105,14 @@ pub struct StreamTable {
 /// What real PX4's onboard link streams besides the simulated set, and the simulator does not
 /// build: VFR_HUD, ALTITUDE, DISTANCE_SENSOR, POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW and
 /// TIMESYNC (10 Hz each on PX4 SITL). Turning them off is accepted, as PX4 does.
-const PX4_UNBUILT: [u32; 6] = [74, 141, 132, 85, 36, 111];
+const PX4_UNBUILT: [u32; 6] = [
+    apm::VFR_HUD_DATA::ID,
+    apm::ALTITUDE_DATA::ID,
+    apm::DISTANCE_SENSOR_DATA::ID,
+    apm::POSITION_TARGET_LOCAL_NED_DATA::ID,
+    apm::SERVO_OUTPUT_RAW_DATA::ID,
+    apm::TIMESYNC_DATA::ID,
+];
 
 impl StreamTable {
     pub fn new(personality: Personality, profile: StreamProfile) -> Self {
@@ -398,7 +406,6 @@ fn battery_status(b: &super::battery::Battery) -> MavMessage {
 /// The vehicle's HEARTBEAT.
 pub fn heartbeat(i: &TelemetryInput) -> MavMessage {
     let ap = i.autopilot;
-    let base = apm::MavModeFlag::from_bits_truncate(ap.base_mode_bits(i.t));
     MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
         custom_mode: ap.custom_mode(),
         mavtype: apm::MavType::MAV_TYPE_QUADROTOR,
@@ -406,7 +413,7 @@ pub fn heartbeat(i: &TelemetryInput) -> MavMessage {
             Personality::Px4 => apm::MavAutopilot::MAV_AUTOPILOT_PX4,
             Personality::ArduPilot => apm::MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
         },
-        base_mode: base,
+        base_mode: ap.base_mode(i.t),
         system_status: if i.crashed {
             apm::MavState::MAV_STATE_EMERGENCY
         } else if ap.cfg.personality == Personality::ArduPilot && ap.land.landed {

@@ -73,7 +73,8 @@ pub fn plan_receding(
         let terminal = match req.terminal {
             _ if last => req.terminal,
             TerminalCondition::Free => TerminalCondition::Free,
-            // A State end is treated as a stop: conservative, and the only one flights use.
+            // Rest (what flights ask for), or a given end state, which is capped as if it were a
+            // stop: conservative.
             _ => TerminalCondition::FreeBelow(stopping_speed(&tail, cfg.a_max, rh.brake_fraction, &req.wind)),
         };
         let sub = PlanRequest {
