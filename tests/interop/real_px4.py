@@ -3,6 +3,7 @@ $WIND_PX4_SITL. Without it the real-PX4 tests skip, saying so; with CI=true they
 
 import os
 import shutil
+import signal
 import subprocess
 import tempfile
 from pathlib import Path
@@ -12,7 +13,28 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 
-class RealPx4:
+class LoggedProcess:
+    """A child process whose output goes to `self.log`, stopped with `stop_signal` (then killed
+    after 5 s). Subclasses start `self.proc` and open `self.log`."""
+
+    stop_signal = signal.SIGTERM
+
+    def output(self):
+        self.log.seek(0)
+        return self.log.read().decode(errors="replace")[-4000:]
+
+    def stop(self):
+        if self.proc.poll() is None:
+            self.proc.send_signal(self.stop_signal)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self.log.close()
+
+
+class RealPx4(LoggedProcess):
     """PX4 instance N: its ground-station link listens on UDP 18570 + N (`port`, where MAVSDK
     talks first, as QGC does) and its onboard link, a companion's, on 14580 + N
     (`onboard_port`). Its system id is N + 1."""
@@ -38,19 +60,11 @@ class RealPx4:
                                      cwd=self.work, env=env, stdin=subprocess.DEVNULL,
                                      stdout=self.log, stderr=subprocess.STDOUT)
 
-    def output(self):
-        self.log.seek(0)
-        return self.log.read().decode(errors="replace")[-4000:]
+    # PX4's shell stops cleanly on SIGINT.
+    stop_signal = signal.SIGINT
 
     def stop(self):
-        if self.proc.poll() is None:
-            self.proc.send_signal(2)
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        self.log.close()
+        super().stop()
         shutil.rmtree(self.work, ignore_errors=True)
 
 

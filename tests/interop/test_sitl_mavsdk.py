@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
-from real_px4 import RealPx4, real_px4_home
+from real_px4 import LoggedProcess, RealPx4, real_px4_home
 
 try:
     import mavsdk  # noqa: F401
@@ -68,7 +68,7 @@ def _free_udp_port():
         return s.getsockname()[1]
 
 
-class Sim:
+class Sim(LoggedProcess):
     """A running wind-sitl listening on udpin:127.0.0.1:port."""
 
     def __init__(self, autopilot):
@@ -82,20 +82,6 @@ class Sim:
              "--speed", "1", "--ekf-delay", "1"],
             stdin=subprocess.DEVNULL, stdout=self.log, stderr=subprocess.STDOUT,
         )
-
-    def output(self):
-        self.log.seek(0)
-        return self.log.read().decode(errors="replace")[-4000:]
-
-    def stop(self):
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        self.log.close()
 
 
 @pytest.fixture
