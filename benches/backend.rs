@@ -5,15 +5,16 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use std::hint::black_box;
+use wind_common::config_file::parse_toml;
+use wind_common::world::WorldFile;
+use wind_driver::cmd::bench_scenarios::backend_r3;
 use wind_driver::cmd::experiment::TABLE_R3_WORLD;
-use wind_driver::planning::back_end::{BackendConfig, EndState, TimeAllocation, bench_scenario, plan};
+use wind_driver::planning::back_end::{BackendConfig, EndState, TimeAllocation, plan};
 use wind_driver::planning::planner::{Planner, PlannerConfig};
 use wind_driver::planning::world::obstacle_map;
-use wind_sitl::config_file::parse_toml;
-use wind_sitl::physics::world::WorldFile;
 
 fn single_solve(c: &mut Criterion) {
-    let (req, map, cfg) = bench_scenario();
+    let (req, map, cfg) = backend_r3();
     let n = plan(&req, &cfg, &map).map(|p| p.control_points().len()).unwrap_or(0);
     c.bench_function(&format!("backend single solve ({n} control points)"), |b| {
         b.iter(|| plan(black_box(&req), &cfg, &map))
@@ -21,7 +22,7 @@ fn single_solve(c: &mut Criterion) {
 }
 
 fn min_time_plan(c: &mut Criterion) {
-    let (mut req, map, _) = bench_scenario();
+    let (mut req, map, _) = backend_r3();
     req.time = TimeAllocation::MinTime;
     let cfg = BackendConfig {
         ds: 0.4,

@@ -7,8 +7,9 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use pathfinding::prelude::astar;
+use wind_driver::cmd::bench_scenarios::pillars_3d;
 use wind_driver::planning::front_end::grid::Grid;
-use wind_driver::planning::front_end::wastar::{Risk, WaStar, WaStarParams, bench_pillars_3d};
+use wind_driver::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
 use wind_driver::planning::obstacles::{ObstacleMap, Shape};
 
 /// pathfinding needs `Ord` costs: scale cells by 1e9 (rounding error < 1e-6 per path).
@@ -89,7 +90,7 @@ fn bench_r3(c: &mut Criterion) {
 }
 
 fn bench_pillars(c: &mut Criterion) {
-    let (grid, wind, start, goal) = bench_pillars_3d(7).unwrap();
+    let (grid, wind, start, goal) = pillars_3d(7).unwrap();
     let p = WaStarParams::default();
     let mut risk = Risk::new();
     risk.compute(&grid, wind, &p).unwrap();
@@ -112,7 +113,7 @@ fn bench_pillars(c: &mut Criterion) {
 
     let mut g = c.benchmark_group("pillars_3d");
     g.sample_size(10).measurement_time(Duration::from_secs(10));
-    g.bench_function("grid_build", |bn| bn.iter(|| bench_pillars_3d(black_box(7)).unwrap()));
+    g.bench_function("grid_build", |bn| bn.iter(|| pillars_3d(black_box(7)).unwrap()));
     g.bench_function("risk", |bn| {
         bn.iter(|| risk.compute(&grid, black_box(wind), &p).unwrap())
     });

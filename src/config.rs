@@ -6,8 +6,8 @@ use crate::estimation::observer::ObserverConfig;
 use crate::planning::planner::PlannerConfig;
 use serde::Deserialize;
 use std::path::Path;
-use wind_sitl::config_file::{ConfigError, check_range, load_with, parse_toml};
-use wind_sitl::physics::world::{World, WorldFile};
+use wind_common::config_file::{ConfigError, check_range, load_with, parse_toml};
+use wind_common::world::{World, WorldFile};
 
 /// The companion's belief about the vehicle (not the simulator's truth).
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -304,7 +304,7 @@ impl CompanionConfig {
 /// A world file (obstacles and bounds, ENU relative to the takeoff point), checked as the
 /// simulator checks it; a bad field is named.
 pub fn load_world(path: &Path) -> Result<WorldFile, String> {
-    let w: WorldFile = wind_sitl::config_file::load_toml(path).map_err(|e| e.to_string())?;
+    let w: WorldFile = wind_common::config_file::load_toml(path).map_err(|e| e.to_string())?;
     World::from_file(&path.display().to_string(), &w).map_err(|e| e.to_string())?;
     Ok(w)
 }

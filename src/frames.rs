@@ -18,7 +18,7 @@ pub fn heading(q: &UnitQuaternion<f64>) -> f64 {
 
 /// An ENU point or vector (x east, y north, z up) in NED (x north, y east, z down): the
 /// simulator's own conversion, so a world file means the same to both.
-pub use wind_sitl::frames::enu_to_ned;
+pub use wind_common::frames::enu_to_ned;
 
 #[cfg(test)]
 mod tests {

@@ -5,9 +5,9 @@
 //! `planning` (the wind-aware planner) -> `control` (references, position controller, the control
 //! cycle, the command for the wire) -> `flight` (engagement, missions, the async runtime) ->
 //! `cmd` (the subcommands). `frames` (NED/FRD, gravity) sits under all of them; `config` (the
-//! companion's TOML file) gathers the stages' settings for `flight` and `cmd`; `plots` draws logs;
-//! `relay` is test equipment: a loopback relay that times and spoils a link; `fuzz` holds the
-//! fuzz targets (everything from outside, as bytes).
+//! companion's TOML file) gathers the stages' settings for `flight` and `cmd`; `plots` draws logs.
+//! Only `cmd` (demo, experiments, bench) uses the simulator (`wind_sitl`) and the test equipment
+//! (`wind_testkit`); what the companion shares with the simulator is the crate `wind_common`.
 //! `estimation`, `planning` and `control` are pure: values in, values out, no I/O and no clock,
 //! so replay, the experiments and the tests reuse them unchanged. `tests/layout.rs` checks the
 //! order of imports.
@@ -20,11 +20,7 @@ pub mod control;
 pub mod estimation;
 pub mod flight;
 pub mod frames;
-pub mod fuzz;
 pub mod link;
 pub mod planning;
 pub mod plots;
-pub mod relay;
 pub mod replay;
-
-pub use wind_sitl as sitl;

@@ -34,7 +34,7 @@ enum Command {
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) if e.use_stderr() => return cmd::fail(wind_driver::sitl::cli_error::one_line(&e), 2),
+        Err(e) if e.use_stderr() => return cmd::fail(wind_common::cli_error::one_line(&e), 2),
         Err(e) => {
             let _ = e.print();
             return ExitCode::SUCCESS;
@@ -43,7 +43,7 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
         .with_writer(std::io::stderr)
-        .with_ansi(wind_driver::sitl::cli_error::log_colour())
+        .with_ansi(wind_common::cli_error::log_colour())
         .init();
     // `fly` is one link and one control loop: a single-threaded runtime spares the wake-ups
     // between worker threads, which cost it two thirds of its CPU. `demo` and `bench` also run

@@ -1,7 +1,8 @@
 //! The layout's rules, checked on the sources: every file under 600 lines; each top-level
 //! module uses only modules of its own or an earlier stage; the pure stages use no runtime; and
 //! no two files import each other through a circle (a folder's `mod.rs` declaring its own
-//! children is not counted as an import).
+//! children is not counted as an import); only the companion's `cmd` names the simulator or the
+//! test equipment, and the shared crate names neither side.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -19,8 +20,6 @@ const COMPANION: &[(&str, u32)] = &[
     ("flight", 6),
     ("replay", 6),
     ("plots", 7),
-    ("relay", 7),
-    ("fuzz", 7),
     ("cmd", 8),
     ("main", 9),
     ("lib", 9),
@@ -28,9 +27,6 @@ const COMPANION: &[(&str, u32)] = &[
 
 /// Layers of the simulator, bottom up.
 const SIMULATOR: &[(&str, u32)] = &[
-    ("frames", 0),
-    ("config_file", 0),
-    ("cli_error", 0),
     ("physics", 1),
     ("autopilot", 2),
     ("vehicle", 3),
@@ -77,8 +73,16 @@ fn module_of(src: &Path, file: &Path) -> Vec<String> {
     parts
 }
 
-/// The code of a file without its test module (tests may reach anywhere) and comments.
+/// The code of a file without its test module (tests may reach anywhere) and comments; a test
+/// module kept in a file of its own (`tests.rs`, `*_tests.rs`) has none.
 fn code(file: &Path) -> String {
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if stem == "tests" || stem.ends_with("_tests") {
+        return String::new();
+    }
     let text = std::fs::read_to_string(file).expect("readable source");
     let body = text.split("#[cfg(test)]").next().unwrap_or("");
     body.lines()
@@ -126,7 +130,24 @@ fn resolve(modules: &BTreeSet<Vec<String>>, path: &[String]) -> Option<Vec<Strin
         .find(|p| modules.contains(p))
 }
 
+/// Crates a module may name only from the listed top-level modules (none: nowhere).
+const GUARDED: &[(&str, &[&str])] = &[("wind_sitl", &["cmd"]), ("wind_testkit", &["cmd"])];
+
+/// Whether `code` names the crate `krate` as a whole word (`krate::...`, `use krate;`).
+fn names_crate(code: &str, krate: &str) -> bool {
+    code.match_indices(krate).any(|(i, _)| {
+        let before = code[..i].chars().next_back();
+        let after = code[i + krate.len()..].chars().next();
+        !before.is_some_and(|c| c.is_alphanumeric() || c == '_')
+            && !after.is_some_and(|c| c.is_alphanumeric() || c == '_')
+    })
+}
+
 fn check_crate(src: &Path, ranks: &[(&str, u32)], pure: &[&str]) -> Vec<String> {
+    check_crate_guarded(src, ranks, pure, &[])
+}
+
+fn check_crate_guarded(src: &Path, ranks: &[(&str, u32)], pure: &[&str], guarded: &[(&str, &[&str])]) -> Vec<String> {
     let rank: BTreeMap<&str, u32> = ranks.iter().copied().collect();
     let mut files = Vec::new();
     rust_files(src, &mut files);
@@ -145,6 +166,14 @@ fn check_crate(src: &Path, ranks: &[(&str, u32)], pure: &[&str]) -> Vec<String> 
             continue;
         };
         let body = code(f);
+        for (krate, allowed) in guarded {
+            if !allowed.contains(&top.as_str()) && names_crate(&body, krate) {
+                problems.push(format!(
+                    "{}: `{top}` names `{krate}`, which only {allowed:?} may use",
+                    f.display()
+                ));
+            }
+        }
         if pure.contains(&top.as_str()) {
             for word in RUNTIME {
                 if body.contains(word) {
@@ -207,7 +236,7 @@ fn check_crate(src: &Path, ranks: &[(&str, u32)], pure: &[&str]) -> Vec<String> 
 #[test]
 fn companion_stages_import_only_earlier_stages() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let problems = check_crate(&src, COMPANION, &["estimation", "planning", "control"]);
+    let problems = check_crate_guarded(&src, COMPANION, &["estimation", "planning", "control"], GUARDED);
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 
@@ -234,4 +263,44 @@ fn the_checker_sees_a_later_stage_and_a_circle() {
         "{problems:?}"
     );
     assert!(problems.iter().any(|p| p.contains("import circle")), "{problems:?}");
+}
+
+#[test]
+fn the_shared_crate_names_neither_side() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("common/src");
+    let ranks: Vec<(&str, u32)> = ["config_file", "framing", "frames", "world", "cli_error", "lib"]
+        .iter()
+        .map(|m| (*m, 0))
+        .collect();
+    let sides: &[(&str, &[&str])] = &[("wind_sitl", &[]), ("wind_driver", &[]), ("wind_testkit", &[])];
+    let problems = check_crate_guarded(&src, &ranks, &["config_file", "framing", "frames", "world"], sides);
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+}
+
+#[test]
+fn the_checker_sees_a_simulator_import_outside_cmd() {
+    let dir = std::env::temp_dir().join(format!("wd-layout-sim-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("link")).expect("temp dir");
+    std::fs::create_dir_all(dir.join("cmd")).expect("temp dir");
+    std::fs::write(dir.join("link/mod.rs"), "pub mod connection;\n").expect("write");
+    // A planted import in the link layer, and one in a comment that must not count.
+    std::fs::write(
+        dir.join("link/connection.rs"),
+        "// wind_sitl::server is not used here\nuse wind_sitl::server::link::encode;\n",
+    )
+    .expect("write");
+    std::fs::write(
+        dir.join("cmd/mod.rs"),
+        "use wind_sitl::vehicle::SimVehicle;\nuse wind_testkit::relay;\n",
+    )
+    .expect("write");
+    std::fs::write(dir.join("frames.rs"), "pub fn wind_sitl_free() {}\n").expect("write");
+    let problems = check_crate_guarded(&dir, COMPANION, &[], GUARDED);
+    let _ = std::fs::remove_dir_all(&dir);
+    assert_eq!(problems.len(), 1, "{problems:?}");
+    assert!(
+        problems[0].contains("connection.rs") && problems[0].contains("`wind_sitl`"),
+        "{problems:?}"
+    );
 }

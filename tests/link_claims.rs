@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use tokio::sync::watch;
 use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
 use wind_driver::flight::{self, engage::AutopilotKind};
-use wind_driver::relay::{Faults, Relay};
+use wind_testkit::relay::{Faults, Relay};
 
 const HEARTBEAT: u32 = 0;
 const LOCAL_POSITION_NED: u32 = 32;

@@ -4,13 +4,15 @@
 //! `frames` (ENU/FLU inside, NED/FRD on the wire; home) <- `physics` (truth: rigid body, rotors,
 //! airframe, wind, world) <- `autopilot` (emulated PX4 / ArduPilot) <- `vehicle` (physics +
 //! autopilot + telemetry, no I/O) <- `server` (links, pacing, tlog) <- `main`.
-//! `bench` drives `vehicle` without sockets; `config_file` and `cli_error` are shared helpers.
+//! `bench` drives `vehicle` without sockets.
+//! `frames`, `config_file`, `cli_error` and `physics::world` are the crate `wind_common`, shared with the
+//! companion.
+
+// Shared with the companion (crate `wind_common`), kept under their old names here.
+pub use wind_common::{cli_error, config_file, frames};
 
 pub mod autopilot;
 pub mod bench;
-pub mod cli_error;
-pub mod config_file;
-pub mod frames;
 pub mod physics;
 pub mod server;
 pub mod vehicle;

@@ -6,8 +6,7 @@
 
 use super::fail;
 use crate::config::CompanionConfig;
-use crate::control::command;
-use crate::control::cycle::ControlCycle;
+use crate::control::step::{ControlStep, Demand};
 use crate::control::{PositionController, Reference};
 use crate::estimation::state::StateAssembler;
 use crate::flight;
@@ -43,13 +42,19 @@ fn percentiles(mut us: Vec<f64>) -> Percentiles {
     }
 }
 
-/// One control cycle with the bundled IWSO running, timed `n` times.
+/// One control step with the bundled IWSO running, timed `n` times.
 pub fn control_cycle(n: usize) -> Percentiles {
     let cfg = CompanionConfig::bundled();
     let mut asm = StateAssembler::new(1.0);
     let ctrl = PositionController::new(cfg.control.clone(), cfg.vehicle.mass_kg);
-    let mut cycle = ControlCycle::new(ctrl, cfg.observer.observer.clone(), cfg.observer.feedforward, 0.01);
-    cycle.start_observer();
+    let mut step = ControlStep::new(
+        ctrl,
+        cfg.observer.observer.clone(),
+        cfg.observer.feedforward,
+        0.01,
+        Some(0.5),
+    );
+    let _ = step.set_airborne(true);
     let header = MavHeader {
         system_id: 1,
         component_id: 191,
@@ -67,8 +72,16 @@ pub fn control_cycle(n: usize) -> Percentiles {
                 position: Vector3::new(0.0, 0.0, -2.0),
                 ..Default::default()
             };
-            let out = cycle.step(&s, &r, 0.01, true);
-            let msg = command::attitude_target((1, 1), t_ms, &out.command, cfg.vehicle.mass_kg, 0.5);
+            let dt = step.on_sample(s.t);
+            let out = step.step(
+                &s,
+                dt,
+                Demand::Track {
+                    reference: r,
+                    integrate: true,
+                },
+            );
+            let msg = step.attitude_target((1, 1), t_ms, &out.command);
             std::hint::black_box(encode(header, &msg, false));
         }
         out.push(start.elapsed().as_secs_f64() * 1e6);
@@ -94,7 +107,7 @@ pub struct LinkLatency {
 /// SET_ATTITUDE_TARGET that answers it (the same time_boot_ms) passes back through the relay.
 pub async fn link_latency(hz: f64, seconds: f64) -> Result<LinkLatency, String> {
     use crate::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
-    use crate::relay::{Faults, Relay};
+    use wind_testkit::relay::{Faults, Relay};
     let mut f = SimFlight::new(crate::flight::engage::AutopilotKind::Px4, "r15:6");
     f.speed = 1.0;
     f.telemetry =

@@ -3,19 +3,20 @@
 //! solve, and a whole replan (front end + back end) on the Table R3 world. The planning modules
 //! never read the clock; this application layer does.
 
+use super::bench_scenarios::{backend_r3, pillars_3d};
 use super::experiment::TABLE_R3_WORLD;
 use crate::frames::enu_to_ned;
-use crate::planning::back_end::{EndState, bench_scenario, plan};
+use crate::planning::back_end::{EndState, plan};
 use crate::planning::front_end::grid::Grid;
-use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams, bench_pillars_3d};
+use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
 use crate::planning::planner::{Planner, PlannerConfig};
 use crate::planning::world::obstacle_map;
 use nalgebra::Vector3;
 use serde_json::{Value, json};
 use std::hint::black_box;
 use std::time::Instant;
-use wind_sitl::config_file::parse_toml;
-use wind_sitl::physics::world::WorldFile;
+use wind_common::config_file::parse_toml;
+use wind_common::world::WorldFile;
 
 type V3 = Vector3<f64>;
 
@@ -125,7 +126,7 @@ pub fn planner_benches() -> Result<Value, String> {
     );
 
     // The pillar world: our optimal W-A* (tie breaker 1) and pathfinding's A*, same costs.
-    let (grid3, wind3, s3, g3) = bench_pillars_3d(7)?;
+    let (grid3, wind3, s3, g3) = pillars_3d(7)?;
     risk.compute(&grid3, wind3, &params)?;
     let mut exact = WaStar::new(WaStarParams {
         tie_breaker: 1.0,
@@ -157,7 +158,7 @@ pub fn planner_benches() -> Result<Value, String> {
     let pathfinding_3d = with(theirs, json!({ "cost_cells": cost3 }));
 
     // One Clarabel solve of the bench scenario.
-    let (req, boxes, cfg) = bench_scenario();
+    let (req, boxes, cfg) = backend_r3();
     let (backend, p) = time(50, Some(3.0), || plan(&req, &cfg, &boxes).map_err(|e| e.to_string()))?;
     let backend = with(
         backend,

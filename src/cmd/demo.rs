@@ -153,18 +153,18 @@ pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String
 pub struct RelayedFlight {
     pub flight: Flight,
     pub sim: RunSummary,
-    pub to_companion: crate::relay::DirectionCounts,
-    pub to_vehicle: crate::relay::DirectionCounts,
+    pub to_companion: wind_testkit::relay::DirectionCounts,
+    pub to_vehicle: wind_testkit::relay::DirectionCounts,
 }
 
 /// Fly once against the bundled simulator through a relay with `faults` (seeded).
 pub async fn fly_simulated_through(
     f: &SimFlight,
-    faults: crate::relay::Faults,
+    faults: wind_testkit::relay::Faults,
     seed: u64,
 ) -> Result<RelayedFlight, String> {
     let listen = free_loopback_addr()?;
-    let relay = crate::relay::Relay::start(listen, faults, seed)
+    let relay = wind_testkit::relay::Relay::start(listen, faults, seed)
         .await
         .map_err(|e| format!("relay: {e}"))?;
     let sitl = start_sim(f, relay.vehicle_side).await?;

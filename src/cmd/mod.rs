@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod bench_planner;
+pub mod bench_scenarios;
 pub mod demo;
 pub mod experiment;
 pub mod fly;

@@ -5,7 +5,7 @@ use crate::control::trajectory::Trajectory;
 use nalgebra::Vector3;
 use serde::Deserialize;
 use std::path::Path;
-use wind_sitl::config_file::{ConfigError, check_range, load_with, parse_toml};
+use wind_common::config_file::{ConfigError, check_range, load_with, parse_toml};
 
 /// A mission file.
 #[derive(Debug, Clone, Deserialize, PartialEq)]

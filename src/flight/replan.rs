@@ -194,7 +194,7 @@ mod tests {
     use crate::config::CompanionConfig;
     use crate::flight::mission::Mission;
     use crate::flight::summary::FlyOptions;
-    use wind_sitl::config_file::parse_toml;
+    use wind_common::config_file::parse_toml;
 
     fn forest_runtime() -> Runtime {
         let opts = FlyOptions {

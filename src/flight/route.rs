@@ -15,7 +15,7 @@ use crate::planning::world::obstacle_map;
 use nalgebra::Vector3;
 use std::sync::mpsc;
 use std::time::Instant;
-use wind_sitl::physics::world::WorldFile;
+use wind_common::world::WorldFile;
 
 type V3 = Vector3<f64>;
 
@@ -248,7 +248,7 @@ impl Replanner {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wind_sitl::config_file::parse_toml;
+    use wind_common::config_file::parse_toml;
 
     fn forest() -> (WorldFile, Mission, CompanionConfig) {
         let w: WorldFile = parse_toml("forest.toml", include_str!("../../config/worlds/forest.toml")).unwrap();

@@ -9,9 +9,9 @@ use super::route::{Replanner, Route};
 use super::streams::{self, StreamWatch};
 use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
 use crate::control::command;
-use crate::control::cycle::{ControlCycle, CycleOutput};
+use crate::control::step::{ControlStep, Demand, ObserverChange, StepOutput};
 use crate::control::trajectory::Trajectory;
-use crate::control::{AttitudeThrust, PositionController, Reference};
+use crate::control::{PositionController, Reference};
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::frames::{GRAVITY, heading};
 use crate::link::budget;
@@ -19,7 +19,7 @@ use crate::link::sources::SourceCheck;
 use crate::link::{self, messages};
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage, MavResult};
 use mavlink::{MavHeader, Message};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use std::time::Instant;
 
 type V3 = Vector3<f64>;
@@ -28,7 +28,7 @@ pub(super) struct Runtime {
     pub opts: FlyOptions,
     pub target: (u8, u8),
     pub asm: StateAssembler,
-    cycle: ControlCycle,
+    step: ControlStep,
     pub eng: Engagement,
     last_wind_cov: f64,
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
@@ -46,7 +46,6 @@ pub(super) struct Runtime {
     t0_wall: Instant,
     pub last_hb_rx: Option<f64>,
     pub last_hb_tx: f64,
-    last_state_t: Option<f64>,
     start: Option<(V3, f64)>,
     /// The mission reference, the vehicle time it started and the takeoff's duration (s).
     pub mission: Option<(Trajectory, f64, f64)>,
@@ -123,11 +122,12 @@ impl Runtime {
             still_since: None,
             target: (c.link.target_system, c.link.target_component),
             asm: StateAssembler::new(c.link.state_max_age_s),
-            cycle: ControlCycle::new(
+            step: ControlStep::new(
                 PositionController::new(c.control.clone(), c.vehicle.mass_kg),
                 c.observer.observer.clone(),
                 c.observer.feedforward,
                 1.0 / rates.attitude_hz,
+                c.vehicle.hover_throttle,
             ),
             streams: StreamWatch::new(rates).with_attitude_target(opts.record.is_some()),
             refusals: Default::default(),
@@ -144,7 +144,6 @@ impl Runtime {
             t0_wall: Instant::now(),
             last_hb_rx: None,
             last_hb_tx: f64::NEG_INFINITY,
-            last_state_t: None,
             start: None,
             mission: None,
             landing: None,
@@ -183,13 +182,13 @@ impl Runtime {
 
     /// Whether the wind observer runs (airborne).
     pub fn observing(&self) -> bool {
-        self.cycle.observing()
+        self.step.observing()
     }
 
     /// Start the wind observer as if airborne (policy tests).
     #[cfg(test)]
     pub fn start_observer(&mut self) {
-        self.cycle.start_observer();
+        let _ = self.step.set_airborne(true);
     }
 
     /// Start the local wall clock now (when the link is open).
@@ -200,15 +199,6 @@ impl Runtime {
     /// Local wall clock since start (s).
     pub fn wall(&self) -> f64 {
         self.t0_wall.elapsed().as_secs_f64()
-    }
-
-    fn hover_throttle(&self) -> f64 {
-        self.opts
-            .config
-            .vehicle
-            .hover_throttle
-            .or(self.obs.hover_throttle)
-            .unwrap_or(0.5)
     }
 
     pub fn on_message(&mut self, h: &MavHeader, m: &MavMessage, at: Instant, link: &link::Link) {
@@ -307,6 +297,7 @@ impl Runtime {
     fn on_param(&mut self, p: &apm::PARAM_VALUE_DATA) {
         if let Some(h) = messages::hover_throttle_param(p) {
             self.obs.hover_throttle = Some(h);
+            self.step.report_hover_throttle(h);
         }
         let v = f64::from(p.param_value);
         if p.param_id.to_str().unwrap_or("").trim_end_matches('\0') == "GUID_OPTIONS" && v.is_finite() {
@@ -372,20 +363,17 @@ impl Runtime {
             (_, Streaming::Land) => self.touch_since.is_none(),
             _ => false,
         };
-        if airborne && !self.cycle.observing() {
-            let prior = self.cycle.start_observer();
-            link.send(messages::observer_marker(s.t, Some(&prior)));
-        } else if !airborne && self.cycle.observing() {
-            self.cycle.stop_observer();
-            link.send(messages::observer_marker(s.t, None));
+        match self.step.set_airborne(airborne) {
+            Some(ObserverChange::Started(prior)) => link.send(messages::observer_marker(s.t, Some(&prior))),
+            Some(ObserverChange::Stopped) => link.send(messages::observer_marker(s.t, None)),
+            None => {}
         }
     }
 
     fn control_step(&mut self, link: &link::Link) {
         let wall = self.wall();
         let Some(s) = self.asm.current(wall) else { return };
-        let dt = self.last_state_t.map_or(0.0, |t| (s.t - t).clamp(0.0, 0.1));
-        self.last_state_t = Some(s.t);
+        let dt = self.step.on_sample(s.t);
         self.last_pv = Some((s.position, s.velocity));
         let streaming = self.eng.streaming();
         if streaming == Streaming::Nothing {
@@ -404,38 +392,27 @@ impl Runtime {
         if self.autopilot_tracked && !by_autopilot {
             // The companion takes over from the autopilot's position controller (the landing):
             // its controller starts clean, not with what it integrated while it only watched.
-            self.cycle.ctrl.reset();
+            self.step.reset_controller();
             self.controller_reset = true;
         }
         self.autopilot_tracked = by_autopilot;
+        // Stamp the command with the vehicle time of the sample it answers: logs can pair them.
+        let time_ms = (s.t * 1000.0).round() as u32;
         let out = if streaming == Streaming::ZeroThrust {
-            let command = AttitudeThrust {
-                attitude: UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
-                thrust_n: 0.0,
-            };
-            CycleOutput {
-                command,
-                force_estimate: V3::zeros(),
-                wind_estimate: V3::zeros(),
-            }
+            self.step.step(&s, dt, Demand::ZeroThrust { hold })
         } else {
             // The recording gets what a replay needs to re-run this step: the controller's
-            // state changes and the reference (never sent: too much for a radio).
+            // state changes and the reference as tracked (never sent: too much for a radio).
             if self.controller_logged != Some(integrate) || self.controller_reset {
                 link.record_only(messages::controller_marker(s.t, integrate, self.controller_reset));
                 self.controller_logged = Some(integrate);
                 self.controller_reset = false;
             }
-            // The controller tracks the reference as recorded (f32), so a replay re-runs it exactly.
-            let recorded = command::reference_target((s.t * 1000.0).round() as u32, &reference);
-            let reference = match &recorded {
-                MavMessage::POSITION_TARGET_LOCAL_NED(p) => command::reference_of(p).unwrap_or(reference),
-                _ => reference,
-            };
-            link.record_only(recorded);
-            self.cycle.step(&s, &reference, dt, integrate)
+            let out = self.step.step(&s, dt, Demand::Track { reference, integrate });
+            link.record_only(command::reference_target(time_ms, &out.reference));
+            out
         };
-        let cmd = out.command;
+        let (cmd, reference) = (out.command, out.reference);
         self.wind_estimate = out.wind_estimate;
         if let Some(route) = self.route.as_ref().filter(|_| streaming != Streaming::HoldStart) {
             let d = route.map.distance(&(s.position - self.origin));
@@ -443,22 +420,19 @@ impl Runtime {
             let c = self.summary.min_clearance_m.get_or_insert(d);
             *c = c.min(d);
         }
-        if self.cycle.observing() && wall - self.last_wind_cov >= 0.2 {
+        if self.step.observing() && wall - self.last_wind_cov >= 0.2 {
             self.last_wind_cov = wall;
             let w = messages::wind_cov(s.t, &out.wind_estimate, -s.position.z);
             link.send(w.clone());
             self.last_wind_msg = Some(w);
         }
-        let (mass, hover) = (self.opts.config.vehicle.mass_kg, self.hover_throttle());
-        // Stamp the command with the vehicle time of the sample it answers: logs can pair them.
-        let time_ms = (s.t * 1000.0).round() as u32;
         if by_autopilot {
             link.send(command::position_setpoint(self.target, time_ms, &reference));
         } else {
-            link.send(command::attitude_target(self.target, time_ms, &cmd, mass, hover));
+            link.send(self.step.attitude_target(self.target, time_ms, &cmd));
         }
         self.summary.commands_sent += 1;
-        self.log_row(&s, &reference, &out, hover);
+        self.log_row(&s, &out);
     }
 
     /// Whether the autopilot's own position controller flies this step (`--track-with
@@ -479,8 +453,8 @@ impl Runtime {
         true
     }
 
-    fn log_row(&mut self, s: &VehicleState, r: &Reference, out: &CycleOutput, hover: f64) {
-        let cmd = &out.command;
+    fn log_row(&mut self, s: &VehicleState, out: &StepOutput) {
+        let (cmd, r, hover) = (&out.command, &out.reference, self.step.hover_throttle());
         self.log.push(LogRow {
             t: s.t,
             phase: phase_name(&self.eng.phase),
@@ -540,7 +514,7 @@ impl Runtime {
                     }
                     None => self.opts.mission.flight(start, yaw),
                 };
-                self.cycle.ctrl.reset();
+                self.step.reset_controller();
                 self.controller_reset = true;
                 self.mission = Some((tr, self.vehicle_t, takeoff));
                 tracing::info!(

@@ -6,7 +6,7 @@ use super::mission::Mission;
 use crate::config::CompanionConfig;
 use crate::estimation::state::RejectionCounts;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
-use wind_sitl::physics::world::WorldFile;
+use wind_common::world::WorldFile;
 
 /// What to fly and how.
 #[derive(Debug, Clone)]

@@ -275,7 +275,7 @@ mod tests {
             sequence: 0,
         };
         let mut link = open(&format!("tcpout:{addr}"), me, (1, 1), None, None).await.unwrap();
-        let hb = wind_sitl::server::link::encode(
+        let hb = wind_common::framing::encode(
             MavHeader {
                 system_id: 1,
                 component_id: 1,

@@ -7,7 +7,7 @@
 use super::obstacles::{ObstacleMap, Shape};
 use crate::frames::enu_to_ned;
 use nalgebra::Vector3;
-use wind_sitl::physics::world::WorldFile;
+use wind_common::world::WorldFile;
 
 /// The map of a world file in local NED. A world without `bounds` gets the obstacles' extent
 /// grown by `margin_m`, and always the ground (z = 0) and `ceiling_m` of height in its box.
@@ -54,7 +54,7 @@ pub fn obstacle_map(world: &WorldFile, margin_m: f64, ceiling_m: f64) -> Result<
 #[cfg(test)]
 mod tests {
     use super::*;
-    use wind_sitl::config_file::parse_toml;
+    use wind_common::config_file::parse_toml;
 
     #[test]
     fn a_box_east_of_home_lies_on_the_ned_y_axis_and_a_cylinder_stands_up_to_minus_height() {

@@ -7,7 +7,7 @@ use super::figure::{Curve, Figure, Mark, OURS, Plot, SECOND, THIRD, TRUTH, write
 use crate::flight::LogRow;
 use std::path::Path;
 
-/// The physics' truth at one instant (a simulator's; `wind_sitl::server::TruthSample` converts
+/// The physics' truth at one instant (a simulator's, whose `TruthSample` converts
 /// to it). Local NED, the same frame as the log.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WindTruth {

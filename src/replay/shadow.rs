@@ -3,18 +3,18 @@
 //! timestamps), and the wind observer is stepped on exactly the samples it was stepped on in
 //! flight, with the thrust the companion commanded at each (its SET_ATTITUDE_TARGET carries the
 //! vehicle time of the sample it answers). Starts and stops come from the companion's
-//! `wd_obs_on`/`wd_obs_off` markers; a log without them (someone else's) runs the observer from
-//! the first commanded sample with no prior. Pure: messages in, estimates out.
+//! `wd_obs_on`/`wd_obs_off` markers; a log without them (someone else's) runs the observer while
+//! the vehicle is airborne (see `unmarked_airborne`) with no prior. The step itself is the
+//! companion's `ControlStep`, with its rules. Pure: messages in, estimates out.
 
 use crate::config::CompanionConfig;
 use crate::control::PositionController;
 use crate::control::Reference;
-use crate::control::command::{attitude_target, reference_of};
-use crate::control::cycle::ControlCycle;
+use crate::control::command::reference_of;
+use crate::control::step::{ControlStep, Demand};
 use crate::estimation::state::{StateAssembler, VehicleState};
-use crate::frames::GRAVITY;
 use crate::link::messages::{CONTROLLER, OBSERVER_OFF, OBSERVER_ON};
-use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage};
+use mavlink::dialects::ardupilotmega::{MavCmd, MavLandedState, MavMessage};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 
@@ -57,9 +57,12 @@ pub struct Shadow {
     cfg: CompanionConfig,
     pub asm: StateAssembler,
     autopilot: Option<(u32, u8)>,
-    hover: Option<f64>,
-    /// The companion's own control cycle; only its observer runs here.
-    cycle: ControlCycle,
+    /// The companion's own control step.
+    step: ControlStep,
+    /// For a log without markers: the autopilot's landed state, and the first altitude seen
+    /// (NED z, m), which judge when the vehicle is airborne.
+    landed_state: Option<MavLandedState>,
+    first_z: Option<f64>,
     /// The attitude interval the companion asked for (s): it sizes the observer's window in
     /// samples, exactly as online (from the recorded SET_MESSAGE_INTERVAL, else the config).
     nominal_dt: f64,
@@ -71,7 +74,6 @@ pub struct Shadow {
     pending: VecDeque<(u32, VehicleState, f64)>,
     /// Observer starts (Some(prior)) and stops, by the vehicle time (ms) of their sample.
     marks: VecDeque<(u32, Option<V3>)>,
-    last_state_t: Option<f64>,
     pub rows: Vec<ShadowRow>,
     pub states: u64,
     pub commands: u64,
@@ -100,15 +102,15 @@ impl Shadow {
             1.0 / crate::link::budget::choose(l.link_bytes_per_s, l.attitude_rate_hz, l.position_rate_hz).attitude_hz;
         Shadow {
             asm: StateAssembler::new(cfg.link.state_max_age_s),
-            hover: cfg.vehicle.hover_throttle,
-            cycle: Self::cycle(&cfg, nominal_dt),
+            step: Self::control_step_of(&cfg, nominal_dt),
+            landed_state: None,
+            first_z: None,
             nominal_dt,
             cfg,
             autopilot: None,
             markers: marked,
             pending: VecDeque::new(),
             marks: VecDeque::new(),
-            last_state_t: None,
             rows: Vec::new(),
             states: 0,
             commands: 0,
@@ -120,18 +122,31 @@ impl Shadow {
         }
     }
 
-    fn cycle(c: &CompanionConfig, nominal_dt: f64) -> ControlCycle {
+    fn control_step_of(c: &CompanionConfig, nominal_dt: f64) -> ControlStep {
         let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
-        ControlCycle::new(ctrl, c.observer.observer.clone(), c.observer.feedforward, nominal_dt)
+        let obs = c.observer.observer.clone();
+        ControlStep::new(ctrl, obs, c.observer.feedforward, nominal_dt, c.vehicle.hover_throttle)
     }
 
     /// Start the observer as the companion did: a fresh observer at the requested rate; the
     /// controller keeps its state (online the observer starts within the same cycle), except the
     /// integral that a feed-forward observer takes over (the recorded prior is that force).
     fn start(&mut self, prior: V3) {
-        self.cycle.set_nominal_dt(self.nominal_dt);
-        let _ = self.cycle.hand_over_integral();
-        self.cycle.start_observer_with_prior(prior);
+        self.step.set_nominal_dt(self.nominal_dt);
+        self.step.start_observer_from(prior);
+    }
+
+    /// Someone else's log: airborne while the autopilot says so (EXTENDED_SYS_STATE in air or
+    /// landing); without that message, while commanded thrust holds the vehicle 0.5 m or more
+    /// above where it was first seen. Never on the ground, as the companion itself.
+    fn unmarked_airborne(&self, s: &VehicleState, thrust: f32) -> bool {
+        match self.landed_state {
+            Some(l) => matches!(
+                l,
+                MavLandedState::MAV_LANDED_STATE_IN_AIR | MavLandedState::MAV_LANDED_STATE_LANDING
+            ),
+            None => thrust > 0.0 && self.first_z.is_some_and(|z0| s.position.z < z0 - 0.5),
+        }
     }
 
     /// One message from system `sys`, component `comp`, recorded at `now` (s, log clock).
@@ -154,9 +169,12 @@ impl Shadow {
             {
                 self.sample(now);
             }
-            MavMessage::PARAM_VALUE(p) if self.hover.is_none() => {
-                self.hover = crate::link::messages::hover_throttle_param(p);
+            MavMessage::PARAM_VALUE(p) => {
+                if let Some(h) = crate::link::messages::hover_throttle_param(p) {
+                    self.step.report_hover_throttle(h);
+                }
             }
+            MavMessage::EXTENDED_SYS_STATE(e) if from_autopilot => self.landed_state = Some(e.landed_state),
             // The companion's attitude-rate request (param1 = 31, param2 = interval in µs).
             MavMessage::COMMAND_LONG(c)
                 if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
@@ -176,7 +194,7 @@ impl Shadow {
                     // Recorded just before the step it concerns: it applies at once.
                     self.integrate = d.x > 0.5;
                     if d.y > 0.5 {
-                        self.cycle.ctrl.reset();
+                        self.step.reset_controller();
                     }
                 } else if name == OBSERVER_ON {
                     self.markers = true;
@@ -208,17 +226,15 @@ impl Shadow {
                     self.marks.pop_front();
                     match mark {
                         Some(prior) => self.start(prior),
-                        None => self.cycle.stop_observer(),
+                        None => self.step.stop_observer(),
                     }
                 }
-                if !self.cycle.observing() && !self.markers && c.thrust > 0.0 {
-                    self.start(V3::zeros());
+                if !self.markers {
+                    let _ = self.step.set_airborne(self.unmarked_airborne(&s, c.thrust));
                 }
-                let hover = self.hover.unwrap_or(0.5);
-                let m = self.cfg.vehicle.mass_kg;
                 match self.reference.take().filter(|r| r.0 == ms) {
-                    Some((_, r)) => self.control_step(&s, &r, dt, c, hover),
-                    None => self.step(&s, dt, f64::from(c.thrust) / hover * m * GRAVITY),
+                    Some((_, r)) => self.control_step(&s, &r, dt, c),
+                    None => self.observe(&s, dt, self.step.thrust_n_of(f64::from(c.thrust))),
                 }
             }
             _ => {}
@@ -228,8 +244,8 @@ impl Shadow {
     /// An accepted attitude sample: the state as the control loop would see it now.
     fn sample(&mut self, now: f64) {
         let Some(s) = self.asm.current(now) else { return };
-        let dt = self.last_state_t.map_or(0.0, |t| (s.t - t).clamp(0.0, 0.1));
-        self.last_state_t = Some(s.t);
+        let dt = self.step.on_sample(s.t);
+        self.first_z.get_or_insert(s.position.z);
         self.states += 1;
         self.pending.push_back(((s.t * 1000.0).round() as u32, s, dt));
         if self.pending.len() > 32 {
@@ -244,12 +260,14 @@ impl Shadow {
         r: &Reference,
         dt: f64,
         recorded: &mavlink::dialects::ardupilotmega::SET_ATTITUDE_TARGET_DATA,
-        hover: f64,
     ) {
-        let out = self.cycle.step(s, r, dt, self.integrate);
-        let m = self.cfg.vehicle.mass_kg;
+        let demand = Demand::Track {
+            reference: *r,
+            integrate: self.integrate,
+        };
+        let out = self.step.step(s, dt, demand);
         // The very message the companion would have sent, so the f32 rounding is the same.
-        let MavMessage::SET_ATTITUDE_TARGET(mine) = attitude_target((0, 0), 0, &out.command, m, hover) else {
+        let MavMessage::SET_ATTITUDE_TARGET(mine) = self.step.attitude_target((0, 0), 0, &out.command) else {
             return;
         };
         let angle = match (quaternion(&mine.q), quaternion(&recorded.q)) {
@@ -262,13 +280,14 @@ impl Shadow {
             thrust_shadow: f64::from(mine.thrust),
             attitude_diff_deg: angle,
         });
-        if self.cycle.observing() {
+        if self.step.observing() {
             self.push_row(s, out.command.thrust_n, out.force_estimate, out.wind_estimate);
         }
     }
 
-    fn step(&mut self, s: &VehicleState, dt: f64, thrust_n: f64) {
-        let Some((f, w)) = self.cycle.observe_with_thrust(s, dt, thrust_n) else {
+    /// The observer alone around the thrust that was sent (N): no reference in the log.
+    fn observe(&mut self, s: &VehicleState, dt: f64, thrust_n: f64) {
+        let Some((f, w)) = self.step.observe_sent(s, dt, thrust_n) else {
             return;
         };
         self.push_row(s, thrust_n, f, w);

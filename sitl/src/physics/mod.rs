@@ -7,4 +7,5 @@
 pub mod dynamics;
 pub mod vehicle_params;
 pub mod wind;
-pub mod world;
+/// The obstacle world's file format and geometry, shared with the companion.
+pub use wind_common::world;

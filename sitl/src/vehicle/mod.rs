@@ -138,6 +138,18 @@ impl SimVehicle {
         }
     }
 
+    /// Start in the air instead: hovering at the start position with the rotors at hover speed,
+    /// armed, in offboard, waiting for setpoints. For headless experiments about the air, not
+    /// the takeoff; no autopilot arms in the air, so no MAVLink client can bring a vehicle here.
+    /// Call before the first step.
+    pub fn start_hovering_in_offboard(&mut self) {
+        let hover_speed = self.params.hover_rotor_speed(crate::physics::dynamics::GRAVITY);
+        self.state.rotor_speeds = [hover_speed; 4];
+        self.autopilot.contact(self.t);
+        self.autopilot.armed = true;
+        self.autopilot.mode = crate::autopilot::Mode::Offboard;
+    }
+
     /// Simulated time since boot (s).
     pub fn time(&self) -> f64 {
         self.t

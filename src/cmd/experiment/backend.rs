@@ -79,7 +79,7 @@ fn r3_lee_path() -> Result<(ObstacleMap, Vec<V3>), String> {
     let mut risk = Risk::new();
     risk.compute(&grid, [8.0, 0.0], &params)?;
     let path = WaStar::new(params).plan(&grid, &risk, paper(2.0, 4.0), paper(8.0, 5.0))?;
-    // The cell centres with collinear runs merged (the back end's R3_LEE_PATH, with the exact
+    // The cell centres with collinear runs merged (`bench_scenarios::R3_LEE_PATH`, with the exact
     // start and goal): the oracle's input. Line-of-sight pruning would cut the corners.
     let mut cells = vec![path.start];
     cells.extend_from_slice(&path.positions);

@@ -8,8 +8,8 @@ use super::bar;
 use crate::cmd::demo::{SimFlight, fly_simulated_through};
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
-use crate::relay::{DirectionCounts, Faults};
 use serde_json::{Value, json};
+use wind_testkit::relay::{DirectionCounts, Faults};
 
 /// The cases: the clean link first.
 pub fn cases() -> Vec<(&'static str, Faults)> {

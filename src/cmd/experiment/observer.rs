@@ -1,12 +1,12 @@
 //! The observer experiments (r4, r10, r7, delay): the bundled simulator as a
 //! library (no sockets), driven through the same path the companion flies: telemetry messages ->
-//! `StateAssembler` -> `ControlCycle` (observer + controller) -> SET_ATTITUDE_TARGET -> vehicle.
+//! `StateAssembler` -> `ControlStep` (observer + controller, with the flight's rules) ->
+//! SET_ATTITUDE_TARGET -> vehicle. What they idealise is listed in `IDEALISATIONS`.
 //! Seeded: the same command prints the same numbers.
 
 use super::bar;
 use crate::config::CompanionConfig;
-use crate::control::command;
-use crate::control::cycle::ControlCycle;
+use crate::control::step::{ControlStep, Demand};
 use crate::control::{PositionController, Reference};
 use crate::estimation::observer::{Coordinates, ObserverConfig, ObserverKind};
 use crate::estimation::state::StateAssembler;
@@ -72,11 +72,9 @@ pub struct HoverSetup {
     pub duration_s: f64,
     pub observer: ObserverConfig,
     pub feedforward: bool,
-    /// Prior of the observer (NED, N), e.g. the true force at t = 0 for high orders.
-    pub prior: V3,
-    /// Start the observer from the simulator's true force at the first sample instead (as the
-    /// paper does for high orders), ignoring `prior`.
-    pub prior_is_truth: bool,
+    /// Start the observer from the simulator's true force at the first sample (an idealisation,
+    /// see `IDEALISATIONS`); otherwise it starts as in flight, from the integrator's force.
+    pub prior_from_truth: bool,
     pub config: CompanionConfig,
     /// When the wind is `r15:V`, V: also record the true force without the wind noise.
     pub r15_smooth_v_max: Option<f64>,
@@ -90,7 +88,8 @@ pub struct HoverSetup {
 }
 
 impl HoverSetup {
-    /// 25 s in R15 wind of `vmax`, from a zero prior, no push, no delay: r4's and r10's hover.
+    /// 25 s in R15 wind of `vmax`, the observer started as in flight, no push, no delay: r4's
+    /// and r10's hover.
     pub fn r15(
         vmax: f64,
         seed: u64,
@@ -105,8 +104,7 @@ impl HoverSetup {
             duration_s: 25.0,
             observer,
             feedforward,
-            prior: V3::zeros(),
-            prior_is_truth: false,
+            prior_from_truth: false,
             config: config.clone(),
             r15_smooth_v_max: None,
             push: None,
@@ -116,8 +114,19 @@ impl HoverSetup {
     }
 }
 
-/// Hover at 2 m for `duration_s` in the given wind.
-pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
+/// What the hover experiments idealise, as the paper does, and nothing else: everything else
+/// goes through the companion's `ControlStep` and the MAVLink messages it would send.
+/// - The vehicle starts hovering at 2 m, armed, in offboard
+///   (`SimVehicle::start_hovering_in_offboard`): the experiments are about the air, not the
+///   takeoff, and no autopilot arms in the air.
+/// - The autopilot's estimator has a position at once (no EKF start-up delay).
+/// - With `prior_from_truth`, the observer starts from the simulator's true force (r7: the paper
+///   starts its high orders at F(0)).
+/// - `Telemetry::Ideal` where a setup asks for it (the paper's exact state).
+pub const IDEALISATIONS: &str = "start hovering in offboard at 2 m; no EKF start-up delay; r7's observer prior from the true force; exact telemetry where asked";
+
+/// The simulated vehicle of a hover run, with the idealisations of `IDEALISATIONS`.
+fn idealised_vehicle(setup: &HoverSetup) -> Result<SimVehicle, String> {
     let mut cfg = SimConfig::new(Personality::Px4);
     cfg.wind = parse_wind_spec(&setup.wind, setup.seed).map_err(|e| e.to_string())?;
     cfg.seed = setup.seed;
@@ -126,28 +135,43 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
     cfg.telemetry = setup.telemetry;
     cfg.start_position = V3::new(0.0, 0.0, 2.0);
     let mut v = SimVehicle::new(cfg);
-    // Start already hovering in offboard: the experiments are about the air, not the takeoff.
-    let hover_speed = v.params.hover_rotor_speed(GRAVITY);
-    v.state.rotor_speeds = [hover_speed; 4];
-    v.autopilot.contact(0.0);
-    v.autopilot.armed = true;
-    v.autopilot.mode = Mode::Offboard;
+    v.start_hovering_in_offboard();
+    Ok(v)
+}
+
+/// Hover at 2 m for `duration_s` in the given wind.
+pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
+    let mut v = idealised_vehicle(setup)?;
     let c = &setup.config;
     let mut asm = StateAssembler::new(c.link.state_max_age_s);
     let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
     let dt_nominal = 1.0 / c.link.attitude_rate_hz;
     // The observer works with the companion's vehicle model, as in flight.
     let observer_cfg = c.vehicle.observer_with_drag(&setup.observer);
-    let mut cycle = ControlCycle::new(ctrl, observer_cfg, setup.feedforward, dt_nominal);
-    let hover_throttle = c
-        .vehicle
-        .hover_throttle
-        .unwrap_or_else(|| v.autopilot.params.value("MPC_THR_HOVER"));
+    let mut step = ControlStep::new(
+        ctrl,
+        observer_cfg,
+        setup.feedforward,
+        dt_nominal,
+        c.vehicle.hover_throttle,
+    );
     let me = MavHeader {
         system_id: 1,
         component_id: 191,
         sequence: 0,
     };
+    // The hover throttle as the companion learns it: the autopilot's parameter, when the
+    // configuration has none.
+    if c.vehicle.hover_throttle.is_none() {
+        v.handle(&me, &crate::link::messages::param_read((1, 1), "MPC_THR_HOVER"));
+        for m in v.outbox.drain(..) {
+            if let MavMessage::PARAM_VALUE(p) = m
+                && let Some(h) = crate::link::messages::hover_throttle_param(&p)
+            {
+                step.report_hover_throttle(h);
+            }
+        }
+    }
     let target = V3::new(0.0, 0.0, -2.0);
     let reference = Reference {
         position: target,
@@ -159,18 +183,13 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
         attitude: nalgebra::UnitQuaternion::identity(),
         thrust_n: c.vehicle.mass_kg * GRAVITY,
     };
-    v.handle(
-        &me,
-        &command::attitude_target((1, 1), 0, &level, c.vehicle.mass_kg, hover_throttle),
-    );
+    v.handle(&me, &step.attitude_target((1, 1), 0, &level));
     // ATTITUDE_QUATERNION (31) and LOCAL_POSITION_NED (32) at the rates a flight asks for (PX4's
     // onboard link defaults to 50 and 30 Hz).
     for (id, hz) in [(31, c.link.attitude_rate_hz), (32, c.link.position_rate_hz)] {
         v.handle(&me, &crate::link::messages::message_interval((1, 1), id, hz));
     }
     let mut run = HoverRun::default();
-    let mut last_t: Option<f64> = None;
-    let mut prior_set = false;
     let mut in_flight: std::collections::VecDeque<(f64, MavMessage)> = Default::default();
     let steps = (setup.duration_s / v.dt()).round() as usize;
     for _ in 0..steps {
@@ -183,51 +202,44 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
         }
         let msgs: Vec<MavMessage> = v.outbox.drain(..).collect();
         for m in msgs {
-            match m {
-                MavMessage::LOCAL_POSITION_NED(p) => {
-                    let _ = asm.on_local_position(p.time_boot_ms, [p.x, p.y, p.z], [p.vx, p.vy, p.vz], now);
-                }
-                MavMessage::ATTITUDE_QUATERNION(a) => {
-                    if asm
-                        .on_attitude_quaternion(
-                            a.time_boot_ms,
-                            [a.q1, a.q2, a.q3, a.q4],
-                            [a.rollspeed, a.pitchspeed, a.yawspeed],
-                            now,
-                        )
-                        .is_err()
-                    {
-                        continue;
-                    }
-                    let Some(s) = asm.current(now) else { continue };
-                    if !prior_set {
-                        let truth = enu_to_ned(&v.disturbance_force());
-                        cycle.start_observer_with_prior(if setup.prior_is_truth { truth } else { setup.prior });
-                        prior_set = true;
-                    }
-                    let dt = last_t.map_or(dt_nominal, |t| s.t - t);
-                    last_t = Some(s.t);
-                    let out = cycle.step(&s, &reference, dt, true);
-                    let ms = (s.t * 1000.0).round() as u32;
-                    let m = command::attitude_target((1, 1), ms, &out.command, c.vehicle.mass_kg, hover_throttle);
-                    if setup.command_delay_s > 0.0 {
-                        in_flight.push_back((now + setup.command_delay_s, m));
-                    } else {
-                        v.handle(&me, &m);
-                    }
-                    if let Some(vmax) = setup.r15_smooth_v_max {
-                        // The wind acting now was sampled at the start of the last physics step.
-                        let w = R15Wind::profile_x(vmax, v.time() - v.dt());
-                        let g = v.airframe.wind_force_world(&v.state, &V3::new(w, -w, 0.0));
-                        run.force_smooth.push(enu_to_ned(&g));
-                    }
-                    run.t.push(s.t);
-                    run.force_true.push(enu_to_ned(&v.disturbance_force()));
-                    run.force_est.push(out.force_estimate);
-                    run.position_error.push((s.position - target).norm());
-                }
-                _ => {}
+            // The two streams the hover asks for; the rest of the outbox is not the companion's.
+            if !matches!(
+                m,
+                MavMessage::LOCAL_POSITION_NED(_) | MavMessage::ATTITUDE_QUATERNION(_)
+            ) || asm.on_message(&m, now).is_none()
+            {
+                continue;
             }
+            let Some(s) = asm.current(now) else { continue };
+            let dt = step.on_sample(s.t);
+            if setup.prior_from_truth && !step.observing() {
+                step.start_observer_from(enu_to_ned(&v.disturbance_force()));
+            }
+            let _ = step.set_airborne(true);
+            let out = step.step(
+                &s,
+                dt,
+                Demand::Track {
+                    reference,
+                    integrate: true,
+                },
+            );
+            let m = step.attitude_target((1, 1), (s.t * 1000.0).round() as u32, &out.command);
+            if setup.command_delay_s > 0.0 {
+                in_flight.push_back((now + setup.command_delay_s, m));
+            } else {
+                v.handle(&me, &m);
+            }
+            if let Some(vmax) = setup.r15_smooth_v_max {
+                // The wind acting now was sampled at the start of the last physics step.
+                let w = R15Wind::profile_x(vmax, v.time() - v.dt());
+                let g = v.airframe.wind_force_world(&v.state, &V3::new(w, -w, 0.0));
+                run.force_smooth.push(enu_to_ned(&g));
+            }
+            run.t.push(s.t);
+            run.force_true.push(enu_to_ned(&v.disturbance_force()));
+            run.force_est.push(out.force_estimate);
+            run.position_error.push((s.position - target).norm());
         }
         if let Some(why) = v.crash() {
             return Err(format!("the simulated vehicle crashed: {why}"));
@@ -437,8 +449,7 @@ fn r7_errors(plant: &str, order: usize, config: &CompanionConfig, seed: u64) -> 
             ..obs
         },
         feedforward: false,
-        prior: V3::zeros(),
-        prior_is_truth: true,
+        prior_from_truth: true,
         config: config.clone(),
         r15_smooth_v_max: None,
         push: Some(|t| {

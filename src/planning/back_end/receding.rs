@@ -1,10 +1,10 @@
 //! Receding horizon (docs/maths.md §7): a chain of local plans whose terminal velocity is free except at
 //! the final goal, so a tailwind shortens the flight. Also the bench scenario.
 
-use super::bspline::{EndState, Sample, polyline_length, split_polyline};
+use super::bspline::{Sample, polyline_length, split_polyline};
 use super::config::BackendConfig;
-use super::optimise::{Plan, PlanRequest, SolveStats, TerminalCondition, TimeAllocation, evaluate, plan, prepare};
-use super::{BoxObstacles, Clearance, PlanError, Wind, invalid};
+use super::optimise::{Plan, PlanRequest, SolveStats, TerminalCondition, evaluate, plan, prepare};
+use super::{Clearance, PlanError, Wind, invalid};
 use nalgebra::Vector3;
 
 /// Receding-horizon settings (docs/maths.md §7).
@@ -190,43 +190,6 @@ pub fn rest_to_rest_min_time(length: f64, a_max: f64, k: f64, v_w: f64) -> Optio
     Some(-(-k * v / push).ln_1p() / k + (k * v / brake).ln_1p() / k)
 }
 
-/// The Table R3 scenario (lee path round a 2 m × 3 m box) at ds = 0.4 m: 26 control points, one
-/// Clarabel solve (fixed speed, no re-linearisation). For benches: `plan(&req, &cfg, &map)`.
-pub fn bench_scenario() -> (PlanRequest, BoxObstacles, BackendConfig) {
-    let path = R3_LEE_PATH
-        .iter()
-        .map(|&(x, y)| Vector3::new(x, y, 0.0))
-        .collect::<Vec<_>>();
-    let req = PlanRequest {
-        start: EndState::rest(path[0]),
-        path,
-        terminal: TerminalCondition::Rest,
-        time: TimeAllocation::FixedSpeed(2.0),
-        wind: Wind::default(),
-        initial_yaw: 0.0,
-    };
-    let map = BoxObstacles::new([(Vector3::new(4.0, 3.5, -10.0), Vector3::new(6.0, 6.5, 10.0))]);
-    let cfg = BackendConfig {
-        ds: 0.4,
-        relinearise: 0,
-        ..BackendConfig::default()
-    };
-    (req, map, cfg)
-}
-
-/// W-A* lee path of the Table R3 scenario (`wastar.py`, cell centres, collinear cells pruned).
-pub const R3_LEE_PATH: [(f64, f64); 9] = [
-    (2.05, 4.05),
-    (3.85, 5.85),
-    (3.85, 6.55),
-    (3.95, 6.65),
-    (3.95, 6.75),
-    (4.05, 6.85),
-    (5.95, 6.85),
-    (7.75, 5.05),
-    (8.05, 5.05),
-];
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -274,19 +237,5 @@ mod tests {
         }
         assert!(p.samples.windows(2).all(|w| w[1].t > w[0].t));
         assert!(p.segments.last().unwrap().end_state().v.norm() < 1e-6);
-    }
-
-    #[test]
-    fn bench_scenario_is_one_solve() {
-        let (req, map, cfg) = bench_scenario();
-        let p = plan(&req, &cfg, &map).unwrap();
-        println!(
-            "bench scenario: {} control points, {} solve, {:.2} ms",
-            p.control_points().len(),
-            p.stats.solves,
-            p.stats.solver_ms
-        );
-        assert_eq!(p.stats.solves, 1);
-        assert!((20..=30).contains(&p.control_points().len()));
     }
 }

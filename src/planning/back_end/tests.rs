@@ -1,8 +1,8 @@
 //! Scenario tests: Table R3 scenario vs the Python oracle, Tables R1/R2/R5 trends, hard limits,
 //! degenerate inputs. Rows are printed (`cargo test --release -- --nocapture`).
 
-use super::receding::R3_LEE_PATH;
 use super::*;
+use crate::cmd::bench_scenarios::{R3_LEE_PATH, r3_box};
 use nalgebra::Vector3;
 
 fn v3(x: f64, y: f64) -> Vector3<f64> {
@@ -33,10 +33,6 @@ impl Clearance for CellCloud {
             .min_by(|a, b| a.1.total_cmp(&b.1))?;
         (d <= max_m).then_some((o, d))
     }
-}
-
-fn r3_box() -> BoxObstacles {
-    BoxObstacles::new([(Vector3::new(4.0, 3.5, -5.0), Vector3::new(6.0, 6.5, 5.0))])
 }
 
 fn r3_request(time: TimeAllocation) -> PlanRequest {

@@ -10,7 +10,7 @@ use std::collections::BinaryHeap;
 use nalgebra::Vector3;
 
 use super::grid::{Cell, Grid};
-use crate::planning::obstacles::{ObstacleMap, Shape, fmt_p};
+use crate::planning::obstacles::fmt_p;
 
 /// Risk and heuristic parameters (Eq. 17). Defaults are the paper's experiment values.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -496,43 +496,6 @@ pub fn prune(grid: &Grid, path: &Path) -> Vec<Vector3<f64>> {
         anchor = next;
     }
     out
-}
-
-/// A planning problem: `(grid, wind_xy m/s, start, goal)`.
-pub type Scenario = (Grid, [f64; 2], Vector3<f64>, Vector3<f64>);
-
-/// Benchmark scenario: 20 m × 20 m × 5 m at 0.1 m (200×200×50 cells), 60
-/// seeded full-height pillars of radius 0.3 m inflated by 0.3 m, wind 8 m/s at
-/// 30° from +x, start and goal in opposite corners.
-pub fn bench_pillars_3d(seed: u64) -> Result<Scenario, String> {
-    let mut state = seed;
-    let mut next = move || {
-        // splitmix64: tiny, seedable, no dependency.
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let (start, goal) = (Vector3::new(0.25, 0.25, 0.25), Vector3::new(19.75, 19.75, 4.75));
-    let mut shapes = Vec::with_capacity(60);
-    while shapes.len() < 60 {
-        let xy = [0.5 + 19.0 * next(), 0.5 + 19.0 * next()];
-        let clear = |p: &Vector3<f64>| (xy[0] - p.x).hypot(xy[1] - p.y) > 1.5;
-        if clear(&start) && clear(&goal) {
-            shapes.push(Shape::Cylinder {
-                center_xy: xy,
-                radius: 0.3,
-                z_min: 0.0,
-                z_max: 5.0,
-            });
-        }
-    }
-    let bounds = (Vector3::zeros(), Vector3::new(20.0, 20.0, 5.0));
-    let map = ObstacleMap::new(shapes, Some(bounds), 0.0)?;
-    let grid = Grid::build(&map, 0.1, 0.3, None)?;
-    let a = 30f64.to_radians();
-    Ok((grid, [8.0 * a.cos(), 8.0 * a.sin()], start, goal))
 }
 
 #[cfg(test)]

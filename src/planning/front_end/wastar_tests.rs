@@ -377,16 +377,3 @@ fn buffers_are_reused_and_results_repeat() {
     let same = w.plan(&grid, &risk, a, a).unwrap();
     assert_eq!((same.cells.len(), same.cost), (1, 0.0));
 }
-
-#[test]
-fn bench_scenario_is_solvable() {
-    let (grid, wind, start, goal) = bench_pillars_3d(7).unwrap();
-    assert_eq!(grid.dims(), [200, 200, 50]);
-    let mut risk = Risk::new();
-    risk.compute(&grid, wind, &WaStarParams::default()).unwrap();
-    let mut w = WaStar::new(WaStarParams::default());
-    let path = w.plan(&grid, &risk, start, goal).unwrap();
-    assert!(path.cost > diagonal([2, 2, 2], [197, 197, 47]));
-    let pts = prune(&grid, &path);
-    assert_eq!((pts[0], *pts.last().unwrap()), (start, goal));
-}

@@ -1,16 +1,19 @@
 //! Fuzz targets: everything that comes from outside, as bytes. Each target takes any input and
 //! must return (never panic, never hang, never allocate without bound); where the input could
-//! become a command, the command is checked. `examples/fuzz.rs` mutates the committed corpus
-//! (`fuzz/corpus/TARGET/`) millions of times; `tests/fuzz_corpus.rs` replays the corpus.
+//! become a command, the command is checked. The `fuzz` binary mutates the committed corpus
+//! (`fuzz/corpus/TARGET/`) millions of times; `tests/corpus.rs` replays the corpus in `cargo test`;
+//! `seeds` writes the corpus.
 
-use crate::config::CompanionConfig;
-use crate::control::cycle::ControlCycle;
-use crate::control::{PositionController, Reference, command};
-use crate::estimation::state::StateAssembler;
-use crate::flight::mission::Mission;
-use crate::link::sources::SourceCheck;
+pub mod seeds;
+
 use mavlink::dialects::ardupilotmega::MavMessage;
-use wind_sitl::physics::world::{World, WorldFile};
+use wind_common::world::{World, WorldFile};
+use wind_driver::config::CompanionConfig;
+use wind_driver::control::step::{ControlStep, Demand};
+use wind_driver::control::{PositionController, Reference};
+use wind_driver::estimation::state::StateAssembler;
+use wind_driver::flight::mission::Mission;
+use wind_driver::link::sources::SourceCheck;
 
 /// The targets by name.
 pub const TARGETS: [&str; 6] = ["frame", "tlog", "config", "mission", "world", "sim-commands"];
@@ -21,7 +24,7 @@ pub fn run(name: &str, input: &[u8]) -> Result<(), String> {
     match name {
         "frame" => frame(input),
         "tlog" => {
-            let c = crate::link::tlog::read(input, |e| {
+            let c = wind_driver::link::tlog::read(input, |e| {
                 std::hint::black_box(&e.msg);
             });
             (c.messages as usize <= input.len())
@@ -41,10 +44,10 @@ pub fn run(name: &str, input: &[u8]) -> Result<(), String> {
         }
         "world" => {
             let text = String::from_utf8_lossy(input);
-            if let Ok(w) = wind_sitl::config_file::parse_toml::<WorldFile>("fuzz", &text)
+            if let Ok(w) = wind_common::config_file::parse_toml::<WorldFile>("fuzz", &text)
                 && World::from_file("fuzz", &w).is_ok()
             {
-                let _ = crate::planning::world::obstacle_map(&w, 0.5, 30.0);
+                let _ = wind_driver::planning::world::obstacle_map(&w, 0.5, 30.0);
             }
             Ok(())
         }
@@ -57,50 +60,57 @@ pub fn run(name: &str, input: &[u8]) -> Result<(), String> {
 /// Each frame also goes through both signing checks, the companion's and the simulator's
 /// (their verdicts are not used: most fuzzed frames are unsigned).
 fn frames(input: &[u8]) -> Vec<(mavlink::MavHeader, MavMessage)> {
-    let raws = crate::link::udpin::frames(input);
-    let key = crate::link::signing::SigningKey::parse(&"5a".repeat(32)).expect("a valid key");
-    let companion = crate::link::signing::Signing::new(key.clone(), 0);
+    let raws = wind_driver::link::udpin::frames(input);
+    let key = wind_driver::link::signing::SigningKey::parse(&"5a".repeat(32)).expect("a valid key");
+    let companion = wind_driver::link::signing::Signing::new(key.clone(), 0);
     let mut vehicle = wind_sitl::server::signing::VehicleSigning::new(Some(*key.bytes()));
     for r in &raws {
         companion.admit(r);
         vehicle.admit(r);
-        if let Some((_, m)) = crate::link::connection::decode(r)
+        if let Some((_, m)) = wind_driver::link::connection::decode(r)
             && let Some(setup) = wind_sitl::server::signing::setup_signing_of(&m, 1)
         {
             vehicle.setup(setup, false);
         }
     }
-    raws.iter().filter_map(crate::link::connection::decode).collect()
+    raws.iter().filter_map(wind_driver::link::connection::decode).collect()
 }
 
 /// The companion's receive path: frames -> state assembly (rejecting what is bad) -> the
-/// control cycle -> the SET_ATTITUDE_TARGET it would send, which must be finite and in range.
+/// control step -> the SET_ATTITUDE_TARGET it would send, which must be finite and in range.
 fn frame(input: &[u8]) -> Result<(), String> {
     static CONFIG: std::sync::OnceLock<CompanionConfig> = std::sync::OnceLock::new();
     let cfg = CONFIG.get_or_init(CompanionConfig::bundled);
     let mut asm = StateAssembler::new(cfg.link.state_max_age_s);
     let ctrl = PositionController::new(cfg.control.clone(), cfg.vehicle.mass_kg);
-    let mut cycle = ControlCycle::new(ctrl, cfg.observer.observer.clone(), true, 0.01);
-    cycle.start_observer();
+    let mut step = ControlStep::new(ctrl, cfg.observer.observer.clone(), true, 0.01, None);
+    let _ = step.set_airborne(true);
     let mut sources = SourceCheck::default();
     let reference = Reference {
         position: nalgebra::Vector3::new(0.0, 0.0, -2.0),
         ..Default::default()
     };
-    let mut last_t: Option<f64> = None;
     for (h, m) in frames(input) {
         let _ = sources.on_frame(h.sequence, 0.0);
-        if let MavMessage::PARAM_VALUE(p) = &m {
-            let _ = crate::link::messages::hover_throttle_param(p);
+        if let MavMessage::PARAM_VALUE(p) = &m
+            && let Some(h) = wind_driver::link::messages::hover_throttle_param(p)
+        {
+            step.report_hover_throttle(h);
         }
         if asm.on_message(&m, 0.0).is_none() {
             continue;
         }
         let Some(s) = asm.current(0.0) else { continue };
-        let dt = last_t.map_or(0.01, |t| (s.t - t).clamp(0.0, 0.1));
-        last_t = Some(s.t);
-        let out = cycle.step(&s, &reference, dt, true);
-        let msg = command::attitude_target((1, 1), 0, &out.command, cfg.vehicle.mass_kg, 0.5);
+        let dt = step.on_sample(s.t);
+        let out = step.step(
+            &s,
+            dt,
+            Demand::Track {
+                reference,
+                integrate: true,
+            },
+        );
+        let msg = step.attitude_target((1, 1), 0, &out.command);
         if let MavMessage::SET_ATTITUDE_TARGET(c) = msg {
             let q_ok = c.q.iter().all(|x| x.is_finite()) && (c.q.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-3;
             if !(q_ok && (0.0..=1.0).contains(&c.thrust)) {

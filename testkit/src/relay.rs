@@ -17,7 +17,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 use tokio::task::JoinHandle;
-use wind_sitl::server::link::{decode, frames_in};
+use wind_common::framing::{decode, frames_in};
 
 /// What the relay does to each datagram, per direction. All probabilities are per datagram.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -5,7 +5,7 @@
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage};
 use std::path::Path;
-use wind_sitl::server::link::encode;
+use wind_common::framing::encode;
 
 fn frame(m: &MavMessage, seq: u8, v1: bool) -> Vec<u8> {
     let h = MavHeader {

@@ -1,9 +1,9 @@
-//! A seeded mutation fuzzer on stable Rust for the targets of `wind_driver::fuzz`.
+//! A seeded mutation fuzzer on stable Rust for the targets of `wind_fuzz`.
 //!
 //! ```sh
-//! cargo run --release --example fuzz -- all --execs 10000000    # each target, JSON a line
-//! cargo run --release --example fuzz -- frame --execs 1000000 --seed 7
-//! cargo run --release --example fuzz -- --write-seeds           # regenerate fuzz/corpus
+//! cargo run --release -p wind-driver-fuzz -- all --execs 10000000    # each target, JSON a line
+//! cargo run --release -p wind-driver-fuzz -- frame --execs 1000000 --seed 7
+//! cargo run --release -p wind-driver-fuzz -- --write-seeds           # regenerate fuzz/corpus
 //! ```
 //!
 //! Each execution takes a corpus entry, applies 1-8 random mutations (bit flips, random and
@@ -20,7 +20,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-use wind_driver::fuzz::{TARGETS, run};
+use wind_fuzz::seeds;
+use wind_fuzz::{TARGETS, run};
 
 struct Counting;
 static LIVE: AtomicUsize = AtomicUsize::new(0);
@@ -307,5 +308,3 @@ fn main() -> std::process::ExitCode {
         std::process::ExitCode::SUCCESS
     }
 }
-
-mod seeds;

@@ -1,13 +1,13 @@
-//! The committed fuzz corpus (`fuzz/corpus/TARGET/`, made by `cargo run --example fuzz --
+//! The committed fuzz corpus (`fuzz/corpus/TARGET/`, made by `cargo run -p wind-driver-fuzz --
 //! --write-seeds`, plus any input a fuzz run once crashed on, kept in `fuzz/regressions/TARGET/`)
 //! replayed through every target: no panic, no broken property.
 
 use std::path::Path;
-use wind_driver::fuzz::{TARGETS, run};
+use wind_fuzz::{TARGETS, run};
 
 #[test]
 fn the_committed_corpus_passes_every_target() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).to_path_buf();
     let mut replayed = 0;
     for t in TARGETS {
         for dir in ["corpus", "regressions"] {
