@@ -7,7 +7,7 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use pathfinding::prelude::astar;
-use wind_driver::cmd::bench_scenarios::pillars_3d;
+use wind_driver::cmd::planner_scenarios::pillars_3d;
 use wind_driver::planning::front_end::grid::Grid;
 use wind_driver::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
 use wind_driver::planning::obstacles::{ObstacleMap, Shape};

@@ -32,19 +32,12 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let cli = match wind_common::cli::parse::<Cli>() {
         Ok(c) => c,
-        Err(e) if e.use_stderr() => return cmd::fail(wind_common::cli_error::one_line(&e), 2),
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::SUCCESS;
-        }
+        Err(Some(usage)) => return cmd::fail(usage, 2),
+        Err(None) => return ExitCode::SUCCESS,
     };
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .with_writer(std::io::stderr)
-        .with_ansi(wind_common::cli_error::log_colour())
-        .init();
+    wind_common::cli::init_log();
     // `fly` is one link and one control loop: a single-threaded runtime spares the wake-ups
     // between worker threads, which cost it two thirds of its CPU. `demo` and `bench` also run
     // the simulator in the process, on a second worker.

@@ -41,14 +41,7 @@ async fn refused_before_takeoff(kind: AutopilotKind) {
     let a = sim_flight_of(kind, 1, Some(gcs_addr));
     let sim_a = start_sim(&a, companion).await.unwrap();
     let sim_b = start_sim(&sim_flight_of(kind, 2, None), companion).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
-    let flight = tokio::time::timeout(
-        Duration::from_secs(30),
-        flight::fly(fly_options(&a, companion), stop_rx),
-    )
-    .await
-    .expect("the companion returns")
-    .unwrap();
+    let flight = common::fly_to_the_end(&a, companion, 30).await;
     let s = &flight.summary;
     println!("{}", serde_json::to_string(s).unwrap());
     let why = s.reason.as_deref().unwrap_or_default();

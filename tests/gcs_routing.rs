@@ -17,9 +17,7 @@ use wind_driver::flight::engage::AutopilotKind;
 async fn ground_station_sees_and_commands_the_companion_through_the_vehicle() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
     f.speed = 5.0;
-    let gcs_addr = free_loopback_addr().unwrap();
-    f.gcs = Some(gcs_addr);
-    let gcs = Gcs::bind(gcs_addr).await;
+    let gcs = Gcs::attach(&mut f).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
     let (_stop, stop_rx) = watch::channel(None);

@@ -6,9 +6,7 @@ mod common;
 
 use common::{APM_GUIDED_NOGPS, APM_LAND, Gcs, PX4_HOLD, PX4_OFFBOARD};
 use std::time::Duration;
-use tokio::sync::watch;
-use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
-use wind_driver::flight;
+use wind_driver::cmd::demo::{SimFlight, free_loopback_addr, start_sim};
 use wind_driver::flight::engage::AutopilotKind;
 
 /// A wind stronger than the 35 deg tilt limit can hold against blows the vehicle east.
@@ -16,19 +14,10 @@ async fn blown_out(kind: AutopilotKind, engaged: u32, handed: u32) -> common::Se
     let mut f = SimFlight::new(kind, "const:0,25,0");
     f.speed = 4.0;
     f.config.safety.fence_max_distance_m = 6.0;
-    let gcs_addr = free_loopback_addr().unwrap();
-    f.gcs = Some(gcs_addr);
-    let gcs = Gcs::bind(gcs_addr).await;
+    let gcs = Gcs::attach(&mut f).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
-    let flight = tokio::time::timeout(
-        Duration::from_secs(60),
-        flight::fly(fly_options(&f, companion), stop_rx),
-    )
-    .await
-    .expect("the companion returns")
-    .unwrap();
+    let flight = common::fly_to_the_end(&f, companion, 60).await;
     let s = &flight.summary;
     println!("{}", serde_json::to_string(s).unwrap());
     let why = s.reason.as_deref().unwrap_or_default();

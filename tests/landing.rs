@@ -8,28 +8,17 @@ mod common;
 use common::Gcs;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavResult};
 use std::time::Duration;
-use tokio::sync::watch;
-use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
-use wind_driver::flight;
+use wind_driver::cmd::demo::{SimFlight, free_loopback_addr, start_sim};
 use wind_driver::flight::engage::AutopilotKind;
 
 async fn land(kind: AutopilotKind) {
     let mut f = SimFlight::new(kind, "const:0,3,0");
     f.speed = 10.0;
     f.mission.hover_s = 1.0;
-    let gcs_addr = free_loopback_addr().unwrap();
-    f.gcs = Some(gcs_addr);
-    let gcs = Gcs::bind(gcs_addr).await;
+    let gcs = Gcs::attach(&mut f).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
-    let flight = tokio::time::timeout(
-        Duration::from_secs(60),
-        flight::fly(fly_options(&f, companion), stop_rx),
-    )
-    .await
-    .expect("the companion returns")
-    .unwrap();
+    let flight = common::fly_to_the_end(&f, companion, 60).await;
     let s = &flight.summary;
     println!("{}", serde_json::to_string(s).unwrap());
     assert!(s.completed, "{s:?}");
@@ -90,14 +79,7 @@ async fn px4_lands_on_a_ground_its_estimate_moved_lower_during_the_flight() {
     });
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
-    let flight = tokio::time::timeout(
-        Duration::from_secs(90),
-        flight::fly(fly_options(&f, companion), stop_rx),
-    )
-    .await
-    .expect("the companion returns")
-    .unwrap();
+    let flight = common::fly_to_the_end(&f, companion, 90).await;
     let at = |phase: &str| {
         flight
             .log

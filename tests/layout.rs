@@ -268,7 +268,7 @@ fn the_checker_sees_a_later_stage_and_a_circle() {
 #[test]
 fn the_shared_crate_names_neither_side() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("common/src");
-    let ranks: Vec<(&str, u32)> = ["config_file", "framing", "frames", "world", "cli_error", "lib"]
+    let ranks: Vec<(&str, u32)> = ["config_file", "framing", "frames", "world", "cli", "lib"]
         .iter()
         .map(|m| (*m, 0))
         .collect();

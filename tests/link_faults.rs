@@ -1,6 +1,8 @@
 //! The companion on a bad link: a 2 s cut mid-flight, spoofed and NaN telemetry, and a flight
 //! over a serial pseudo-terminal.
 
+mod common;
+
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
 use std::net::SocketAddr;
@@ -340,14 +342,7 @@ async fn ardupilot_streams_are_asked_for_once_and_odometry_never() {
     let (sim_side, companion_side) = (free_loopback_addr().unwrap(), free_loopback_addr().unwrap());
     let proxy = Proxy::start(sim_side, companion_side).await;
     let sitl = start_sim(&f, sim_side).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
-    let flight = tokio::time::timeout(
-        Duration::from_secs(60),
-        flight::fly(fly_options(&f, companion_side), stop_rx),
-    )
-    .await
-    .expect("companion returns")
-    .unwrap();
+    let flight = common::fly_to_the_end(&f, companion_side, 60).await;
     let _ = sitl.stop().await;
     let s = &flight.summary;
     assert!(s.completed, "{s:?}");

@@ -21,9 +21,7 @@ async fn fly_and_switch(
 ) -> (Flight, Gcs, wind_sitl::server::RunningSitl) {
     let mut f = SimFlight::new(kind, "const:0,3,0");
     f.speed = 5.0;
-    let gcs_addr = free_loopback_addr().unwrap();
-    f.gcs = Some(gcs_addr);
-    let gcs = Gcs::bind(gcs_addr).await;
+    let gcs = Gcs::attach(&mut f).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
     let (_stop, stop_rx) = watch::channel(None);

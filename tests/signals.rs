@@ -23,9 +23,7 @@ struct Stopped {
 async fn fly_and_signal(kind: AutopilotKind, engaged: u32, signal: &str) -> Stopped {
     let mut f = SimFlight::new(kind, "const:0,3,0");
     f.speed = 2.0;
-    let gcs_addr = free_loopback_addr().unwrap();
-    f.gcs = Some(gcs_addr);
-    let gcs = Gcs::bind(gcs_addr).await;
+    let gcs = Gcs::attach(&mut f).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
     let out_dir = std::env::temp_dir().join(format!("wd-signal-{signal}-{}", std::process::id()));
@@ -138,9 +136,7 @@ async fn sighup_hands_ardupilot_back_in_land_and_it_lands() {
 async fn a_killed_process_leaves_a_tlog_readable_to_its_last_flush() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
     f.speed = 2.0;
-    let gcs_addr = free_loopback_addr().unwrap();
-    f.gcs = Some(gcs_addr);
-    let gcs = Gcs::bind(gcs_addr).await;
+    let gcs = Gcs::attach(&mut f).await;
     let companion = free_loopback_addr().unwrap();
     let sitl = start_sim(&f, companion).await.unwrap();
     let out_dir = std::env::temp_dir().join(format!("wd-kill9-{}", std::process::id()));

@@ -4,15 +4,15 @@
 //! config (a radio behind a UDP bridge) and must pick rates that fit, then fly the mission.
 //! Real time (the simulator at speed 1): the radio's bandwidth is per wall second.
 
+mod common;
+
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
-use tokio::sync::watch;
-use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
-use wind_driver::flight;
+use wind_driver::cmd::demo::{SimFlight, free_loopback_addr, start_sim};
 use wind_driver::flight::engage::AutopilotKind;
 use wind_driver::flight::mission::{Mission, Waypoint};
 
@@ -101,15 +101,8 @@ async fn flies_over_a_57600_baud_radio() {
     radio(a.clone(), b.clone(), comp_addr.clone(), sim_addr.clone(), down.clone());
     radio(b, a, sim_addr, Arc::new(Mutex::new(None)), up.clone());
     let sitl = start_sim(&f, sim_side).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
     let t0 = Instant::now();
-    let flight = tokio::time::timeout(
-        Duration::from_secs(120),
-        flight::fly(fly_options(&f, companion), stop_rx),
-    )
-    .await
-    .expect("the flight ends")
-    .unwrap();
+    let flight = common::fly_to_the_end(&f, companion, 120).await;
     let wall = t0.elapsed().as_secs_f64();
     let sim = sitl.stop().await;
     let s = &flight.summary;

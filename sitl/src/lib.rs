@@ -5,11 +5,11 @@
 //! airframe, wind, world) <- `autopilot` (emulated PX4 / ArduPilot) <- `vehicle` (physics +
 //! autopilot + telemetry, no I/O) <- `server` (links, pacing, tlog) <- `main`.
 //! `bench` drives `vehicle` without sockets.
-//! `frames`, `config_file`, `cli_error` and `physics::world` are the crate `wind_common`, shared with the
+//! `frames`, `config_file` and `physics::world` are the crate `wind_common`, shared with the
 //! companion.
 
 // Shared with the companion (crate `wind_common`), kept under their old names here.
-pub use wind_common::{cli_error, config_file, frames};
+pub use wind_common::{config_file, frames};
 
 pub mod autopilot;
 pub mod bench;

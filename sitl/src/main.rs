@@ -206,19 +206,12 @@ fn set_params(vehicle: &mut SimVehicle, args: &RunArgs) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
+    let cli = match wind_common::cli::parse::<Cli>() {
         Ok(c) => c,
-        Err(e) if e.use_stderr() => return fail(wind_sitl::cli_error::one_line(&e)),
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::SUCCESS;
-        }
+        Err(Some(usage)) => return fail(usage),
+        Err(None) => return ExitCode::SUCCESS,
     };
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .with_writer(std::io::stderr)
-        .with_ansi(wind_sitl::cli_error::log_colour())
-        .init();
+    wind_common::cli::init_log();
     let args = match cli.command {
         Some(Command::Bench { json, seconds }) => {
             if !(seconds.is_finite() && seconds > 0.0 && seconds <= 3600.0) {

@@ -3,9 +3,7 @@
 //! solve, and a whole replan (front end + back end) on the Table R3 world. The planning modules
 //! never read the clock; this application layer does.
 
-use super::bench_scenarios::{backend_r3, pillars_3d};
-use super::experiment::TABLE_R3_WORLD;
-use crate::frames::enu_to_ned;
+use super::planner_scenarios::{LAYER_ALT_M, TABLE_R3_WORLD, backend_r3, paper, pillars_3d};
 use crate::planning::back_end::{EndState, plan};
 use crate::planning::front_end::grid::Grid;
 use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
@@ -21,15 +19,10 @@ use wind_common::world::WorldFile;
 type V3 = Vector3<f64>;
 
 /// Planner altitude (NED z, m) of the R3 queries.
-const ALT_Z: f64 = -1.0;
+const ALT_Z: f64 = -LAYER_ALT_M;
 
 /// Cells are scaled to integers for `pathfinding` (which needs `Ord` costs).
 const SCALE: f64 = 1e9;
-
-/// A paper (x, y) point at the planner altitude, in NED.
-fn paper(x: f64, y: f64) -> V3 {
-    enu_to_ned(&V3::new(x, y, -ALT_Z))
-}
 
 /// Times `f` `n` times: `{"p50_ms", "min_ms", "max_ms", "samples"}` (and `target_ms` if given)
 /// with `f`'s last result.

@@ -8,10 +8,10 @@
 
 pub mod bench;
 pub mod bench_planner;
-pub mod bench_scenarios;
 pub mod demo;
 pub mod experiment;
 pub mod fly;
+pub mod planner_scenarios;
 pub mod replay;
 
 use crate::config::CompanionConfig;

@@ -17,7 +17,7 @@ pub mod planner;
 pub mod world;
 
 impl back_end::Clearance for obstacles::ObstacleMap {
-    fn nearest(&self, p: &nalgebra::Vector3<f64>, max_m: f64) -> Option<(nalgebra::Vector3<f64>, f64)> {
-        obstacles::ObstacleMap::nearest(self, p).filter(|(_, d)| *d <= max_m)
+    fn nearest_within(&self, p: &nalgebra::Vector3<f64>, max_m: f64) -> Option<(nalgebra::Vector3<f64>, f64)> {
+        self.surface_point(p).filter(|(_, d)| *d <= max_m)
     }
 }

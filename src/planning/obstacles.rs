@@ -154,14 +154,14 @@ impl ObstacleMap {
     /// every obstacle, negative inside one (see [`Self::nearest`]), and
     /// `f64::INFINITY` when the map has no obstacles.
     pub fn distance(&self, p: &Vector3<f64>) -> f64 {
-        self.nearest(p).map_or(f64::INFINITY, |(_, d)| d)
+        self.surface_point(p).map_or(f64::INFINITY, |(_, d)| d)
     }
 
     /// Nearest surface point and its signed distance (parry point projection).
     /// Inside overlapping shapes the depth is that of the deepest single shape,
     /// which is a lower bound on the depth in their union. `None` without
     /// obstacles or for a non-finite `p`.
-    pub fn nearest(&self, p: &Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
+    pub fn surface_point(&self, p: &Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
         if !p.iter().all(|c| c.is_finite()) {
             return None;
         }
@@ -236,12 +236,9 @@ pub fn fmt_p(p: &Vector3<f64>) -> String {
 mod tests {
     use super::*;
 
-    fn lcg(state: &mut u64) -> f64 {
-        *state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*state >> 11) as f64 / (1u64 << 53) as f64
-    }
+    use crate::cmd::planner_scenarios::unit;
+    use rand::SeedableRng;
+    use rand_xoshiro::SplitMix64;
 
     fn sample_map() -> ObstacleMap {
         let shapes = vec![
@@ -276,7 +273,7 @@ mod tests {
         assert_eq!(e, "the world has no obstacles and no bounds");
         let m = ObstacleMap::new(vec![], Some((Vector3::zeros(), Vector3::repeat(1.0))), 0.0).unwrap();
         assert_eq!(m.distance(&Vector3::repeat(0.5)), f64::INFINITY);
-        assert!(m.nearest(&Vector3::repeat(0.5)).is_none());
+        assert!(m.surface_point(&Vector3::repeat(0.5)).is_none());
     }
 
     #[test]
@@ -300,35 +297,35 @@ mod tests {
         let b = Some((Vector3::zeros(), Vector3::new(1.0, 0.0, 1.0)));
         assert!(ObstacleMap::new(vec![], b, 0.0).unwrap_err().contains("empty"));
         let m = sample_map();
-        assert!(m.nearest(&Vector3::new(f64::NAN, 0.0, 0.0)).is_none());
+        assert!(m.surface_point(&Vector3::new(f64::NAN, 0.0, 0.0)).is_none());
     }
 
     #[test]
     fn known_distances() {
         let m = sample_map();
         // 1 m north of the box's +x face.
-        let (pt, d) = m.nearest(&Vector3::new(7.0, 5.0, -1.0)).unwrap();
+        let (pt, d) = m.surface_point(&Vector3::new(7.0, 5.0, -1.0)).unwrap();
         assert!((d - 1.0).abs() < 1e-12 && (pt - Vector3::new(6.0, 5.0, -1.0)).norm() < 1e-12);
         // Inside the box, 0.25 m from the -y face.
         assert!((m.distance(&Vector3::new(5.0, 3.75, -1.0)) + 0.25).abs() < 1e-12);
         // Beside the cylinder, and above its top cap (z_min = -4 is the top in NED).
         assert!((m.distance(&Vector3::new(2.0, 9.0, -2.0)) - 0.5).abs() < 1e-12);
-        let (pt, d) = m.nearest(&Vector3::new(2.1, 8.0, -4.3)).unwrap();
+        let (pt, d) = m.surface_point(&Vector3::new(2.1, 8.0, -4.3)).unwrap();
         assert!((d - 0.3).abs() < 1e-12 && (pt.z + 4.0).abs() < 1e-12);
     }
 
     #[test]
     fn analytic_matches_parry() {
         let m = sample_map();
-        let mut s = 7u64;
+        let mut s = SplitMix64::seed_from_u64(7);
         for _ in 0..5000 {
-            let p = Vector3::new(lcg(&mut s) * 9.0, lcg(&mut s) * 11.0 + 1.0, lcg(&mut s) * 8.0 - 6.0);
+            let p = Vector3::new(unit(&mut s) * 9.0, unit(&mut s) * 11.0 + 1.0, unit(&mut s) * 8.0 - 6.0);
             let analytic = m
                 .shapes()
                 .iter()
                 .map(|sh| sh.signed_distance(&p))
                 .fold(f64::INFINITY, f64::min);
-            let (pt, d) = m.nearest(&p).unwrap();
+            let (pt, d) = m.surface_point(&p).unwrap();
             assert!((analytic - d).abs() < 1e-9, "p={p:?}: analytic {analytic} vs parry {d}");
             assert!(((pt - p).norm() - d.abs()).abs() < 1e-9);
         }

@@ -10,7 +10,10 @@ use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
-use wind_sitl::server::link::{decode, encode, frames_in};
+use tokio::sync::watch;
+use wind_common::framing::{decode, encode, frames_in};
+use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr};
+use wind_driver::flight::{self, Flight};
 
 /// One HEARTBEAT of the vehicle as the ground station saw it.
 #[derive(Debug, Clone, Copy)]
@@ -67,6 +70,13 @@ pub struct Gcs {
 }
 
 impl Gcs {
+    /// A ground station on a free loopback port, where the simulator of `f` sends its second link.
+    pub async fn attach(f: &mut SimFlight) -> Gcs {
+        let addr = free_loopback_addr().unwrap();
+        f.gcs = Some(addr);
+        Gcs::bind(addr).await
+    }
+
     pub async fn bind(addr: SocketAddr) -> Gcs {
         let sock = Arc::new(UdpSocket::bind(addr).await.unwrap());
         let seen = Arc::new(Mutex::new(Seen::default()));
@@ -215,4 +225,17 @@ impl Seen {
     pub fn texts_with(&self, needle: &str) -> Vec<String> {
         self.texts.iter().filter(|t| t.contains(needle)).cloned().collect()
     }
+}
+
+/// The companion flown against the simulator of `f` (listening at `companion`) until it returns;
+/// the test fails if that takes over `secs` wall seconds or the flight cannot start.
+pub async fn fly_to_the_end(f: &SimFlight, companion: SocketAddr, secs: u64) -> Flight {
+    let (_stop, stop_rx) = watch::channel(None);
+    tokio::time::timeout(
+        Duration::from_secs(secs),
+        flight::fly(fly_options(f, companion), stop_rx),
+    )
+    .await
+    .unwrap_or_else(|_| panic!("the companion did not return within {secs} s"))
+    .unwrap()
 }

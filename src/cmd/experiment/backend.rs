@@ -7,26 +7,19 @@
 //! Paper frame x east, y north; the planner's NED is (y, x). The R1/R2 solves are wind-free at a
 //! fixed nominal speed, as the oracle (`backend_socp2.py`, A/m = 0) and the back end's own tests.
 
-use super::planner::TABLE_R3_WORLD;
+use crate::cmd::planner_scenarios::{TABLE_R3_WORLD, paper, paper_grid};
 use crate::frames::enu_to_ned;
 use crate::planning::back_end::{
     BackendConfig, BoxObstacles, EndState, EnergyConfig, Plan, PlanRequest, RecedingConfig, TerminalCondition,
     TimeAllocation, Wind, plan, plan_receding, propulsion_energy, rest_to_rest_min_time,
 };
-use crate::planning::front_end::grid::Grid;
 use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
 use crate::planning::obstacles::ObstacleMap;
-use crate::planning::world::obstacle_map;
 use nalgebra::Vector3;
 use serde_json::json;
 use std::time::Instant;
-use wind_sitl::config_file::parse_toml;
-use wind_sitl::physics::world::WorldFile;
 
 type V3 = Vector3<f64>;
-
-/// Height of the planning layer above the ground (m), as in r3.
-const LAYER_ALT_M: f64 = 1.0;
 
 /// The default vehicle's horizontal rotor drag over its mass, A/m (1/s).
 const DRAG_PER_MASS: f64 = 0.41;
@@ -64,22 +57,15 @@ const PAPER_R5: [(f64, f64, f64); 6] = [
     (3.46, 6.11, 229.21),
 ];
 
-/// A paper (x, y) point at the planning layer, in NED.
-fn paper(x: f64, y: f64) -> V3 {
-    enu_to_ned(&V3::new(x, y, LAYER_ALT_M))
-}
-
 /// The Table R3 world's map and the W-A* path from (2, 4) to (8, 5) with the paper's k5, k6, k7
 /// = 5, 0.001, 25 in 8 m/s toward +y (0.1 m cells, no inflation: the lee path).
 fn r3_lee_path() -> Result<(ObstacleMap, Vec<V3>), String> {
-    let w: WorldFile = parse_toml("config/worlds/table_r3.toml", TABLE_R3_WORLD).map_err(|e| e.to_string())?;
-    let map = obstacle_map(&w, 1.0, 4.0)?;
-    let grid = Grid::build(&map, 0.1, 0.0, Some(-LAYER_ALT_M))?;
+    let (map, grid) = paper_grid("config/worlds/table_r3.toml", TABLE_R3_WORLD)?;
     let params = WaStarParams::default();
     let mut risk = Risk::new();
     risk.compute(&grid, [8.0, 0.0], &params)?;
     let path = WaStar::new(params).plan(&grid, &risk, paper(2.0, 4.0), paper(8.0, 5.0))?;
-    // The cell centres with collinear runs merged (`bench_scenarios::R3_LEE_PATH`, with the exact
+    // The cell centres with collinear runs merged (`planner_scenarios::R3_LEE_PATH`, with the exact
     // start and goal): the oracle's input. Line-of-sight pruning would cut the corners.
     let mut cells = vec![path.start];
     cells.extend_from_slice(&path.positions);

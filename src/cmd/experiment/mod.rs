@@ -13,12 +13,12 @@ mod observer;
 mod planner;
 mod soak;
 
+pub use super::planner_scenarios::TABLE_R3_WORLD;
 pub use backend::{r1, r2, r5};
 pub use defaults::{SCENARIOS, defaults};
 pub use lossy::{cases as lossy_cases, lossy};
 pub use mismatch::{CASES, Mismatch, hover_rmse, mismatch, mismatched};
 pub use observer::*;
-pub use planner::TABLE_R3_WORLD;
 pub use planner::{R6_PAIRS, r3, r3_top_view, r6};
 pub use soak::{repeated_mission, soak};
 

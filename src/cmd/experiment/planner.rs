@@ -5,38 +5,16 @@
 //! The paper's axes are the world file's: x east, y north. The planner works in local NED, so a
 //! paper point (x, y) is NED (y, x) and the paper's lateral wind v_w^y is the NED north component.
 
-use crate::frames::enu_to_ned;
-use crate::planning::front_end::grid::Grid;
+use crate::cmd::planner_scenarios::{TABLE_R3_WORLD, TABLE_R6_WORLD, paper, paper_grid, unit};
 use crate::planning::front_end::wastar::{Path, Risk, WaStar, WaStarParams};
-use crate::planning::obstacles::{ObstacleMap, Shape};
-use crate::planning::world::obstacle_map;
+use crate::planning::obstacles::Shape;
 use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_xoshiro::SplitMix64;
 use serde_json::json;
 use std::time::Instant;
-use wind_sitl::config_file::parse_toml;
-use wind_sitl::physics::world::WorldFile;
 
 type V3 = Vector3<f64>;
-
-/// The shipped worlds, embedded so the experiments run from any directory.
-pub const TABLE_R3_WORLD: &str = include_str!("../../../config/worlds/table_r3.toml");
-pub const TABLE_R6_WORLD: &str = include_str!("../../../config/worlds/table_r6.toml");
-
-/// Height of the planning layer above the ground (m).
-const LAYER_ALT_M: f64 = 1.0;
-
-/// A paper (x, y) point at the planning layer, in NED.
-fn paper(x: f64, y: f64) -> V3 {
-    enu_to_ned(&V3::new(x, y, LAYER_ALT_M))
-}
-
-/// The map and the 2D grid (0.1 m cells, no inflation: the paper's cells) of a world's text.
-fn world_grid(name: &str, text: &str) -> Result<(ObstacleMap, Grid), String> {
-    let w: WorldFile = parse_toml(name, text).map_err(|e| e.to_string())?;
-    let map = obstacle_map(&w, 1.0, 4.0)?;
-    let grid = Grid::build(&map, 0.1, 0.0, Some(-LAYER_ALT_M))?;
-    Ok((map, grid))
-}
 
 /// Mean paper y (m) of the path where it runs alongside paper x in [x0, x1].
 fn mean_y_alongside(path: &Path, x0: f64, x1: f64) -> Option<f64> {
@@ -54,7 +32,7 @@ fn mean_y_alongside(path: &Path, x0: f64, x1: f64) -> Option<f64> {
 /// windward side is y < 3.5 and the lee side y > 6.5. k6 = 0.4, k7 = 30 - k5 as in the paper, and
 /// one row without wind (the paper's k5, k6, k7 = 5, 0.001, 25).
 pub fn r3() -> Result<Vec<serde_json::Value>, String> {
-    let (_, grid) = world_grid("config/worlds/table_r3.toml", TABLE_R3_WORLD)?;
+    let (_, grid) = paper_grid("config/worlds/table_r3.toml", TABLE_R3_WORLD)?;
     let (start, goal) = (paper(2.0, 4.0), paper(8.0, 5.0));
     let mut risk = Risk::new();
     let mut rows = Vec::new();
@@ -123,7 +101,7 @@ pub const R6_PAIRS: usize = 40;
 /// [-3, 3]); the lee rate is the share of prism passes on the lee side. The paper's planner values
 /// k5, k6, k7 = 5, 0.001, 25.
 pub fn r6(seed: u64) -> Result<Vec<serde_json::Value>, String> {
-    let (map, grid) = world_grid("config/worlds/table_r6.toml", TABLE_R6_WORLD)?;
+    let (map, grid) = paper_grid("config/worlds/table_r6.toml", TABLE_R6_WORLD)?;
     // Prisms as (paper centre x, paper centre y, half x, half y).
     let prisms: Vec<(f64, f64, f64, f64)> = map
         .shapes()
@@ -133,9 +111,10 @@ pub fn r6(seed: u64) -> Result<Vec<serde_json::Value>, String> {
             _ => None,
         })
         .collect();
-    let mut rng = SplitMix(seed);
+    let mut rng = SplitMix64::seed_from_u64(seed);
+    let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * unit(&mut rng);
     let pairs: Vec<(V3, V3)> = (0..R6_PAIRS)
-        .map(|_| (paper(0.5, rng.uniform(-3.0, 3.0)), paper(14.5, rng.uniform(-3.0, 3.0))))
+        .map(|_| (paper(0.5, uniform(-3.0, 3.0)), paper(14.5, uniform(-3.0, 3.0))))
         .collect();
     let params = WaStarParams::default();
     let (mut up, mut down) = (Risk::new(), Risk::new());
@@ -176,7 +155,7 @@ pub fn r6(seed: u64) -> Result<Vec<serde_json::Value>, String> {
 /// The top view of r3 in 8 m/s wind: the obstacle, the risk cells and the paths of k5 = 5
 /// (lee) and k5 = 30 (windward), with k6 = 0.4, k7 = 30 - k5.
 pub fn r3_top_view(png: &std::path::Path) -> Result<(), String> {
-    let (map, grid) = world_grid("config/worlds/table_r3.toml", TABLE_R3_WORLD)?;
+    let (map, grid) = paper_grid("config/worlds/table_r3.toml", TABLE_R3_WORLD)?;
     let mut plans = Vec::new();
     let mut risk = Risk::new();
     let mut cells = Vec::new();
@@ -210,23 +189,6 @@ pub fn r3_top_view(png: &std::path::Path) -> Result<(), String> {
         png,
         "Table R3: W-A* around one obstacle in 8 m/s wind toward north (paper +y): k5 = 5 lee, k5 = 30 windward",
     )
-}
-
-/// A small seeded generator (SplitMix64): the experiment's pairs are the same on every machine.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
 }
 
 #[cfg(test)]

@@ -42,7 +42,7 @@ pub trait Clearance {
     ///
     /// Maps with a signed distance may report a negative distance for a `p` inside an obstacle:
     /// the back end then takes the outward normal `o − p` (and rejects such a trajectory).
-    fn nearest(&self, p: &Vector3<f64>, max_m: f64) -> Option<(Vector3<f64>, f64)>;
+    fn nearest_within(&self, p: &Vector3<f64>, max_m: f64) -> Option<(Vector3<f64>, f64)>;
 }
 
 /// Wind as the planner models it: the disturbance acceleration `F̂_w/m` seen by the vehicle.
@@ -113,7 +113,7 @@ impl BoxObstacles {
 
 impl Clearance for BoxObstacles {
     /// Signed: a point inside a box reports the nearest face point at minus the depth.
-    fn nearest(&self, p: &Vector3<f64>, max_m: f64) -> Option<(Vector3<f64>, f64)> {
+    fn nearest_within(&self, p: &Vector3<f64>, max_m: f64) -> Option<(Vector3<f64>, f64)> {
         if !finite3(p) || max_m.is_nan() {
             return None;
         }
@@ -152,11 +152,11 @@ mod box_tests {
     #[test]
     fn box_nearest_is_signed() {
         let m = BoxObstacles::new([(Vector3::new(1.0, 1.0, 1.0), Vector3::new(-1.0, -1.0, -1.0))]);
-        let (q, d) = m.nearest(&Vector3::new(3.0, 0.5, 0.0), 5.0).unwrap();
+        let (q, d) = m.nearest_within(&Vector3::new(3.0, 0.5, 0.0), 5.0).unwrap();
         assert_eq!((q, d), (Vector3::new(1.0, 0.5, 0.0), 2.0));
-        let (q, d) = m.nearest(&Vector3::new(0.2, 0.9, 0.0), 5.0).unwrap();
+        let (q, d) = m.nearest_within(&Vector3::new(0.2, 0.9, 0.0), 5.0).unwrap();
         assert!((q - Vector3::new(0.2, 1.0, 0.0)).norm() < 1e-12 && (d + 0.1).abs() < 1e-12);
-        assert!(m.nearest(&Vector3::new(9.0, 0.0, 0.0), 5.0).is_none());
-        assert!(m.nearest(&Vector3::new(f64::NAN, 0.0, 0.0), 5.0).is_none());
+        assert!(m.nearest_within(&Vector3::new(9.0, 0.0, 0.0), 5.0).is_none());
+        assert!(m.nearest_within(&Vector3::new(f64::NAN, 0.0, 0.0), 5.0).is_none());
     }
 }

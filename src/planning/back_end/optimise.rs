@@ -135,7 +135,7 @@ pub(crate) fn prepare(req: &PlanRequest, cfg: &BackendConfig) -> Result<Setup, P
 
 /// Half-space from the nearest obstacle point (None if none in range or no defined normal).
 fn halfspace(map: &dyn Clearance, p: &Vector3<f64>, cfg: &BackendConfig) -> Option<HalfSpace> {
-    let (o, d) = map.nearest(p, cfg.clearance_query_m)?;
+    let (o, d) = map.nearest_within(p, cfg.clearance_query_m)?;
     // Signed maps report inside points with d < 0: the outward normal is then o − p.
     let mut n = if d < 0.0 { o - p } else { p - o };
     let mut o = o;
@@ -270,7 +270,7 @@ pub(crate) fn evaluate(
         cmax = cmax.max(ac.norm());
         tmax = tmax.max(tau.norm());
         tilt = tilt.max(tau.xy().norm().atan2(-tau.z).to_degrees());
-        if let Some((_, d)) = map.nearest(&s.p, cfg.clearance_query_m) {
+        if let Some((_, d)) = map.nearest_within(&s.p, cfg.clearance_query_m) {
             clear = clear.min(d);
         }
     }

@@ -2,7 +2,7 @@
 //! degenerate inputs. Rows are printed (`cargo test --release -- --nocapture`).
 
 use super::*;
-use crate::cmd::bench_scenarios::{R3_LEE_PATH, r3_box};
+use crate::cmd::planner_scenarios::{R3_LEE_PATH, r3_box};
 use nalgebra::Vector3;
 
 fn v3(x: f64, y: f64) -> Vector3<f64> {
@@ -25,7 +25,7 @@ impl CellCloud {
 }
 
 impl Clearance for CellCloud {
-    fn nearest(&self, p: &Vector3<f64>, max_m: f64) -> Option<(Vector3<f64>, f64)> {
+    fn nearest_within(&self, p: &Vector3<f64>, max_m: f64) -> Option<(Vector3<f64>, f64)> {
         let (o, d) = self
             .0
             .iter()
@@ -149,7 +149,10 @@ fn r3_box_min_time_is_safe() {
         let inside = p
             .samples
             .iter()
-            .filter(|s| map.nearest(&s.p, 1.0).is_some_and(|(_, d)| d < cfg.hard_clearance_m))
+            .filter(|s| {
+                map.nearest_within(&s.p, 1.0)
+                    .is_some_and(|(_, d)| d < cfg.hard_clearance_m)
+            })
             .count();
         println!(
             "R3 {time:?}: v_nom {:.3} T {:.2} s maxdist {d:.3} max|a| {a:.3} max|a_c| {:.3} thrust {:.2} tilt {:.1}° \

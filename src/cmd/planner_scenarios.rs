@@ -1,15 +1,40 @@
-//! The planner's benchmark and test fixtures, kept beside the `bench` command and the criterion
-//! benches that time them (and the planner tests that check them): the Table R3 lee path and box,
-//! one back-end solve on it, and the 3D pillar world.
+//! The planner's scenarios, shared by the paper's planner experiments, the `bench` command, the
+//! criterion benches and the planner tests: the Table R3 and R6 worlds and the paper's planning
+//! layer, the Table R3 lee path and box, one back-end solve on it, and the 3D pillar world.
 
+use crate::frames::enu_to_ned;
 use crate::planning::back_end::{
     BackendConfig, BoxObstacles, EndState, PlanRequest, TerminalCondition, TimeAllocation, Wind,
 };
 use crate::planning::front_end::grid::Grid;
 use crate::planning::obstacles::{ObstacleMap, Shape};
+use crate::planning::world::obstacle_map;
 use nalgebra::Vector3;
-use rand::rngs::StdRng;
-use rand::{RngExt, SeedableRng};
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::SplitMix64;
+use wind_common::config_file::parse_toml;
+use wind_common::world::WorldFile;
+
+/// The shipped worlds, embedded so the experiments and benches run from any directory.
+pub const TABLE_R3_WORLD: &str = include_str!("../../config/worlds/table_r3.toml");
+pub const TABLE_R6_WORLD: &str = include_str!("../../config/worlds/table_r6.toml");
+
+/// Height of the planning layer above the ground (m).
+pub const LAYER_ALT_M: f64 = 1.0;
+
+/// A paper (x, y) point (ENU metres) at the planning layer, in NED.
+pub fn paper(x: f64, y: f64) -> Vector3<f64> {
+    enu_to_ned(&Vector3::new(x, y, LAYER_ALT_M))
+}
+
+/// The obstacle map (a 1 m margin round a world without bounds, a 4 m ceiling) and the 2D grid
+/// of the planning layer (0.1 m cells, no inflation: the paper's cells) of a world file's text.
+pub fn paper_grid(name: &str, text: &str) -> Result<(ObstacleMap, Grid), String> {
+    let w: WorldFile = parse_toml(name, text).map_err(|e| e.to_string())?;
+    let map = obstacle_map(&w, 1.0, 4.0)?;
+    let grid = Grid::build(&map, 0.1, 0.0, Some(-LAYER_ALT_M))?;
+    Ok((map, grid))
+}
 
 /// W-A* lee path of the Table R3 scenario (`wastar.py`, cell centres, collinear cells pruned;
 /// paper x, y in m).
@@ -53,6 +78,11 @@ pub fn backend_r3() -> (PlanRequest, BoxObstacles, BackendConfig) {
     (req, r3_box(), cfg)
 }
 
+/// A uniform draw in [0, 1) from the top 53 bits: the seeded scenarios' numbers.
+pub fn unit(rng: &mut SplitMix64) -> f64 {
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
+
 /// A planning problem: `(grid, wind_xy m/s, start, goal)`.
 pub type Scenario = (Grid, [f64; 2], Vector3<f64>, Vector3<f64>);
 
@@ -60,11 +90,11 @@ pub type Scenario = (Grid, [f64; 2], Vector3<f64>, Vector3<f64>);
 /// pillars of radius 0.3 m inflated by 0.3 m, wind 8 m/s at 30° from +x, start and goal in
 /// opposite corners.
 pub fn pillars_3d(seed: u64) -> Result<Scenario, String> {
-    let mut rng = StdRng::seed_from_u64(seed);
+    let mut rng = SplitMix64::seed_from_u64(seed);
     let (start, goal) = (Vector3::new(0.25, 0.25, 0.25), Vector3::new(19.75, 19.75, 4.75));
     let mut shapes = Vec::with_capacity(60);
     while shapes.len() < 60 {
-        let xy = [rng.random_range(0.5..19.5), rng.random_range(0.5..19.5)];
+        let xy = [0.5 + 19.0 * unit(&mut rng), 0.5 + 19.0 * unit(&mut rng)];
         let clear = |p: &Vector3<f64>| (xy[0] - p.x).hypot(xy[1] - p.y) > 1.5;
         if clear(&start) && clear(&goal) {
             shapes.push(Shape::Cylinder {

@@ -1,0 +1,43 @@
+//! What the binaries share at their start: one-line command-line errors (clap's first line
+//! without its usage block, that is for `--help`), and a log on standard error that is coloured
+//! only on a terminal.
+
+/// The first non-empty line of a clap error, without the `error: ` prefix.
+pub fn one_line(e: &clap::Error) -> String {
+    let text = e.to_string();
+    let first = text
+        .lines()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("invalid arguments");
+    first.trim_start_matches("error: ").to_string()
+}
+
+/// The parsed command line; `Err(Some(line))` for a usage error (one line, for the caller to
+/// print and exit 2), `Err(None)` once `--help` or `--version` has been printed (exit 0).
+pub fn parse<C: clap::Parser>() -> Result<C, Option<String>> {
+    match C::try_parse() {
+        Ok(c) => Ok(c),
+        Err(e) if e.use_stderr() => Err(Some(one_line(&e))),
+        Err(e) => {
+            let _ = e.print();
+            Err(None)
+        }
+    }
+}
+
+/// Colour the log only on a terminal, and never when `NO_COLOR` is set to anything non-empty
+/// (no-color.org): a log written to a file, a pipe or journald stays plain text.
+pub fn log_colour() -> bool {
+    use std::io::IsTerminal;
+    let no_color = std::env::var_os("NO_COLOR").is_some_and(|v| !v.is_empty());
+    !no_color && std::io::stderr().is_terminal()
+}
+
+/// The log on standard error, at `RUST_LOG` or else `info`.
+pub fn init_log() {
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .with_ansi(log_colour())
+        .init();
+}
