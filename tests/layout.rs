@@ -273,7 +273,8 @@ fn the_shared_crate_names_neither_side() {
         .map(|m| (*m, 0))
         .collect();
     let sides: &[(&str, &[&str])] = &[("wind_sitl", &[]), ("wind_driver", &[]), ("wind_testkit", &[])];
-    let problems = check_crate_guarded(&src, &ranks, &["config_file", "framing", "frames", "world"], sides);
+    // The loaders read the file they are named; framing and frames are pure.
+    let problems = check_crate_guarded(&src, &ranks, &["framing", "frames"], sides);
     assert!(problems.is_empty(), "{}", problems.join("\n"));
 }
 

@@ -165,7 +165,7 @@ async fn without_local_position_the_companion_asks_for_odometry_and_flies_on_it(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_stray_datagram_does_not_turn_the_command_stream_towards_its_sender() {
-    use wind_sitl::server::link::encode;
+    use wind_common::framing::encode;
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
     f.speed = 4.0;
     let listen = free_loopback_addr().unwrap();

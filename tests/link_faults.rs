@@ -11,10 +11,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use tokio::net::UdpSocket;
 use tokio::sync::watch;
+use wind_common::framing::{decode, encode, frames_in};
 use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr, start_sim};
 use wind_driver::flight;
 use wind_driver::flight::engage::AutopilotKind;
-use wind_sitl::server::link::{decode, encode, frames_in};
 
 #[derive(Default)]
 struct Seen {

@@ -16,7 +16,7 @@ use nalgebra::Vector3;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
-use wind_sitl::server::link::encode;
+use wind_common::framing::encode;
 
 /// Percentiles of a set of durations (µs).
 #[derive(Debug, Clone, serde::Serialize)]

@@ -242,7 +242,7 @@ mod tests {
             position: V3::new(0.0, 0.0, -2.5),
             ..Default::default()
         };
-        // Integrate a while below the reference: the integrator holds an upward force.
+        // Integrate a while below the reference: the integrator takes it for a push down.
         for k in 0..100 {
             let dt = s.on_sample(f64::from(k) * 0.01);
             s.step(
@@ -257,7 +257,8 @@ mod tests {
         let Some(ObserverChange::Started(prior)) = s.set_airborne(true) else {
             panic!("the observer did not start")
         };
-        assert!(prior.z < -0.01, "{prior}");
+        // The prior is the disturbance the integrator was cancelling (NED: down is +z).
+        assert!(prior.z > 0.01 && prior.x.abs() < 1e-12, "{prior}");
         assert!(s.observing());
         assert_eq!(s.set_airborne(true), None);
         assert_eq!(s.set_airborne(false), Some(ObserverChange::Stopped));

@@ -322,3 +322,69 @@ pub fn has_markers(data: &[u8]) -> bool {
     });
     found
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega as apm;
+
+    /// Someone else's log (no markers): 2 s on the ground with thrust commanded (spool-up), then
+    /// 2 s in the air, 50 Hz; the autopilot's landed state says which, if `landed_state`.
+    fn unmarked_flight(landed_state: bool) -> Shadow {
+        let mut sh = Shadow::new(CompanionConfig::bundled(), false);
+        let hb = MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA {
+            autopilot: apm::MavAutopilot::MAV_AUTOPILOT_PX4,
+            ..Default::default()
+        });
+        sh.on_message(1, 1, &hb, 0.0);
+        for k in 0..200u32 {
+            let (t_ms, now) = (1000 + 20 * k, 1.0 + 0.02 * f64::from(k));
+            let airborne = k >= 100;
+            if landed_state && k % 10 == 0 {
+                let state = if airborne {
+                    apm::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                } else {
+                    apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                };
+                let e = MavMessage::EXTENDED_SYS_STATE(apm::EXTENDED_SYS_STATE_DATA {
+                    landed_state: state,
+                    ..Default::default()
+                });
+                sh.on_message(1, 1, &e, now);
+            }
+            let z = if airborne { -2.0 } else { 0.0 };
+            let p = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: t_ms,
+                z,
+                ..Default::default()
+            });
+            sh.on_message(1, 1, &p, now);
+            let a = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: t_ms,
+                q1: 1.0,
+                ..Default::default()
+            });
+            sh.on_message(1, 1, &a, now);
+            let level = nalgebra::UnitQuaternion::identity();
+            let c = crate::link::messages::attitude_target((1, 1), t_ms, &level, 0.5);
+            sh.on_message(255, 190, &c, now);
+        }
+        sh
+    }
+
+    #[test]
+    fn someone_elses_log_runs_the_observer_only_in_the_air() {
+        for landed_state in [true, false] {
+            let sh = unmarked_flight(landed_state);
+            assert_eq!(sh.commands, 200);
+            let first = sh.rows.first().map(|r| r.t).unwrap_or(f64::NAN);
+            // The first airborne sample is at 3.0 s; never a sample on the ground.
+            assert!(
+                (first - 3.0).abs() < 1e-9,
+                "landed state {landed_state}: first row at {first} s"
+            );
+            assert_eq!(sh.rows.len(), 100, "landed state {landed_state}");
+            assert!(sh.rows.iter().all(|r| r.d < -1.0));
+        }
+    }
+}
