@@ -193,7 +193,7 @@ pub fn rest_to_rest_min_time(length: f64, a_max: f64, k: f64, v_w: f64) -> Optio
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planning::back_end::TerminalCondition;
+    use crate::planning::back_end::{BoxObstacles, EndState, TerminalCondition, TimeAllocation};
 
     fn v3(x: f64, y: f64) -> Vector3<f64> {
         Vector3::new(x, y, 0.0)

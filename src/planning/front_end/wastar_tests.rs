@@ -1,6 +1,7 @@
 //! Tests for `wastar.rs` (kept apart so each file stays short).
 
 use super::*;
+use crate::planning::obstacles::{ObstacleMap, Shape};
 use pathfinding::prelude::{astar, dijkstra};
 
 fn lcg(state: &mut u64) -> f64 {
