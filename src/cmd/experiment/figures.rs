@@ -52,140 +52,210 @@ pub fn describe(o: &ObserverConfig) -> String {
 
 /// The figure of experiment `name` from its rows (`None`: drawn elsewhere, r3's map).
 pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: Option<&[Panel]>) -> Option<Figure> {
-    let vmax = "peak wind speed v_w^max of the R15 profile (m/s)";
     let fig = match name {
-        "r4" => Figure::new(
-            "Table R4: IWSO force-estimate RMSE hovering in R15 wind, this run against the paper",
-            vmax,
-            vec![panel(
+        "r4" => r4_figure(rows, obs, seed),
+        "r10" => r10_figure(rows, obs, seed),
+        "delay" => delay_figure(rows, seed),
+        "r7" => r7_figure(rows, r7),
+        "r1" => r1_figure(rows),
+        "r2" => r2_figure(rows),
+        "defaults" => defaults_figure(rows),
+        "mismatch" => super::mismatch::figure(rows),
+        "lossy" => super::lossy::figure(rows),
+        "soak" => super::soak::figure(rows),
+        "r5" => r5_figure(rows),
+        "r6" => r6_figure(rows, seed),
+        _ => return None,
+    };
+    Some(fig)
+}
+
+/// The x axis of the hover figures (r4, r10).
+const VMAX: &str = "peak wind speed v_w^max of the R15 profile (m/s)";
+
+/// `r4.png`: IWSO's force-estimate RMSE over the peak wind, against Table R4.
+fn r4_figure(rows: &[Value], obs: &ObserverConfig, seed: u64) -> Figure {
+    Figure::new(
+        "Table R4: IWSO force-estimate RMSE hovering in R15 wind, this run against the paper",
+        VMAX,
+        vec![panel(
+            rows,
+            "v_w_max",
+            "east (paper x) disturbance force",
+            "force-estimate RMSE (N)",
+            &[
+                (
+                    "rmse_force_n",
+                    "this run: against the simulator's force",
+                    OURS,
+                    Mark::LineDots,
+                ),
+                (
+                    "rmse_noise_free_n",
+                    "this run: against the noise-free force",
+                    THIRD,
+                    Mark::LineDots,
+                ),
+                (
+                    "noise_floor_n",
+                    "floor: the 0.05 m/s white noise's share",
+                    SECOND,
+                    Mark::Dashed,
+                ),
+                ("paper_rmse_n", "paper, Table R4", PAPER, Mark::Paper),
+            ],
+        )],
+    )
+    .note(format!(
+        "25 s hover per point, seed {seed}, feed-forward on; observer: {}. The noise is new every 10 ms, \
+         too fast for any observer slow enough to feed forward: its share is a floor.",
+        describe(obs)
+    ))
+}
+
+/// `r10.png`: position RMSE, baseline against IWSO feed-forward, and their ratio.
+fn r10_figure(rows: &[Value], obs: &ObserverConfig, seed: u64) -> Figure {
+    let ratio: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| {
+            Some((
+                r["v_w_max"].as_f64()?,
+                r["rmse_baseline_m"].as_f64()? / r["rmse_iwso_m"].as_f64()?,
+            ))
+        })
+        .collect();
+    let mut r = Plot::new(
+        "improvement: baseline RMSE / IWSO feed-forward RMSE",
+        "ratio (x)",
+        vec![Curve::new("baseline / IWSO", ratio, FOURTH, Mark::LineDots)],
+    );
+    r.include_zero = true;
+    r.legend = Legend::LowerRight;
+    Figure::new(
+        "Figs. R9/R10: position RMSE hovering in R15 wind, baseline controller against IWSO feed-forward",
+        VMAX,
+        vec![
+            panel(
                 rows,
                 "v_w_max",
-                "east (paper x) disturbance force",
-                "force-estimate RMSE (N)",
+                "position tracking error, Eq. R17",
+                "position RMSE (m)",
                 &[
-                    ("rmse_force_n", "this run: against the simulator's force", OURS, Mark::LineDots),
-                    ("rmse_noise_free_n", "this run: against the noise-free force", THIRD, Mark::LineDots),
-                    ("noise_floor_n", "floor: the 0.05 m/s white noise's share", SECOND, Mark::Dashed),
-                    ("paper_rmse_n", "paper, Table R4", PAPER, Mark::Paper),
-                ],
-            )],
-        )
-        .note(format!(
-            "25 s hover per point, seed {seed}, feed-forward on; observer: {}. The noise is new every 10 ms, \
-             too fast for any observer slow enough to feed forward: its share is a floor.",
-            describe(obs)
-        )),
-        "r10" => {
-            let ratio: Vec<(f64, f64)> = rows
-                .iter()
-                .filter_map(|r| Some((r["v_w_max"].as_f64()?, r["rmse_baseline_m"].as_f64()? / r["rmse_iwso_m"].as_f64()?)))
-                .collect();
-            let mut r = Plot::new(
-                "improvement: baseline RMSE / IWSO feed-forward RMSE",
-                "ratio (x)",
-                vec![Curve::new("baseline / IWSO", ratio, FOURTH, Mark::LineDots)],
-            );
-            r.include_zero = true;
-            r.legend = Legend::LowerRight;
-            Figure::new(
-                "Figs. R9/R10: position RMSE hovering in R15 wind, baseline controller against IWSO feed-forward",
-                vmax,
-                vec![
-                    panel(
-                        rows,
-                        "v_w_max",
-                        "position tracking error, Eq. R17",
-                        "position RMSE (m)",
-                        &[
-                            ("rmse_baseline_m", "baseline controller", SECOND, Mark::LineDots),
-                            ("rmse_iwso_m", "with IWSO feed-forward (same gains)", OURS, Mark::LineDots),
-                        ],
+                    ("rmse_baseline_m", "baseline controller", SECOND, Mark::LineDots),
+                    (
+                        "rmse_iwso_m",
+                        "with IWSO feed-forward (same gains)",
+                        OURS,
+                        Mark::LineDots,
                     ),
-                    r,
                 ],
-            )
-            .note(format!(
-                "25 s hover per point, seed {seed}; observer: {}. The paper shows this only as a figure \
-                 (Fig. R10, no numbers): no paper values are drawn.",
-                describe(obs)
-            ))
-        }
-        "delay" => delay_figure(rows, seed),
-        "r7" => {
-            let plots = r7
-                .unwrap_or_default()
+            ),
+            r,
+        ],
+    )
+    .note(format!(
+        "25 s hover per point, seed {seed}; observer: {}. The paper shows this only as a figure \
+         (Fig. R10, no numbers): no paper values are drawn.",
+        describe(obs)
+    ))
+}
+
+/// `r7.png`: the error of IWSO of order 6, 7 and 8 on the degree-7 disturbance, with each run's verdict.
+fn r7_figure(rows: &[Value], r7: Option<&[Panel]>) -> Figure {
+    let plots = r7
+        .unwrap_or_default()
+        .iter()
+        .map(|(caption, curves)| {
+            let colours = [PAPER, SECOND, OURS];
+            let curves = curves
                 .iter()
-                .map(|(caption, curves)| {
-                    let colours = [PAPER, SECOND, OURS];
-                    let curves = curves
-                        .iter()
-                        .zip(colours)
-                        .map(|((label, pts), c)| {
-                            let label = if label == "order 8" { "order 8 (exact for degree 7)".into() } else { label.clone() };
-                            Curve::new(label, pts.clone(), c, Mark::Line)
-                        })
-                        .collect();
-                    let caption = if caption.starts_with("idealised") {
-                        "idealised plant m v' = u + F, F = R3(t) N"
+                .zip(colours)
+                .map(|((label, pts), c)| {
+                    let label = if label == "order 8" {
+                        "order 8 (exact for degree 7)".into()
                     } else {
-                        "simulator hovering in calm air, pushed east by 0.3 R3(t) N"
+                        label.clone()
                     };
-                    let mut p = Plot::new(caption, "error F - F^ (N)", curves);
-                    p.legend = Legend::LowerLeft;
-                    p
+                    Curve::new(label, pts.clone(), c, Mark::Line)
                 })
                 .collect();
-            let verdict: Vec<String> = rows
-                .iter()
-                .filter_map(|r| {
-                    Some(format!(
-                        "{} order {}: {}",
-                        if r["plant"] == "sitl" { "simulator" } else { r["plant"].as_str()? },
-                        r["order"].as_u64()?,
-                        if r["diverged"].as_bool()? { "diverges" } else { "holds" }
-                    ))
-                })
-                .collect();
-            Figure::new(
-                "Figs. R6/R7: the 7th-degree disturbance R3 seen by IWSO of order 6, 7 and 8",
-                "time (s)",
-                plots,
-            )
-            .note(
-                "Roots -1 /s, started at F(0), from 5 s on; on the simulator the observer is in force coordinates, \
-                 no feed-forward. Diverges: the excess error over order 8 still grows from 20 s to 25 s (x1.5).",
-            )
-            .note(verdict.join("; "))
-        }
-        "r1" => Figure::new(
-            "Table R1: the jerk weight k_e against the greatest distance from the obstacle's lee face (k_f = 0, k_c = 1)",
-            "jerk weight k_e",
-            vec![
-                panel(
-                    rows,
-                    "k_e",
-                    "distance from the lee face (y = 6.5 m) while alongside the obstacle",
-                    "distance (m)",
-                    &[
-                        ("max_distance_m", "this run: greatest distance", OURS, Mark::LineDots),
-                        ("min_clearance_m", "this run: least clearance to the obstacle", THIRD, Mark::LineDots),
-                        ("paper_max_distance_m", "paper, Table R1", PAPER, Mark::Paper),
-                    ],
-                ),
-                panel(
-                    rows,
-                    "k_e",
-                    "smoothness (Fig. R1: the acceleration smooths as k_e grows)",
-                    "mean squared jerk (m^2/s^6)",
-                    &[("mean_sq_jerk", "this run", OURS, Mark::LineDots)],
-                ),
-            ],
-        )
-        .note(
-            "The companion's back end on the W-A* lee path of the Table R3 world at 2 m/s nominal speed, jerk scale 120 \
-             (the paper's scaling is not given).",
-        ),
-        "r2" => Figure::new(
+            let caption = if caption.starts_with("idealised") {
+                "idealised plant m v' = u + F, F = R3(t) N"
+            } else {
+                "simulator hovering in calm air, pushed east by 0.3 R3(t) N"
+            };
+            let mut p = Plot::new(caption, "error F - F^ (N)", curves);
+            p.legend = Legend::LowerLeft;
+            p
+        })
+        .collect();
+    let verdict: Vec<String> = rows
+        .iter()
+        .filter_map(|r| {
+            Some(format!(
+                "{} order {}: {}",
+                if r["plant"] == "sitl" {
+                    "simulator"
+                } else {
+                    r["plant"].as_str()?
+                },
+                r["order"].as_u64()?,
+                if r["diverged"].as_bool()? { "diverges" } else { "holds" }
+            ))
+        })
+        .collect();
+    Figure::new(
+        "Figs. R6/R7: the 7th-degree disturbance R3 seen by IWSO of order 6, 7 and 8",
+        "time (s)",
+        plots,
+    )
+    .note(
+        "Roots -1 /s, started at F(0), from 5 s on; on the simulator the observer is in force coordinates, \
+         no feed-forward. Diverges: the excess error over order 8 still grows from 20 s to 25 s (x1.5).",
+    )
+    .note(verdict.join("; "))
+}
+
+/// `r1.png`: the jerk weight k_e against the lee-face distance and smoothness, against Table R1.
+fn r1_figure(rows: &[Value]) -> Figure {
+    Figure::new(
+        "Table R1: the jerk weight k_e against the greatest distance from the obstacle's lee face (k_f = 0, k_c = 1)",
+        "jerk weight k_e",
+        vec![
+            panel(
+                rows,
+                "k_e",
+                "distance from the lee face (y = 6.5 m) while alongside the obstacle",
+                "distance (m)",
+                &[
+                    ("max_distance_m", "this run: greatest distance", OURS, Mark::LineDots),
+                    (
+                        "min_clearance_m",
+                        "this run: least clearance to the obstacle",
+                        THIRD,
+                        Mark::LineDots,
+                    ),
+                    ("paper_max_distance_m", "paper, Table R1", PAPER, Mark::Paper),
+                ],
+            ),
+            panel(
+                rows,
+                "k_e",
+                "smoothness (Fig. R1: the acceleration smooths as k_e grows)",
+                "mean squared jerk (m^2/s^6)",
+                &[("mean_sq_jerk", "this run", OURS, Mark::LineDots)],
+            ),
+        ],
+    )
+    .note(
+        "The companion's back end on the W-A* lee path of the Table R3 world at 2 m/s nominal speed, jerk scale 120 \
+         (the paper's scaling is not given).",
+    )
+}
+
+/// `r2.png`: the feasibility weight k_f against peak acceleration and lee-face distance, against Table R2.
+fn r2_figure(rows: &[Value]) -> Figure {
+    Figure::new(
             "Table R2: the feasibility weight k_f against the peak acceleration and the lee-face distance (k_e = 2.5, k_c = 1)",
             "feasibility weight k_f",
             vec![
@@ -211,12 +281,12 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
                 ),
             ],
         )
-        .note("The companion's back end on the W-A* lee path of the Table R3 world at 2.2 m/s nominal speed."),
-        "defaults" => defaults_figure(rows),
-        "mismatch" => super::mismatch::figure(rows),
-        "lossy" => super::lossy::figure(rows),
-        "soak" => super::soak::figure(rows),
-        "r5" => Figure::new(
+        .note("The companion's back end on the W-A* lee path of the Table R3 world at 2.2 m/s nominal speed.")
+}
+
+/// `r5.png`: peak speed, peak acceleration and energy in a tailwind, against Table R5.
+fn r5_figure(rows: &[Value]) -> Figure {
+    Figure::new(
             "Table R5: a tailwind along a straight mission: peak speed, peak acceleration and energy, this run against the paper",
             "tailwind v_w^x (m/s)",
             vec![
@@ -263,24 +333,31 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
              At rest at the goal: braking against the tailwind (a_max - 0.41 v_w at low speed) makes it dearer from \
              3 m/s on, as the time-optimal bound does. The paper's flight is not the same mission (its length and \
              vehicle are not given): compare the trends, not the levels.",
-        ),
-        "r6" => {
-            let mut p = Plot::new(
-                "prism passes on the lee side",
-                "lee-side rate (%)",
-                vec![
-                    Curve::new("this run", col(rows, "v_w_y", "lee_rate", 100.0), OURS, Mark::LineDots),
-                    Curve::new(
-                        "paper, Table R6",
-                        PAPER_R6_PERCENT.iter().enumerate().map(|(i, p)| ((i + 1) as f64, *p)).collect(),
-                        PAPER,
-                        Mark::Paper,
-                    ),
-                ],
-            );
-            p.include_zero = true;
-            p.legend = Legend::LowerRight;
-            Figure::new(
+        )
+}
+
+/// `r6.png`: the lee-side rate over the lateral wind, against Table R6.
+fn r6_figure(rows: &[Value], seed: u64) -> Figure {
+    let mut p = Plot::new(
+        "prism passes on the lee side",
+        "lee-side rate (%)",
+        vec![
+            Curve::new("this run", col(rows, "v_w_y", "lee_rate", 100.0), OURS, Mark::LineDots),
+            Curve::new(
+                "paper, Table R6",
+                PAPER_R6_PERCENT
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| ((i + 1) as f64, *p))
+                    .collect(),
+                PAPER,
+                Mark::Paper,
+            ),
+        ],
+    );
+    p.include_zero = true;
+    p.legend = Legend::LowerRight;
+    Figure::new(
                 "Table R6: how often W-A* passes the prisms on their lee side as the lateral wind grows, this run against the paper",
                 "lateral wind v_w^y (m/s)",
                 vec![p],
@@ -290,10 +367,6 @@ pub fn figure(name: &str, rows: &[Value], obs: &ObserverConfig, seed: u64, r7: O
                  k5, k6, k7 = 5, 0.001, 25; the wind blows toward +y where y > 0 and toward -y where y < 0.",
                 super::R6_PAIRS
             ))
-        }
-        _ => return None,
-    };
-    Some(fig)
 }
 
 /// `delay.png`: IWSO's delay over t_w, and the WSO's (which has no window) as a level.
