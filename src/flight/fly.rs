@@ -24,19 +24,52 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
     let world_given = opts.world.is_some();
     let mut rt = Runtime::new(opts)?;
     if world_given {
-        for (i, leg) in rt.route.iter().flat_map(|r| r.legs.iter()).enumerate() {
-            let p = &leg.planned.plan;
-            tracing::info!(
-                "leg {i} planned in still air: {:.1} s, clearance {:.2} m, max |a - F_w/m| {:.2} m/s^2 (soft), \
-                 max thrust acceleration {:.2} m/s^2 at {:.1} deg tilt (hard limit)",
-                p.duration,
-                p.min_clearance,
-                p.max_ctrl_acc,
-                p.max_thrust_acc,
-                p.max_tilt_deg
-            );
-        }
+        log_planned_legs(&rt);
     }
+    note_stream_rates(&mut rt);
+    // The recording's folder is made only now, once the flight is known to be flyable: a
+    // refused flight leaves nothing behind.
+    let recorder = open_recorder(&rt)?;
+    let Some(mut link) = open_link(&mut rt, header, recorder.as_ref()).await? else {
+        let mut f = finish(rt);
+        f.recording = recorder.map(|r| r.finish());
+        return Ok(f);
+    };
+    rt.restart_clock();
+    run_loop(&mut rt, &mut link, &mut stop).await;
+    take_link_counts(&mut rt, &link);
+    drop(link);
+    let mut f = finish(rt);
+    f.recording = recorder.map(|r| r.finish());
+    if let Some(r) = f.recording.as_ref().filter(|r| r.dropped + r.write_errors > 0) {
+        tracing::warn!(
+            "the recording lost {} frames ({} behind, {} to write errors)",
+            r.dropped + r.write_errors,
+            r.dropped,
+            r.write_errors
+        );
+    }
+    Ok(f)
+}
+
+/// Log each planned leg's still-air figures (duration, clearance, accelerations, tilt).
+fn log_planned_legs(rt: &Runtime) {
+    for (i, leg) in rt.route.iter().flat_map(|r| r.legs.iter()).enumerate() {
+        let p = &leg.planned.plan;
+        tracing::info!(
+            "leg {i} planned in still air: {:.1} s, clearance {:.2} m, max |a - F_w/m| {:.2} m/s^2 (soft), \
+             max thrust acceleration {:.2} m/s^2 at {:.1} deg tilt (hard limit)",
+            p.duration,
+            p.min_clearance,
+            p.max_ctrl_acc,
+            p.max_thrust_acc,
+            p.max_tilt_deg
+        );
+    }
+}
+
+/// Put the stream rates to be asked for into the summary, and log a limited link or a warning.
+fn note_stream_rates(rt: &mut Runtime) {
     let r = rt.streams.rates().clone();
     rt.summary.attitude_rate_requested_hz = r.attitude_hz;
     rt.summary.position_rate_requested_hz = r.position_hz;
@@ -50,17 +83,27 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
     if let Some(w) = &r.warning {
         tracing::warn!("{w}");
     }
-    // Opening waits for a peer on tcpin: bounded by the same wait as the first HEARTBEAT.
-    // The recording's folder is made only now, once the flight is known to be flyable: a
-    // refused flight leaves nothing behind.
-    let recorder = match &rt.opts.record {
+}
+
+/// The `--out` recorder, its folder made first; `None` when no recording was asked for.
+fn open_recorder(rt: &Runtime) -> Result<Option<link::recorder::Recorder>, String> {
+    Ok(match &rt.opts.record {
         Some(p) => {
             let made = p.parent().map_or(Ok(()), std::fs::create_dir_all);
             let r = made.and_then(|()| link::recorder::Recorder::create(p));
             Some(r.map_err(|e| format!("--out {}: {e}", p.parent().unwrap_or(p).display()))?)
         }
         None => None,
-    };
+    })
+}
+
+/// Open the link (signed if a key is configured). Opening waits for a peer on tcpin: bounded by
+/// the same wait as the first HEARTBEAT; `None` (the reason in the summary) when that ran out.
+async fn open_link(
+    rt: &mut Runtime,
+    header: MavHeader,
+    recorder: Option<&link::recorder::Recorder>,
+) -> Result<Option<link::Link>, String> {
     let target = (rt.opts.config.link.target_system, rt.opts.config.link.target_component);
     let link_cfg = &rt.opts.config.link;
     let signing = link_cfg
@@ -70,30 +113,26 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
     if signing.is_some() {
         tracing::info!("MAVLink 2 signing on: frames sent are signed, unsigned ones received are dropped");
     }
-    let opening = link::open(
-        &rt.opts.connect,
-        header,
-        target,
-        recorder.as_ref().map(|r| r.sender()),
-        signing,
-    );
+    let opening = link::open(&rt.opts.connect, header, target, recorder.map(|r| r.sender()), signing);
     let wait = rt.opts.heartbeat_wait_s;
-    let mut link = if wait > 0.0 {
+    if wait > 0.0 {
         match tokio::time::timeout(Duration::from_secs_f64(wait), opening).await {
-            Ok(l) => l.map_err(|e| e.to_string())?,
+            Ok(l) => Ok(Some(l.map_err(|e| e.to_string())?)),
             Err(_) => {
                 let why = format!("no autopilot connected to {} within {wait:.0} s", rt.opts.connect);
                 tracing::error!("{why}");
                 rt.summary.reason = Some(why);
-                let mut f = finish(rt);
-                f.recording = recorder.map(|r| r.finish());
-                return Ok(f);
+                Ok(None)
             }
         }
     } else {
-        opening.await.map_err(|e| e.to_string())?
-    };
-    rt.restart_clock();
+        Ok(Some(opening.await.map_err(|e| e.to_string())?))
+    }
+}
+
+/// The flight loop proper: wait for a link event, the tick or `stop`, then advance the
+/// engagement, send the heartbeat and decide whether the flight is over.
+async fn run_loop(rt: &mut Runtime, link: &mut link::Link, stop: &mut watch::Receiver<Option<String>>) {
     // Telemetry drives the control loop; the tick is for when none arrives (timeouts, the
     // heartbeat, stale state): 50 ms is well inside every timeout, and wakes the loop less.
     let mut tick = tokio::time::interval(Duration::from_millis(50));
@@ -108,12 +147,12 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         let mut user_stop = None;
         tokio::select! {
             ev = link.events.recv() => match ev {
-                Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, &link),
+                Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, link),
                 Some(LinkEvent::Lost(why)) => tracing::warn!("link error: {why}; reconnecting"),
                 Some(LinkEvent::Reconnected) => {
                     rt.summary.reconnects += 1;
                     rt.asm.reset();
-                    rt.request_streams(&link);
+                    rt.request_streams(link);
                     tracing::info!("link reconnected; streams requested again");
                 }
                 None => break,
@@ -121,14 +160,14 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
             _ = tick.tick() => {}
             _ = stop.changed() => { user_stop = stop.borrow().clone(); }
         }
-        observe(&mut rt);
+        observe(rt);
         if rt.obs.duplicate.is_none() {
             // On udpin the link sees a second vehicle by its address; the sequence check cannot.
             rt.obs.duplicate = link.udpin.second_vehicle.lock().ok().and_then(|s| s.clone());
         }
-        rt.stream_follow_up(&link);
+        rt.stream_follow_up(link);
         if let Some(why) = user_stop {
-            let how = hand_back(&mut rt, &mut link).await;
+            let how = hand_back(rt, link).await;
             let why = format!("stopped by {why}: {how}");
             tracing::warn!("abort: {why}");
             rt.summary.reason = Some(why.clone());
@@ -136,7 +175,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
             break;
         }
         if let Some(why) = rt.fence_breach() {
-            let how = hand_back(&mut rt, &mut link).await;
+            let how = hand_back(rt, link).await;
             let why = format!("geofence: {why}: {how}");
             tracing::warn!("abort: {why}");
             rt.summary.reason = Some(why.clone());
@@ -145,7 +184,7 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
         }
         let before = phase_name(&rt.eng.phase);
         for a in rt.eng.tick(&rt.obs) {
-            rt.act(a, &link);
+            rt.act(a, link);
         }
         let after = phase_name(&rt.eng.phase);
         if after != before {
@@ -165,28 +204,20 @@ pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) ->
             link.send(messages::heartbeat());
             rt.last_hb_tx = wall;
         }
-        if supervise(&mut rt, &link, &mut fault_at).await.is_break() {
+        if supervise(rt, link, &mut fault_at).await.is_break() {
             break;
         }
     }
     progress.finish_and_clear();
+}
+
+/// The link's own counts (commands dropped, foreign datagrams, signing) into the summary.
+fn take_link_counts(rt: &mut Runtime, link: &link::Link) {
     rt.summary.commands_dropped_queue_full = link.dropped.load(std::sync::atomic::Ordering::Relaxed);
     rt.summary.foreign_datagrams = link.udpin.foreign_datagrams.load(std::sync::atomic::Ordering::Relaxed);
     if let Some(s) = &link.signing {
         rt.summary.signing = Some(crate::flight::summary::SigningSummary::of(&s.counts));
     }
-    drop(link);
-    let mut f = finish(rt);
-    f.recording = recorder.map(|r| r.finish());
-    if let Some(r) = f.recording.as_ref().filter(|r| r.dropped + r.write_errors > 0) {
-        tracing::warn!(
-            "the recording lost {} frames ({} behind, {} to write errors)",
-            r.dropped + r.write_errors,
-            r.dropped,
-            r.write_errors
-        );
-    }
-    Ok(f)
 }
 
 /// What the engagement needs to know now, from the runtime's clocks and stores.
