@@ -191,41 +191,19 @@ fn truth_sample(v: &SimVehicle) -> TruthSample {
     }
 }
 
+/// Run the vehicle against the wall clock (times `cfg.speed`) until shut down or
+/// `cfg.duration_s` has passed, serving its frames to the links and the recorder.
 async fn vehicle_loop(
     mut v: SimVehicle,
     cfg: ServerConfig,
     mut inc: mpsc::Receiver<Incoming>,
     out: broadcast::Sender<Arc<Outgoing>>,
-    mut recorder: Option<TlogWriter>,
+    recorder: Option<TlogWriter>,
     mut shutdown: watch::Receiver<bool>,
 ) -> RunSummary {
     let start = Instant::now();
-    let unix0 = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_micros() as u64)
-        .unwrap_or(0);
-    let t0 = v.time();
-    let stamp = |t: f64| unix0 + ((t - t0) * 1e6) as u64;
-    let c = &v.autopilot.cfg;
-    let c_sys = c.system_id;
-    let sender = Sender {
-        header: MavHeader {
-            system_id: u32::from(c.system_id),
-            component_id: c.component_id,
-            sequence: 0,
-        },
-        v1: cfg.send_v1,
-    };
-    let mut summary = RunSummary::default();
-    let mut router = Router::new(c.system_id, c.component_id, cfg.links.len());
-    let mut signing = signing::VehicleSigning::new(cfg.signing_key);
-    let own = (c.system_id, c.component_id);
-    let n_links = cfg.links.len().min(MAX_LINKS);
-    let mut streams = link_streams::LinkStreams::new(v.autopilot.cfg.personality, &cfg.link_profiles, n_links);
-    // The vehicle's own table is for a single link; here each link has one (`link_streams`).
-    v.telemetry_enabled = false;
-    let mut due = Vec::new();
-    let mut ids = Vec::new();
+    let mut s = Served::new(&mut v, &cfg, out, recorder);
+    let t0 = s.t0;
     let dt = v.dt();
     let mut last_flush = Instant::now();
     // Simulated seconds dropped because the host fell behind (see MAX_BACKLOG_S).
@@ -246,85 +224,20 @@ async fn vehicle_loop(
         let mut steps = 0;
         while v.time() + 0.5 * dt < target {
             while let Ok(m) = inc.try_recv() {
-                summary.frames_received += 1;
-                if let Some(r) = recorder.as_mut() {
-                    let _ = r.write(stamp(v.time()), frame_bytes(&m.raw));
-                }
-                if !signing.admit(&m.raw) {
-                    continue;
-                }
-                match link::decode(&m.raw) {
-                    Some((header, msg)) => {
-                        if let Some(setup) = signing::setup_signing_of(&msg, c_sys) {
-                            let said = signing.setup(setup, v.autopilot.armed);
-                            tracing::info!("{said}");
-                            let sev = mavlink::dialects::ardupilotmega::MavSeverity::MAV_SEVERITY_NOTICE;
-                            v.outbox.extend(crate::autopilot::statustext(sev, &said));
-                        }
-                        let sender = (header.system_id as u8, header.component_id);
-                        let to = router.route(m.link, sender, &msg);
-                        if to != 0 {
-                            let bytes = frame_bytes(&m.raw).to_vec();
-                            let _ = out.send(Arc::new(Outgoing { bytes, to }));
-                        }
-                        match streams.on_message(m.link, own, &msg, v.time()) {
-                            link_streams::Handled::Vehicle => v.handle(&header, &msg),
-                            link_streams::Handled::Interval(result) => v.ack(
-                                mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-                                result,
-                                sender,
-                            ),
-                        }
-                    }
-                    None => summary.undecodable += 1,
-                }
+                s.receive(&mut v, &m);
             }
             v.step();
             steps += 1;
-            if let Some(hz) = cfg.truth_hz.filter(|h| *h > 0.0) {
-                let last = summary.truth.last().map_or(f64::MIN, |s| s.t_s);
-                if v.time() - last >= 1.0 / hz - 0.5 * dt {
-                    summary.truth.push(truth_sample(&v));
-                }
-            }
-            if let Some(text) = signing.notice(v.time()) {
+            s.keep_truth(&v, cfg.truth_hz, dt);
+            if let Some(text) = s.signing.notice(v.time()) {
                 let sev = mavlink::dialects::ardupilotmega::MavSeverity::MAV_SEVERITY_WARNING;
                 v.outbox.extend(crate::autopilot::statustext(sev, &text));
             }
-            let now_us = stamp(v.time());
-            streams.due(v.time(), &mut due);
-            if v.take_heartbeat_now() {
-                match due.iter_mut().find(|(id, _)| *id == telemetry::ID_HEARTBEAT) {
-                    Some((_, mask)) => *mask = router::ALL_LINKS,
-                    None => due.push((telemetry::ID_HEARTBEAT, router::ALL_LINKS)),
-                }
-            }
-            ids.clear();
-            ids.extend(due.iter().map(|(id, _)| *id));
-            let streamed = v.telemetry_for(&ids);
-            let streamed = streamed.into_iter().map(|msg| {
-                let mask = due.iter().find(|(id, _)| *id == msg.message_id()).map_or(0, |d| d.1);
-                (msg, mask)
-            });
-            let said: Vec<_> = v.outbox.drain(..).map(|msg| (msg, router::ALL_LINKS)).collect();
-            for (msg, mask) in said.into_iter().chain(streamed) {
-                let to = router.route_own(&msg) & mask;
-                summary.frames_sent += 1;
-                // Encoded for each link with that link's sequence number.
-                let mut recorded = false;
-                for i in (0..n_links).filter(|i| to & (1 << i) != 0) {
-                    let bytes = sender.frame(&msg, signing.outgoing(), streams.sequence(i));
-                    if let Some(r) = recorder.as_mut().filter(|_| !recorded) {
-                        let _ = r.write(now_us, &bytes);
-                        recorded = true;
-                    }
-                    let _ = out.send(Arc::new(Outgoing { bytes, to: 1 << i }));
-                }
-            }
+            s.send_due(&mut v);
         }
         // Flush the tlog twice a second so a killed process loses little of it.
         if last_flush.elapsed() > Duration::from_millis(500) {
-            if let Some(r) = recorder.as_mut() {
+            if let Some(r) = s.recorder.as_mut() {
                 let _ = r.flush();
             }
             last_flush = Instant::now();
@@ -338,15 +251,181 @@ async fn vehicle_loop(
             tokio::task::yield_now().await;
         }
     }
-    if let Some(r) = recorder.as_mut() {
-        let _ = r.flush();
+    s.finish(&v, slipped)
+}
+
+/// What the vehicle loop keeps from step to step: routing, per-link streams and signing, the
+/// recorder, and the summary so far.
+struct Served {
+    sender: Sender,
+    out: broadcast::Sender<Arc<Outgoing>>,
+    recorder: Option<TlogWriter>,
+    summary: RunSummary,
+    router: Router,
+    signing: signing::VehicleSigning,
+    streams: link_streams::LinkStreams,
+    /// The vehicle's (system, component).
+    own: (u8, u8),
+    n_links: usize,
+    /// Wall-clock Unix time (µs) at simulated time `t0`: the tlog's stamps.
+    unix0: u64,
+    t0: f64,
+    /// Scratch: the messages due this step and the links each goes to, and their ids.
+    due: Vec<(u32, router::LinkMask)>,
+    ids: Vec<u32>,
+}
+
+impl Served {
+    /// The loop's state for `v` served as `cfg` says; turns off the vehicle's single-link table.
+    fn new(
+        v: &mut SimVehicle,
+        cfg: &ServerConfig,
+        out: broadcast::Sender<Arc<Outgoing>>,
+        recorder: Option<TlogWriter>,
+    ) -> Served {
+        let unix0 = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_micros() as u64)
+            .unwrap_or(0);
+        let t0 = v.time();
+        let c = &v.autopilot.cfg;
+        let sender = Sender {
+            header: MavHeader {
+                system_id: u32::from(c.system_id),
+                component_id: c.component_id,
+                sequence: 0,
+            },
+            v1: cfg.send_v1,
+        };
+        let summary = RunSummary::default();
+        let router = Router::new(c.system_id, c.component_id, cfg.links.len());
+        let signing = signing::VehicleSigning::new(cfg.signing_key);
+        let own = (c.system_id, c.component_id);
+        let n_links = cfg.links.len().min(MAX_LINKS);
+        let streams = link_streams::LinkStreams::new(v.autopilot.cfg.personality, &cfg.link_profiles, n_links);
+        // The vehicle's own table is for a single link; here each link has one (`link_streams`).
+        v.telemetry_enabled = false;
+        Served {
+            sender,
+            out,
+            recorder,
+            summary,
+            router,
+            signing,
+            streams,
+            own,
+            n_links,
+            unix0,
+            t0,
+            due: Vec::new(),
+            ids: Vec::new(),
+        }
     }
-    summary.sim_time_s = v.time() - t0;
-    summary.slipped_s = slipped;
-    summary.forwarded = router.forwarded;
-    summary.crash = v.crash().map(str::to_string);
-    summary.foreign = v.counters.foreign;
-    summary.rejected_setpoints = v.autopilot.rejected_setpoints;
-    summary.signing_rejected = signing.rejected;
-    summary
+
+    /// The tlog stamp (Unix µs) of simulated time `t`.
+    fn stamp(&self, t: f64) -> u64 {
+        self.unix0 + ((t - self.t0) * 1e6) as u64
+    }
+
+    /// One incoming frame: record it, check its signature, answer SETUP_SIGNING, route it on to
+    /// other links, and hand it to the stream table or the vehicle.
+    fn receive(&mut self, v: &mut SimVehicle, m: &Incoming) {
+        self.summary.frames_received += 1;
+        let stamp = self.stamp(v.time());
+        if let Some(r) = self.recorder.as_mut() {
+            let _ = r.write(stamp, frame_bytes(&m.raw));
+        }
+        if !self.signing.admit(&m.raw) {
+            return;
+        }
+        match link::decode(&m.raw) {
+            Some((header, msg)) => {
+                if let Some(setup) = signing::setup_signing_of(&msg, self.own.0) {
+                    let said = self.signing.setup(setup, v.autopilot.armed);
+                    tracing::info!("{said}");
+                    let sev = mavlink::dialects::ardupilotmega::MavSeverity::MAV_SEVERITY_NOTICE;
+                    v.outbox.extend(crate::autopilot::statustext(sev, &said));
+                }
+                let sender = (header.system_id as u8, header.component_id);
+                let to = self.router.route(m.link, sender, &msg);
+                if to != 0 {
+                    let bytes = frame_bytes(&m.raw).to_vec();
+                    let _ = self.out.send(Arc::new(Outgoing { bytes, to }));
+                }
+                match self.streams.on_message(m.link, self.own, &msg, v.time()) {
+                    link_streams::Handled::Vehicle => v.handle(&header, &msg),
+                    link_streams::Handled::Interval(result) => v.ack(
+                        mavlink::dialects::ardupilotmega::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                        result,
+                        sender,
+                    ),
+                }
+            }
+            None => self.summary.undecodable += 1,
+        }
+    }
+
+    /// Keep a truth sample each 1/`truth_hz` s of simulated time (none when not asked for).
+    fn keep_truth(&mut self, v: &SimVehicle, truth_hz: Option<f64>, dt: f64) {
+        if let Some(hz) = truth_hz.filter(|h| *h > 0.0) {
+            let last = self.summary.truth.last().map_or(f64::MIN, |s| s.t_s);
+            if v.time() - last >= 1.0 / hz - 0.5 * dt {
+                self.summary.truth.push(truth_sample(v));
+            }
+        }
+    }
+
+    /// Send what the vehicle said and the streams due now, each to its links (encoded per link
+    /// with that link's sequence number) and once to the recorder.
+    fn send_due(&mut self, v: &mut SimVehicle) {
+        let now_us = self.stamp(v.time());
+        self.streams.due(v.time(), &mut self.due);
+        if v.take_heartbeat_now() {
+            match self.due.iter_mut().find(|(id, _)| *id == telemetry::ID_HEARTBEAT) {
+                Some((_, mask)) => *mask = router::ALL_LINKS,
+                None => self.due.push((telemetry::ID_HEARTBEAT, router::ALL_LINKS)),
+            }
+        }
+        self.ids.clear();
+        self.ids.extend(self.due.iter().map(|(id, _)| *id));
+        let streamed = v.telemetry_for(&self.ids);
+        let due = &self.due;
+        let streamed = streamed.into_iter().map(|msg| {
+            let mask = due.iter().find(|(id, _)| *id == msg.message_id()).map_or(0, |d| d.1);
+            (msg, mask)
+        });
+        let said: Vec<_> = v.outbox.drain(..).map(|msg| (msg, router::ALL_LINKS)).collect();
+        for (msg, mask) in said.into_iter().chain(streamed) {
+            let to = self.router.route_own(&msg) & mask;
+            self.summary.frames_sent += 1;
+            // Encoded for each link with that link's sequence number.
+            let mut recorded = false;
+            for i in (0..self.n_links).filter(|i| to & (1 << i) != 0) {
+                let bytes = self
+                    .sender
+                    .frame(&msg, self.signing.outgoing(), self.streams.sequence(i));
+                if let Some(r) = self.recorder.as_mut().filter(|_| !recorded) {
+                    let _ = r.write(now_us, &bytes);
+                    recorded = true;
+                }
+                let _ = self.out.send(Arc::new(Outgoing { bytes, to: 1 << i }));
+            }
+        }
+    }
+
+    /// Flush the recorder and complete the summary from the vehicle's counters.
+    fn finish(mut self, v: &SimVehicle, slipped: f64) -> RunSummary {
+        if let Some(r) = self.recorder.as_mut() {
+            let _ = r.flush();
+        }
+        let mut summary = self.summary;
+        summary.sim_time_s = v.time() - self.t0;
+        summary.slipped_s = slipped;
+        summary.forwarded = self.router.forwarded;
+        summary.crash = v.crash().map(str::to_string);
+        summary.foreign = v.counters.foreign;
+        summary.rejected_setpoints = v.autopilot.rejected_setpoints;
+        summary.signing_rejected = self.signing.rejected;
+        summary
+    }
 }
