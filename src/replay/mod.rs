@@ -89,130 +89,31 @@ pub struct Replay {
 /// Replay `data` (the bytes of `file`) between `from_s` and `to_s` (s from the log's start).
 pub fn replay(file: &str, data: &[u8], cfg: CompanionConfig, from_s: f64, to_s: f64) -> Replay {
     let mut shadow = Shadow::new(cfg, shadow::has_markers(data));
-    let mut by_type: BTreeMap<&'static str, (u64, f64, f64)> = BTreeMap::new();
-    let mut systems: BTreeMap<String, u64> = BTreeMap::new();
-    let (mut t0, mut first, mut last) = (None::<u64>, f64::NAN, f64::NAN);
-    let mut messages = 0u64;
-    let mut attitude_target = 0u64;
-    let (mut v1, mut v2) = (0u64, 0u64);
-    let mut autopilot_times: Vec<f64> = Vec::new();
-    let counts: TlogCounts = tlog::read(data, |e| {
-        let base = *t0.get_or_insert(e.unix_us);
-        let now = e.unix_us.saturating_sub(base) as f64 * 1e-6;
-        if now < from_s || now > to_s {
-            return;
-        }
-        messages += 1;
-        match e.version {
-            mavlink::MavlinkVersion::V1 => v1 += 1,
-            mavlink::MavlinkVersion::V2 => v2 += 1,
-        }
-        if first.is_nan() {
-            first = now;
-        }
-        last = now;
-        let entry = by_type.entry(e.msg.message_name()).or_insert((0, now, now));
-        entry.0 += 1;
-        entry.2 = now;
-        *systems
-            .entry(format!("{}/{}", e.header.system_id, e.header.component_id))
-            .or_insert(0) += 1;
-        if e.header.component_id == 1 {
-            autopilot_times.push(now);
-        }
-        if matches!(e.msg, mavlink::dialects::ardupilotmega::MavMessage::ATTITUDE_TARGET(_)) {
-            attitude_target += 1;
-        }
-        shadow.on_message(e.header.system_id, e.header.component_id, &e.msg, now);
-    });
-    let duration_s = if first.is_nan() { 0.0 } else { last - first };
-    let rates_hz = by_type
-        .iter()
-        .filter(|(_, (n, a, b))| *n > 1 && b > a)
-        .map(|(k, (n, a, b))| (k.to_string(), ((*n - 1) as f64 / (b - a) * 100.0).round() / 100.0))
-        .collect();
-    let mut gaps: Vec<Gap> = autopilot_times
-        .windows(2)
-        .map(|w| Gap {
-            gap_s: w[1] - w[0],
-            at_s: w[0],
-        })
-        .collect();
-    gaps.sort_by(|a, b| b.gap_s.total_cmp(&a.gap_s));
-    gaps.truncate(5);
+    let (tally, counts) = read_log(data, from_s, to_s, &mut shadow);
+    let duration_s = if tally.first.is_nan() {
+        0.0
+    } else {
+        tally.last - tally.first
+    };
+    let rates_hz = rates_hz(&tally.by_type);
+    let gaps = largest_gaps(&tally.autopilot_times);
     let rows = std::mem::take(&mut shadow.rows);
     let n = rows.len();
-    let (wind_mean, wind_max) = if n > 0 {
-        let (sn, se) = rows
-            .iter()
-            .fold((0.0, 0.0), |a, r| (a.0 + r.wind_n_est, a.1 + r.wind_e_est));
-        let max = rows
-            .iter()
-            .map(|r| r.wind_n_est.hypot(r.wind_e_est))
-            .fold(0.0, f64::max);
-        (Some([sn / n as f64, se / n as f64]), Some(max))
-    } else {
-        (None, None)
-    };
-    let has = |k: &str| by_type.contains_key(k);
-    let observer_not_run = (n == 0).then(|| {
-        let mut why = Vec::new();
-        if !has("ATTITUDE_QUATERNION") && !has("ATTITUDE") {
-            why.push("no attitude (ATTITUDE_QUATERNION or ATTITUDE)".to_string());
-        }
-        if !has("LOCAL_POSITION_NED") && !has("ODOMETRY") {
-            why.push(
-                "no local position or velocity (LOCAL_POSITION_NED or ODOMETRY): a ground-station log".to_string(),
-            );
-        }
-        if !has("SET_ATTITUDE_TARGET") {
-            why.push(
-                "no commanded thrust (SET_ATTITUDE_TARGET): the observer needs the thrust the vehicle was given"
-                    .to_string(),
-            );
-        }
-        if why.is_empty() {
-            why.push(format!(
-                "no commanded sample met a fresh state ({} state samples, {} commands)",
-                shadow.states, shadow.commands
-            ));
-        }
-        why.join("; ")
-    });
-    let tv = &shadow.target_vs_command;
-    let target_vs_command = (!tv.is_empty()).then(|| {
-        let k = tv.len() as f64;
-        TargetVsCommand {
-            samples: tv.len(),
-            attitude_rms_deg: (tv.iter().map(|d| d.0 * d.0).sum::<f64>() / k).sqrt(),
-            attitude_max_deg: tv.iter().map(|d| d.0).fold(0.0, f64::max),
-            thrust_rms: (tv.iter().map(|d| d.1 * d.1).sum::<f64>() / k).sqrt(),
-        }
-    });
+    let (wind_mean, wind_max) = wind_summary(&rows);
+    let observer_not_run = (n == 0).then(|| observer_not_run(&tally.by_type, &shadow));
+    let target_vs_command = target_vs_command(&shadow.target_vs_command);
     let c = &shadow.controller;
-    let controller = (!c.is_empty()).then(|| ControllerReport {
-        samples: c.len(),
-        identical: c
-            .iter()
-            .filter(|r| (r.thrust_shadow - r.thrust_recorded).abs() <= 1e-6 && r.attitude_diff_deg <= 1e-3)
-            .count(),
-        thrust_max_diff: c
-            .iter()
-            .map(|r| (r.thrust_shadow - r.thrust_recorded).abs())
-            .fold(0.0, f64::max),
-        attitude_max_diff_deg: c.iter().map(|r| r.attitude_diff_deg).fold(0.0, f64::max),
-    });
-    let controller_not_run = c.is_empty().then(|| {
-        if has("POSITION_TARGET_LOCAL_NED") {
-            "no reference of the companion's own (POSITION_TARGET_LOCAL_NED from its component) met a \
-             commanded sample"
-                .to_string()
-        } else {
-            "no reference in the log: the companion writes its reference into its own recordings only \
-             (POSITION_TARGET_LOCAL_NED); without it only the observer can be replayed"
-                .to_string()
-        }
-    });
+    let controller = controller_report(c);
+    let controller_not_run = c.is_empty().then(|| controller_not_run(&tally.by_type));
+    let Tally {
+        by_type,
+        systems,
+        messages,
+        attitude_target,
+        v1,
+        v2,
+        ..
+    } = tally;
     let report = ReplayReport {
         controller,
         controller_not_run,
@@ -243,5 +144,179 @@ pub fn replay(file: &str, data: &[u8], cfg: CompanionConfig, from_s: f64, to_s: 
         report,
         rows,
         controller: std::mem::take(&mut shadow.controller),
+    }
+}
+
+/// What one pass over the log counts, within --from/--to.
+struct Tally {
+    /// Per message name: count, first and last time seen (s).
+    by_type: BTreeMap<&'static str, (u64, f64, f64)>,
+    /// "sys/comp" -> messages.
+    systems: BTreeMap<String, u64>,
+    /// The first and last record's time (s; NaN when none).
+    first: f64,
+    last: f64,
+    messages: u64,
+    attitude_target: u64,
+    v1: u64,
+    v2: u64,
+    /// When each message from an autopilot (component 1) came (s).
+    autopilot_times: Vec<f64>,
+}
+
+/// Decode the log, count what is in it between `from_s` and `to_s`, and feed each message to
+/// the shadow companion.
+fn read_log(data: &[u8], from_s: f64, to_s: f64, shadow: &mut Shadow) -> (Tally, TlogCounts) {
+    let mut t = Tally {
+        by_type: BTreeMap::new(),
+        systems: BTreeMap::new(),
+        first: f64::NAN,
+        last: f64::NAN,
+        messages: 0,
+        attitude_target: 0,
+        v1: 0,
+        v2: 0,
+        autopilot_times: Vec::new(),
+    };
+    let mut t0 = None::<u64>;
+    let counts: TlogCounts = tlog::read(data, |e| {
+        let base = *t0.get_or_insert(e.unix_us);
+        let now = e.unix_us.saturating_sub(base) as f64 * 1e-6;
+        if now < from_s || now > to_s {
+            return;
+        }
+        t.messages += 1;
+        match e.version {
+            mavlink::MavlinkVersion::V1 => t.v1 += 1,
+            mavlink::MavlinkVersion::V2 => t.v2 += 1,
+        }
+        if t.first.is_nan() {
+            t.first = now;
+        }
+        t.last = now;
+        let entry = t.by_type.entry(e.msg.message_name()).or_insert((0, now, now));
+        entry.0 += 1;
+        entry.2 = now;
+        *t.systems
+            .entry(format!("{}/{}", e.header.system_id, e.header.component_id))
+            .or_insert(0) += 1;
+        if e.header.component_id == 1 {
+            t.autopilot_times.push(now);
+        }
+        if matches!(e.msg, mavlink::dialects::ardupilotmega::MavMessage::ATTITUDE_TARGET(_)) {
+            t.attitude_target += 1;
+        }
+        shadow.on_message(e.header.system_id, e.header.component_id, &e.msg, now);
+    });
+    (t, counts)
+}
+
+/// Each message type's rate (Hz, to 0.01) over its own span; types seen once are left out.
+fn rates_hz(by_type: &BTreeMap<&'static str, (u64, f64, f64)>) -> BTreeMap<String, f64> {
+    by_type
+        .iter()
+        .filter(|(_, (n, a, b))| *n > 1 && b > a)
+        .map(|(k, (n, a, b))| (k.to_string(), ((*n - 1) as f64 / (b - a) * 100.0).round() / 100.0))
+        .collect()
+}
+
+/// The five largest silences between the autopilot's messages, largest first.
+fn largest_gaps(autopilot_times: &[f64]) -> Vec<Gap> {
+    let mut gaps: Vec<Gap> = autopilot_times
+        .windows(2)
+        .map(|w| Gap {
+            gap_s: w[1] - w[0],
+            at_s: w[0],
+        })
+        .collect();
+    gaps.sort_by(|a, b| b.gap_s.total_cmp(&a.gap_s));
+    gaps.truncate(5);
+    gaps
+}
+
+/// The observer's mean wind estimate (north, east) and its largest speed; `None` without rows.
+fn wind_summary(rows: &[ShadowRow]) -> (Option<[f64; 2]>, Option<f64>) {
+    let n = rows.len();
+    if n > 0 {
+        let (sn, se) = rows
+            .iter()
+            .fold((0.0, 0.0), |a, r| (a.0 + r.wind_n_est, a.1 + r.wind_e_est));
+        let max = rows
+            .iter()
+            .map(|r| r.wind_n_est.hypot(r.wind_e_est))
+            .fold(0.0, f64::max);
+        (Some([sn / n as f64, se / n as f64]), Some(max))
+    } else {
+        (None, None)
+    }
+}
+
+/// Why the observer never ran: the messages the log lacks, or that none of its commands met a
+/// fresh state.
+fn observer_not_run(by_type: &BTreeMap<&'static str, (u64, f64, f64)>, shadow: &Shadow) -> String {
+    let has = |k: &str| by_type.contains_key(k);
+    let mut why = Vec::new();
+    if !has("ATTITUDE_QUATERNION") && !has("ATTITUDE") {
+        why.push("no attitude (ATTITUDE_QUATERNION or ATTITUDE)".to_string());
+    }
+    if !has("LOCAL_POSITION_NED") && !has("ODOMETRY") {
+        why.push("no local position or velocity (LOCAL_POSITION_NED or ODOMETRY): a ground-station log".to_string());
+    }
+    if !has("SET_ATTITUDE_TARGET") {
+        why.push(
+            "no commanded thrust (SET_ATTITUDE_TARGET): the observer needs the thrust the vehicle was given"
+                .to_string(),
+        );
+    }
+    if why.is_empty() {
+        why.push(format!(
+            "no commanded sample met a fresh state ({} state samples, {} commands)",
+            shadow.states, shadow.commands
+        ));
+    }
+    why.join("; ")
+}
+
+/// RMS and largest attitude difference and RMS thrust difference of the autopilot's targets
+/// against the commands; `None` without pairs.
+fn target_vs_command(tv: &[(f64, f64)]) -> Option<TargetVsCommand> {
+    (!tv.is_empty()).then(|| {
+        let k = tv.len() as f64;
+        TargetVsCommand {
+            samples: tv.len(),
+            attitude_rms_deg: (tv.iter().map(|d| d.0 * d.0).sum::<f64>() / k).sqrt(),
+            attitude_max_deg: tv.iter().map(|d| d.0).fold(0.0, f64::max),
+            thrust_rms: (tv.iter().map(|d| d.1 * d.1).sum::<f64>() / k).sqrt(),
+        }
+    })
+}
+
+/// How the controller's re-run compares with the commands recorded; `None` without steps.
+fn controller_report(c: &[shadow::ControllerRow]) -> Option<ControllerReport> {
+    (!c.is_empty()).then(|| ControllerReport {
+        samples: c.len(),
+        identical: c
+            .iter()
+            .filter(|r| (r.thrust_shadow - r.thrust_recorded).abs() <= 1e-6 && r.attitude_diff_deg <= 1e-3)
+            .count(),
+        thrust_max_diff: c
+            .iter()
+            .map(|r| (r.thrust_shadow - r.thrust_recorded).abs())
+            .fold(0.0, f64::max),
+        attitude_max_diff_deg: c.iter().map(|r| r.attitude_diff_deg).fold(0.0, f64::max),
+    })
+}
+
+/// Why the controller could not be re-run: no companion reference in the log, or none that met
+/// a commanded sample.
+fn controller_not_run(by_type: &BTreeMap<&'static str, (u64, f64, f64)>) -> String {
+    if by_type.contains_key("POSITION_TARGET_LOCAL_NED") {
+        "no reference of the companion's own (POSITION_TARGET_LOCAL_NED from its component) met a \
+         commanded sample"
+            .to_string()
+    } else {
+        "no reference in the log: the companion writes its reference into its own recordings only \
+         (POSITION_TARGET_LOCAL_NED); without it only the observer can be replayed"
+            .to_string()
     }
 }
