@@ -227,13 +227,8 @@ fn landed_state(i: &TelemetryInput) -> apm::MavLandedState {
 
 /// Build one telemetry message, or None when it is not available now (no estimator origin).
 pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
-    let s = &i.estimate;
-    let stamp_ms = time_boot_ms(i.estimate_t);
     let ready = i.autopilot.estimator_ready(i.t);
-    let q_ned = q_enu_flu_to_ned_frd(&s.attitude);
-    let rates = flu_to_frd(&s.body_rates);
-    let p = enu_to_ned(&s.position);
-    let v = enu_to_ned(&s.velocity);
+    let w = wire_estimate(i);
     Some(match id {
         ID_HEARTBEAT => heartbeat(i),
         ID_SYS_STATUS => sys_status(i, ready),
@@ -241,139 +236,197 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
             vtol_state: apm::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
             landed_state: landed_state(i),
         }),
-        ID_ATTITUDE => {
-            let (roll, pitch, yaw) = euler_ned(&q_ned);
-            MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
-                time_boot_ms: stamp_ms,
-                roll: roll as f32,
-                pitch: pitch as f32,
-                yaw: yaw as f32,
-                rollspeed: rates.x as f32,
-                pitchspeed: rates.y as f32,
-                yawspeed: rates.z as f32,
-            })
-        }
-        ID_ATTITUDE_QUATERNION => {
-            let [q1, q2, q3, q4] = crate::frames::wxyz(&q_ned);
-            MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
-                time_boot_ms: stamp_ms,
-                q1,
-                q2,
-                q3,
-                q4,
-                rollspeed: rates.x as f32,
-                pitchspeed: rates.y as f32,
-                yawspeed: rates.z as f32,
-                repr_offset_q: [0.0; 4],
-            })
-        }
-        ID_LOCAL_POSITION_NED if ready => MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
-            time_boot_ms: stamp_ms,
-            x: p.x as f32,
-            y: p.y as f32,
-            z: p.z as f32,
-            vx: v.x as f32,
-            vy: v.y as f32,
-            vz: v.z as f32,
-        }),
-        ID_ODOMETRY if ready => {
-            // Velocity in the body frame (child frame BODY_FRD), as PX4 publishes it.
-            let vb = q_ned.inverse() * v;
-            let mut cov = [0.0f32; 21];
-            cov[0] = f32::NAN; // "unknown" per the message definition
-            MavMessage::ODOMETRY(apm::ODOMETRY_DATA {
-                time_usec: (i.estimate_t * 1e6) as u64,
-                x: p.x as f32,
-                y: p.y as f32,
-                z: p.z as f32,
-                q: crate::frames::wxyz(&q_ned),
-                vx: vb.x as f32,
-                vy: vb.y as f32,
-                vz: vb.z as f32,
-                rollspeed: rates.x as f32,
-                pitchspeed: rates.y as f32,
-                yawspeed: rates.z as f32,
-                pose_covariance: cov,
-                velocity_covariance: cov,
-                frame_id: apm::MavFrame::MAV_FRAME_LOCAL_NED,
-                child_frame_id: apm::MavFrame::MAV_FRAME_BODY_FRD,
-                reset_counter: 0,
-                estimator_type: apm::MavEstimatorType::MAV_ESTIMATOR_TYPE_AUTOPILOT,
-                quality: 100,
-            })
-        }
-        ID_HIGHRES_IMU => MavMessage::HIGHRES_IMU(apm::HIGHRES_IMU_DATA {
-            time_usec: (i.t * 1e6) as u64,
-            xacc: i.accel_frd.x as f32,
-            yacc: i.accel_frd.y as f32,
-            zacc: i.accel_frd.z as f32,
-            xgyro: i.gyro_frd.x as f32,
-            ygyro: i.gyro_frd.y as f32,
-            zgyro: i.gyro_frd.z as f32,
-            xmag: 0.21,
-            ymag: 0.0,
-            zmag: 0.42,
-            abs_pressure: (1013.25 * (1.0 - 2.25577e-5 * (HOME_ALT_AMSL_M - p.z)).powf(5.25588)) as f32,
-            diff_pressure: 0.0,
-            pressure_alt: (HOME_ALT_AMSL_M - p.z) as f32,
-            temperature: 20.0,
-            fields_updated: apm::HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
-            id: 0,
-        }),
-        ID_GLOBAL_POSITION_INT if ready => {
-            let (lat, lon) = ned_to_geodetic(p.x, p.y);
-            let (_, _, yaw) = euler_ned(&q_ned);
-            MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
-                time_boot_ms: stamp_ms,
-                lat: (lat * 1e7) as i32,
-                lon: (lon * 1e7) as i32,
-                alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,
-                relative_alt: (-p.z * 1000.0) as i32,
-                vx: (v.x * 100.0) as i16,
-                vy: (v.y * 100.0) as i16,
-                vz: (v.z * 100.0) as i16,
-                hdg: (yaw.to_degrees().rem_euclid(360.0) * 100.0) as u16,
-            })
-        }
-        ID_GPS_RAW_INT => {
-            let (lat, lon) = ned_to_geodetic(p.x, p.y);
-            MavMessage::GPS_RAW_INT(apm::GPS_RAW_INT_DATA {
-                time_usec: (i.t * 1e6) as u64,
-                lat: (lat * 1e7) as i32,
-                lon: (lon * 1e7) as i32,
-                alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,
-                eph: 80,
-                epv: 120,
-                vel: ((v.x * v.x + v.y * v.y).sqrt() * 100.0) as u16,
-                cog: (v.y.atan2(v.x).to_degrees().rem_euclid(360.0) * 100.0) as u16,
-                fix_type: if ready {
-                    apm::GpsFixType::GPS_FIX_TYPE_3D_FIX
-                } else {
-                    apm::GpsFixType::GPS_FIX_TYPE_NO_FIX
-                },
-                satellites_visible: if ready { 12 } else { 3 },
-                alt_ellipsoid: 0,
-                h_acc: 500,
-                v_acc: 800,
-                vel_acc: 200,
-                hdg_acc: 0,
-                yaw: 0,
-            })
-        }
-        ID_ATTITUDE_TARGET => MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
-            time_boot_ms: time_boot_ms(i.t),
-            q: i.autopilot.applied_attitude_ned(),
-            body_roll_rate: 0.0,
-            body_pitch_rate: 0.0,
-            body_yaw_rate: 0.0,
-            thrust: i.autopilot.applied_thrust_normalised() as f32,
-            type_mask: apm::AttitudeTargetTypemask::from_bits_truncate(7),
-        }),
+        ID_ATTITUDE => attitude(&w),
+        ID_ATTITUDE_QUATERNION => attitude_quaternion(&w),
+        ID_LOCAL_POSITION_NED if ready => local_position_ned(&w),
+        ID_ODOMETRY if ready => odometry(i, &w),
+        ID_HIGHRES_IMU => highres_imu(i, &w),
+        ID_GLOBAL_POSITION_INT if ready => global_position_int(&w),
+        ID_GPS_RAW_INT => gps_raw_int(i, &w, ready),
+        ID_ATTITUDE_TARGET => attitude_target(i),
         ID_HOME_POSITION if ready => home_position(),
         ID_EKF_STATUS_REPORT => ekf_status(ready),
         ID_AUTOPILOT_VERSION => autopilot_version(i.autopilot),
         ID_BATTERY_STATUS => battery_status(i.battery),
         _ => return None,
+    })
+}
+
+/// The autopilot's estimate in the wire convention, as the state messages report it.
+struct WireEstimate {
+    /// The estimate's stamp (ms since boot).
+    stamp_ms: u32,
+    /// Attitude NED -> FRD, body rates FRD (rad/s), position and velocity NED.
+    q_ned: nalgebra::UnitQuaternion<f64>,
+    rates: Vector3<f64>,
+    p: Vector3<f64>,
+    v: Vector3<f64>,
+}
+
+/// `i.estimate` turned into NED/FRD.
+fn wire_estimate(i: &TelemetryInput) -> WireEstimate {
+    let s = &i.estimate;
+    WireEstimate {
+        stamp_ms: time_boot_ms(i.estimate_t),
+        q_ned: q_enu_flu_to_ned_frd(&s.attitude),
+        rates: flu_to_frd(&s.body_rates),
+        p: enu_to_ned(&s.position),
+        v: enu_to_ned(&s.velocity),
+    }
+}
+
+/// ATTITUDE: Euler angles and body rates of the estimate.
+fn attitude(w: &WireEstimate) -> MavMessage {
+    let (roll, pitch, yaw) = euler_ned(&w.q_ned);
+    MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+        time_boot_ms: w.stamp_ms,
+        roll: roll as f32,
+        pitch: pitch as f32,
+        yaw: yaw as f32,
+        rollspeed: w.rates.x as f32,
+        pitchspeed: w.rates.y as f32,
+        yawspeed: w.rates.z as f32,
+    })
+}
+
+/// ATTITUDE_QUATERNION: the estimate's attitude (w-x-y-z) and body rates.
+fn attitude_quaternion(w: &WireEstimate) -> MavMessage {
+    let [q1, q2, q3, q4] = crate::frames::wxyz(&w.q_ned);
+    MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+        time_boot_ms: w.stamp_ms,
+        q1,
+        q2,
+        q3,
+        q4,
+        rollspeed: w.rates.x as f32,
+        pitchspeed: w.rates.y as f32,
+        yawspeed: w.rates.z as f32,
+        repr_offset_q: [0.0; 4],
+    })
+}
+
+/// LOCAL_POSITION_NED: the estimate's position and velocity.
+fn local_position_ned(w: &WireEstimate) -> MavMessage {
+    let (p, v) = (&w.p, &w.v);
+    MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
+        time_boot_ms: w.stamp_ms,
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        vx: v.x as f32,
+        vy: v.y as f32,
+        vz: v.z as f32,
+    })
+}
+
+/// ODOMETRY: pose in local NED, velocity in the body frame (BODY_FRD), as PX4 publishes it.
+fn odometry(i: &TelemetryInput, w: &WireEstimate) -> MavMessage {
+    let (p, rates) = (&w.p, &w.rates);
+    let vb = w.q_ned.inverse() * w.v;
+    let mut cov = [0.0f32; 21];
+    cov[0] = f32::NAN; // "unknown" per the message definition
+    MavMessage::ODOMETRY(apm::ODOMETRY_DATA {
+        time_usec: (i.estimate_t * 1e6) as u64,
+        x: p.x as f32,
+        y: p.y as f32,
+        z: p.z as f32,
+        q: crate::frames::wxyz(&w.q_ned),
+        vx: vb.x as f32,
+        vy: vb.y as f32,
+        vz: vb.z as f32,
+        rollspeed: rates.x as f32,
+        pitchspeed: rates.y as f32,
+        yawspeed: rates.z as f32,
+        pose_covariance: cov,
+        velocity_covariance: cov,
+        frame_id: apm::MavFrame::MAV_FRAME_LOCAL_NED,
+        child_frame_id: apm::MavFrame::MAV_FRAME_BODY_FRD,
+        reset_counter: 0,
+        estimator_type: apm::MavEstimatorType::MAV_ESTIMATOR_TYPE_AUTOPILOT,
+        quality: 100,
+    })
+}
+
+/// HIGHRES_IMU: the noisy accelerometer and gyro, a fixed magnetic field, and the pressure at
+/// the estimate's altitude.
+fn highres_imu(i: &TelemetryInput, w: &WireEstimate) -> MavMessage {
+    let p = &w.p;
+    MavMessage::HIGHRES_IMU(apm::HIGHRES_IMU_DATA {
+        time_usec: (i.t * 1e6) as u64,
+        xacc: i.accel_frd.x as f32,
+        yacc: i.accel_frd.y as f32,
+        zacc: i.accel_frd.z as f32,
+        xgyro: i.gyro_frd.x as f32,
+        ygyro: i.gyro_frd.y as f32,
+        zgyro: i.gyro_frd.z as f32,
+        xmag: 0.21,
+        ymag: 0.0,
+        zmag: 0.42,
+        abs_pressure: (1013.25 * (1.0 - 2.25577e-5 * (HOME_ALT_AMSL_M - p.z)).powf(5.25588)) as f32,
+        diff_pressure: 0.0,
+        pressure_alt: (HOME_ALT_AMSL_M - p.z) as f32,
+        temperature: 20.0,
+        fields_updated: apm::HighresImuUpdatedFlags::from_bits_truncate(0x1fff),
+        id: 0,
+    })
+}
+
+/// GLOBAL_POSITION_INT: the estimate as latitude, longitude, altitudes, velocity and heading.
+fn global_position_int(w: &WireEstimate) -> MavMessage {
+    let (p, v) = (&w.p, &w.v);
+    let (lat, lon) = ned_to_geodetic(p.x, p.y);
+    let (_, _, yaw) = euler_ned(&w.q_ned);
+    MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+        time_boot_ms: w.stamp_ms,
+        lat: (lat * 1e7) as i32,
+        lon: (lon * 1e7) as i32,
+        alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,
+        relative_alt: (-p.z * 1000.0) as i32,
+        vx: (v.x * 100.0) as i16,
+        vy: (v.y * 100.0) as i16,
+        vz: (v.z * 100.0) as i16,
+        hdg: (yaw.to_degrees().rem_euclid(360.0) * 100.0) as u16,
+    })
+}
+
+/// GPS_RAW_INT: a 3D fix with 12 satellites once the estimator is ready, no fix before.
+fn gps_raw_int(i: &TelemetryInput, w: &WireEstimate, ready: bool) -> MavMessage {
+    let (p, v) = (&w.p, &w.v);
+    let (lat, lon) = ned_to_geodetic(p.x, p.y);
+    MavMessage::GPS_RAW_INT(apm::GPS_RAW_INT_DATA {
+        time_usec: (i.t * 1e6) as u64,
+        lat: (lat * 1e7) as i32,
+        lon: (lon * 1e7) as i32,
+        alt: ((HOME_ALT_AMSL_M - p.z) * 1000.0) as i32,
+        eph: 80,
+        epv: 120,
+        vel: ((v.x * v.x + v.y * v.y).sqrt() * 100.0) as u16,
+        cog: (v.y.atan2(v.x).to_degrees().rem_euclid(360.0) * 100.0) as u16,
+        fix_type: if ready {
+            apm::GpsFixType::GPS_FIX_TYPE_3D_FIX
+        } else {
+            apm::GpsFixType::GPS_FIX_TYPE_NO_FIX
+        },
+        satellites_visible: if ready { 12 } else { 3 },
+        alt_ellipsoid: 0,
+        h_acc: 500,
+        v_acc: 800,
+        vel_acc: 200,
+        hdg_acc: 0,
+        yaw: 0,
+    })
+}
+
+/// ATTITUDE_TARGET: the attitude and normalised thrust the autopilot applies now.
+fn attitude_target(i: &TelemetryInput) -> MavMessage {
+    MavMessage::ATTITUDE_TARGET(apm::ATTITUDE_TARGET_DATA {
+        time_boot_ms: time_boot_ms(i.t),
+        q: i.autopilot.applied_attitude_ned(),
+        body_roll_rate: 0.0,
+        body_pitch_rate: 0.0,
+        body_yaw_rate: 0.0,
+        thrust: i.autopilot.applied_thrust_normalised() as f32,
+        type_mask: apm::AttitudeTargetTypemask::from_bits_truncate(7),
     })
 }
 
