@@ -153,152 +153,159 @@ impl CompanionConfig {
 
     pub fn from_toml(file: &str, text: &str) -> Result<Self, ConfigError> {
         let mut c: CompanionConfig = parse_toml(file, text)?;
-        check_range(file, "vehicle.mass_kg", &[c.vehicle.mass_kg], 0.01, 1000.0)?;
-        if let Some(h) = c.vehicle.hover_throttle {
-            check_range(file, "vehicle.hover_throttle", &[h], 0.05, 0.95)?;
-        }
-        check_range(
-            file,
-            "vehicle.drag_xy_n_s_per_m",
-            &[c.vehicle.drag_xy_n_s_per_m],
-            0.001,
-            100.0,
-        )?;
-        check_range(
-            file,
-            "vehicle.drag_z_n_s_per_m",
-            &[c.vehicle.drag_z_n_s_per_m],
-            0.001,
-            100.0,
-        )?;
+        check_vehicle(file, &c.vehicle)?;
         c.observer.observer = c.vehicle.observer_with_drag(&c.observer.observer);
-        check_range(file, "link.state_max_age_s", &[c.link.state_max_age_s], 0.01, 10.0)?;
-        check_range(
-            file,
-            "link.state_lost_s",
-            &[c.link.state_lost_s],
-            c.link.state_max_age_s,
-            10.0,
-        )?;
-        check_range(file, "link.attitude_rate_hz", &[c.link.attitude_rate_hz], 10.0, 1000.0)?;
-        check_range(file, "link.position_rate_hz", &[c.link.position_rate_hz], 10.0, 1000.0)?;
-        check_range(
-            file,
-            "link.heartbeat_timeout_s",
-            &[c.link.heartbeat_timeout_s],
-            0.5,
-            60.0,
-        )?;
-        if let Some(b) = c.link.link_bytes_per_s {
-            check_range(file, "link.link_bytes_per_s", &[b], 100.0, 1e9)?;
-        }
+        check_link(file, &c.link)?;
         if let Some(k) = &c.link.signing_key_file {
-            let path = match Path::new(file).parent() {
-                Some(dir) if k.is_relative() => dir.join(k),
-                _ => k.clone(),
-            };
-            let key = crate::link::signing::SigningKey::load(&path)
-                .map_err(|e| ConfigError::invalid(file, "link.signing_key_file", e))?;
-            c.link.signing_key = Some(key);
+            c.link.signing_key = Some(load_signing_key(file, k)?);
         }
-        let g = &c.control;
-        check_range(file, "control.kp_pos_per_s", &g.kp_pos_per_s, 0.0, 50.0)?;
-        check_range(file, "control.kp_vel_per_s", &g.kp_vel_per_s, 0.0, 50.0)?;
-        check_range(file, "control.ki_vel_per_s2", &g.ki_vel_per_s2, 0.0, 50.0)?;
-        check_range(file, "control.kd_vel", &g.kd_vel, 0.0, 10.0)?;
-        check_range(file, "control.tilt_max_deg", &[g.tilt_max_deg], 1.0, 80.0)?;
-        check_range(file, "control.thrust_max_weights", &[g.thrust_max_weights], 1.05, 10.0)?;
-        check_range(file, "control.integral_max_m_s2", &[g.integral_max_m_s2], 0.0, 20.0)?;
-        let p = &c.planner;
-        check_range(file, "planner.resolution_m", &[p.resolution_m], 0.02, 2.0)?;
-        check_range(file, "planner.vehicle_radius_m", &[p.vehicle_radius_m], 0.01, 5.0)?;
-        check_range(file, "planner.margin_m", &[p.margin_m], 0.0, 5.0)?;
-        check_range(file, "planner.world_margin_m", &[p.world_margin_m], 0.0, 100.0)?;
-        check_range(file, "planner.k5", &[p.k5], 0.0, 1e3)?;
-        check_range(file, "planner.k6", &[p.k6], 0.0, 10.0)?;
-        check_range(file, "planner.k7", &[p.k7], 0.0, 1e3)?;
-        check_range(file, "planner.k_e", &[p.k_e], 0.0, 1e4)?;
-        check_range(file, "planner.k_f", &[p.k_f], 0.0, 1e4)?;
-        check_range(file, "planner.k_c", &[p.k_c], 0.0, 1e4)?;
-        check_range(file, "planner.a_max_m_s2", &[p.a_max_m_s2], 0.1, 30.0)?;
-        check_range(file, "planner.v_max_m_s", &[p.v_max_m_s], 0.2, 30.0)?;
-        check_range(file, "planner.horizon_m", &[p.horizon_m], 1.0, 1000.0)?;
-        check_range(file, "planner.replan_hz", &[p.replan_hz], 0.1, 50.0)?;
-        check_range(
-            file,
-            "planner.replan_wind_change_m_s",
-            &[p.replan_wind_change_m_s],
-            0.05,
-            20.0,
-        )?;
-        check_range(
-            file,
-            "planner.replan_tracking_error_m",
-            &[p.replan_tracking_error_m],
-            0.05,
-            20.0,
-        )?;
-        check_range(file, "planner.switch_margin", &[p.switch_margin], 0.0, 1.0)?;
-        check_range(
-            file,
-            "planner.solver_time_limit_s",
-            &[p.solver_time_limit_s],
-            0.001,
-            10.0,
-        )?;
-        let s = &c.safety;
-        if crate::link::modes::px4_mode_by_name(&s.hand_back_px4).is_none() {
-            return Err(ConfigError::invalid(
-                file,
-                "safety.hand_back_px4",
-                format!(
-                    "`{}` is not a mode to hand back to (Hold, Land, Return, Position, Altitude)",
-                    s.hand_back_px4
-                ),
-            ));
-        }
-        if crate::link::modes::copter_mode_by_name(&s.hand_back_ardupilot).is_none() {
-            return Err(ConfigError::invalid(
-                file,
-                "safety.hand_back_ardupilot",
-                format!(
-                    "`{}` is not a mode to hand back to (LAND, LOITER, RTL, BRAKE, POSHOLD, ALT_HOLD, SMART_RTL)",
-                    s.hand_back_ardupilot
-                ),
-            ));
-        }
-        check_range(
-            file,
-            "safety.fence_max_distance_m",
-            &[s.fence_max_distance_m],
-            1.0,
-            100_000.0,
-        )?;
-        check_range(
-            file,
-            "safety.fence_max_altitude_m",
-            &[s.fence_max_altitude_m],
-            1.0,
-            10_000.0,
-        )?;
-        check_range(
-            file,
-            "safety.fence_min_altitude_m",
-            &[s.fence_min_altitude_m],
-            0.0,
-            s.fence_max_altitude_m,
-        )?;
-        c.observer.observer.validate().map_err(|m| {
-            let field = m
-                .split_whitespace()
-                .next()
-                .unwrap_or("observer")
-                .trim_end_matches(':')
-                .to_string();
-            ConfigError::invalid(file, &field, m)
-        })?;
+        check_control(file, &c.control)?;
+        check_planner(file, &c.planner)?;
+        check_safety(file, &c.safety)?;
+        check_observer(file, &c.observer.observer)?;
         Ok(c)
     }
+}
+
+/// The `[vehicle]` table's ranges: mass, hover throttle, drag.
+fn check_vehicle(file: &str, v: &VehicleModel) -> Result<(), ConfigError> {
+    check_range(file, "vehicle.mass_kg", &[v.mass_kg], 0.01, 1000.0)?;
+    if let Some(h) = v.hover_throttle {
+        check_range(file, "vehicle.hover_throttle", &[h], 0.05, 0.95)?;
+    }
+    check_range(file, "vehicle.drag_xy_n_s_per_m", &[v.drag_xy_n_s_per_m], 0.001, 100.0)?;
+    check_range(file, "vehicle.drag_z_n_s_per_m", &[v.drag_z_n_s_per_m], 0.001, 100.0)
+}
+
+/// The `[link]` table's ranges: state ages, stream rates, heartbeat timeout, link budget.
+fn check_link(file: &str, l: &LinkSettings) -> Result<(), ConfigError> {
+    check_range(file, "link.state_max_age_s", &[l.state_max_age_s], 0.01, 10.0)?;
+    check_range(file, "link.state_lost_s", &[l.state_lost_s], l.state_max_age_s, 10.0)?;
+    check_range(file, "link.attitude_rate_hz", &[l.attitude_rate_hz], 10.0, 1000.0)?;
+    check_range(file, "link.position_rate_hz", &[l.position_rate_hz], 10.0, 1000.0)?;
+    check_range(file, "link.heartbeat_timeout_s", &[l.heartbeat_timeout_s], 0.5, 60.0)?;
+    if let Some(b) = l.link_bytes_per_s {
+        check_range(file, "link.link_bytes_per_s", &[b], 100.0, 1e9)?;
+    }
+    Ok(())
+}
+
+/// The signing key in `key_file` (relative to the config file's folder), read and checked.
+fn load_signing_key(file: &str, key_file: &Path) -> Result<crate::link::signing::SigningKey, ConfigError> {
+    let path = match Path::new(file).parent() {
+        Some(dir) if key_file.is_relative() => dir.join(key_file),
+        _ => key_file.to_path_buf(),
+    };
+    crate::link::signing::SigningKey::load(&path).map_err(|e| ConfigError::invalid(file, "link.signing_key_file", e))
+}
+
+/// The `[control]` table's ranges: gains, tilt, thrust and integral limits.
+fn check_control(file: &str, g: &ControlGains) -> Result<(), ConfigError> {
+    check_range(file, "control.kp_pos_per_s", &g.kp_pos_per_s, 0.0, 50.0)?;
+    check_range(file, "control.kp_vel_per_s", &g.kp_vel_per_s, 0.0, 50.0)?;
+    check_range(file, "control.ki_vel_per_s2", &g.ki_vel_per_s2, 0.0, 50.0)?;
+    check_range(file, "control.kd_vel", &g.kd_vel, 0.0, 10.0)?;
+    check_range(file, "control.tilt_max_deg", &[g.tilt_max_deg], 1.0, 80.0)?;
+    check_range(file, "control.thrust_max_weights", &[g.thrust_max_weights], 1.05, 10.0)?;
+    check_range(file, "control.integral_max_m_s2", &[g.integral_max_m_s2], 0.0, 20.0)
+}
+
+/// The `[planner]` table's ranges: grid, risk and optimiser weights, limits, replanning.
+fn check_planner(file: &str, p: &PlannerConfig) -> Result<(), ConfigError> {
+    check_range(file, "planner.resolution_m", &[p.resolution_m], 0.02, 2.0)?;
+    check_range(file, "planner.vehicle_radius_m", &[p.vehicle_radius_m], 0.01, 5.0)?;
+    check_range(file, "planner.margin_m", &[p.margin_m], 0.0, 5.0)?;
+    check_range(file, "planner.world_margin_m", &[p.world_margin_m], 0.0, 100.0)?;
+    check_range(file, "planner.k5", &[p.k5], 0.0, 1e3)?;
+    check_range(file, "planner.k6", &[p.k6], 0.0, 10.0)?;
+    check_range(file, "planner.k7", &[p.k7], 0.0, 1e3)?;
+    check_range(file, "planner.k_e", &[p.k_e], 0.0, 1e4)?;
+    check_range(file, "planner.k_f", &[p.k_f], 0.0, 1e4)?;
+    check_range(file, "planner.k_c", &[p.k_c], 0.0, 1e4)?;
+    check_range(file, "planner.a_max_m_s2", &[p.a_max_m_s2], 0.1, 30.0)?;
+    check_range(file, "planner.v_max_m_s", &[p.v_max_m_s], 0.2, 30.0)?;
+    check_range(file, "planner.horizon_m", &[p.horizon_m], 1.0, 1000.0)?;
+    check_range(file, "planner.replan_hz", &[p.replan_hz], 0.1, 50.0)?;
+    check_range(
+        file,
+        "planner.replan_wind_change_m_s",
+        &[p.replan_wind_change_m_s],
+        0.05,
+        20.0,
+    )?;
+    check_range(
+        file,
+        "planner.replan_tracking_error_m",
+        &[p.replan_tracking_error_m],
+        0.05,
+        20.0,
+    )?;
+    check_range(file, "planner.switch_margin", &[p.switch_margin], 0.0, 1.0)?;
+    check_range(
+        file,
+        "planner.solver_time_limit_s",
+        &[p.solver_time_limit_s],
+        0.001,
+        10.0,
+    )
+}
+
+/// The `[safety]` table: hand-back modes that exist, and the geofence's ranges.
+fn check_safety(file: &str, s: &SafetySettings) -> Result<(), ConfigError> {
+    if crate::link::modes::px4_mode_by_name(&s.hand_back_px4).is_none() {
+        return Err(ConfigError::invalid(
+            file,
+            "safety.hand_back_px4",
+            format!(
+                "`{}` is not a mode to hand back to (Hold, Land, Return, Position, Altitude)",
+                s.hand_back_px4
+            ),
+        ));
+    }
+    if crate::link::modes::copter_mode_by_name(&s.hand_back_ardupilot).is_none() {
+        return Err(ConfigError::invalid(
+            file,
+            "safety.hand_back_ardupilot",
+            format!(
+                "`{}` is not a mode to hand back to (LAND, LOITER, RTL, BRAKE, POSHOLD, ALT_HOLD, SMART_RTL)",
+                s.hand_back_ardupilot
+            ),
+        ));
+    }
+    check_range(
+        file,
+        "safety.fence_max_distance_m",
+        &[s.fence_max_distance_m],
+        1.0,
+        100_000.0,
+    )?;
+    check_range(
+        file,
+        "safety.fence_max_altitude_m",
+        &[s.fence_max_altitude_m],
+        1.0,
+        10_000.0,
+    )?;
+    check_range(
+        file,
+        "safety.fence_min_altitude_m",
+        &[s.fence_min_altitude_m],
+        0.0,
+        s.fence_max_altitude_m,
+    )
+}
+
+/// The `[observer]` table, checked by the observer; the error names the field its message starts with.
+fn check_observer(file: &str, o: &ObserverConfig) -> Result<(), ConfigError> {
+    o.validate().map_err(|m| {
+        let field = m
+            .split_whitespace()
+            .next()
+            .unwrap_or("observer")
+            .trim_end_matches(':')
+            .to_string();
+        ConfigError::invalid(file, &field, m)
+    })
 }
 
 /// A world file (obstacles and bounds, ENU relative to the takeoff point), checked as the
