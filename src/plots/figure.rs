@@ -4,6 +4,7 @@
 
 use super::{err, register_font};
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -288,6 +289,10 @@ where
     Ok(())
 }
 
+/// The chart's coordinates: both axes f64.
+type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draw one panel on `area`: its mesh, its curves and its legend, over the shared x range.
 fn draw_plot<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     plot: &Plot,
@@ -297,9 +302,51 @@ fn draw_plot<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let Some((_, _, mut y0, mut y1)) = plot.bounds() else {
+    let Some((lo, hi)) = y_range(plot) else {
         return Ok(());
     };
+    let mut chart = ChartBuilder::on(area)
+        .caption(&plot.caption, ("sans-serif", 16))
+        .margin(10)
+        .margin_right(20)
+        .x_label_area_size(40)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, lo..hi)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(&plot.y_desc)
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    for c in &plot.curves {
+        draw_curve(&mut chart, c)?;
+        add_legend_entry(&mut chart, c)?;
+    }
+    if plot.curves.iter().any(|c| !c.label.is_empty()) {
+        chart
+            .configure_series_labels()
+            .position(match plot.legend {
+                Legend::UpperRight => SeriesLabelPosition::UpperRight,
+                Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+            })
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(120, 120, 120))
+            .draw()
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The panel's y range `(lo, hi)`: the data's, with zero if asked, at least `min_span` high, and
+/// room for the legend; `None` when the panel has no finite point.
+fn y_range(plot: &Plot) -> Option<(f64, f64)> {
+    let (_, _, mut y0, mut y1) = plot.bounds()?;
     let non_negative = plot.include_zero && y0 >= 0.0;
     if plot.include_zero {
         (y0, y1) = (y0.min(0.0), y1.max(0.0));
@@ -320,102 +367,85 @@ where
         Legend::LowerRight | Legend::LowerLeft => (y0 - room, y1 + 0.04 * span),
     };
     let lo = if non_negative { lo.max(0.0) } else { lo };
-    let mut chart = ChartBuilder::on(area)
-        .caption(&plot.caption, ("sans-serif", 16))
-        .margin(10)
-        .margin_right(20)
-        .x_label_area_size(40)
-        .y_label_area_size(70)
-        .build_cartesian_2d(x0..x1, lo..hi)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(x_desc)
-        .y_desc(&plot.y_desc)
-        .axis_desc_style(("sans-serif", 15))
-        .light_line_style(RGBColor(235, 235, 235))
-        .draw()
-        .map_err(err)?;
-    for c in &plot.curves {
-        let colour = c.colour;
-        let style = colour.stroke_width(c.width);
-        let width = c.width as i32;
-        match c.mark {
-            Mark::Line | Mark::LineDots => {
-                for run in runs(&c.points) {
-                    chart.draw_series(segments(&run, style)).map_err(err)?;
-                    if run.len() == 1 {
-                        chart
-                            .draw_series([Circle::new(run[0], 2, colour.filled())])
-                            .map_err(err)?;
-                    }
-                }
-                if c.mark == Mark::LineDots {
+    Some((lo, hi))
+}
+
+/// Draw curve `c` as its mark says: line (a lone point as a dot), dots, dashes or paper crosses.
+fn draw_curve<DB: DrawingBackend>(chart: &mut Chart<'_, DB>, c: &Curve) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let colour = c.colour;
+    let style = colour.stroke_width(c.width);
+    match c.mark {
+        Mark::Line | Mark::LineDots => {
+            for run in runs(&c.points) {
+                chart.draw_series(segments(&run, style)).map_err(err)?;
+                if run.len() == 1 {
                     chart
-                        .draw_series(
-                            runs(&c.points)
-                                .concat()
-                                .into_iter()
-                                .map(|p| Circle::new(p, 4, colour.filled())),
-                        )
+                        .draw_series([Circle::new(run[0], 2, colour.filled())])
                         .map_err(err)?;
                 }
             }
-            Mark::Dashed => {
-                for run in runs(&c.points) {
-                    chart
-                        .draw_series(DashedLineSeries::new(run, 10, 6, style))
-                        .map_err(err)?;
-                }
-            }
-            Mark::Paper => {
-                for run in runs(&c.points) {
-                    chart
-                        .draw_series(DashedLineSeries::new(run.clone(), 6, 5, colour.stroke_width(1)))
-                        .map_err(err)?;
-                    chart
-                        .draw_series(run.into_iter().map(|p| Cross::new(p, 6, colour.stroke_width(3))))
-                        .map_err(err)?;
-                }
+            if c.mark == Mark::LineDots {
+                chart
+                    .draw_series(
+                        runs(&c.points)
+                            .concat()
+                            .into_iter()
+                            .map(|p| Circle::new(p, 4, colour.filled())),
+                    )
+                    .map_err(err)?;
             }
         }
-        // An empty series carries the legend entry, drawn as the curve is.
-        let mark = c.mark;
-        chart
-            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-            .map_err(err)?
-            .label(c.label.as_str())
-            .legend(move |(x, y)| {
-                // Solid: both halves; dashed: a gap between them; paper: a cross over a thin line;
-                // dots: a dot. A part not drawn is fully transparent.
-                let hide = |on: bool| if on { colour.to_rgba() } else { colour.mix(0.0) };
-                let w = if mark == Mark::Paper { 1 } else { width.max(1) as u32 };
-                let gap = if mark == Mark::Dashed || mark == Mark::Paper {
-                    4
-                } else {
-                    0
-                };
-                EmptyElement::at((x, y))
-                    + PathElement::new(vec![(0, 0), (10 - gap, 0)], hide(true).stroke_width(w))
-                    + PathElement::new(vec![(10 + gap, 0), (20, 0)], hide(true).stroke_width(w))
-                    + Cross::new((10, 0), 5, hide(mark == Mark::Paper).stroke_width(3))
-                    + Circle::new((10, 0), 4, hide(mark == Mark::LineDots).filled())
-            });
+        Mark::Dashed => {
+            for run in runs(&c.points) {
+                chart
+                    .draw_series(DashedLineSeries::new(run, 10, 6, style))
+                    .map_err(err)?;
+            }
+        }
+        Mark::Paper => {
+            for run in runs(&c.points) {
+                chart
+                    .draw_series(DashedLineSeries::new(run.clone(), 6, 5, colour.stroke_width(1)))
+                    .map_err(err)?;
+                chart
+                    .draw_series(run.into_iter().map(|p| Cross::new(p, 6, colour.stroke_width(3))))
+                    .map_err(err)?;
+            }
+        }
     }
-    if plot.curves.iter().any(|c| !c.label.is_empty()) {
-        chart
-            .configure_series_labels()
-            .position(match plot.legend {
-                Legend::UpperRight => SeriesLabelPosition::UpperRight,
-                Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
-                Legend::LowerRight => SeriesLabelPosition::LowerRight,
-                Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
-            })
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(RGBColor(120, 120, 120))
-            .draw()
-            .map_err(err)?;
-    }
+    Ok(())
+}
+
+/// The legend entry of curve `c`: an empty series carries it, drawn as the curve is.
+fn add_legend_entry<'a, DB: DrawingBackend + 'a>(chart: &mut Chart<'a, DB>, c: &Curve) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let colour = c.colour;
+    let width = c.width as i32;
+    let mark = c.mark;
+    chart
+        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+        .map_err(err)?
+        .label(c.label.as_str())
+        .legend(move |(x, y)| {
+            // Solid: both halves; dashed: a gap between them; paper: a cross over a thin line;
+            // dots: a dot. A part not drawn is fully transparent.
+            let hide = |on: bool| if on { colour.to_rgba() } else { colour.mix(0.0) };
+            let w = if mark == Mark::Paper { 1 } else { width.max(1) as u32 };
+            let gap = if mark == Mark::Dashed || mark == Mark::Paper {
+                4
+            } else {
+                0
+            };
+            EmptyElement::at((x, y))
+                + PathElement::new(vec![(0, 0), (10 - gap, 0)], hide(true).stroke_width(w))
+                + PathElement::new(vec![(10 + gap, 0), (20, 0)], hide(true).stroke_width(w))
+                + Cross::new((10, 0), 5, hide(mark == Mark::Paper).stroke_width(3))
+                + Circle::new((10, 0), 4, hide(mark == Mark::LineDots).filled())
+        });
     Ok(())
 }
