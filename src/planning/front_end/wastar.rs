@@ -340,40 +340,12 @@ impl WaStar {
 
     /// Plans from `start` to `goal` (metres; a 2D grid ignores z).
     pub fn plan(&mut self, grid: &Grid, risk: &Risk, start: Vector3<f64>, goal: Vector3<f64>) -> Result<Path, String> {
-        self.params.validate()?;
-        if risk.dims != grid.dims() || risk.cost.len() != grid.len() {
-            return Err(format!(
-                "risk was computed for a {:?} grid, not this {:?} one",
-                risk.dims,
-                grid.dims()
-            ));
-        }
-        let s = endpoint(grid, "start", &start)?;
-        let t = endpoint(grid, "goal", &goal)?;
+        let (s, t) = self.check_query(grid, risk, &start, &goal)?;
         let n = grid.len();
-        self.nodes.resize(n, Node::default());
-        if self.generation >= u32::MAX - 2 {
-            self.nodes.iter_mut().for_each(|nd| nd.stamp = 0);
-            self.generation = 0;
-        }
-        self.generation += 2;
-        let (open, closed) = (self.generation, self.generation + 1);
-        self.open_list.clear();
+        let (open, closed) = self.next_generation(n);
 
         let [nx, ny, nz] = grid.dims();
-        let dz: &[i64] = if nz == 1 { &[0] } else { &[-1, 0, 1] };
-        let mut nbrs = Vec::with_capacity(26);
-        for di in -1..=1i64 {
-            for dj in -1..=1i64 {
-                for &dk in dz {
-                    if (di, dj, dk) != (0, 0, 0) {
-                        let step = ((di * di + dj * dj + dk * dk) as f64).sqrt();
-                        let off = (di * ny as i64 + dj) * nz as i64 + dk;
-                        nbrs.push((di, dj, dk, step, off));
-                    }
-                }
-            }
-        }
+        let nbrs = neighbours(grid.dims());
         let (occ, cost, tb) = (grid.occupancy(), &risk.cost, self.params.tie_breaker);
         let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
         let nodes = &mut self.nodes;
@@ -442,6 +414,56 @@ impl WaStar {
                 fmt_p(&start)
             ));
         }
+        let cells = self.trace_back(grid, t, ti);
+        let positions = cells.iter().map(|&c| grid.center(c)).collect();
+        Ok(Path {
+            cells,
+            positions,
+            start,
+            goal,
+            cost: self.nodes[ti].g,
+            expansions,
+        })
+    }
+
+    /// Checks the parameters, that `risk` fits `grid`, and both endpoints: their free cells.
+    fn check_query(
+        &self,
+        grid: &Grid,
+        risk: &Risk,
+        start: &Vector3<f64>,
+        goal: &Vector3<f64>,
+    ) -> Result<(Cell, Cell), String> {
+        self.params.validate()?;
+        if risk.dims != grid.dims() || risk.cost.len() != grid.len() {
+            return Err(format!(
+                "risk was computed for a {:?} grid, not this {:?} one",
+                risk.dims,
+                grid.dims()
+            ));
+        }
+        let s = endpoint(grid, "start", start)?;
+        let t = endpoint(grid, "goal", goal)?;
+        Ok((s, t))
+    }
+
+    /// Starts a search over `n` cells: a new (open, closed) stamp pair, so no node needs
+    /// clearing (all are, when the stamps would wrap), and an empty open list.
+    fn next_generation(&mut self, n: usize) -> (u32, u32) {
+        self.nodes.resize(n, Node::default());
+        if self.generation >= u32::MAX - 2 {
+            self.nodes.iter_mut().for_each(|nd| nd.stamp = 0);
+            self.generation = 0;
+        }
+        self.generation += 2;
+        self.open_list.clear();
+        (self.generation, self.generation + 1)
+    }
+
+    /// The path's cells from the start to `t` (index `ti`), by its parents; at most one per
+    /// grid cell.
+    fn trace_back(&self, grid: &Grid, t: Cell, ti: usize) -> Vec<Cell> {
+        let (nodes, n) = (&self.nodes, grid.len());
         let mut cells = vec![t];
         let mut cur = ti;
         while nodes[cur].parent != NONE && cells.len() <= n {
@@ -449,16 +471,27 @@ impl WaStar {
             cells.push(grid.cell(cur));
         }
         cells.reverse();
-        let positions = cells.iter().map(|&c| grid.center(c)).collect();
-        Ok(Path {
-            cells,
-            positions,
-            start,
-            goal,
-            cost: nodes[ti].g,
-            expansions,
-        })
+        cells
     }
+}
+
+/// The neighbour moves of a grid of `[_, ny, nz]` cells: (di, dj, dk, step length in cells,
+/// linear-index offset); 8 in 2D (nz = 1), 26 in 3D.
+fn neighbours([_, ny, nz]: [usize; 3]) -> Vec<(i64, i64, i64, f64, i64)> {
+    let dz: &[i64] = if nz == 1 { &[0] } else { &[-1, 0, 1] };
+    let mut nbrs = Vec::with_capacity(26);
+    for di in -1..=1i64 {
+        for dj in -1..=1i64 {
+            for &dk in dz {
+                if (di, dj, dk) != (0, 0, 0) {
+                    let step = ((di * di + dj * dj + dk * dk) as f64).sqrt();
+                    let off = (di * ny as i64 + dj) * nz as i64 + dk;
+                    nbrs.push((di, dj, dk, step, off));
+                }
+            }
+        }
+    }
+    nbrs
 }
 
 fn endpoint(grid: &Grid, what: &str, p: &Vector3<f64>) -> Result<Cell, String> {
