@@ -96,7 +96,10 @@ fn bench_pillars(c: &mut Criterion) {
     risk.compute(&grid, wind, &p).unwrap();
     let mut planner = WaStar::new(p);
     let ours = planner.plan(&grid, &risk, start, goal).unwrap();
-    let mut exact = WaStar::new(WaStarParams { tie_breaker: 1.0, ..p });
+    let mut exact = WaStar::new(WaStarParams {
+        heuristic_weight: 1.0,
+        ..p
+    });
     let optimal = exact.plan(&grid, &risk, start, goal).unwrap();
     let theirs = pathfinding_astar(&grid, &risk, start, goal).unwrap();
     println!(

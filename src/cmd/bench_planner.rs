@@ -125,11 +125,11 @@ pub fn planner_benches() -> Result<Value, String> {
         json!({ "cost_cells": path.cost, "expansions": path.expansions }),
     );
 
-    // The pillar world: our optimal W-A* (tie breaker 1) and pathfinding's A*, same costs.
+    // The pillar world: our optimal W-A* (heuristic weight 1) and pathfinding's A*, same costs.
     let (grid3, wind3, s3, g3) = pillars_3d(7)?;
     risk.compute(&grid3, wind3, &params)?;
     let mut exact = WaStar::new(WaStarParams {
-        tie_breaker: 1.0,
+        heuristic_weight: 1.0,
         ..params
     });
     let (ours, path3) = time(3, Some(100.0), || exact.plan(&grid3, &risk, s3, g3))?;

@@ -1,7 +1,7 @@
 //! Wind-aware weighted A* front end (docs/maths.md §5).
 //!
 //! Costs are in cell units: step = ‖Δidx‖ (1, √2, √3) plus the risk G(n') of
-//! the entered cell; h = tie_breaker · octile/3D-diagonal distance. Keeping
+//! the entered cell; h = heuristic_weight · octile/3D-diagonal distance. Keeping
 //! the step in cells (not metres) is what makes Table R3 come out right.
 
 use std::cmp::Ordering;
@@ -19,7 +19,7 @@ pub struct WaStarParams {
     pub k6: f64,
     pub k7: f64,
     /// Heuristic weight ≥ 1; 1 gives an optimal search.
-    pub tie_breaker: f64,
+    pub heuristic_weight: f64,
 }
 
 impl Default for WaStarParams {
@@ -28,7 +28,7 @@ impl Default for WaStarParams {
             k5: 5.0,
             k6: 0.001,
             k7: 25.0,
-            tie_breaker: 1.0 + 1e-4,
+            heuristic_weight: 1.0 + 1e-4,
         }
     }
 }
@@ -36,11 +36,16 @@ impl Default for WaStarParams {
 impl WaStarParams {
     fn validate(&self) -> Result<(), String> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if ok(self.k5) && ok(self.k6) && ok(self.k7) && self.tie_breaker.is_finite() && self.tie_breaker >= 1.0 {
+        if ok(self.k5)
+            && ok(self.k6)
+            && ok(self.k7)
+            && self.heuristic_weight.is_finite()
+            && self.heuristic_weight >= 1.0
+        {
             Ok(())
         } else {
             Err(format!(
-                "W-A* parameters must be finite with k5, k6, k7 >= 0 and tie_breaker >= 1: {self:?}"
+                "W-A* parameters must be finite with k5, k6, k7 >= 0 and heuristic_weight >= 1: {self:?}"
             ))
         }
     }
@@ -346,7 +351,7 @@ impl WaStar {
 
         let [nx, ny, nz] = grid.dims();
         let nbrs = neighbours(grid.dims());
-        let (occ, cost, tb) = (grid.occupancy(), &risk.cost, self.params.tie_breaker);
+        let (occ, cost, hw) = (grid.occupancy(), &risk.cost, self.params.heuristic_weight);
         let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
         let nodes = &mut self.nodes;
         nodes[si] = Node {
@@ -355,7 +360,7 @@ impl WaStar {
             stamp: open,
         };
         self.open_list.push(Entry {
-            f: diagonal(s, t) * tb,
+            f: diagonal(s, t) * hw,
             g: 0.0,
             idx: si as u32,
         });
@@ -400,7 +405,7 @@ impl WaStar {
                     };
                     let h = diagonal([i as usize, j as usize, k as usize], t);
                     self.open_list.push(Entry {
-                        f: ng + h * tb,
+                        f: ng + h * hw,
                         g: ng,
                         idx: v as u32,
                     });

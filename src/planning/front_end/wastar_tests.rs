@@ -195,7 +195,7 @@ fn succ(grid: &Grid, risk: &Risk, u: usize) -> Vec<(usize, u64)> {
 fn optimal_like_pathfinding() {
     let mut s = 5u64;
     let mut exact = WaStar::new(WaStarParams {
-        tie_breaker: 1.0,
+        heuristic_weight: 1.0,
         ..Default::default()
     });
     let mut weighted = WaStar::default();
@@ -296,7 +296,7 @@ fn errors_name_the_problem() {
             .is_err()
     );
     let bad = WaStarParams {
-        tie_breaker: 0.5,
+        heuristic_weight: 0.5,
         ..Default::default()
     };
     assert!(r.compute(&small, [1.0, 0.0], &bad).is_err());
