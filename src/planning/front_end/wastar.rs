@@ -1,7 +1,7 @@
 //! Wind-aware weighted A* front end (docs/maths.md §5).
 //!
 //! Costs are in cell units: step = ‖Δidx‖ (1, √2, √3) plus the risk G(n') of
-//! the entered cell; h = tie_breaker · octile/3D-diagonal distance. Keeping
+//! the entered cell; h = heuristic_weight · octile/3D-diagonal distance. Keeping
 //! the step in cells (not metres) is what makes Table R3 come out right.
 
 use std::cmp::Ordering;
@@ -19,7 +19,7 @@ pub struct WaStarParams {
     pub k6: f64,
     pub k7: f64,
     /// Heuristic weight ≥ 1; 1 gives an optimal search.
-    pub tie_breaker: f64,
+    pub heuristic_weight: f64,
 }
 
 impl Default for WaStarParams {
@@ -28,7 +28,7 @@ impl Default for WaStarParams {
             k5: 5.0,
             k6: 0.001,
             k7: 25.0,
-            tie_breaker: 1.0 + 1e-4,
+            heuristic_weight: 1.0 + 1e-4,
         }
     }
 }
@@ -36,11 +36,16 @@ impl Default for WaStarParams {
 impl WaStarParams {
     fn validate(&self) -> Result<(), String> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
-        if ok(self.k5) && ok(self.k6) && ok(self.k7) && self.tie_breaker.is_finite() && self.tie_breaker >= 1.0 {
+        if ok(self.k5)
+            && ok(self.k6)
+            && ok(self.k7)
+            && self.heuristic_weight.is_finite()
+            && self.heuristic_weight >= 1.0
+        {
             Ok(())
         } else {
             Err(format!(
-                "W-A* parameters must be finite with k5, k6, k7 >= 0 and tie_breaker >= 1: {self:?}"
+                "W-A* parameters must be finite with k5, k6, k7 >= 0 and heuristic_weight >= 1: {self:?}"
             ))
         }
     }
@@ -340,41 +345,13 @@ impl WaStar {
 
     /// Plans from `start` to `goal` (metres; a 2D grid ignores z).
     pub fn plan(&mut self, grid: &Grid, risk: &Risk, start: Vector3<f64>, goal: Vector3<f64>) -> Result<Path, String> {
-        self.params.validate()?;
-        if risk.dims != grid.dims() || risk.cost.len() != grid.len() {
-            return Err(format!(
-                "risk was computed for a {:?} grid, not this {:?} one",
-                risk.dims,
-                grid.dims()
-            ));
-        }
-        let s = endpoint(grid, "start", &start)?;
-        let t = endpoint(grid, "goal", &goal)?;
+        let (s, t) = self.check_query(grid, risk, &start, &goal)?;
         let n = grid.len();
-        self.nodes.resize(n, Node::default());
-        if self.generation >= u32::MAX - 2 {
-            self.nodes.iter_mut().for_each(|nd| nd.stamp = 0);
-            self.generation = 0;
-        }
-        self.generation += 2;
-        let (open, closed) = (self.generation, self.generation + 1);
-        self.open_list.clear();
+        let (open, closed) = self.next_generation(n);
 
         let [nx, ny, nz] = grid.dims();
-        let dz: &[i64] = if nz == 1 { &[0] } else { &[-1, 0, 1] };
-        let mut nbrs = Vec::with_capacity(26);
-        for di in -1..=1i64 {
-            for dj in -1..=1i64 {
-                for &dk in dz {
-                    if (di, dj, dk) != (0, 0, 0) {
-                        let step = ((di * di + dj * dj + dk * dk) as f64).sqrt();
-                        let off = (di * ny as i64 + dj) * nz as i64 + dk;
-                        nbrs.push((di, dj, dk, step, off));
-                    }
-                }
-            }
-        }
-        let (occ, cost, tb) = (grid.occupancy(), &risk.cost, self.params.tie_breaker);
+        let nbrs = neighbours(grid.dims());
+        let (occ, cost, hw) = (grid.occupancy(), &risk.cost, self.params.heuristic_weight);
         let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
         let nodes = &mut self.nodes;
         nodes[si] = Node {
@@ -383,7 +360,7 @@ impl WaStar {
             stamp: open,
         };
         self.open_list.push(Entry {
-            f: diagonal(s, t) * tb,
+            f: diagonal(s, t) * hw,
             g: 0.0,
             idx: si as u32,
         });
@@ -428,7 +405,7 @@ impl WaStar {
                     };
                     let h = diagonal([i as usize, j as usize, k as usize], t);
                     self.open_list.push(Entry {
-                        f: ng + h * tb,
+                        f: ng + h * hw,
                         g: ng,
                         idx: v as u32,
                     });
@@ -442,6 +419,56 @@ impl WaStar {
                 fmt_p(&start)
             ));
         }
+        let cells = self.trace_back(grid, t, ti);
+        let positions = cells.iter().map(|&c| grid.center(c)).collect();
+        Ok(Path {
+            cells,
+            positions,
+            start,
+            goal,
+            cost: self.nodes[ti].g,
+            expansions,
+        })
+    }
+
+    /// Checks the parameters, that `risk` fits `grid`, and both endpoints: their free cells.
+    fn check_query(
+        &self,
+        grid: &Grid,
+        risk: &Risk,
+        start: &Vector3<f64>,
+        goal: &Vector3<f64>,
+    ) -> Result<(Cell, Cell), String> {
+        self.params.validate()?;
+        if risk.dims != grid.dims() || risk.cost.len() != grid.len() {
+            return Err(format!(
+                "risk was computed for a {:?} grid, not this {:?} one",
+                risk.dims,
+                grid.dims()
+            ));
+        }
+        let s = endpoint(grid, "start", start)?;
+        let t = endpoint(grid, "goal", goal)?;
+        Ok((s, t))
+    }
+
+    /// Starts a search over `n` cells: a new (open, closed) stamp pair, so no node needs
+    /// clearing (all are, when the stamps would wrap), and an empty open list.
+    fn next_generation(&mut self, n: usize) -> (u32, u32) {
+        self.nodes.resize(n, Node::default());
+        if self.generation >= u32::MAX - 2 {
+            self.nodes.iter_mut().for_each(|nd| nd.stamp = 0);
+            self.generation = 0;
+        }
+        self.generation += 2;
+        self.open_list.clear();
+        (self.generation, self.generation + 1)
+    }
+
+    /// The path's cells from the start to `t` (index `ti`), by its parents; at most one per
+    /// grid cell.
+    fn trace_back(&self, grid: &Grid, t: Cell, ti: usize) -> Vec<Cell> {
+        let (nodes, n) = (&self.nodes, grid.len());
         let mut cells = vec![t];
         let mut cur = ti;
         while nodes[cur].parent != NONE && cells.len() <= n {
@@ -449,16 +476,27 @@ impl WaStar {
             cells.push(grid.cell(cur));
         }
         cells.reverse();
-        let positions = cells.iter().map(|&c| grid.center(c)).collect();
-        Ok(Path {
-            cells,
-            positions,
-            start,
-            goal,
-            cost: nodes[ti].g,
-            expansions,
-        })
+        cells
     }
+}
+
+/// The neighbour moves of a grid of `[_, ny, nz]` cells: (di, dj, dk, step length in cells,
+/// linear-index offset); 8 in 2D (nz = 1), 26 in 3D.
+fn neighbours([_, ny, nz]: [usize; 3]) -> Vec<(i64, i64, i64, f64, i64)> {
+    let dz: &[i64] = if nz == 1 { &[0] } else { &[-1, 0, 1] };
+    let mut nbrs = Vec::with_capacity(26);
+    for di in -1..=1i64 {
+        for dj in -1..=1i64 {
+            for &dk in dz {
+                if (di, dj, dk) != (0, 0, 0) {
+                    let step = ((di * di + dj * dj + dk * dk) as f64).sqrt();
+                    let off = (di * ny as i64 + dj) * nz as i64 + dk;
+                    nbrs.push((di, dj, dk, step, off));
+                }
+            }
+        }
+    }
+    nbrs
 }
 
 fn endpoint(grid: &Grid, what: &str, p: &Vector3<f64>) -> Result<Cell, String> {
