@@ -3,7 +3,7 @@
 //! solve, and a whole replan (front end + back end) on the Table R3 world. The planning modules
 //! never read the clock; this application layer does.
 
-use super::planner_scenarios::{LAYER_ALT_M, TABLE_R3_WORLD, backend_r3, paper, pillars_3d};
+use super::planner_scenarios::{LAYER_ALT_M, PathfindingGraph, TABLE_R3_WORLD, backend_r3, paper, pillars_3d};
 use crate::planning::back_end::{EndState, plan};
 use crate::planning::front_end::grid::Grid;
 use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
@@ -20,9 +20,6 @@ type V3 = Vector3<f64>;
 
 /// Planner altitude (NED z, m) of the R3 queries.
 const ALT_Z: f64 = -LAYER_ALT_M;
-
-/// Cells are scaled to integers for `pathfinding` (which needs `Ord` costs).
-const SCALE: f64 = 1e9;
 
 /// Times `f` `n` times: `{"p50_ms", "min_ms", "max_ms", "samples"}` (and `target_ms` if given)
 /// with `f`'s last result.
@@ -56,48 +53,6 @@ fn with(mut v: Value, extra: Value) -> Value {
     v
 }
 
-/// Octile (3D diagonal) distance in cells: admissible for the unit-step graph.
-fn octile(a: [usize; 3], b: [usize; 3]) -> f64 {
-    let mut d = [0, 1, 2].map(|k| a[k].abs_diff(b[k]) as f64);
-    d.sort_by(f64::total_cmp);
-    d[2] + (2f64.sqrt() - 1.0) * d[1] + (3f64.sqrt() - 2f64.sqrt()) * d[0]
-}
-
-/// `pathfinding::astar` over the planner's graph (26- or 8-neighbourhood, step length in cells
-/// plus the entered cell's risk); the path cost in cells.
-fn pathfinding_cost(grid: &Grid, risk: &Risk, start: V3, goal: V3) -> Result<f64, String> {
-    let cell = |p: &V3| grid.cell_of(p).and_then(|c| grid.index(c).map(|i| (c, i)));
-    let ((_, si), (tc, ti)) = cell(&start).zip(cell(&goal)).ok_or("start or goal off the grid")?;
-    let dims = grid.dims().map(|d| d as i64);
-    let layers: &[i64] = if dims[2] == 1 { &[0] } else { &[-1, 0, 1] };
-    let mut steps = Vec::new();
-    for di in -1..=1i64 {
-        for dj in -1..=1i64 {
-            for &dk in layers {
-                if (di, dj, dk) != (0, 0, 0) {
-                    steps.push(([di, dj, dk], ((di * di + dj * dj + dk * dk) as f64).sqrt()));
-                }
-            }
-        }
-    }
-    let (occ, cost) = (grid.occupancy(), risk.costs());
-    let successors = |&u: &usize| {
-        let c = grid.cell(u);
-        steps.iter().filter_map(move |&(d, len)| {
-            let n = [0, 1, 2].map(|k| c[k] as i64 + d[k]);
-            if (0..3).any(|k| n[k] < 0 || n[k] >= dims[k]) {
-                return None;
-            }
-            let v = ((n[0] * dims[1] + n[1]) * dims[2] + n[2]) as usize;
-            (!occ[v]).then(|| (v, ((len + cost[v]) * SCALE).round() as u64))
-        })
-    };
-    let h = |&u: &usize| (octile(grid.cell(u), tc) * SCALE).floor() as u64;
-    pathfinding::prelude::astar(&si, successors, h, |&u| u == ti)
-        .map(|(_, c)| c as f64 / SCALE)
-        .ok_or_else(|| "pathfinding found no path".into())
-}
-
 /// The five planner benchmarks as `{"wastar_r3", "wastar_3d", "pathfinding_3d", "backend",
 /// "replan"}`, each with `p50_ms` and `samples`. Errs if the two 3D costs disagree.
 pub fn planner_benches() -> Result<Value, String> {
@@ -126,7 +81,8 @@ pub fn planner_benches() -> Result<Value, String> {
         ..params
     });
     let (ours, path3) = time(3, Some(100.0), || exact.plan(&grid3, &risk, s3, g3))?;
-    let (theirs, cost3) = time(1, None, || pathfinding_cost(&grid3, &risk, s3, g3))?;
+    let graph = PathfindingGraph::new(&grid3, &risk);
+    let (theirs, cost3) = time(1, None, || graph.astar_cost(s3, g3))?;
     if (path3.cost - cost3).abs() > 1e-6 * cost3.abs().max(1.0) {
         return Err(format!(
             "bench: W-A* cost {:.9} and pathfinding cost {cost3:.9} cells disagree",
@@ -144,7 +100,7 @@ pub fn planner_benches() -> Result<Value, String> {
             "pathfinding_cost_cells": cost3,
             "speedup_vs_pathfinding": ratio,
             "expansions": path3.expansions,
-            "tie_breaker_default_p50_ms": tb["p50_ms"],
+            "heuristic_weight_default_p50_ms": tb["p50_ms"],
             "cells": dims,
         }),
     );

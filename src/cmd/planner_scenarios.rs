@@ -112,6 +112,71 @@ pub fn pillars_3d(seed: u64) -> Result<Scenario, String> {
     Ok((grid, [8.0 * a.cos(), 8.0 * a.sin()], start, goal))
 }
 
+/// The planner's graph as the `pathfinding` crate takes it, to check and time W-A* against an
+/// independent A*: 26 neighbours (8 on a single layer), a step costs its length in cells plus
+/// the entered cell's risk, scaled to integers (`pathfinding` needs `Ord` costs).
+pub struct PathfindingGraph<'a> {
+    grid: &'a Grid,
+    risk: &'a crate::planning::front_end::wastar::Risk,
+    steps: Vec<([i64; 3], f64)>,
+}
+
+impl<'a> PathfindingGraph<'a> {
+    /// Cost units per cell.
+    pub const SCALE: f64 = 1e9;
+
+    pub fn new(grid: &'a Grid, risk: &'a crate::planning::front_end::wastar::Risk) -> Self {
+        let layers: &[i64] = if grid.dims()[2] == 1 { &[0] } else { &[-1, 0, 1] };
+        let mut steps = Vec::with_capacity(26);
+        for di in -1..=1i64 {
+            for dj in -1..=1i64 {
+                for &dk in layers {
+                    if (di, dj, dk) != (0, 0, 0) {
+                        steps.push(([di, dj, dk], ((di * di + dj * dj + dk * dk) as f64).sqrt()));
+                    }
+                }
+            }
+        }
+        PathfindingGraph { grid, risk, steps }
+    }
+
+    /// The free neighbours of cell index `u` and the scaled cost of stepping into each.
+    pub fn successors(&self, u: usize) -> impl Iterator<Item = (usize, u64)> + '_ {
+        let c = self.grid.cell(u);
+        let dims = self.grid.dims().map(|d| d as i64);
+        let (occ, cost) = (self.grid.occupancy(), self.risk.costs());
+        self.steps.iter().filter_map(move |&(d, len)| {
+            let n = [0, 1, 2].map(|k| c[k] as i64 + d[k]);
+            if (0..3).any(|k| n[k] < 0 || n[k] >= dims[k]) {
+                return None;
+            }
+            let v = ((n[0] * dims[1] + n[1]) * dims[2] + n[2]) as usize;
+            (!occ[v]).then(|| (v, ((len + cost[v]) * Self::SCALE).round() as u64))
+        })
+    }
+
+    /// The octile (3D diagonal) distance from cell index `u` to `target`, scaled: admissible.
+    pub fn heuristic(&self, u: usize, target: [usize; 3]) -> u64 {
+        (octile(self.grid.cell(u), target) * Self::SCALE).floor() as u64
+    }
+
+    /// `pathfinding`'s A* from `start` to `goal`; the path cost in cells.
+    pub fn astar_cost(&self, start: Vector3<f64>, goal: Vector3<f64>) -> Result<f64, String> {
+        let cell = |p: &Vector3<f64>| self.grid.cell_of(p).and_then(|c| self.grid.index(c).map(|i| (c, i)));
+        let ((_, si), (tc, ti)) = cell(&start).zip(cell(&goal)).ok_or("start or goal off the grid")?;
+        pathfinding::prelude::astar(&si, |&u| self.successors(u), |&u| self.heuristic(u, tc), |&u| u == ti)
+            .map(|(_, c)| c as f64 / Self::SCALE)
+            .ok_or_else(|| "pathfinding found no path".into())
+    }
+}
+
+/// Octile (3D diagonal) distance in cells between two cells.
+pub fn octile(a: [usize; 3], b: [usize; 3]) -> f64 {
+    let mut d = [0, 1, 2].map(|k| a[k].abs_diff(b[k]) as f64);
+    d.sort_by(f64::total_cmp);
+    d[2] + (2f64.sqrt() - 1.0) * d[1] + (3f64.sqrt() - 2f64.sqrt()) * d[0]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,9 +199,9 @@ mod tests {
         risk.compute(&grid, wind, &WaStarParams::default()).unwrap();
         let mut w = WaStar::new(WaStarParams::default());
         let path = w.plan(&grid, &risk, start, goal).unwrap();
-        // Dearer than the obstacle-free octile path between the corner cells (2, 2, 2) and
-        // (197, 197, 47), in cells: the pillars and the risk are in the way.
-        let diagonal = (3f64.sqrt() - 2f64.sqrt()) * 45.0 + (2f64.sqrt() - 1.0) * 195.0 + 195.0;
+        // Dearer than the obstacle-free octile path between the corner cells, in cells: the
+        // pillars and the risk are in the way.
+        let diagonal = octile([2, 2, 2], [197, 197, 47]);
         assert!(path.cost > diagonal, "{} <= {diagonal}", path.cost);
         let pts = prune(&grid, &path);
         assert_eq!((pts[0], *pts.last().unwrap()), (start, goal));

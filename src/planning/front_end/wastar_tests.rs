@@ -1,15 +1,11 @@
 //! Tests for `wastar.rs` (kept apart so each file stays short).
 
 use super::*;
+use crate::cmd::planner_scenarios::{PathfindingGraph, unit};
 use crate::planning::obstacles::{ObstacleMap, Shape};
 use pathfinding::prelude::{astar, dijkstra};
-
-fn lcg(state: &mut u64) -> f64 {
-    *state = state
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*state >> 11) as f64 / (1u64 << 53) as f64
-}
+use rand::SeedableRng;
+use rand_xoshiro::SplitMix64;
 
 /// Table R3 map: 10 m × 10 m, one box of `w` × `h` m centred at (5, 5), no inflation.
 fn r3_grid(w: f64, h: f64) -> Grid {
@@ -98,8 +94,8 @@ fn table_r3_matches_oracle() {
 }
 
 /// Random occupancy with `fill` fraction occupied.
-fn random_grid(dims: [usize; 3], fill: f64, s: &mut u64) -> Grid {
-    let occ = (0..dims.iter().product()).map(|_| lcg(s) < fill).collect();
+fn random_grid(dims: [usize; 3], fill: f64, s: &mut SplitMix64) -> Grid {
+    let occ = (0..dims.iter().product()).map(|_| unit(s) < fill).collect();
     Grid::from_occupancy(Vector3::new(-1.0, 2.0, 0.5), 0.1, dims, occ).unwrap()
 }
 
@@ -137,18 +133,18 @@ fn brute_risk(grid: &Grid, wind: [f64; 2], p: &WaStarParams) -> Vec<f64> {
 
 #[test]
 fn risk_sweep_matches_pairwise_definition() {
-    let mut s = 11u64;
+    let mut s = SplitMix64::seed_from_u64(11);
     let mut risk = Risk::new();
     for trial in 0..40 {
         let dims = if trial % 2 == 0 { [23, 19, 1] } else { [13, 17, 4] };
         let grid = random_grid(dims, 0.15, &mut s);
-        let mut w = [lcg(&mut s) * 18.0 - 9.0, lcg(&mut s) * 18.0 - 9.0];
+        let mut w = [unit(&mut s) * 18.0 - 9.0, unit(&mut s) * 18.0 - 9.0];
         if trial % 5 == 0 {
             w[trial % 2] = 0.0;
         }
         let p = WaStarParams {
-            k5: lcg(&mut s) * 25.0,
-            k6: lcg(&mut s) * 0.4,
+            k5: unit(&mut s) * 25.0,
+            k6: unit(&mut s) * 0.4,
             k7: 5.0,
             ..Default::default()
         };
@@ -164,36 +160,9 @@ fn risk_sweep_matches_pairwise_definition() {
     }
 }
 
-const SCALE: f64 = 1e9;
-
-/// Same graph and costs as `WaStar`, integer-scaled for `pathfinding`.
-fn succ(grid: &Grid, risk: &Risk, u: usize) -> Vec<(usize, u64)> {
-    let c = grid.cell(u);
-    let [nx, ny, nz] = grid.dims();
-    let mut out = Vec::with_capacity(26);
-    for di in -1..=1i64 {
-        for dj in -1..=1i64 {
-            for dk in -1..=1i64 {
-                let n = [c[0] as i64 + di, c[1] as i64 + dj, c[2] as i64 + dk];
-                if (di, dj, dk) == (0, 0, 0) || n.iter().any(|&x| x < 0) {
-                    continue;
-                }
-                let n = [n[0] as usize, n[1] as usize, n[2] as usize];
-                if n[0] >= nx || n[1] >= ny || n[2] >= nz || !grid.is_free(n) {
-                    continue;
-                }
-                let v = grid.index(n).unwrap();
-                let step = ((di * di + dj * dj + dk * dk) as f64).sqrt() + risk.costs()[v];
-                out.push((v, (step * SCALE).round() as u64));
-            }
-        }
-    }
-    out
-}
-
 #[test]
 fn optimal_like_pathfinding() {
-    let mut s = 5u64;
+    let mut s = SplitMix64::seed_from_u64(5);
     let mut exact = WaStar::new(WaStarParams {
         heuristic_weight: 1.0,
         ..Default::default()
@@ -207,32 +176,37 @@ fn optimal_like_pathfinding() {
         if trial % 3 == 0 {
             // Large costs spread f over many queue buckets and its overflow heap.
             let scale = if trial % 6 == 3 { 500.0 } else { 3.0 };
-            let c = (0..grid.len()).map(|_| lcg(&mut s) * scale).collect();
+            let c = (0..grid.len()).map(|_| unit(&mut s) * scale).collect();
             risk = Risk::from_costs(&grid, c).unwrap();
         } else {
             let p = WaStarParams {
                 k5: 5.0,
                 k6: 0.2,
-                k7: lcg(&mut s) * 3.0,
+                k7: unit(&mut s) * 3.0,
                 ..Default::default()
             };
-            risk.compute(&grid, [lcg(&mut s) * 16.0 - 8.0, lcg(&mut s) * 16.0 - 8.0], &p)
+            risk.compute(&grid, [unit(&mut s) * 16.0 - 8.0, unit(&mut s) * 16.0 - 8.0], &p)
                 .unwrap();
         }
         let free: Vec<usize> = (0..grid.len()).filter(|&i| !grid.occupancy()[i]).collect();
-        let pick = |s: &mut u64| free[(lcg(s) * free.len() as f64) as usize];
+        let pick = |s: &mut SplitMix64| free[(unit(s) * free.len() as f64) as usize];
         let (a, b) = (pick(&mut s), pick(&mut s));
         let (pa, pb) = (grid.center(grid.cell(a)), grid.center(grid.cell(b)));
-        let dj = dijkstra(&a, |&u| succ(&grid, &risk, u), |&u| u == b);
+        let graph = PathfindingGraph::new(&grid, &risk);
+        let dj = dijkstra(&a, |&u| graph.successors(u), |&u| u == b);
         let target = grid.cell(b);
-        let h = |&u: &usize| (diagonal(grid.cell(u), target) * SCALE).floor() as u64;
-        let asr = astar(&a, |&u| succ(&grid, &risk, u), h, |&u| u == b);
+        let asr = astar(
+            &a,
+            |&u| graph.successors(u),
+            |&u| graph.heuristic(u, target),
+            |&u| u == b,
+        );
         let mine = exact.plan(&grid, &risk, pa, pb);
         let mine_w = weighted.plan(&grid, &risk, pa, pb);
         match (dj, asr) {
             (Some((_, dc)), Some((_, ac))) => {
                 assert_eq!(dc, ac);
-                let (opt, m, w) = (dc as f64 / SCALE, mine.unwrap(), mine_w.unwrap());
+                let (opt, m, w) = (dc as f64 / PathfindingGraph::SCALE, mine.unwrap(), mine_w.unwrap());
                 assert!(
                     (m.cost - opt).abs() < 1e-6,
                     "trial {trial}: {} vs optimum {opt}",
@@ -287,7 +261,7 @@ fn errors_name_the_problem() {
         "{e}"
     );
     // Mismatched risk and bad parameters.
-    let small = random_grid([5, 5, 1], 0.0, &mut 1);
+    let small = random_grid([5, 5, 1], 0.0, &mut SplitMix64::seed_from_u64(1));
     let e = w.plan(&small, &risk, p(-0.9, 2.1), p(-0.7, 2.3)).unwrap_err();
     assert!(e.contains("risk was computed for"), "{e}");
     let mut r = Risk::new();
@@ -335,7 +309,7 @@ fn pruned_paths_stay_clear() {
         assert!(!crosses_occupied(&grid, &s[0], &s[1]));
     }
     // Random 3D clutter: pruned segments never cross occupied cells either.
-    let mut s = 99u64;
+    let mut s = SplitMix64::seed_from_u64(99);
     let mut risk = Risk::new();
     let mut done = 0;
     for _ in 0..20 {
