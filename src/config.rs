@@ -223,7 +223,13 @@ fn check_planner(file: &str, p: &PlannerConfig) -> Result<(), ConfigError> {
     check_range(file, "planner.k_f", &[p.k_f], 0.0, 1e4)?;
     check_range(file, "planner.k_c", &[p.k_c], 0.0, 1e4)?;
     check_range(file, "planner.a_max_m_s2", &[p.a_max_m_s2], 0.1, 30.0)?;
-    check_range(file, "planner.v_max_m_s", &[p.v_max_m_s], 0.2, 30.0)?;
+    check_range(
+        file,
+        "planner.nominal_speed_max_m_s",
+        &[p.nominal_speed_max_m_s],
+        0.2,
+        30.0,
+    )?;
     check_range(file, "planner.horizon_m", &[p.horizon_m], 1.0, 1000.0)?;
     check_range(file, "planner.replan_hz", &[p.replan_hz], 0.1, 50.0)?;
     check_range(
@@ -359,6 +365,17 @@ mod tests {
         let text = DEFAULT_CONFIG.replace("tilt_max_deg = 35.0", "tilt_max_deg = 95.0");
         let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
         assert!(e.contains("control.tilt_max_deg") && !e.contains('\n'), "{e}");
+    }
+
+    #[test]
+    fn the_nominal_speed_keeps_its_old_name_and_is_checked_under_its_new_one() {
+        let old = DEFAULT_CONFIG.replace("nominal_speed_max_m_s = 3.0", "v_max_m_s = 2.5");
+        assert_ne!(old, DEFAULT_CONFIG);
+        let c = CompanionConfig::from_toml("c.toml", &old).unwrap();
+        assert_eq!(c.planner.nominal_speed_max_m_s, 2.5);
+        let bad = DEFAULT_CONFIG.replace("nominal_speed_max_m_s = 3.0", "nominal_speed_max_m_s = 99.0");
+        let e = CompanionConfig::from_toml("c.toml", &bad).unwrap_err().to_string();
+        assert!(e.contains("planner.nominal_speed_max_m_s") && !e.contains('\n'), "{e}");
     }
 
     #[test]

@@ -36,8 +36,10 @@ pub struct PlannerConfig {
     pub k_c: f64,
     /// Soft limit on the thrust-produced acceleration |a - F_w/m| (m/s^2).
     pub a_max_m_s2: f64,
-    /// Fastest nominal speed the time allocation tries (m/s).
-    pub v_max_m_s: f64,
+    /// Fastest nominal speed the time allocation tries (m/s): where it starts, not a limit on
+    /// the flown speed (`v_max_m_s` in files written before the rename).
+    #[serde(alias = "v_max_m_s")]
+    pub nominal_speed_max_m_s: f64,
     /// Length of one receding-horizon piece (m); its end velocity is free except at the goal.
     pub horizon_m: f64,
     /// Replan at most this often (Hz).
@@ -68,7 +70,7 @@ impl Default for PlannerConfig {
             k_f: 2.0,
             k_c: 1.0,
             a_max_m_s2: 3.0,
-            v_max_m_s: 3.0,
+            nominal_speed_max_m_s: 3.0,
             horizon_m: 50.0,
             replan_hz: 2.0,
             replan_wind_change_m_s: 1.0,
@@ -92,7 +94,7 @@ impl PlannerConfig {
             soft_clearance_m: (self.vehicle_radius_m + self.margin_m).max(0.5),
             thrust_max_weights,
             tilt_max_deg,
-            v_nom_max: self.v_max_m_s,
+            v_nom_max: self.nominal_speed_max_m_s,
             time_limit_s: self.solver_time_limit_s,
             ..BackendConfig::default()
         }
