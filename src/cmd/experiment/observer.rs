@@ -9,7 +9,7 @@ use crate::config::CompanionConfig;
 use crate::control::step::{ControlStep, Demand};
 use crate::control::{PositionController, Reference};
 use crate::estimation::observer::{Coordinates, ObserverConfig, ObserverKind};
-use crate::estimation::state::StateAssembler;
+use crate::estimation::state::{StateAssembler, VehicleState};
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::MavMessage;
 use nalgebra::Vector3;
@@ -139,15 +139,23 @@ fn idealised_vehicle(setup: &HoverSetup) -> Result<SimVehicle, String> {
     Ok(v)
 }
 
-/// Hover at 2 m for `duration_s` in the given wind.
-pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
-    let mut v = idealised_vehicle(setup)?;
+/// The companion's MAVLink identity in the hover runs.
+const ME: MavHeader = MavHeader {
+    system_id: 1,
+    component_id: 191,
+    sequence: 0,
+};
+
+/// The companion's side of a hover, set up as a flight sets itself up: its control step, the
+/// hover throttle read from the autopilot when the configuration has none, a first level
+/// setpoint (so the offboard-loss failsafe sees a live stream from t = 0), and the two streams
+/// at the rates a flight asks for (PX4's onboard link defaults to 50 and 30 Hz).
+fn companion_for(setup: &HoverSetup, v: &mut SimVehicle) -> ControlStep {
     let c = &setup.config;
-    let mut asm = StateAssembler::new(c.link.state_max_age_s);
     let ctrl = PositionController::new(c.control.clone(), c.vehicle.mass_kg);
-    let dt_nominal = 1.0 / c.link.attitude_rate_hz;
     // The observer works with the companion's vehicle model, as in flight.
     let observer_cfg = c.vehicle.observer_with_drag(&setup.observer);
+    let dt_nominal = 1.0 / c.link.attitude_rate_hz;
     let mut step = ControlStep::new(
         ctrl,
         observer_cfg,
@@ -155,15 +163,8 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
         dt_nominal,
         c.vehicle.hover_throttle,
     );
-    let me = MavHeader {
-        system_id: 1,
-        component_id: 191,
-        sequence: 0,
-    };
-    // The hover throttle as the companion learns it: the autopilot's parameter, when the
-    // configuration has none.
     if c.vehicle.hover_throttle.is_none() {
-        v.handle(&me, &crate::link::messages::param_read((1, 1), "MPC_THR_HOVER"));
+        v.handle(&ME, &crate::link::messages::param_read((1, 1), "MPC_THR_HOVER"));
         for m in v.outbox.drain(..) {
             if let MavMessage::PARAM_VALUE(p) = m
                 && let Some(h) = crate::link::messages::hover_throttle_param(&p)
@@ -172,23 +173,29 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
             }
         }
     }
+    let level = crate::control::AttitudeThrust {
+        attitude: nalgebra::UnitQuaternion::identity(),
+        thrust_n: c.vehicle.mass_kg * GRAVITY,
+    };
+    v.handle(&ME, &step.attitude_target((1, 1), 0, &level));
+    // ATTITUDE_QUATERNION (31) and LOCAL_POSITION_NED (32).
+    for (id, hz) in [(31, c.link.attitude_rate_hz), (32, c.link.position_rate_hz)] {
+        v.handle(&ME, &crate::link::messages::message_interval((1, 1), id, hz));
+    }
+    step
+}
+
+/// Hover at 2 m for `duration_s` in the given wind.
+pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
+    let mut v = idealised_vehicle(setup)?;
+    let mut step = companion_for(setup, &mut v);
+    let mut asm = StateAssembler::new(setup.config.link.state_max_age_s);
     let target = V3::new(0.0, 0.0, -2.0);
     let reference = Reference {
         position: target,
         yaw: 0.0,
         ..Default::default()
     };
-    // A first level hover setpoint, so the offboard-loss failsafe sees a live stream from t = 0.
-    let level = crate::control::AttitudeThrust {
-        attitude: nalgebra::UnitQuaternion::identity(),
-        thrust_n: c.vehicle.mass_kg * GRAVITY,
-    };
-    v.handle(&me, &step.attitude_target((1, 1), 0, &level));
-    // ATTITUDE_QUATERNION (31) and LOCAL_POSITION_NED (32) at the rates a flight asks for (PX4's
-    // onboard link defaults to 50 and 30 Hz).
-    for (id, hz) in [(31, c.link.attitude_rate_hz), (32, c.link.position_rate_hz)] {
-        v.handle(&me, &crate::link::messages::message_interval((1, 1), id, hz));
-    }
     let mut run = HoverRun::default();
     let mut in_flight: std::collections::VecDeque<(f64, MavMessage)> = Default::default();
     let steps = (setup.duration_s / v.dt()).round() as usize;
@@ -197,7 +204,7 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
         let now = v.time();
         while in_flight.front().is_some_and(|(at, _)| *at <= now + 1e-9) {
             if let Some((_, m)) = in_flight.pop_front() {
-                v.handle(&me, &m);
+                v.handle(&ME, &m);
             }
         }
         let msgs: Vec<MavMessage> = v.outbox.drain(..).collect();
@@ -228,30 +235,41 @@ pub fn hover(setup: &HoverSetup) -> Result<HoverRun, String> {
             if setup.command_delay_s > 0.0 {
                 in_flight.push_back((now + setup.command_delay_s, m));
             } else {
-                v.handle(&me, &m);
+                v.handle(&ME, &m);
             }
-            if let Some(vmax) = setup.r15_smooth_v_max {
-                // The wind acting now was sampled at the start of the last physics step.
-                let w = R15Wind::profile_x(vmax, v.time() - v.dt());
-                let g = v.airframe.wind_force_world(&v.state, &V3::new(w, -w, 0.0));
-                run.force_smooth.push(enu_to_ned(&g));
-            }
-            run.t.push(s.t);
-            run.force_true.push(enu_to_ned(&v.disturbance_force()));
-            run.force_est.push(out.force_estimate);
-            run.position_error.push((s.position - target).norm());
+            record(&mut run, setup, &v, &s, out.force_estimate, target);
         }
-        if let Some(why) = v.crash() {
-            return Err(format!("the simulated vehicle crashed: {why}"));
-        }
-        if v.autopilot.mode != Mode::Offboard {
-            return Err(format!(
-                "the simulated autopilot left offboard at t = {:.2} s",
-                v.time()
-            ));
-        }
+        still_hovering(&v)?;
     }
     Ok(run)
+}
+
+/// One sample of a hover run: the truth beside the estimate.
+fn record(run: &mut HoverRun, setup: &HoverSetup, v: &SimVehicle, s: &VehicleState, force_est: V3, target: V3) {
+    if let Some(vmax) = setup.r15_smooth_v_max {
+        // The wind acting now was sampled at the start of the last physics step.
+        let w = R15Wind::profile_x(vmax, v.time() - v.dt());
+        let g = v.airframe.wind_force_world(&v.state, &V3::new(w, -w, 0.0));
+        run.force_smooth.push(enu_to_ned(&g));
+    }
+    run.t.push(s.t);
+    run.force_true.push(enu_to_ned(&v.disturbance_force()));
+    run.force_est.push(force_est);
+    run.position_error.push((s.position - target).norm());
+}
+
+/// Err once the simulated vehicle crashed or its autopilot left offboard: the run is void.
+fn still_hovering(v: &SimVehicle) -> Result<(), String> {
+    if let Some(why) = v.crash() {
+        return Err(format!("the simulated vehicle crashed: {why}"));
+    }
+    if v.autopilot.mode != Mode::Offboard {
+        return Err(format!(
+            "the simulated autopilot left offboard at t = {:.2} s",
+            v.time()
+        ));
+    }
+    Ok(())
 }
 
 /// The lag τ (s) that minimises RMS(F̂(t + τ) − F(t)) on the east axis, searched 0..3 s.
