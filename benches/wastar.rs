@@ -59,8 +59,7 @@ fn bench_pillars(c: &mut Criterion) {
         ..p
     });
     let optimal = exact.plan(&grid, &risk, start, goal).unwrap();
-    let graph = PathfindingGraph::new(&grid, &risk);
-    let theirs = graph.astar_cost(start, goal).unwrap();
+    let theirs = PathfindingGraph::new(&grid, &risk).astar_cost(start, goal).unwrap();
     println!(
         "pillars: ours {:.6} cells ({} expansions, {} cells), ours tb=1 {:.6} ({} expansions), pathfinding {:.6}",
         ours.cost,
@@ -86,6 +85,7 @@ fn bench_pillars(c: &mut Criterion) {
         bn.iter(|| exact.plan(&grid, &risk, black_box(start), goal).unwrap())
     });
     g.bench_function("pathfinding_astar", |bn| {
+        let graph = PathfindingGraph::new(&grid, &risk);
         bn.iter(|| graph.astar_cost(black_box(start), goal).unwrap())
     });
     g.finish();
