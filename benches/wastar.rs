@@ -6,24 +6,11 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
-use wind_driver::cmd::planner_scenarios::{PathfindingGraph, pillars_3d};
-use wind_driver::planning::front_end::grid::Grid;
+use wind_driver::cmd::planner_scenarios::{PathfindingGraph, pillars_3d, r3_box_grid};
 use wind_driver::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
-use wind_driver::planning::obstacles::{ObstacleMap, Shape};
-
-/// pathfinding needs `Ord` costs: scale cells by 1e9 (rounding error < 1e-6 per path).
-fn r3_grid() -> Grid {
-    let b = Shape::Box {
-        center: Vector3::new(5.0, 5.0, 0.0),
-        half: Vector3::new(1.0, 1.5, 5.0),
-    };
-    let bounds = (Vector3::new(0.0, 0.0, -1.0), Vector3::new(10.0, 10.0, 1.0));
-    let map = ObstacleMap::new(vec![b], Some(bounds), 0.0).unwrap();
-    Grid::build(&map, 0.1, 0.0, Some(0.0)).unwrap()
-}
 
 fn bench_r3(c: &mut Criterion) {
-    let grid = r3_grid();
+    let grid = r3_box_grid(2.0, 3.0);
     let p = WaStarParams {
         k5: 20.0,
         k6: 0.4,

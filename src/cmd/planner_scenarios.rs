@@ -50,6 +50,22 @@ pub const R3_LEE_PATH: [(f64, f64); 9] = [
     (8.05, 5.05),
 ];
 
+/// The Table R3 map in the planner's own frame: 10 m × 10 m (z from -1 to 1 m), one box of
+/// `w` × `h` m centred at (5, 5), no inflation.
+pub fn r3_box_map(w: f64, h: f64) -> ObstacleMap {
+    let b = Shape::Box {
+        center: Vector3::new(5.0, 5.0, 0.0),
+        half: Vector3::new(w / 2.0, h / 2.0, 5.0),
+    };
+    let bounds = (Vector3::new(0.0, 0.0, -1.0), Vector3::new(10.0, 10.0, 1.0));
+    ObstacleMap::new(vec![b], Some(bounds), 0.0).expect("a valid map")
+}
+
+/// `r3_box_map`'s 2D grid at 0.1 m on the layer z = 0.
+pub fn r3_box_grid(w: f64, h: f64) -> Grid {
+    Grid::build(&r3_box_map(w, h), 0.1, 0.0, Some(0.0)).expect("a valid grid")
+}
+
 /// The Table R3 obstacle, a 2 m × 3 m box centred at (5, 5), tall enough for any altitude.
 pub fn r3_box() -> BoxObstacles {
     BoxObstacles::new([(Vector3::new(4.0, 3.5, -10.0), Vector3::new(6.0, 6.5, 10.0))])

@@ -312,16 +312,7 @@ mod tests {
     use crate::planning::obstacles::Shape;
 
     fn r3_map(dims: (f64, f64)) -> ObstacleMap {
-        let b = Shape::Box {
-            center: Vector3::new(5.0, 5.0, 0.0),
-            half: Vector3::new(dims.0 / 2.0, dims.1 / 2.0, 5.0),
-        };
-        ObstacleMap::new(
-            vec![b],
-            Some((Vector3::new(0.0, 0.0, -1.0), Vector3::new(10.0, 10.0, 1.0))),
-            0.0,
-        )
-        .unwrap()
+        crate::cmd::planner_scenarios::r3_box_map(dims.0, dims.1)
     }
 
     #[test]

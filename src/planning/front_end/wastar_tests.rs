@@ -1,22 +1,10 @@
 //! Tests for `wastar.rs` (kept apart so each file stays short).
 
 use super::*;
-use crate::cmd::planner_scenarios::{PathfindingGraph, unit};
-use crate::planning::obstacles::{ObstacleMap, Shape};
+use crate::cmd::planner_scenarios::{PathfindingGraph, r3_box_grid, unit};
 use pathfinding::prelude::{astar, dijkstra};
 use rand::SeedableRng;
 use rand_xoshiro::SplitMix64;
-
-/// Table R3 map: 10 m × 10 m, one box of `w` × `h` m centred at (5, 5), no inflation.
-fn r3_grid(w: f64, h: f64) -> Grid {
-    let b = Shape::Box {
-        center: Vector3::new(5.0, 5.0, 0.0),
-        half: Vector3::new(w / 2.0, h / 2.0, 5.0),
-    };
-    let bounds = (Vector3::new(0.0, 0.0, -1.0), Vector3::new(10.0, 10.0, 1.0));
-    let map = ObstacleMap::new(vec![b], Some(bounds), 0.0).unwrap();
-    Grid::build(&map, 0.1, 0.0, Some(0.0)).unwrap()
-}
 
 /// Runs the R3 query; returns (cost, mean y in m of path cells within the box's x columns).
 fn r3(grid: &Grid, k5: f64, k6: f64, k7: f64, vy: f64) -> (f64, f64) {
@@ -73,7 +61,7 @@ fn table_r3_matches_oracle() {
         (2.0, 3.0, 83.74011537017756, 83.55557545226364, 69.11269837220806),
         (3.0, 2.0, 79.59797974644664, 79.41343982853269, 64.97056274847711),
     ] {
-        let grid = r3_grid(w, h);
+        let grid = r3_box_grid(w, h);
         for k5 in [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 29.9] {
             let (cost, y) = r3(&grid, k5, 0.4, 30.0 - k5, 8.0);
             assert!(y > 5.0, "{w}x{h} k5={k5}: expected lee, mean y {y}");
@@ -87,7 +75,7 @@ fn table_r3_matches_oracle() {
         assert!(y < 5.0 && (cost - calm).abs() < 1e-6, "no wind: y {y} cost {cost}");
     }
     // docs/maths.md §5.3 rounded values.
-    let g = r3_grid(2.0, 3.0);
+    let g = r3_box_grid(2.0, 3.0);
     assert!((r3(&g, 0.0, 0.4, 30.0, 0.0).0 - 69.11).abs() < 0.01);
     assert!((r3(&g, 29.9, 0.4, 30.0 - 29.9, 8.0).0 - 83.74).abs() < 0.01);
     assert!((r3(&g, 0.0, 0.4, 30.0, 0.0).1 - 3.45).abs() < 1e-9);
@@ -237,7 +225,7 @@ fn optimal_like_pathfinding() {
 
 #[test]
 fn errors_name_the_problem() {
-    let grid = r3_grid(2.0, 3.0);
+    let grid = r3_box_grid(2.0, 3.0);
     let risk = Risk::from_costs(&grid, vec![0.0; grid.len()]).unwrap();
     let mut w = WaStar::default();
     let p = |x, y| Vector3::new(x, y, 0.0);
@@ -295,7 +283,7 @@ fn crosses_occupied(grid: &Grid, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
 
 #[test]
 fn pruned_paths_stay_clear() {
-    let grid = r3_grid(2.0, 3.0);
+    let grid = r3_box_grid(2.0, 3.0);
     let p = WaStarParams::default();
     let mut risk = Risk::new();
     risk.compute(&grid, [0.0, 8.0], &p).unwrap();
@@ -333,7 +321,7 @@ fn pruned_paths_stay_clear() {
 
 #[test]
 fn buffers_are_reused_and_results_repeat() {
-    let grid = r3_grid(3.0, 2.0);
+    let grid = r3_box_grid(3.0, 2.0);
     let mut risk = Risk::new();
     risk.compute(&grid, [-3.0, 8.0], &WaStarParams::default()).unwrap();
     let mut w = WaStar::default();
