@@ -159,4 +159,49 @@ fn from_and_to_cut_a_window_and_bad_input_is_refused() {
     }
     let out = bin().args(["replay", "/nonexistent.tlog"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
+    // A window past the log's end (the log spans 0 to 28.6 s).
+    for extra in [&[][..], &["--to-link", "udpout:127.0.0.1:9"][..]] {
+        let out = bin()
+            .arg("replay")
+            .arg(&log)
+            .args(["--from", "100", "--to", "200"])
+            .args(extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(
+            err.lines().count() == 1 && err.contains("no frame in that window"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn a_file_that_is_not_a_tlog_is_refused_in_one_line() {
+    let dir = std::env::temp_dir().join(format!("wd-not-tlog-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Random bytes, an empty file and a CSV: none holds a MAVLink frame.
+    let mut noise = vec![0u8; 4096];
+    rand::Rng::fill_bytes(
+        &mut <rand_xoshiro::SplitMix64 as rand::SeedableRng>::seed_from_u64(7),
+        &mut noise,
+    );
+    let files = [
+        ("noise.tlog", noise),
+        ("empty.tlog", Vec::new()),
+        ("flight.csv", b"t,n,e,d\n0.0,0.0,0.0,-2.0\n0.01,0.0,0.0,-2.0\n".to_vec()),
+    ];
+    for (name, bytes) in files {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        for extra in [&["--json"][..], &["--to-link", "udpout:127.0.0.1:9"][..]] {
+            let out = bin().arg("replay").arg(&p).args(extra).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{name} {extra:?}: {err}");
+            assert!(err.lines().count() == 1 && err.contains("not a tlog"), "{name}: {err}");
+            assert!(out.stdout.is_empty(), "{name}: a report was printed");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

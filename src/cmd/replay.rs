@@ -50,6 +50,9 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         Ok(d) => d,
         Err(e) => return fail(format!("{}: {e}", a.file.display()), 2),
     };
+    if let Err(why) = check_log(&a.file.display().to_string(), &data, a.from, a.to) {
+        return fail(why, 2);
+    }
     if let Some(url) = &a.to_link {
         return rt.block_on(emit(&data, url, a.speed, a.from, a.to));
     }
@@ -109,6 +112,33 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         print_text(&r.report);
     }
     ExitCode::SUCCESS
+}
+
+/// Refuse what would replay to nothing: a file with no MAVLink frame in it (not a tlog: random
+/// bytes, an empty file, a CSV), or a `--from`/`--to` window (seconds on the log's clock from
+/// its first record) that holds no frame.
+fn check_log(file: &str, data: &[u8], from: f64, to: f64) -> Result<(), String> {
+    let (mut first, mut last, mut inside) = (None, 0u64, 0usize);
+    let counts = crate::link::tlog::read(data, |e| {
+        let t0 = *first.get_or_insert(e.unix_us);
+        last = e.unix_us;
+        let t = e.unix_us.saturating_sub(t0) as f64 * 1e-6;
+        inside += usize::from((from..=to).contains(&t));
+    });
+    let Some(t0) = first else {
+        return Err(format!(
+            "{file}: not a tlog: no MAVLink frame in its {} bytes ({} losses of sync)",
+            data.len(),
+            counts.bad_frames
+        ));
+    };
+    if inside == 0 {
+        let span = last.saturating_sub(t0) as f64 * 1e-6;
+        return Err(format!(
+            "--from {from} --to {to}: no frame in that window; {file} spans 0 to {span:.1} s (the log's clock)"
+        ));
+    }
+    Ok(())
 }
 
 fn print_text(r: &crate::replay::ReplayReport) {
