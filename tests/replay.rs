@@ -159,7 +159,7 @@ fn from_and_to_cut_a_window_and_bad_input_is_refused() {
     }
     let out = bin().args(["replay", "/nonexistent.tlog"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
-    // A window past the log's end (the log spans 0 to 28.6 s).
+    // A window past the log's end (the log spans 0 to 11.5 s).
     for extra in [&[][..], &["--to-link", "udpout:127.0.0.1:9"][..]] {
         let out = bin()
             .arg("replay")

@@ -127,7 +127,7 @@ fn check_log(file: &str, data: &[u8], from: f64, to: f64) -> Result<(), String> 
     });
     let Some(t0) = first else {
         return Err(format!(
-            "{file}: not a tlog: no MAVLink frame in its {} bytes ({} losses of sync)",
+            "{file}: not a tlog: no MAVLink frame in its {} bytes (losses of sync: {})",
             data.len(),
             counts.bad_frames
         ));
