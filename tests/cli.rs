@@ -248,5 +248,16 @@ fn a_mission_outside_the_geofence_is_refused_before_anything_is_sent() {
         );
         let mut buf = [0u8; 512];
         assert!(vehicle.recv(&mut buf).is_err(), "something was sent to the vehicle");
+        // The demo refuses it the same way, and leaves no `--out` folder behind.
+        let out = dir.join("demo-out");
+        let o = out.display().to_string();
+        let (code, _, err) = run(&["demo", "--mission", &m, "--out", &o]);
+        assert_eq!(code, 2, "demo: {err}");
+        assert!(
+            err.lines().any(|l| l.contains("geofence") && l.contains(needle)),
+            "demo: {err}"
+        );
+        assert!(!out.exists(), "the refused demo made {}", out.display());
     }
+    std::fs::remove_dir_all(&dir).ok();
 }

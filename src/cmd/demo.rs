@@ -230,9 +230,6 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     if let Err(e) = parse_wind_spec(&wind, 1) {
         return fail(e, 2);
     }
-    if let Err(e) = std::fs::create_dir_all(&out) {
-        return fail(format!("--out {}: {e}", out.display()), 2);
-    }
     let kind = match autopilot {
         AutopilotArg::Ardupilot => AutopilotKind::ArduPilot,
         AutopilotArg::Px4 => AutopilotKind::Px4,
@@ -255,6 +252,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     f.speed = speed;
     f.record = Some(out.join("flight.tlog"));
     f.progress = true;
+    // Bad input stops here with exit 2, before a simulator starts or `--out` is made.
+    if let Err(e) = flight::preflight(&fly_options(&f, std::net::SocketAddr::from(([127, 0, 0, 1], 9)))) {
+        return fail(e, 2);
+    }
     rt.block_on(async move {
         let (flight, sim) = match fly_simulated(&f).await {
             Ok(x) => x,

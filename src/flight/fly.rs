@@ -12,6 +12,13 @@ use std::ops::ControlFlow;
 use std::time::Duration;
 use tokio::sync::watch;
 
+/// The checks `fly` makes before anything is sent (the route over a world, the geofence
+/// around the mission), alone: for a caller that must tell bad input (exit 2) from a flight
+/// that failed, before it starts a simulator or makes a folder.
+pub fn preflight(opts: &FlyOptions) -> Result<(), String> {
+    Runtime::new(opts.clone()).map(drop)
+}
+
 /// Fly the mission over the link until it completes, aborts, or `stop` turns true.
 /// `stop` turning `Some(why)` (a signal's name) hands the vehicle back to the autopilot.
 pub async fn fly(opts: FlyOptions, mut stop: watch::Receiver<Option<String>>) -> Result<Flight, String> {

@@ -21,5 +21,5 @@ mod runtime;
 mod streams;
 pub mod summary;
 
-pub use fly::fly;
+pub use fly::{fly, preflight};
 pub use summary::{Flight, FlightSummary, FlyOptions, LogRow, explain_ack};
