@@ -44,6 +44,12 @@ fn bad_input_is_one_line_with_exit_code_2() {
             vec!["fly".into(), "--heartbeat-wait-s".into(), "inf".into()],
             "--heartbeat-wait-s",
         ),
+        (
+            ["fly", "--track-with", "autopilot", "--autopilot", "ardupilot"]
+                .map(String::from)
+                .to_vec(),
+            "--track-with autopilot",
+        ),
     ];
     for (args, needle) in cases {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();

@@ -194,3 +194,34 @@ fn px4s_own_position_control_flies_the_same_reference_and_the_companion_beats_it
         "companion {a} m against the autopilot's own {b} m"
     );
 }
+
+/// `--track-with autopilot` asks for PX4's own position control as a baseline: an ArduPilot
+/// found at the first HEARTBEAT cannot give one, so nothing is commanded and the reason says so
+/// (no run flown by the companion and labelled as the autopilot's).
+#[test]
+fn a_px4_baseline_is_refused_on_ardupilot_before_anything_is_commanded() {
+    use tokio::sync::watch;
+    use wind_driver::cmd::demo::{fly_options, free_loopback_addr, start_sim};
+    let f = SimFlight::new(AutopilotKind::ArduPilot, "calm");
+    let rt = tokio::runtime::Runtime::new().unwrap();
+    let (summary, sim) = rt.block_on(async {
+        let addr = free_loopback_addr().unwrap();
+        let sitl = start_sim(&f, addr).await.unwrap();
+        let mut opts = fly_options(&f, addr);
+        opts.track_with_autopilot = true;
+        opts.autopilot = None;
+        let (_stop, rx) = watch::channel(None);
+        let flight = wind_driver::flight::fly(opts, rx).await.unwrap();
+        (flight.summary, sitl.stop().await)
+    });
+    let why = summary.reason.clone().unwrap_or_default();
+    println!("{why}");
+    assert!(!summary.completed);
+    assert!(
+        why.contains("--track-with autopilot") && why.contains("nothing was commanded"),
+        "{why}"
+    );
+    assert_eq!(summary.commands_sent, 0, "{summary:?}");
+    assert_eq!(summary.flight_time_s, None, "never armed");
+    assert!(sim.crash.is_none(), "{sim:?}");
+}

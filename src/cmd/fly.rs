@@ -2,6 +2,7 @@
 
 use super::{AutopilotArg, fail, load_config, outcome, print_summary};
 use crate::config::load_world;
+use crate::flight::engage::AutopilotKind;
 use crate::flight::mission::Mission;
 use crate::flight::{self, Flight, FlyOptions};
 use std::path::PathBuf;
@@ -164,6 +165,13 @@ fn options(a: Args, record: Option<PathBuf>) -> Result<FlyOptions, String> {
     let heartbeat_wait_s = a.heartbeat_wait_s;
     if !(heartbeat_wait_s.is_finite() && (0.0..=86_400.0).contains(&heartbeat_wait_s)) {
         return Err(format!("--heartbeat-wait-s {heartbeat_wait_s}: must be in [0, 86400]"));
+    }
+    if a.track_with == TrackWith::Autopilot && a.autopilot.kind() == Some(AutopilotKind::ArduPilot) {
+        return Err(
+            "--track-with autopilot --autopilot ardupilot: the baseline is PX4's own OFFBOARD position control; \
+             on ArduPilot the run would be the companion's"
+                .into(),
+        );
     }
     let config = load_config(a.config)?;
     let mission = match a.mission {

@@ -118,6 +118,9 @@ pub struct Engagement {
     pub arm: bool,
     /// Whether the hover throttle must come from the autopilot.
     pub need_hover_param: bool,
+    /// The flight is a baseline of PX4's own position control (`--track-with autopilot`):
+    /// another autopilot cannot give one, so it is refused before anything is commanded.
+    pub px4_only: bool,
     landed_since: Option<f64>,
     /// The abort was a failsafe (link lost or state stale after engagement).
     pub faulted: bool,
@@ -158,12 +161,19 @@ impl Engagement {
             tries: 0,
             arm,
             need_hover_param,
+            px4_only: false,
             landed_since: None,
             faulted: false,
             engaged_mode: None,
             force_disarm: false,
             takeover_pending: None,
         }
+    }
+
+    /// Refuse any autopilot but PX4 (see the field).
+    pub fn px4_only(mut self, yes: bool) -> Self {
+        self.px4_only = yes;
+        self
     }
 
     fn go(&mut self, phase: Phase, now: f64) {
@@ -325,6 +335,15 @@ impl Engagement {
 
     fn wait_heartbeat(&mut self, o: &Observed) -> Vec<Action> {
         let Some(kind) = o.autopilot else { return Vec::new() };
+        if self.px4_only && kind != AutopilotKind::Px4 {
+            return self.abort(
+                o.now,
+                format!(
+                    "--track-with autopilot flies PX4's own OFFBOARD position control as the baseline; \
+                     this autopilot is {kind:?}, whose run would be the companion's: nothing was commanded"
+                ),
+            );
+        }
         self.go(Phase::WaitPosition, o.now);
         vec![
             Action::Say(format!("autopilot {kind:?} found; requesting streams")),

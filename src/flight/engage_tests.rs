@@ -209,3 +209,30 @@ fn a_landed_state_that_never_comes_forces_the_disarm_only_on_stillness() {
         e.phase
     );
 }
+
+#[test]
+fn a_px4_baseline_is_refused_on_another_autopilot_before_anything_is_commanded() {
+    for (kind, refused) in [(AutopilotKind::ArduPilot, true), (AutopilotKind::Px4, false)] {
+        let mut e = Engagement::new(true, false).px4_only(true);
+        let o = Observed {
+            now: 1.0,
+            autopilot: Some(kind),
+            link_alive: true,
+            ..Default::default()
+        };
+        let said = e.tick(&o);
+        assert_eq!(
+            matches!(&e.phase, Phase::Aborted(why) if why.contains("--track-with autopilot")),
+            refused,
+            "{kind:?}: {:?}",
+            e.phase
+        );
+        assert!(
+            !said.iter().any(|a| matches!(a, Action::Command(..))),
+            "{kind:?}: {said:?}"
+        );
+        if refused {
+            assert_eq!(e.streaming(), Streaming::Nothing);
+        }
+    }
+}

@@ -139,7 +139,7 @@ impl Runtime {
             autopilot_tracked: false,
             controller_logged: None,
             controller_reset: false,
-            eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()),
+            eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()).px4_only(opts.track_with_autopilot),
             obs: Observed::default(),
             t0_wall: Instant::now(),
             last_hb_rx: None,
@@ -443,14 +443,8 @@ impl Runtime {
         if !self.opts.track_with_autopilot || streaming != Streaming::Mission {
             return false;
         }
-        if self.obs.autopilot == Some(AutopilotKind::ArduPilot) {
-            if self.summary.position_control == "autopilot" {
-                tracing::warn!("--track-with autopilot is for PX4: the companion tracks on ArduPilot");
-                self.summary.position_control = "companion";
-            }
-            return false;
-        }
-        true
+        // The engagement refuses another autopilot before anything is commanded (`px4_only`).
+        self.obs.autopilot == Some(AutopilotKind::Px4)
     }
 
     fn log_row(&mut self, s: &VehicleState, out: &StepOutput) {
