@@ -67,6 +67,14 @@ impl SimConfig {
     }
 }
 
+/// Whether an incoming message was addressed to this vehicle (a foreign one leaves the
+/// autopilot's queued messages in its outbox, for the next step or message to send).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Delivery {
+    Ours,
+    Foreign,
+}
+
 /// Counts of incoming traffic that was not acted upon.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct InputCounters {
@@ -319,8 +327,6 @@ impl SimVehicle {
     }
 
     /// Take one decoded incoming message.
-    // SET_MODE and PING are deprecated in the XML but still sent by ground stations.
-    #[allow(deprecated)]
     pub fn handle(&mut self, hdr: &MavHeader, msg: &MavMessage) {
         self.counters.received += 1;
         let c = &self.autopilot.cfg;
@@ -329,117 +335,139 @@ impl SimVehicle {
         }
         self.autopilot.contact(self.t);
         let sender = ((hdr.system_id & 0xff) as u8, hdr.component_id);
-        match msg {
-            MavMessage::HEARTBEAT(_) => {}
-            MavMessage::COMMAND_LONG(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                let p = [d.param1, d.param2, d.param3, d.param4, d.param5, d.param6, d.param7];
-                self.command(d.command, p, sender);
-            }
-            MavMessage::COMMAND_INT(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                let p = [d.param1, d.param2, d.param3, d.param4, d.x as f32, d.y as f32, d.z];
-                self.command(d.command, p, sender);
-            }
-            MavMessage::SET_MODE(d) => {
-                if d.target_system != self.autopilot.cfg.system_id {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                let (t, s) = (self.t, self.estimator.latest(&self.state));
-                self.autopilot
-                    .set_mode_message(t, d.base_mode.bits(), d.custom_mode, &s);
-            }
-            MavMessage::SET_ATTITUDE_TARGET(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                self.autopilot.attitude_target(self.t, d);
-            }
-            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                self.autopilot.position_target(self.t, d);
-            }
-            MavMessage::PARAM_REQUEST_LIST(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                for i in 0..self.autopilot.params.len() {
-                    self.param_value(i);
-                }
-            }
-            MavMessage::PARAM_REQUEST_READ(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                let idx = if d.param_index >= 0 {
-                    Some(d.param_index as usize)
-                } else {
-                    d.param_id
-                        .to_str()
-                        .ok()
-                        .and_then(|n| self.autopilot.params.index_of(n.trim_end_matches('\0')))
-                };
-                if let Some(i) = idx {
-                    self.param_value(i);
-                }
-            }
-            MavMessage::PARAM_SET(d) => {
-                if !self.for_us(d.target_system, d.target_component) {
-                    self.counters.foreign += 1;
-                    return;
-                }
-                let name = d.param_id.to_str().unwrap_or("").trim_end_matches('\0').to_string();
-                match self.autopilot.params.set(&name, f64::from(d.param_value)) {
-                    Ok(i) => self.param_value(i),
-                    Err(e) => {
-                        let t = self.t;
-                        self.autopilot.text(
-                            t,
-                            "param",
-                            MavSeverity::MAV_SEVERITY_WARNING,
-                            &format!("Param rejected: {e}"),
-                        );
-                        if let Some(i) = self.autopilot.params.index_of(&name) {
-                            self.param_value(i);
-                        }
-                    }
-                }
-            }
-            MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
-                self.outbox.push(MavMessage::TIMESYNC(apm::TIMESYNC_DATA {
-                    tc1: (self.t * 1e9) as i64,
-                    ts1: d.ts1,
-                    target_system: sender.0,
-                    target_component: sender.1,
-                }));
-            }
-            MavMessage::PING(d) if d.target_system == 0 => {
-                self.outbox.push(MavMessage::PING(apm::PING_DATA {
-                    time_usec: d.time_usec,
-                    seq: d.seq,
-                    target_system: sender.0,
-                    target_component: sender.1,
-                }));
-            }
-            MavMessage::AUTOPILOT_VERSION_REQUEST(_) => {
-                self.outbox.push(telemetry::autopilot_version(&self.autopilot));
-            }
-            _ => self.counters.unhandled += 1,
+        if self.dispatch(msg, sender) == Delivery::Foreign {
+            return;
         }
         self.outbox.append(&mut self.autopilot.outbox);
+    }
+
+    /// Hands one message to the handler of its kind; unknown kinds are counted as unhandled.
+    // SET_MODE and PING are deprecated in the XML but still sent by ground stations.
+    #[allow(deprecated)]
+    fn dispatch(&mut self, msg: &MavMessage, sender: (u8, u8)) -> Delivery {
+        match msg {
+            MavMessage::HEARTBEAT(_) => Delivery::Ours,
+            MavMessage::COMMAND_LONG(d) => self.if_for_us(d.target_system, d.target_component, |v| {
+                let p = [d.param1, d.param2, d.param3, d.param4, d.param5, d.param6, d.param7];
+                v.command(d.command, p, sender);
+            }),
+            MavMessage::COMMAND_INT(d) => self.if_for_us(d.target_system, d.target_component, |v| {
+                let p = [d.param1, d.param2, d.param3, d.param4, d.x as f32, d.y as f32, d.z];
+                v.command(d.command, p, sender);
+            }),
+            MavMessage::SET_MODE(d) => self.set_mode_message(d),
+            MavMessage::SET_ATTITUDE_TARGET(d) => self.if_for_us(d.target_system, d.target_component, |v| {
+                v.autopilot.attitude_target(v.t, d)
+            }),
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(d) => self.if_for_us(d.target_system, d.target_component, |v| {
+                v.autopilot.position_target(v.t, d)
+            }),
+            MavMessage::PARAM_REQUEST_LIST(d) => {
+                self.if_for_us(d.target_system, d.target_component, Self::param_request_list)
+            }
+            MavMessage::PARAM_REQUEST_READ(d) => {
+                self.if_for_us(d.target_system, d.target_component, |v| v.param_request_read(d))
+            }
+            MavMessage::PARAM_SET(d) => self.if_for_us(d.target_system, d.target_component, |v| v.param_set(d)),
+            MavMessage::TIMESYNC(d) if d.tc1 == 0 => self.answer_timesync(d, sender),
+            MavMessage::PING(d) if d.target_system == 0 => self.answer_ping(d, sender),
+            MavMessage::AUTOPILOT_VERSION_REQUEST(_) => {
+                self.outbox.push(telemetry::autopilot_version(&self.autopilot));
+                Delivery::Ours
+            }
+            _ => {
+                self.counters.unhandled += 1;
+                Delivery::Ours
+            }
+        }
+    }
+
+    /// Runs `act` if the message targets this vehicle (0 is a broadcast); otherwise counts it foreign.
+    fn if_for_us(&mut self, target_system: u8, target_component: u8, act: impl FnOnce(&mut Self)) -> Delivery {
+        if !self.for_us(target_system, target_component) {
+            self.counters.foreign += 1;
+            return Delivery::Foreign;
+        }
+        act(self);
+        Delivery::Ours
+    }
+
+    /// SET_MODE: addressed by system alone (no broadcast), handed to the autopilot.
+    #[allow(deprecated)] // SET_MODE: deprecated in the XML, still sent by ground stations
+    fn set_mode_message(&mut self, d: &apm::SET_MODE_DATA) -> Delivery {
+        if d.target_system != self.autopilot.cfg.system_id {
+            self.counters.foreign += 1;
+            return Delivery::Foreign;
+        }
+        let (t, s) = (self.t, self.estimator.latest(&self.state));
+        self.autopilot
+            .set_mode_message(t, d.base_mode.bits(), d.custom_mode, &s);
+        Delivery::Ours
+    }
+
+    /// PARAM_REQUEST_LIST: a PARAM_VALUE for every parameter, in index order.
+    fn param_request_list(&mut self) {
+        for i in 0..self.autopilot.params.len() {
+            self.param_value(i);
+        }
+    }
+
+    /// PARAM_REQUEST_READ: the PARAM_VALUE of one parameter, by index or (index < 0) by name.
+    fn param_request_read(&mut self, d: &apm::PARAM_REQUEST_READ_DATA) {
+        let idx = if d.param_index >= 0 {
+            Some(d.param_index as usize)
+        } else {
+            d.param_id
+                .to_str()
+                .ok()
+                .and_then(|n| self.autopilot.params.index_of(n.trim_end_matches('\0')))
+        };
+        if let Some(i) = idx {
+            self.param_value(i);
+        }
+    }
+
+    /// PARAM_SET: set it and answer its PARAM_VALUE; a refusal is a warning plus the unchanged value.
+    fn param_set(&mut self, d: &apm::PARAM_SET_DATA) {
+        let name = d.param_id.to_str().unwrap_or("").trim_end_matches('\0').to_string();
+        match self.autopilot.params.set(&name, f64::from(d.param_value)) {
+            Ok(i) => self.param_value(i),
+            Err(e) => {
+                let t = self.t;
+                self.autopilot.text(
+                    t,
+                    "param",
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("Param rejected: {e}"),
+                );
+                if let Some(i) = self.autopilot.params.index_of(&name) {
+                    self.param_value(i);
+                }
+            }
+        }
+    }
+
+    /// TIMESYNC request (tc1 = 0): answered to `sender` with our clock in ns.
+    fn answer_timesync(&mut self, d: &apm::TIMESYNC_DATA, sender: (u8, u8)) -> Delivery {
+        self.outbox.push(MavMessage::TIMESYNC(apm::TIMESYNC_DATA {
+            tc1: (self.t * 1e9) as i64,
+            ts1: d.ts1,
+            target_system: sender.0,
+            target_component: sender.1,
+        }));
+        Delivery::Ours
+    }
+
+    /// PING request (target 0): echoed back to `sender`.
+    #[allow(deprecated)] // PING: deprecated in the XML, still sent by ground stations
+    fn answer_ping(&mut self, d: &apm::PING_DATA, sender: (u8, u8)) -> Delivery {
+        self.outbox.push(MavMessage::PING(apm::PING_DATA {
+            time_usec: d.time_usec,
+            seq: d.seq,
+            target_system: sender.0,
+            target_component: sender.1,
+        }));
+        Delivery::Ours
     }
 
     fn param_value(&mut self, i: usize) {
