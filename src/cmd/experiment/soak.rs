@@ -10,8 +10,10 @@ use crate::cmd::demo::{SimFlight, fly_simulated};
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use crate::flight::mission::Mission;
+use crate::flight::{Flight, LogRow};
 use serde_json::{Value, json};
 use std::time::{Duration, Instant};
+use wind_sitl::server::RunSummary;
 
 /// The wind: R15 at 6 m/s plus gusts of 1 m/s (1 sigma) with a 5 s time constant.
 pub const WIND: &str = "r15:6+ou:0,0,0,1.0,5";
@@ -52,6 +54,42 @@ pub fn soak(
         .enable_all()
         .build()
         .map_err(|e| e.to_string())?;
+    let f = soak_flight(config, minutes, speed, seed, record);
+    let b = bar((minutes * 60.0) as usize, "soak (simulated s)");
+    let flown = fly_sampling_memory(&rt, &f, speed, b)?;
+    let (samples, wall_s) = (flown.samples, flown.wall_s);
+    let (flight, sim) = flown.flight?;
+    let s = &flight.summary;
+    if !s.completed {
+        return Err(format!("the soak did not complete: {:?}", s.reason));
+    }
+    // The companion flies the mission on the vehicle's clock: the planned mission and the one
+    // flown agree if neither clock drifts from the other.
+    let Some((t0, t_end)) = flight.mission_span_s else {
+        return Err("no mission phase in the log".into());
+    };
+    let (trajectory, takeoff) = f.mission.flight(nalgebra::Vector3::zeros(), 0.0);
+    let clock = MissionClock {
+        t0,
+        // Tracking is judged from 2 s after the takeoff's end, as in every flight's summary.
+        judged_from: t0 + takeoff + 2.0,
+        planned: trajectory.duration(),
+        flown: t_end - t0,
+    };
+    let baseline = samples.iter().find(|(t, _)| *t >= 60.0).map(|(_, kb)| *kb as f64);
+    let mut rows = minute_rows(&flight.log, &samples, baseline, &clock);
+    rows.push(total_row(&flight, &sim, &samples, baseline, wall_s, &clock));
+    Ok(rows)
+}
+
+/// The soak's flight: bundled PX4 in the soak's wind, the mission repeated for `minutes`, no truth kept.
+fn soak_flight(
+    config: &CompanionConfig,
+    minutes: f64,
+    speed: f64,
+    seed: u64,
+    record: Option<std::path::PathBuf>,
+) -> SimFlight {
     let mut f = SimFlight::new(AutopilotKind::Px4, WIND);
     f.config = config.clone();
     f.speed = speed;
@@ -60,10 +98,29 @@ pub fn soak(
     f.keep_truth = false;
     // The recorder runs as in any flight: its queue is one of the buffers that must not grow.
     f.record = record;
-    let b = bar((minutes * 60.0) as usize, "soak (simulated s)");
+    f
+}
+
+/// Resident memory samples: (simulated s since the run's start, kB).
+type RssSamples = Vec<(f64, u64)>;
+
+/// A soak flown: the flight (or why it failed), the memory sampled during it, the wall time (s).
+struct Flown {
+    flight: Result<(Flight, RunSummary), String>,
+    samples: RssSamples,
+    wall_s: f64,
+}
+
+/// Fly `f` on `rt` while sampling resident memory every 0.25 s of wall time (moving `b` along).
+fn fly_sampling_memory(
+    rt: &tokio::runtime::Runtime,
+    f: &SimFlight,
+    speed: f64,
+    b: indicatif::ProgressBar,
+) -> Result<Flown, String> {
     let started = Instant::now();
     // Resident memory every 0.25 s of wall time, stamped in simulated seconds.
-    let samples = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(f64, u64)>::new()));
+    let samples = std::sync::Arc::new(std::sync::Mutex::new(RssSamples::new()));
     let flight = rt.block_on(async {
         let into = samples.clone();
         let sampler = tokio::spawn(async move {
@@ -77,31 +134,33 @@ pub fn soak(
                 b.set_position(t as u64);
             }
         });
-        let flight = fly_simulated(&f).await;
+        let flight = fly_simulated(f).await;
         sampler.abort();
         flight
     });
     let samples = std::mem::take(&mut *samples.lock().map_err(|e| e.to_string())?);
     let wall_s = started.elapsed().as_secs_f64();
-    let (flight, sim) = flight?;
-    let s = &flight.summary;
-    if !s.completed {
-        return Err(format!("the soak did not complete: {:?}", s.reason));
-    }
-    // The companion flies the mission on the vehicle's clock: the planned mission and the one
-    // flown agree if neither clock drifts from the other.
-    let mission_rows: Vec<_> = flight.log.iter().filter(|r| r.phase == "mission").collect();
-    let Some((t0, t_end)) = flight.mission_span_s else {
-        return Err("no mission phase in the log".into());
-    };
-    let (trajectory, takeoff) = f.mission.flight(nalgebra::Vector3::zeros(), 0.0);
-    let planned = trajectory.duration();
-    // Tracking is judged from 2 s after the takeoff's end, as in every flight's summary.
-    let judged_from = t0 + takeoff + 2.0;
-    let flown = t_end - t0;
-    let baseline = samples.iter().find(|(t, _)| *t >= 60.0).map(|(_, kb)| *kb as f64);
+    Ok(Flown {
+        flight,
+        samples,
+        wall_s,
+    })
+}
+
+/// The mission's clock (vehicle time, s): its start, where tracking is judged from, planned and flown.
+struct MissionClock {
+    t0: f64,
+    judged_from: f64,
+    planned: f64,
+    flown: f64,
+}
+
+/// A row per simulated minute of the mission: the memory at its end and that minute's tracking error.
+fn minute_rows(log: &[LogRow], samples: &[(f64, u64)], baseline: Option<f64>, clock: &MissionClock) -> Vec<Value> {
+    let mission_rows: Vec<_> = log.iter().filter(|r| r.phase == "mission").collect();
+    let (t0, judged_from) = (clock.t0, clock.judged_from);
     let mut rows = Vec::new();
-    let n_min = (flown / 60.0).ceil() as usize;
+    let n_min = (clock.flown / 60.0).ceil() as usize;
     for minute in 0..n_min {
         let (a, z) = (t0 + minute as f64 * 60.0, t0 + (minute + 1) as f64 * 60.0);
         let errs: Vec<f64> = mission_rows
@@ -125,9 +184,23 @@ pub fn soak(
             "samples": errs.len(),
         }));
     }
+    rows
+}
+
+/// The row of the whole soak ("all"): peak memory, tracking, clocks, and the link's and queues' counts.
+fn total_row(
+    flight: &Flight,
+    sim: &RunSummary,
+    samples: &[(f64, u64)],
+    baseline: Option<f64>,
+    wall_s: f64,
+    clock: &MissionClock,
+) -> Value {
+    let s = &flight.summary;
+    let (planned, flown) = (clock.planned, clock.flown);
     let peak = samples.iter().filter(|(t, _)| *t >= 60.0).map(|(_, kb)| *kb).max();
     let held = flight.log.len();
-    rows.push(json!({
+    json!({
         "minute": "all",
         "rss_mb": peak.map(|kb| crate::cmd::round_sig(kb as f64 / 1024.0, 4)),
         "rss_vs_minute_1": peak.zip(baseline).map(|(p, b)| crate::cmd::round_sig(p as f64 / b, 4)),
@@ -146,8 +219,7 @@ pub fn soak(
         "recording_dropped": flight.recording.as_ref().map_or(0, |r| r.dropped + r.write_errors),
         "link_quality": serde_json::to_value(s.link_quality).unwrap_or(Value::Null),
         "rejected": serde_json::to_value(s.rejected).unwrap_or(Value::Null),
-    }));
-    Ok(rows)
+    })
 }
 
 /// The figure: resident memory and the tracking error, a point a simulated minute.
