@@ -11,6 +11,7 @@ use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
+use tokio::task::JoinHandle;
 
 /// A connection: the `mavlink` crate's, or our own `udpin:` that answers only the autopilot.
 enum Conn {
@@ -147,91 +148,22 @@ pub async fn open(
         url: url.to_string(),
         msg: e.to_string(),
     })?;
-    let (out_tx, mut out_rx) = mpsc::channel::<(MavMessage, bool)>(512);
+    let (out_tx, out_rx) = mpsc::channel::<(MavMessage, bool)>(512);
     let recording = record.is_some();
     let (ev_tx, ev_rx) = mpsc::channel::<LinkEvent>(4096);
-    let url = url.to_string();
     let dropped = Arc::new(std::sync::atomic::AtomicU64::new(0));
-    let udpin_counts = udpin.clone();
     let link_signing = signing.clone();
-    tokio::spawn(async move {
-        let mut conn = Arc::new(first);
-        loop {
-            let reader = {
-                let conn = conn.clone();
-                let ev = ev_tx.clone();
-                let record = record.clone();
-                let signing = signing.clone();
-                tokio::spawn(async move {
-                    loop {
-                        match conn.recv_raw(signing.as_deref()).await {
-                            Ok(raw) => {
-                                let at = Instant::now();
-                                if let Some(r) = &record {
-                                    r.record(raw_bytes(&raw));
-                                }
-                                let Some((h, m)) = decode(&raw) else { continue };
-                                if ev.send(LinkEvent::Message(h, m, at)).await.is_err() {
-                                    return String::from("closed");
-                                }
-                            }
-                            Err(mavlink::error::MessageReadError::Io(e)) => return e.to_string(),
-                            Err(_) => {} // undecodable frame: skip
-                        }
-                    }
-                })
-            };
-            let mut reader = reader;
-            // The connection numbers its frames from 0; the recorder's copy follows it. Frames
-            // for the recording alone number their own sequence, so the wire's has no gaps.
-            let (mut seq, mut log_seq): (u8, u8) = (0, 0);
-            let why = loop {
-                tokio::select! {
-                    m = out_rx.recv() => match m {
-                        Some((m, true)) => {
-                            let h = MavHeader { sequence: seq, ..header };
-                            let signed = signing.as_ref().map(|s| s.sign(h, &m));
-                            let sent = match &signed {
-                                Some(raw) => conn.send_raw(raw).await,
-                                None => conn.send(&header, &m).await,
-                            }
-                            .is_ok();
-                            if let Some(r) = record.as_ref().filter(|_| sent) {
-                                match &signed {
-                                    Some(raw) => r.record(raw_bytes(raw)),
-                                    None => r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2)),
-                                }
-                            }
-                            seq = seq.wrapping_add(1);
-                        }
-                        Some((m, false)) => {
-                            if let Some(r) = record.as_ref() {
-                                let h = MavHeader { sequence: log_seq, ..header };
-                                r.record(&super::tlog::encode(h, &m, MavlinkVersion::V2));
-                            }
-                            log_seq = log_seq.wrapping_add(1);
-                        }
-                        None => { reader.abort(); return; }
-                    },
-                    r = &mut reader => break r.unwrap_or_else(|e| e.to_string()),
-                }
-            };
-            if ev_tx.send(LinkEvent::Lost(why)).await.is_err() {
-                return;
-            }
-            let mut backoff = Duration::from_millis(100);
-            conn = loop {
-                tokio::time::sleep(backoff).await;
-                // Drop what was queued while down: stale commands must not reach the vehicle later.
-                while out_rx.try_recv().is_ok() {}
-                if let Ok(c) = connect(&url, target, &udpin_counts, &signing).await {
-                    break Arc::new(c);
-                }
-                backoff = (backoff * 2).min(Duration::from_secs(2));
-            };
-            let _ = ev_tx.send(LinkEvent::Reconnected).await;
-        }
-    });
+    let task = LinkTask {
+        url: url.to_string(),
+        header,
+        target,
+        record,
+        signing,
+        udpin: udpin.clone(),
+        out_rx,
+        ev_tx,
+    };
+    tokio::spawn(task.run(first));
     Ok(Link {
         out: out_tx,
         recording,
@@ -240,6 +172,137 @@ pub async fn open(
         udpin,
         signing: link_signing,
     })
+}
+
+/// The link's task: what it keeps from one connection to the next.
+struct LinkTask {
+    url: String,
+    header: MavHeader,
+    target: (u8, u8),
+    record: Option<RecordTx>,
+    signing: Option<Arc<Signing>>,
+    udpin: Arc<UdpInCounts>,
+    out_rx: mpsc::Receiver<(MavMessage, bool)>,
+    ev_tx: mpsc::Sender<LinkEvent>,
+}
+
+impl LinkTask {
+    /// Serve `first`, then each reconnection in turn, until the `Link` or its `events` go away.
+    async fn run(mut self, first: Conn) {
+        let mut conn = Arc::new(first);
+        loop {
+            let mut reader = tokio::spawn(read_frames(
+                conn.clone(),
+                self.ev_tx.clone(),
+                self.record.clone(),
+                self.signing.clone(),
+            ));
+            let Some(why) = self.write_until_lost(&conn, &mut reader).await else {
+                return;
+            };
+            if self.ev_tx.send(LinkEvent::Lost(why)).await.is_err() {
+                return;
+            }
+            // The old connection is dropped only once the new one is up.
+            conn = self.reconnect().await;
+            let _ = self.ev_tx.send(LinkEvent::Reconnected).await;
+        }
+    }
+
+    /// Send what is queued on `conn` until its reader ends (why) or the `Link` is dropped (None).
+    async fn write_until_lost(&mut self, conn: &Conn, reader: &mut JoinHandle<String>) -> Option<String> {
+        // The connection numbers its frames from 0; the recorder's copy follows it. Frames
+        // for the recording alone number their own sequence, so the wire's has no gaps.
+        let (mut seq, mut log_seq): (u8, u8) = (0, 0);
+        loop {
+            tokio::select! {
+                m = self.out_rx.recv() => match m {
+                    Some((m, true)) => {
+                        self.send_on_wire(conn, seq, &m).await;
+                        seq = seq.wrapping_add(1);
+                    }
+                    Some((m, false)) => {
+                        self.record_alone(log_seq, &m);
+                        log_seq = log_seq.wrapping_add(1);
+                    }
+                    None => { reader.abort(); return None; }
+                },
+                r = &mut *reader => return Some(r.unwrap_or_else(|e| e.to_string())),
+            }
+        }
+    }
+
+    /// Send `m` as frame `seq` (signed on a signed link) and, if it went out, record it.
+    async fn send_on_wire(&self, conn: &Conn, seq: u8, m: &MavMessage) {
+        let header = self.header;
+        let h = MavHeader {
+            sequence: seq,
+            ..header
+        };
+        let signed = self.signing.as_ref().map(|s| s.sign(h, m));
+        let sent = match &signed {
+            Some(raw) => conn.send_raw(raw).await,
+            None => conn.send(&header, m).await,
+        }
+        .is_ok();
+        if let Some(r) = self.record.as_ref().filter(|_| sent) {
+            match &signed {
+                Some(raw) => r.record(raw_bytes(raw)),
+                None => r.record(&super::tlog::encode(h, m, MavlinkVersion::V2)),
+            }
+        }
+    }
+
+    /// Write `m` into the recording alone, as frame `log_seq` of the recording's own numbering.
+    fn record_alone(&self, log_seq: u8, m: &MavMessage) {
+        if let Some(r) = self.record.as_ref() {
+            let h = MavHeader {
+                sequence: log_seq,
+                ..self.header
+            };
+            r.record(&super::tlog::encode(h, m, MavlinkVersion::V2));
+        }
+    }
+
+    /// Connect again, the wait doubling from 0.1 s to at most 2 s, dropping what is queued meanwhile.
+    async fn reconnect(&mut self) -> Arc<Conn> {
+        let mut backoff = Duration::from_millis(100);
+        loop {
+            tokio::time::sleep(backoff).await;
+            // Drop what was queued while down: stale commands must not reach the vehicle later.
+            while self.out_rx.try_recv().is_ok() {}
+            if let Ok(c) = connect(&self.url, self.target, &self.udpin, &self.signing).await {
+                break Arc::new(c);
+            }
+            backoff = (backoff * 2).min(Duration::from_secs(2));
+        }
+    }
+}
+
+/// Read frames off `conn` into `ev` (each recorded as it came) until the connection fails or
+/// nobody listens; returns why.
+async fn read_frames(
+    conn: Arc<Conn>,
+    ev: mpsc::Sender<LinkEvent>,
+    record: Option<RecordTx>,
+    signing: Option<Arc<Signing>>,
+) -> String {
+    loop {
+        match conn.recv_raw(signing.as_deref()).await {
+            Ok(raw) => {
+                let at = Instant::now();
+                if let Some(r) = &record {
+                    r.record(raw_bytes(&raw));
+                }
+                let Some((h, m)) = decode(&raw) else { continue };
+                if ev.send(LinkEvent::Message(h, m, at)).await.is_err() {
+                    return String::from("closed");
+                }
+            }
+            Err(mavlink::error::MessageReadError::Io(e)) => return e.to_string(),
+            Err(_) => {} // undecodable frame: skip
+        }
+    }
 }
 
 impl Link {
