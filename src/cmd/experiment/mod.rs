@@ -24,8 +24,10 @@ pub use soak::{repeated_mission, soak};
 
 use super::{fail, load_config};
 use crate::config::CompanionConfig;
-use crate::plots;
-use std::path::PathBuf;
+use crate::estimation::observer::ObserverConfig;
+use crate::plots::{self, Panel};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
@@ -76,69 +78,152 @@ pub fn run(a: Args) -> ExitCode {
     if !(1..=20).contains(&repeats) {
         return fail(format!("--repeats {repeats}: must be 1..=20"), 2);
     }
-    // The paper's reproductions use the paper's gains unless told otherwise; `defaults`
-    // compares a candidate (the bundled default unless told otherwise) with them.
-    let config = match (config, name.as_str()) {
-        (None, "defaults" | "mismatch" | "lossy" | "soak") => Ok(CompanionConfig::bundled()),
-        (None, _) => Ok(CompanionConfig::paper()),
-        (path, _) => load_config(path),
-    };
-    let config = match config {
+    let config = match experiment_config(config, &name) {
         Ok(c) => c,
         Err(e) => return fail(e, 2),
     };
     let obs = config.observer.observer.clone();
+    if name == "soak" && !(speed.is_finite() && (1.0..=100.0).contains(&speed)) {
+        return fail(format!("--speed {speed}: must be 1..=100"), 2);
+    }
     let mut panels = None;
-    let rows = match name.as_str() {
-        "r4" => r4(&obs, &config, seed),
-        "r10" => r10(&obs, &config, seed),
-        "r7" => r7_with_series(&config, seed).map(|(rows, p)| {
-            panels = Some(p);
+    let rows = observer_experiment(&name, &obs, &config, seed, &mut panels)
+        .or_else(|| planner_experiment(&name, seed))
+        .or_else(|| backend_experiment(&name))
+        .or_else(|| flown_experiment(&name, &config, repeats, seed, minutes, speed, &out));
+    let rows = match rows {
+        Some(Ok(r)) => r,
+        Some(Err(e)) => return fail(e, 1),
+        None => {
+            return fail(
+                format!("experiment `{name}`: unknown (r1 .. r7, r10, delay, defaults, mismatch, lossy, soak)"),
+                2,
+            );
+        }
+    };
+    if let Err(code) = write_csv_and_png(&name, &rows, &out, &obs, seed, panels.as_deref()) {
+        return code;
+    }
+    if json {
+        println!("{}", serde_json::json!({ "experiment": name, "rows": rows }));
+    } else {
+        println!("{}", table(&rows, x_key(&name)));
+    }
+    ExitCode::SUCCESS
+}
+
+/// An experiment's rows, or why it failed.
+type Rows = Result<Vec<Value>, String>;
+
+/// The configuration `name` runs with: `--config`, else the paper's (the bundled for the flown ones).
+fn experiment_config(path: Option<PathBuf>, name: &str) -> Result<CompanionConfig, String> {
+    // The paper's reproductions use the paper's gains unless told otherwise; `defaults`
+    // compares a candidate (the bundled default unless told otherwise) with them.
+    match (path, name) {
+        (None, "defaults" | "mismatch" | "lossy" | "soak") => Ok(CompanionConfig::bundled()),
+        (None, _) => Ok(CompanionConfig::paper()),
+        (path, _) => load_config(path),
+    }
+}
+
+/// The observer experiments (r4, r10, r7 with its figure's `panels`, delay); None for another name.
+fn observer_experiment(
+    name: &str,
+    obs: &ObserverConfig,
+    config: &CompanionConfig,
+    seed: u64,
+    panels: &mut Option<Vec<Panel>>,
+) -> Option<Rows> {
+    Some(match name {
+        "r4" => r4(obs, config, seed),
+        "r10" => r10(obs, config, seed),
+        "r7" => r7_with_series(config, seed).map(|(rows, p)| {
+            *panels = Some(p);
             rows
         }),
-        "delay" => delay(&config, seed),
+        "delay" => delay(config, seed),
+        _ => return None,
+    })
+}
+
+/// The planner experiments (r3, r6); None for another name.
+fn planner_experiment(name: &str, seed: u64) -> Option<Rows> {
+    Some(match name {
         "r3" => r3(),
         "r6" => r6(seed),
+        _ => return None,
+    })
+}
+
+/// The back-end experiments (r1, r2, r5); None for another name.
+fn backend_experiment(name: &str) -> Option<Rows> {
+    Some(match name {
         "r1" => r1(),
         "r2" => r2(),
         "r5" => r5(),
+        _ => return None,
+    })
+}
+
+/// The flown experiments (defaults, mismatch, lossy, soak recorded under `out`); None for another name.
+fn flown_experiment(
+    name: &str,
+    config: &CompanionConfig,
+    repeats: usize,
+    seed: u64,
+    minutes: f64,
+    speed: f64,
+    out: &Path,
+) -> Option<Rows> {
+    Some(match name {
         "defaults" => defaults(
             &[("paper", CompanionConfig::paper()), ("default", config.clone())],
             repeats,
         ),
-        "mismatch" => mismatch(&config, repeats, seed),
+        "mismatch" => mismatch(config, repeats, seed),
         "lossy" => lossy(
-            &config,
+            config,
             &[
                 crate::flight::engage::AutopilotKind::Px4,
                 crate::flight::engage::AutopilotKind::ArduPilot,
             ],
             repeats,
         ),
-        "soak" => {
-            if !(speed.is_finite() && (1.0..=100.0).contains(&speed)) {
-                return fail(format!("--speed {speed}: must be 1..=100"), 2);
-            }
-            soak::soak(&config, minutes, speed, seed, Some(out.join("soak.tlog")))
-        }
-        other => {
-            return fail(
-                format!("experiment `{other}`: unknown (r1 .. r7, r10, delay, defaults, mismatch, lossy, soak)"),
-                2,
-            );
-        }
-    };
-    let rows = match rows {
-        Ok(r) => r,
-        Err(e) => return fail(e, 1),
-    };
-    if let Err(e) = std::fs::create_dir_all(&out)
+        "soak" => soak::soak(config, minutes, speed, seed, Some(out.join("soak.tlog"))),
+        _ => return None,
+    })
+}
+
+/// Write NAME.csv and NAME.png (r3's is its top view) under `out`; on failure, the exit code.
+fn write_csv_and_png(
+    name: &str,
+    rows: &[Value],
+    out: &Path,
+    obs: &ObserverConfig,
+    seed: u64,
+    panels: Option<&[Panel]>,
+) -> Result<(), ExitCode> {
+    if let Err(e) = std::fs::create_dir_all(out)
         .map_err(|e| e.to_string())
-        .and_then(|_| plots::write_rows_csv(&rows, &out.join(format!("{name}.csv"))))
+        .and_then(|_| plots::write_rows_csv(rows, &out.join(format!("{name}.csv"))))
     {
-        return fail(format!("--out {}: {e}", out.display()), 1);
+        return Err(fail(format!("--out {}: {e}", out.display()), 1));
     }
-    let x_key = match name.as_str() {
+    let png = out.join(format!("{name}.png"));
+    let plotted = match figures::figure(name, rows, obs, seed, panels) {
+        Some(fig) => plots::write_figure(&fig, &png),
+        // r3's picture is the map: the obstacle, the risk band and both sides' paths.
+        None => r3_top_view(&png),
+    };
+    if let Err(e) = plotted {
+        return Err(fail(format!("plot {}: {e}", png.display()), 1));
+    }
+    Ok(())
+}
+
+/// The column an experiment's table starts with (its x axis).
+fn x_key(name: &str) -> &'static str {
+    match name {
         "r7" => "order",
         "delay" => "t_w_s",
         "r3" => "k5",
@@ -150,22 +235,7 @@ pub fn run(a: Args) -> ExitCode {
         "mismatch" | "lossy" => "case",
         "soak" => "minute",
         _ => "v_w_max",
-    };
-    let png = out.join(format!("{name}.png"));
-    let plotted = match figures::figure(&name, &rows, &obs, seed, panels.as_deref()) {
-        Some(fig) => plots::write_figure(&fig, &png),
-        // r3's picture is the map: the obstacle, the risk band and both sides' paths.
-        None => r3_top_view(&png),
-    };
-    if let Err(e) = plotted {
-        return fail(format!("plot {}: {e}", png.display()), 1);
     }
-    if json {
-        println!("{}", serde_json::json!({ "experiment": name, "rows": rows }));
-    } else {
-        println!("{}", table(&rows, x_key));
-    }
-    ExitCode::SUCCESS
 }
 
 /// The rows as a text table: `x_key` first, then the other columns in name order.
