@@ -110,16 +110,21 @@ const OFFBOARD: u32 = 6 << 16;
 /// AUTO.RTL: PX4's offboard-loss action without RC (its default, Position, needs sticks).
 const RTL: u32 = (4 << 16) | (5 << 24);
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_takes_over() {
+/// A flight through the proxy that has flown 4 s in offboard (takeoff done): the proxy, the
+/// simulator, the companion's task and its stop sender.
+async fn engaged_through_proxy() -> (
+    Proxy,
+    wind_sitl::server::RunningSitl,
+    tokio::task::JoinHandle<Result<flight::Flight, String>>,
+    watch::Sender<Option<String>>,
+) {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,3,0");
     f.speed = 4.0;
     let (sim_side, companion_side) = (free_loopback_addr().unwrap(), free_loopback_addr().unwrap());
     let proxy = Proxy::start(sim_side, companion_side).await;
     let sitl = start_sim(&f, sim_side).await.unwrap();
-    let (_stop, stop_rx) = watch::channel(None);
+    let (stop, stop_rx) = watch::channel(None);
     let flight = tokio::spawn(flight::fly(fly_options(&f, companion_side), stop_rx));
-    // Wait until it has flown in offboard for a while (takeoff done).
     let deadline = Instant::now() + Duration::from_secs(60);
     let engaged_at = loop {
         assert!(Instant::now() < deadline, "never engaged");
@@ -137,6 +142,12 @@ async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_takes_over() {
         tokio::time::sleep(Duration::from_millis(50)).await;
     };
     tokio::time::sleep((engaged_at + Duration::from_secs(4)).saturating_duration_since(Instant::now())).await;
+    (proxy, sitl, flight, stop)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_takes_over() {
+    let (proxy, sitl, flight, _stop) = engaged_through_proxy().await;
     let cut_at = Instant::now();
     proxy.cut.store(true, Ordering::SeqCst);
     tokio::time::sleep(Duration::from_secs(2)).await;
@@ -190,6 +201,30 @@ async fn link_cut_mid_flight_stops_commanding_and_the_autopilot_takes_over() {
     let last_hb = seen.heartbeats.last().unwrap();
     assert_eq!(last_hb.1, RTL, "the autopilot's failsafe returns it");
     assert!(sim.crash.is_none(), "{sim:?}");
+}
+
+/// A Ctrl-C while the companion waits, silent, for a lost link to come back keeps the reason
+/// of the failsafe: the stop is added to it, never put in its place.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stop_during_the_failsafe_wait_keeps_the_failsafe_as_the_reason() {
+    let (proxy, sitl, flight, stop) = engaged_through_proxy().await;
+    proxy.cut.store(true, Ordering::SeqCst);
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    stop.send(Some("SIGINT".into())).unwrap();
+    let flight = tokio::time::timeout(Duration::from_secs(10), flight)
+        .await
+        .expect("the stop ends the wait")
+        .unwrap()
+        .unwrap();
+    let _ = sitl.stop().await;
+    let why = flight.summary.reason.clone().unwrap_or_default();
+    println!("{why}");
+    assert!(why.starts_with("state stale") || why.starts_with("link lost"), "{why}");
+    assert!(
+        why.contains("then stopped by SIGINT while waiting for the link"),
+        "{why}"
+    );
+    assert!(!why.contains("had not taken control"), "{why}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

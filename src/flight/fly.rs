@@ -173,6 +173,13 @@ async fn run_loop(rt: &mut Runtime, link: &mut link::Link, stop: &mut watch::Rec
             rt.obs.duplicate = link.udpin.second_vehicle.lock().ok().and_then(|s| s.clone());
         }
         rt.stream_follow_up(link);
+        if let (Some(why), Phase::Aborted(first)) = (&user_stop, &rt.eng.phase) {
+            // A failsafe already let go and is waiting for the link: its reason stands.
+            let why = format!("{first}; then stopped by {why} while waiting for the link to come back");
+            tracing::warn!("{why}");
+            rt.summary.reason = Some(why);
+            break;
+        }
         if let Some(why) = user_stop {
             let how = hand_back(rt, link).await;
             let why = format!("stopped by {why}: {how}");
@@ -345,6 +352,13 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
         }
         Phase::Aborted(why) => {
             // Failsafe: silent (no commands, no heartbeat) until the link is back or we give up.
+            if fault_at.is_none() {
+                tracing::warn!(
+                    "waiting up to {:.0} s for the autopilot's link and state to come back, to report it \
+                     (the companion will not re-engage; Ctrl-C ends the wait)",
+                    rt.opts.linger_after_fault_s
+                );
+            }
             let since = *fault_at.get_or_insert(wall);
             rt.summary.reason = Some(why.clone());
             let back = rt.last_hb_rx.is_some_and(|t| t > since) && rt.asm.fresh(wall);
