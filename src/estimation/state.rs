@@ -92,9 +92,21 @@ impl StateAssembler {
     pub fn on_message(&mut self, m: &MavMessage, now: f64) -> Option<u32> {
         match m {
             MavMessage::ATTITUDE_QUATERNION(a) => {
-                self.seen_quaternion = true;
                 let q = [a.q1, a.q2, a.q3, a.q4];
                 let r = [a.rollspeed, a.pitchspeed, a.yawspeed];
+                // The first quaternion often repeats the sample ATTITUDE just gave (PX4 streams
+                // ATTITUDE until it is turned off): it replaces that sample, as the better form
+                // of it, without being a new one or an out-of-order rejection.
+                let t = f64::from(a.time_boot_ms) * 1e-3;
+                let switching = !self.seen_quaternion && self.attitude.is_some_and(|s| s.t == t);
+                self.seen_quaternion = true;
+                if switching {
+                    let euler = self.attitude.take();
+                    if self.on_attitude_quaternion(a.time_boot_ms, q, r, now).is_err() {
+                        self.attitude = euler;
+                    }
+                    return None;
+                }
                 self.on_attitude_quaternion(a.time_boot_ms, q, r, now)
                     .ok()
                     .map(|()| a.time_boot_ms)
@@ -302,5 +314,35 @@ mod tests {
                 stale: 1
             }
         );
+    }
+
+    #[test]
+    fn the_first_quaternion_takes_the_place_of_the_same_sample_from_attitude() {
+        use mavlink::dialects::ardupilotmega as apm;
+        let mut s = StateAssembler::new(0.3);
+        let euler = |ms| {
+            MavMessage::ATTITUDE(apm::ATTITUDE_DATA {
+                time_boot_ms: ms,
+                yaw: 1.0,
+                ..Default::default()
+            })
+        };
+        let quaternion = |ms| {
+            MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: ms,
+                q1: 1.0,
+                ..Default::default()
+            })
+        };
+        assert_eq!(s.on_message(&euler(1000), 0.0), Some(1000));
+        // The same instant as a quaternion: no new sample, no rejection, the quaternion's value.
+        assert_eq!(s.on_message(&quaternion(1000), 0.0), None);
+        assert_eq!(s.rejected, RejectionCounts::default());
+        assert_eq!(s.attitude.map(|a| a.value.0), Some(UnitQuaternion::identity()));
+        // From then on ATTITUDE is ignored and a repeated quaternion is out of order.
+        assert_eq!(s.on_message(&euler(1010), 0.01), None);
+        assert_eq!(s.on_message(&quaternion(1010), 0.01), Some(1010));
+        assert_eq!(s.on_message(&quaternion(1010), 0.01), None);
+        assert_eq!(s.rejected.out_of_order, 1);
     }
 }
