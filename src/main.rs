@@ -34,8 +34,8 @@ enum Command {
 fn main() -> ExitCode {
     let cli = match wind_common::cli::parse::<Cli>() {
         Ok(c) => c,
-        Err(Some(usage)) => return cmd::fail(usage, 2),
-        Err(None) => return ExitCode::SUCCESS,
+        Err(wind_common::cli::Stop::Error(usage)) => return cmd::fail(usage, 2),
+        Err(wind_common::cli::Stop::Printed(code)) => return ExitCode::from(code),
     };
     wind_common::cli::init_log();
     // `fly` is one link and one control loop: a single-threaded runtime spares the wake-ups

@@ -267,3 +267,13 @@ fn a_mission_outside_the_geofence_is_refused_before_anything_is_sent() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn no_arguments_print_the_usage_and_exit_2() {
+    let (code, out, err) = run(&[]);
+    assert_eq!(code, 2, "{out}{err}");
+    assert!(
+        err.contains("Usage:") && err.contains("demo") && err.contains("fly"),
+        "{err}"
+    );
+}

@@ -12,15 +12,28 @@ pub fn one_line(e: &clap::Error) -> String {
     first.trim_start_matches("error: ").to_string()
 }
 
-/// The parsed command line; `Err(Some(line))` for a usage error (one line, for the caller to
-/// print and exit 2), `Err(None)` once `--help` or `--version` has been printed (exit 0).
-pub fn parse<C: clap::Parser>() -> Result<C, Option<String>> {
+/// Why the command line gave no command to run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Stop {
+    /// A usage error, in one line, for the caller to print and exit 2.
+    Error(String),
+    /// Help or the version was printed: exit with this code (2 when no subcommand was given, so
+    /// a script that forgot one does not read success).
+    Printed(u8),
+}
+
+/// The parsed command line, or why there is nothing to run.
+pub fn parse<C: clap::Parser>() -> Result<C, Stop> {
     match C::try_parse() {
         Ok(c) => Ok(c),
-        Err(e) if e.use_stderr() => Err(Some(one_line(&e))),
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            Err(Stop::Printed(2))
+        }
+        Err(e) if e.use_stderr() => Err(Stop::Error(one_line(&e))),
         Err(e) => {
             let _ = e.print();
-            Err(None)
+            Err(Stop::Printed(0))
         }
     }
 }

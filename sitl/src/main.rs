@@ -208,8 +208,8 @@ fn set_params(vehicle: &mut SimVehicle, args: &RunArgs) -> Result<(), String> {
 fn main() -> ExitCode {
     let cli = match wind_common::cli::parse::<Cli>() {
         Ok(c) => c,
-        Err(Some(usage)) => return fail(usage),
-        Err(None) => return ExitCode::SUCCESS,
+        Err(wind_common::cli::Stop::Error(usage)) => return fail(usage),
+        Err(wind_common::cli::Stop::Printed(code)) => return ExitCode::from(code),
     };
     wind_common::cli::init_log();
     let args = match cli.command {
