@@ -40,6 +40,8 @@ fn bad_input_is_one_line_with_exit_code_2() {
         (vec!["demo".into(), "--wind".into(), "gale".into()], "--wind"),
         (vec!["demo".into(), "--speed".into(), "0".into()], "--speed"),
         (vec!["demo".into(), "--autopilot".into(), "inav".into()], "--autopilot"),
+        // Not offered for the simulator, so refused by the parser itself.
+        (vec!["demo".into(), "--autopilot".into(), "auto".into()], "--autopilot"),
         (
             vec!["fly".into(), "--heartbeat-wait-s".into(), "inf".into()],
             "--heartbeat-wait-s",
@@ -276,4 +278,12 @@ fn no_arguments_print_the_usage_and_exit_2() {
         err.contains("Usage:") && err.contains("demo") && err.contains("fly"),
         "{err}"
     );
+}
+
+#[test]
+fn the_demo_offers_only_the_simulators_personalities() {
+    let (code, out, _) = run(&["demo", "--help"]);
+    assert_eq!(code, 0);
+    let line = out.lines().find(|l| l.contains("--autopilot")).unwrap_or_default();
+    assert!(line.contains("px4, ardupilot") && !line.contains("auto,"), "{line}");
 }

@@ -1,7 +1,7 @@
 //! The embedded default: the bundled simulator in-process, the companion flying the default
 //! mission against it over real loopback UDP, faster than real time.
 
-use super::{AutopilotArg, fail, outcome, print_summary};
+use super::{fail, outcome, print_summary};
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use crate::flight::mission::Mission;
@@ -179,10 +179,17 @@ pub async fn fly_simulated_through(
     })
 }
 
+/// The simulator's personality (`auto` has no meaning for a simulator, so it is not offered).
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum SimAutopilot {
+    Px4,
+    Ardupilot,
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     #[arg(long, value_enum, default_value = "px4")]
-    autopilot: AutopilotArg,
+    autopilot: SimAutopilot,
     /// Wind, as `wind-sitl --wind` takes it (air velocity in local NED, m/s).
     #[arg(long, default_value = "const:0,5,0")]
     wind: String,
@@ -231,14 +238,8 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         return fail(e, 2);
     }
     let kind = match autopilot {
-        AutopilotArg::Ardupilot => AutopilotKind::ArduPilot,
-        AutopilotArg::Px4 => AutopilotKind::Px4,
-        AutopilotArg::Auto => {
-            return fail(
-                "--autopilot auto: the demo's simulator needs a personality, px4 or ardupilot",
-                2,
-            );
-        }
+        SimAutopilot::Ardupilot => AutopilotKind::ArduPilot,
+        SimAutopilot::Px4 => AutopilotKind::Px4,
     };
     let mut f = SimFlight::new(kind, &wind);
     f.telemetry = match Telemetry::parse(&telemetry) {
