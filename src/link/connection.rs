@@ -279,8 +279,7 @@ impl LinkTask {
     }
 }
 
-/// Read frames off `conn` into `ev` (each recorded as it came) until the connection fails or
-/// nobody listens; returns why.
+/// Read frames off `conn` into `ev`, each recorded as it came, until the link fails or nobody listens; says why.
 async fn read_frames(
     conn: Arc<Conn>,
     ev: mpsc::Sender<LinkEvent>,
