@@ -58,8 +58,9 @@ pub struct Args {
     /// `soak`: simulated minutes of flight.
     #[arg(long, default_value_t = 60.0)]
     minutes: f64,
-    /// `soak`: simulated seconds per wall second.
-    #[arg(long, default_value_t = 20.0)]
+    /// `soak`: simulated seconds per wall second (10: at 20 a host stall once tripped the
+    /// altitude geofence, see the README).
+    #[arg(long, default_value_t = 10.0)]
     speed: f64,
 }
 
