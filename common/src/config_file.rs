@@ -29,20 +29,25 @@ fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
+/// ` (line N)` for the error's byte span in `text` (lines counted from 1), or nothing.
+fn at_line(text: &str, span: Option<std::ops::Range<usize>>) -> String {
+    span.map(|s| {
+        let before = &text.as_bytes()[..s.start.min(text.len())];
+        format!(" (line {})", before.iter().filter(|&&b| b == b'\n').count() + 1)
+    })
+    .unwrap_or_default()
+}
+
 /// Parse `text` (labelled `file` in errors) into `T`, reporting the dotted path of a bad field.
 pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, ConfigError> {
     let de = toml::de::Deserializer::parse(text).map_err(|e| ConfigError::Syntax {
         file: file.to_string(),
-        msg: one_line(e.message()),
+        msg: format!("{}{}", one_line(e.message()), at_line(text, e.span())),
     })?;
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
         let inner = e.into_inner();
-        let line = inner
-            .span()
-            .map(|s| format!(" (line {})", text[..s.start.min(text.len())].lines().count().max(1)))
-            .unwrap_or_default();
-        let msg = format!("{}{}", one_line(inner.message()), line);
+        let msg = format!("{}{}", one_line(inner.message()), at_line(text, inner.span()));
         if field == "." || field.is_empty() {
             ConfigError::Syntax {
                 file: file.to_string(),
@@ -90,6 +95,36 @@ pub fn check_range(file: &str, field: &str, values: &[f64], lo: f64, hi: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[derive(Debug, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Vehicle {
+        mass_kg: f64,
+    }
+
+    #[derive(Debug, serde::Deserialize)]
+    #[allow(dead_code)]
+    struct File {
+        vehicle: Vehicle,
+    }
+
+    #[test]
+    fn errors_name_the_line_they_are_on() {
+        let unknown = "[vehicle]\n# a\n# b\n# c\nmas_kg = 1.5\n";
+        let e = parse_toml::<File>("c.toml", unknown).unwrap_err().to_string();
+        assert!(e.contains("`vehicle.mas_kg`") && e.ends_with("(line 5)"), "{e}");
+        let syntax = "[vehicle]\nmass_kg = = 1\n";
+        let e = parse_toml::<File>("c.toml", syntax).unwrap_err().to_string();
+        assert!(
+            e.starts_with("c.toml: ") && e.ends_with("(line 2)") && !e.contains('\n'),
+            "{e}"
+        );
+        // A span past a multi-byte character never splits it.
+        let wide = "[vehicle]\n# é\nmass_kg = \"x\"\n";
+        let e = parse_toml::<File>("c.toml", wide).unwrap_err().to_string();
+        assert!(e.ends_with("(line 3)"), "{e}");
+    }
 
     #[derive(serde::Deserialize, Debug)]
     #[serde(deny_unknown_fields)]
