@@ -7,7 +7,7 @@ use super::recorder::RecordTx;
 use super::signing::Signing;
 use super::udpin::UdpInCounts;
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion, Message};
+use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MavHeader, MavlinkVersion};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
@@ -99,31 +99,7 @@ async fn connect(
 }
 
 /// A received raw frame decoded (None: a payload this dialect cannot decode).
-pub fn decode(raw: &MAVLinkMessageRaw) -> Option<(MavHeader, MavMessage)> {
-    let (version, id, payload, header) = match raw {
-        MAVLinkMessageRaw::V1(m) => (
-            MavlinkVersion::V1,
-            u32::from(m.message_id()),
-            m.payload(),
-            MavHeader {
-                system_id: u32::from(m.system_id()),
-                component_id: m.component_id(),
-                sequence: m.sequence(),
-            },
-        ),
-        MAVLinkMessageRaw::V2(m) => (
-            MavlinkVersion::V2,
-            m.message_id(),
-            m.payload(),
-            MavHeader {
-                system_id: m.system_id(),
-                component_id: m.component_id(),
-                sequence: m.sequence(),
-            },
-        ),
-    };
-    MavMessage::parse(version, id, payload).ok().map(|m| (header, m))
-}
+pub use wind_common::framing::decode;
 
 fn raw_bytes(raw: &MAVLinkMessageRaw) -> &[u8] {
     match raw {

@@ -10,7 +10,7 @@
 //! go of the vehicle.
 
 use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader};
+use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader};
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -59,14 +59,9 @@ pub struct UdpIn {
     signing: Option<Arc<super::signing::Signing>>,
 }
 
-/// Every CRC-valid frame of a datagram.
+/// Every CRC-valid frame of a datagram, in a queue (the shared reader's, moved without a copy).
 pub fn frames(bytes: &[u8]) -> VecDeque<MAVLinkMessageRaw> {
-    let mut reader = MavlinkReader::new(bytes);
-    let mut out = VecDeque::new();
-    while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
-        out.push_back(raw);
-    }
-    out
+    wind_common::framing::frames_in(bytes).into()
 }
 
 impl UdpIn {
