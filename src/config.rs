@@ -172,6 +172,11 @@ impl CompanionConfig {
         Self::from_toml("config/companion-paper.toml", PAPER_CONFIG).expect("paper config is valid")
     }
 
+    /// The bundled configuration's text (what `identify` writes its model into by default).
+    pub fn bundled_text() -> &'static str {
+        DEFAULT_CONFIG
+    }
+
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         load_with(path, Self::from_toml)
     }

@@ -29,6 +29,8 @@ enum Command {
     Demo(cmd::demo::Args),
     /// Replay a recorded .tlog through the companion's state and observer, or re-emit it to a link.
     Replay(cmd::replay::Args),
+    /// Fit the companion's vehicle model (hover throttle, drag) to a recorded flight.
+    Identify(cmd::identify::Args),
 }
 
 fn main() -> ExitCode {
@@ -58,5 +60,6 @@ fn main() -> ExitCode {
         Command::Experiment(a) => cmd::experiment::run(a),
         Command::Demo(a) => cmd::demo::run(a, &rt),
         Command::Replay(a) => cmd::replay::run(a, &rt),
+        Command::Identify(a) => cmd::identify::run(a),
     }
 }

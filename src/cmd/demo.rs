@@ -13,6 +13,7 @@ use std::process::ExitCode;
 use tokio::sync::watch;
 use wind_common::world::{World, WorldFile};
 use wind_sitl::autopilot::Personality;
+use wind_sitl::physics::vehicle_params::VehicleParams;
 use wind_sitl::physics::wind::parse_wind_spec;
 use wind_sitl::server::link::LinkSpec;
 use wind_sitl::server::{self, RunSummary, ServerConfig, StreamProfile};
@@ -46,6 +47,8 @@ pub struct SimFlight {
     /// Keep the simulator's truth (wind, force) at 20 Hz for the plots; a long flight (the
     /// soak) keeps none, so that only the companion's memory is measured.
     pub keep_truth: bool,
+    /// The simulated airframe (the simulator's truth; the companion has only its own model).
+    pub vehicle: VehicleParams,
 }
 
 impl SimFlight {
@@ -64,6 +67,7 @@ impl SimFlight {
             gcs: None,
             telemetry: Telemetry::Ideal,
             keep_truth: true,
+            vehicle: VehicleParams::default_1_5kg(),
         }
     }
 }
@@ -79,6 +83,7 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
         AutopilotKind::ArduPilot => Personality::ArduPilot,
     };
     let mut cfg = SimConfig::new(personality);
+    cfg.vehicle = f.vehicle.clone();
     cfg.wind = parse_wind_spec(&f.wind, f.seed).map_err(|e| e.to_string())?;
     cfg.seed = f.seed;
     cfg.telemetry = f.telemetry;
@@ -220,6 +225,10 @@ pub struct Args {
     /// late), `ideal` (the exact state), or `estimator`, the older name of `gps`.
     #[arg(long, default_value = "gps")]
     telemetry: String,
+    /// The simulated airframe: `default` (1.5 kg), `hummingbird` (0.5 kg) or a vehicle file
+    /// (config/vehicles/). The companion flies on its own model (--config) either way.
+    #[arg(long, default_value = "default")]
+    vehicle: String,
 }
 
 /// Fly the default windy mission against the bundled simulator; write the tlog, CSV and plots.
@@ -235,6 +244,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         config,
         seed,
         telemetry,
+        vehicle,
     } = a;
     if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
         return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
@@ -251,6 +261,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     f.telemetry = match Telemetry::parse(&telemetry) {
         Ok(t) => t,
         Err(e) => return fail(e, 2),
+    };
+    f.vehicle = match VehicleParams::load(&vehicle) {
+        Ok(v) => v,
+        Err(e) => return fail(format!("--vehicle {vehicle}: {e}"), 2),
     };
     match prepare(&mut f, world, mission, config) {
         Ok(()) => {}

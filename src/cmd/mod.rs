@@ -11,6 +11,7 @@ pub mod bench_planner;
 pub mod demo;
 pub mod experiment;
 pub mod fly;
+pub mod identify;
 pub mod planner_scenarios;
 pub mod replay;
 

@@ -7,6 +7,7 @@
 //! and `link::messages` types only; must not use `planning`, `control`, `flight` or `cmd`.
 
 pub mod conditioning;
+pub mod identify;
 pub mod observer;
 pub mod state;
 pub mod wind_filter;

@@ -4,6 +4,7 @@
 //! report out; `cmd::replay` reads the file, writes CSV and plots, and re-emits to a link.
 
 pub mod clock;
+pub mod identify_log;
 pub mod shadow;
 
 use crate::config::CompanionConfig;

@@ -1,0 +1,169 @@
+//! `identify` on flights of the bundled simulator, on its default (estimator) telemetry: the
+//! identification mission flown, recorded, and fitted, against the simulated airframes' truth.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use wind_driver::cmd::demo::{SimFlight, fly_simulated};
+use wind_driver::cmd::identify::{vehicle_fit, with_vehicle};
+use wind_driver::config::CompanionConfig;
+use wind_driver::estimation::identify::{Fit, FitOptions, fit_with_delay};
+use wind_driver::flight::engage::AutopilotKind;
+use wind_driver::flight::mission::Mission;
+use wind_driver::replay::identify_log;
+use wind_sitl::physics::vehicle_params::VehicleParams;
+use wind_sitl::vehicle::estimator::Telemetry;
+
+const GRAVITY: f64 = 9.80665;
+
+/// The airframe's rotor drag per unit mass at hover, 4 ω_hover k / m (1/s): horizontal, vertical.
+fn drag_truth(v: &VehicleParams) -> (f64, f64) {
+    let omega = (v.mass_kg * GRAVITY / (4.0 * v.thrust_coeff_n_s2)).sqrt();
+    (
+        4.0 * omega * v.rotor_drag_xy_kg_per_rad / v.mass_kg,
+        4.0 * omega * v.rotor_drag_z_kg_per_rad / v.mass_kg,
+    )
+}
+
+fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .expect("runtime")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wd-identify-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+/// Fly `mission` on `vehicle` with the companion's `config`, calm air, gps telemetry, and
+/// record it to `tlog`.
+fn fly(vehicle: VehicleParams, config: CompanionConfig, mission: Mission, tlog: &Path) {
+    let mut f = SimFlight::new(AutopilotKind::Px4, "calm");
+    f.telemetry = Telemetry::parse("gps").expect("preset");
+    f.vehicle = vehicle;
+    f.config = config;
+    f.mission = mission;
+    f.speed = 20.0;
+    f.record = Some(tlog.to_path_buf());
+    let (_, sim) = runtime().block_on(fly_simulated(&f)).expect("flight");
+    assert!(sim.crash.is_none(), "{:?}", sim.crash);
+}
+
+fn identification_mission() -> Mission {
+    Mission::load(Path::new("config/missions/identify.toml")).expect("bundled mission")
+}
+
+fn fit_of(tlog: &Path) -> Fit {
+    let data = std::fs::read(tlog).expect("tlog");
+    let log = identify_log::read(&data).expect("a log to fit");
+    assert_eq!(log.thrust_source, identify_log::ThrustSource::Commands);
+    fit_with_delay(|d| log.samples(d), &FitOptions::default()).expect("fit")
+}
+
+fn within(got: f64, want: f64, rel: f64) -> bool {
+    (got - want).abs() <= rel * want
+}
+
+/// Check a fit against the airframe; the simulated PX4 maps thrust through MPC_THR_HOVER 0.5.
+fn check(name: &str, f: &Fit, v: &VehicleParams) {
+    let (xy, z) = drag_truth(v);
+    println!(
+        "{name}: hover {:.4} (truth 0.5), A/m xy {:.4} ± {:.4} (truth {xy:.4}), z {:.4} ± {:.4} (truth {z:.4}), wind N {:.2} E {:.2}, thrust delay {:.3} s",
+        f.hover_throttle.value,
+        f.drag_xy_per_s.value,
+        2.0 * f.drag_xy_per_s.std_error,
+        f.drag_z_per_s.value,
+        2.0 * f.drag_z_per_s.std_error,
+        f.wind_ne_m_s[0].value,
+        f.wind_ne_m_s[1].value,
+        f.thrust_delay_s,
+    );
+    assert!(f.refusal().is_none(), "{name}: {:?}", f.refusal());
+    assert!(within(f.hover_throttle.value, 0.5, 0.02), "{name}: {f:?}");
+    assert!(within(f.drag_xy_per_s.value, xy, 0.10), "{name}: {f:?}");
+    // Seeds 1-5 measured -2..+5 % (default) and -3..+10 % (Hummingbird) with the thrust delay
+    // fitted; the vertical is the least excited axis, and the one the companion needs least.
+    assert!(within(f.drag_z_per_s.value, z, 0.15), "{name}: {f:?}");
+    assert!(f.quadratic.held_out_linear_m_s2.is_finite());
+}
+
+#[test]
+fn identifies_both_bundled_vehicles_on_estimator_telemetry() {
+    for (name, v) in [
+        ("default", VehicleParams::default_1_5kg()),
+        ("hummingbird", VehicleParams::hummingbird()),
+    ] {
+        let tlog = out_dir(name).join("flight.tlog");
+        fly(v.clone(), CompanionConfig::bundled(), identification_mission(), &tlog);
+        let f = fit_of(&tlog);
+        check(name, &f, &v);
+        // What `--out` writes is a configuration the companion takes, with the fit in it.
+        let base = CompanionConfig::bundled();
+        let m = vehicle_fit(&f, &base);
+        let text = with_vehicle(CompanionConfig::bundled_text(), &m, &f, "flight.tlog").expect("section");
+        let c = CompanionConfig::from_toml("fitted.toml", &text).expect("it loads");
+        assert_eq!(c.vehicle.hover_throttle, Some((m.hover_throttle * 1e4).round() / 1e4));
+        assert!((c.vehicle.drag_xy_n_s_per_m - f.drag_xy_per_s.value * 1.5).abs() < 1e-3);
+        assert_eq!(c.control, base.control, "the other sections are the base's");
+    }
+}
+
+#[test]
+fn a_wrong_starting_model_gives_the_same_fit() {
+    let v = VehicleParams::default_1_5kg();
+    // Half the drag, a hover throttle 20 % low, a third more mass.
+    let text = CompanionConfig::bundled_text()
+        .replace("mass_kg = 1.5", "mass_kg = 2.0")
+        .replace("# hover_throttle = 0.5", "hover_throttle = 0.4")
+        .replace("drag_xy_n_s_per_m = 0.615", "drag_xy_n_s_per_m = 0.3")
+        .replace("drag_z_n_s_per_m = 1.23", "drag_z_n_s_per_m = 0.6");
+    let wrong = CompanionConfig::from_toml("wrong.toml", &text).expect("config");
+    assert_eq!(wrong.vehicle.hover_throttle, Some(0.4));
+    let dir = out_dir("wrong");
+    fly(
+        v.clone(),
+        wrong.clone(),
+        identification_mission(),
+        &dir.join("first.tlog"),
+    );
+    let first = fit_of(&dir.join("first.tlog"));
+    check("from the wrong model", &first, &v);
+    // Fly again on the fitted model, fit again: the same within the fit's own confidence.
+    let m = vehicle_fit(&first, &wrong);
+    let fitted_text = with_vehicle(&text, &m, &first, "first.tlog").expect("section");
+    let fitted = CompanionConfig::from_toml("fitted.toml", &fitted_text).expect("config");
+    fly(v.clone(), fitted, identification_mission(), &dir.join("second.tlog"));
+    let second = fit_of(&dir.join("second.tlog"));
+    check("from the fitted model", &second, &v);
+    assert!(within(second.hover_throttle.value, first.hover_throttle.value, 0.01));
+    let (a, b) = (&first.drag_xy_per_s, &second.drag_xy_per_s);
+    let both = 2.0 * a.std_error.hypot(b.std_error);
+    assert!((a.value - b.value).abs() <= both, "{a:?} against {b:?}");
+}
+
+#[test]
+fn a_hover_and_a_file_that_is_no_flight_are_refused_in_one_line() {
+    let dir = out_dir("hover");
+    let tlog = dir.join("hover.tlog");
+    let mut m = Mission::default_mission();
+    m.hover_s = 30.0;
+    m.waypoints.clear();
+    fly(VehicleParams::default_1_5kg(), CompanionConfig::bundled(), m, &tlog);
+    let junk = dir.join("junk.tlog");
+    std::fs::write(&junk, b"this is not a tlog at all, only text").expect("junk");
+    for (file, says) in [(&tlog, "horizontal drag"), (&junk, "not a tlog")] {
+        let out = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+            .arg("identify")
+            .arg(file)
+            .output()
+            .expect("run");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains(says), "{err}");
+        assert!(out.stdout.is_empty());
+    }
+}
