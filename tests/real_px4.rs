@@ -1,7 +1,8 @@
 //! The companion against a real PX4: upstream PX4 SITL (SIH quadrotor: PX4's own commander,
 //! EKF2, controllers, land detector and failsafes) from `../shared/px4-sitl`, or
-//! `$WIND_PX4_SITL`. It runs in real time, so the tests are few: the default mission in calm air
-//! and in 5 m/s wind, a ground station taking over, and SIGTERM handing back. Each runs its own
+//! `$WIND_PX4_SITL`. It runs in real time, so the tests are few: an identification flight and the
+//! companion on the model fitted from it against PX4's own position control, the default mission
+//! in calm air and in 5 m/s wind; a ground station taking over; SIGTERM handing back. Each runs its own
 //! PX4 instance (ports and system id shifted by the instance number).
 //!
 //! Without a PX4 build these tests say loudly that they did not run; with `CI=true` a missing
@@ -105,7 +106,11 @@ impl Px4 {
     /// The shipped default configuration (`config/companion.toml`: its 1.5 kg model, not SIH's
     /// 1 kg; nothing typed in for this vehicle), aimed at this instance's system id.
     fn companion_config(&self) -> PathBuf {
-        let text = include_str!("../config/companion.toml");
+        self.config_from(include_str!("../config/companion.toml"))
+    }
+
+    /// A companion configuration's `text`, aimed at this instance's system id, in its folder.
+    fn config_from(&self, text: &str) -> PathBuf {
         let line = text
             .lines()
             .find(|l| l.starts_with("target_system"))
@@ -123,25 +128,31 @@ impl Px4 {
 
     /// `wind-driver fly --track-with WHO` against this instance.
     fn fly_tracked_by(&self, who: &str) -> Child {
-        Command::new(env!("CARGO_BIN_EXE_wind-driver"))
-            .args([
-                "fly",
-                "--json",
-                "--heartbeat-wait-s",
-                "60",
-                "--track-with",
-                who,
-                "--connect",
-            ])
-            .arg(format!("udpin:{}", self.companion_addr()))
-            .arg("--config")
-            .arg(self.companion_config())
-            .arg("--out")
-            .arg(self.work.join("logs"))
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap()
+        self.fly_with(who, &self.companion_config(), None)
+    }
+
+    /// `wind-driver fly --track-with WHO --config CONFIG [--mission MISSION]` against this
+    /// instance; the flight's recording goes to `logs/flight.tlog` in its folder.
+    fn fly_with(&self, who: &str, config: &Path, mission: Option<&Path>) -> Child {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_wind-driver"));
+        c.args([
+            "fly",
+            "--json",
+            "--heartbeat-wait-s",
+            "60",
+            "--track-with",
+            who,
+            "--connect",
+        ])
+        .arg(format!("udpin:{}", self.companion_addr()))
+        .arg("--config")
+        .arg(config)
+        .arg("--out")
+        .arg(self.work.join("logs"));
+        if let Some(m) = mission {
+            c.arg("--mission").arg(m);
+        }
+        c.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
     }
 }
 
@@ -178,13 +189,28 @@ async fn finish(child: Child) -> (Option<i32>, serde_json::Value, String) {
 /// Fly the default mission on a fresh PX4 with `wind_e` m/s of SIH wind from the west, tracked
 /// by `who` (`companion`, or `autopilot`: PX4's own position controller on the same reference).
 async fn default_mission(home: PathBuf, instance: u16, wind_e: f32, who: &'static str) -> serde_json::Value {
+    mission_with(home, instance, wind_e, who, None).await
+}
+
+/// As `default_mission`, the companion on the configuration `config` (its text) when given.
+async fn mission_with(
+    home: PathBuf,
+    instance: u16,
+    wind_e: f32,
+    who: &'static str,
+    config: Option<String>,
+) -> serde_json::Value {
     let px4 = Px4::start(&home, instance);
     let gcs = px4.gcs().await;
     if wind_e != 0.0 {
         gcs.param_set((px4.system_id(), 1), "SIH_WIND_E", wind_e).await;
     }
     let t = Instant::now();
-    let (code, s, err) = finish(px4.fly_tracked_by(who)).await;
+    let config = match &config {
+        Some(text) => px4.config_from(text),
+        None => px4.companion_config(),
+    };
+    let (code, s, err) = finish(px4.fly_with(who, &config, None)).await;
     println!(
         "real PX4, wind E {wind_e} m/s, tracked by {who}: completed {}, rmse {} m, max {} m, flight {} s, \
          {:.0} s wall; telemetry {}",
@@ -208,20 +234,81 @@ async fn default_mission(home: PathBuf, instance: u16, wind_e: f32, who: &'stati
     s
 }
 
-/// The default mission in calm air and in 5 m/s wind, flown by the companion and by PX4's own
-/// position controller on the same reference, four PX4 instances at once (PX4 runs in real
-/// time); the same error metric for both.
+/// The identification flight (`config/missions/identify.toml`) on a fresh PX4 with the shipped
+/// configuration, then `wind-driver identify` on its recording: the fitted configuration's text
+/// and the fit (JSON).
+async fn identified(home: PathBuf, instance: u16) -> (String, serde_json::Value) {
+    let px4 = Px4::start(&home, instance);
+    let _gcs = px4.gcs().await;
+    let mission = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/missions/identify.toml");
+    let t = Instant::now();
+    let (code, s, err) = finish(px4.fly_with("companion", &px4.companion_config(), Some(&mission))).await;
+    println!(
+        "real PX4, identification flight: completed {}, rmse {} m, flight {} s, {:.0} s wall",
+        s["completed"],
+        s["rmse_m"],
+        s["flight_time_s"],
+        t.elapsed().as_secs_f64()
+    );
+    assert_eq!(code, Some(0), "{s}\n{err}");
+    let out = px4.work.join("identified.toml");
+    let id = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+        .arg("identify")
+        .arg(px4.work.join("logs/flight.tlog"))
+        .arg("--config")
+        .arg(px4.companion_config())
+        .arg("--out")
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&id.stdout).to_string();
+    assert!(id.status.success(), "{stdout}{}", String::from_utf8_lossy(&id.stderr));
+    let fit: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    (std::fs::read_to_string(&out).unwrap(), fit)
+}
+
+/// The default mission in calm air and in 5 m/s wind, flown by PX4's own position controller
+/// and by the companion on the model `identify` fitted from one identification flight on the same
+/// PX4 build, the same reference and error metric; PX4 runs in real time, so PX4's flights run
+/// beside the identification flight, five PX4 instances in all.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn real_px4_default_mission_companion_against_px4s_own_position_control() {
+async fn real_px4_identified_model_against_px4s_own_position_control() {
     let Some(home) = px4_home() else { return };
-    let (calm, windy, px4_calm, px4_windy) = tokio::join!(
-        default_mission(home.clone(), 4, 0.0, "companion"),
-        default_mission(home.clone(), 5, 5.0, "companion"),
+    let ours = async {
+        let (config, fit) = identified(home.clone(), 3).await;
+        tokio::join!(
+            async { fit },
+            mission_with(home.clone(), 4, 0.0, "companion", Some(config.clone())),
+            mission_with(home.clone(), 5, 5.0, "companion", Some(config)),
+        )
+    };
+    let ((fit, calm, windy), px4_calm, px4_windy) = tokio::join!(
+        ours,
         default_mission(home.clone(), 6, 0.0, "autopilot"),
         default_mission(home.clone(), 7, 5.0, "autopilot"),
     );
+    let f = &fit["fit"];
+    let figure = |k: &str| {
+        (
+            f[k]["value"].as_f64().unwrap(),
+            2.0 * f[k]["std_error"].as_f64().unwrap(),
+        )
+    };
+    let (hover, hover_2s) = figure("hover_throttle");
+    let (drag, drag_2s) = figure("drag_xy_per_s");
+    let (drag_z, drag_z_2s) = figure("drag_z_per_s");
+    println!(
+        "identified on real PX4 SIH: hover {hover:.3} ± {hover_2s:.3} (MPC_THR_HOVER 0.5; SIH's own 9.81/20 = 0.490), \
+         A/m {drag:.3} ± {drag_2s:.3} /s horizontal, {drag_z:.3} ± {drag_z_2s:.3} vertical (SIH_KDV/SIH_MASS = 1), \
+         quadratic kept {}, thrust delay {:.3} s",
+        f["quadratic"]["kept"],
+        f["thrust_delay_s"].as_f64().unwrap()
+    );
+    assert!((hover - 0.5).abs() <= 0.15 * 0.5, "hover throttle {hover}");
+    assert!((drag - 1.0).abs() <= 0.15, "A/m {drag}");
     let rmse = |s: &serde_json::Value| s["rmse_m"].as_f64().unwrap();
-    println!("| wind | companion RMSE | PX4's own RMSE | ratio |");
+    println!("| wind | companion RMSE (identified model) | PX4's own RMSE | ratio |");
     for (wind, ours, theirs) in [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)] {
         println!(
             "| {wind} | {:.3} m | {:.3} m | {:.2} |",
@@ -230,24 +317,16 @@ async fn real_px4_default_mission_companion_against_px4s_own_position_control() 
             rmse(ours) / rmse(theirs)
         );
     }
+    // At most 0.4 of PX4's own tracking of the same reference, calm and in wind. With the
+    // shipped model (nothing fitted) three runs measured 0.12-0.17 (README).
     assert!(
-        rmse(&calm) < 0.4 && rmse(&windy) < 0.5,
-        "companion {} / {}",
-        rmse(&calm),
-        rmse(&windy)
-    );
-    // At most half PX4's own tracking of the same reference, in calm air and in wind, with the
-    // shipped default configuration (its velocity corrected by its position): measured 0.15-0.18
-    // (0.064-0.095 m against 0.49-0.57 m) where the hand-typed SIH model without that correction
-    // gave 0.30-0.35.
-    assert!(
-        rmse(&calm) < 0.5 * rmse(&px4_calm),
+        rmse(&calm) < 0.4 * rmse(&px4_calm),
         "calm: {} against {}",
         rmse(&calm),
         rmse(&px4_calm)
     );
     assert!(
-        rmse(&windy) < 0.5 * rmse(&px4_windy),
+        rmse(&windy) < 0.4 * rmse(&px4_windy),
         "wind: {} against {}",
         rmse(&windy),
         rmse(&px4_windy)

@@ -17,7 +17,7 @@
 //! Confidence: each figure's standard error is the larger of the least-squares one and the
 //! jackknife over contiguous folds (windows next to each other share the estimator's slow
 //! errors, which the least-squares one ignores). The quadratic term is kept only when it lowers
-//! the held-out residual of those folds and is positive beyond two standard errors.
+//! the held-out residual by 5 % or more and is positive beyond two standard errors.
 //!
 //! Pure: samples in, a fit out.
 
@@ -565,7 +565,10 @@ pub fn fit(samples: &[FlightSample], o: &FitOptions) -> Result<Fit, FitError> {
     let se = |s: &Solved, fits: &[DVector<f64>], c: usize| s.cov[(c, c)].max(0.0).sqrt().max(jackknife(fits, |t| t[c]));
     let q_xy = Figure::new(quad.theta[3], se(&quad, &fits_quad, 3));
     let q_z = Figure::new(quad.theta[4], se(&quad, &fits_quad, 4));
-    let kept = cv_quad < 0.99 * cv_lin && q_xy.value > 2.0 * q_xy.std_error;
+    // v and |v|v over speeds from rest are nearly collinear: a quadratic term that buys less than
+    // 5 % of held-out residual only trades with the linear one (on real PX4 SIH, whose drag is
+    // linear, it bought 2.3 % and took the linear term from 0.98 to 0.79 /s).
+    let kept = cv_quad < 0.95 * cv_lin && q_xy.value > 2.0 * q_xy.std_error;
     let (s, fits, held_out) = if kept {
         (&quad, fits_quad, cv_quad)
     } else {

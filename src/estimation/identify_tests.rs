@@ -136,6 +136,11 @@ fn keeps_a_quadratic_drag_only_where_there_is_one() {
     let t = Truth { q_xy: 0.08, ..DEFAULT };
     let f = fit(&flight(&t, &course(), 6.0, 0.02), &FitOptions::default()).expect("fit");
     assert!(f.quadratic.kept, "{:?}", f.quadratic);
+    assert!(
+        f.quadratic.held_out_quadratic_m_s2 < 0.8 * f.quadratic.held_out_linear_m_s2,
+        "{:?}",
+        f.quadratic
+    );
     assert!(close(f.quadratic.xy_per_m.value, 0.08, 0.15), "{:?}", f.quadratic);
     assert!(close(f.drag_xy_per_s.value, 0.41, 0.05), "{f:?}");
     let f = fit(&flight(&DEFAULT, &course(), 6.0, 0.02), &FitOptions::default()).expect("fit");
