@@ -154,7 +154,13 @@ fn a_hover_and_a_file_that_is_no_flight_are_refused_in_one_line() {
     fly(VehicleParams::default_1_5kg(), CompanionConfig::bundled(), m, &tlog);
     let junk = dir.join("junk.tlog");
     std::fs::write(&junk, b"this is not a tlog at all, only text").expect("junk");
-    for (file, says) in [(&tlog, "horizontal drag"), (&junk, "not a tlog")] {
+    // A ground station's log of a real flight (ArduCopter, 2013): no local position at all.
+    let gcs = PathBuf::from("tests/data/tlogs/apm-copter-2013-v1.tlog");
+    for (file, says) in [
+        (&tlog, "horizontal drag"),
+        (&junk, "not a tlog"),
+        (&gcs, "ground-station log"),
+    ] {
         let out = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
             .arg("identify")
             .arg(file)
@@ -166,4 +172,52 @@ fn a_hover_and_a_file_that_is_no_flight_are_refused_in_one_line() {
         assert!(err.contains(says), "{err}");
         assert!(out.stdout.is_empty());
     }
+}
+
+/// Fly the default mission in 5 m/s from the west on `config` and return the mean wind-estimate
+/// error against the simulator's truth, as `demo` reports it (north, east, m/s).
+fn mean_wind_error(config: &CompanionConfig, seed: u64) -> [f64; 2] {
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
+    f.telemetry = Telemetry::parse("gps").expect("preset");
+    f.config = config.clone();
+    f.seed = seed;
+    f.speed = 20.0;
+    let (flight, sim) = runtime().block_on(fly_simulated(&f)).expect("flight");
+    let truth = wind_driver::cmd::demo::wind_truth(&sim);
+    let w = wind_driver::plots::WindErrors::of(&flight.log, &truth).expect("wind compared with the truth");
+    w.wind_mean_error_m_s
+}
+
+/// In steady wind the fit takes the wind out per segment and finds the drag at the airspeeds the
+/// vehicle will meet; with that model the companion's wind estimate in the same wind is unbiased
+/// to within what the estimate's tilt error allows.
+#[test]
+fn in_steady_wind_the_fit_separates_wind_and_drag() {
+    let v = VehicleParams::default_1_5kg();
+    let tlog = out_dir("wind").join("flight.tlog");
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
+    f.telemetry = Telemetry::parse("gps").expect("preset");
+    f.mission = identification_mission();
+    f.speed = 20.0;
+    f.record = Some(tlog.clone());
+    runtime().block_on(fly_simulated(&f)).expect("flight");
+    let fit = fit_of(&tlog);
+    let (xy, _) = drag_truth(&v);
+    println!("in 5 m/s east: {fit:?}");
+    assert!(fit.refusal().is_none(), "{:?}", fit.refusal());
+    assert!((fit.wind_ne_m_s[1].value - 5.0).abs() < 0.35, "{:?}", fit.wind_ne_m_s);
+    assert!(fit.wind_ne_m_s[0].value.abs() < 0.35, "{:?}", fit.wind_ne_m_s);
+    // The drag at 3-8 m/s of airspeed is above the hover-linearised rotor drag (parasitic drag,
+    // faster rotors under tilt): measured 0.431 against 0.409.
+    assert!(within(fit.drag_xy_per_s.value, xy * 1.05, 0.10), "{fit:?}");
+    let base = CompanionConfig::bundled();
+    let m = vehicle_fit(&fit, &base);
+    let text = with_vehicle(CompanionConfig::bundled_text(), &m, &fit, "flight.tlog").expect("section");
+    let fitted = CompanionConfig::from_toml("fitted.toml", &text).expect("config");
+    let mut east: Vec<f64> = (1..=3).map(|s| mean_wind_error(&fitted, s)[1].abs()).collect();
+    east.sort_by(f64::total_cmp);
+    println!("mean east wind error, seeds 1-3, identified in the wind: {east:?}");
+    // Measured 0.084, 0.168, 0.236 here (`demo` seeds 1-5: median 0.07; the shipped model 0.16,
+    // one fitted in calm air 0.30: its drag is that of 1-3 m/s).
+    assert!(east[1] <= 0.2, "{east:?}");
 }

@@ -334,7 +334,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
 }
 
 /// The simulator's truth in the plots' own terms (the same vehicle clock as the log).
-fn wind_truth(sim: &RunSummary) -> Vec<plots::WindTruth> {
+pub fn wind_truth(sim: &RunSummary) -> Vec<plots::WindTruth> {
     sim.truth
         .iter()
         .map(|s| plots::WindTruth {

@@ -207,7 +207,10 @@ pub fn report(file: &str, log: &FlightLog, fit: &Fit, m: &VehicleFit) -> String 
     if q.kept {
         s += "  note: the companion's model is linear; the quadratic term is reported, not written (the linear drag above is fitted with it)\n";
     }
-    s += "  a steady wind and a constant tilt error of the attitude estimate look alike: 1 degree reads as g·0.0175/(A/m) m/s of wind\n";
+    s += &format!(
+        "  cannot be told apart: a steady wind from a constant tilt error of the attitude estimate (1 degree reads as {:.2} m/s of wind); a vertical wind from the thrust scale\n",
+        crate::frames::GRAVITY * 1f64.to_radians() / fit.drag_xy_per_s.value
+    );
     for l in &fit.lacked {
         s += &format!("  lacked: {l}\n");
     }

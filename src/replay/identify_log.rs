@@ -251,3 +251,82 @@ impl Reader {
         (!airborne_at_start).then(|| self.states[0].3)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega as apm;
+    use mavlink::{MavHeader, MavlinkVersion};
+
+    /// A log of `seconds` from an autopilot at `hz`: heartbeat, position, attitude, and the
+    /// companion's thrust commands (component 191) at `thrust_hz`.
+    fn log(seconds: u32, hz: u32, thrust_hz: u32) -> Vec<u8> {
+        let mut data = Vec::new();
+        let mut put = |t_ms: u32, comp: u8, msg: MavMessage| {
+            let h = MavHeader {
+                system_id: 1,
+                component_id: comp,
+                sequence: 0,
+            };
+            data.extend_from_slice(&(u64::from(t_ms) * 1000).to_be_bytes());
+            data.extend(tlog::encode(h, &msg, MavlinkVersion::V2));
+        };
+        let hb = apm::HEARTBEAT_DATA {
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            ..Default::default()
+        };
+        put(0, 1, MavMessage::HEARTBEAT(hb));
+        // Already in the air (a start in flight): no ground is known, so every sample is clear.
+        let in_air = apm::EXTENDED_SYS_STATE_DATA {
+            landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR,
+            ..Default::default()
+        };
+        put(0, 1, MavMessage::EXTENDED_SYS_STATE(in_air));
+        for t_ms in (0..seconds * 1000).step_by(10) {
+            if t_ms % (1000 / hz) == 0 {
+                let p = apm::LOCAL_POSITION_NED_DATA {
+                    time_boot_ms: t_ms,
+                    z: -3.0,
+                    ..Default::default()
+                };
+                put(t_ms, 1, MavMessage::LOCAL_POSITION_NED(p));
+                let q = apm::ATTITUDE_QUATERNION_DATA {
+                    time_boot_ms: t_ms,
+                    q1: 1.0,
+                    ..Default::default()
+                };
+                put(t_ms, 1, MavMessage::ATTITUDE_QUATERNION(q));
+            }
+            if thrust_hz > 0 && t_ms % (1000 / thrust_hz) == 0 {
+                let level = nalgebra::UnitQuaternion::identity();
+                put(
+                    t_ms,
+                    191,
+                    crate::link::messages::attitude_target((1, 1), t_ms, &level, 0.5),
+                );
+            }
+        }
+        data
+    }
+
+    #[test]
+    fn ground_station_rates_and_no_thrust_are_refused_naming_why() {
+        let e = read(&log(20, 2, 50)).unwrap_err();
+        assert!(e.contains("2.0 Hz") && e.contains("ground station"), "{e}");
+        let e = read(&log(20, 50, 0)).unwrap_err();
+        assert!(e.contains("no thrust"), "{e}");
+        let e = read(b"not a log").unwrap_err();
+        assert!(e.contains("not a tlog"), "{e}");
+    }
+
+    #[test]
+    fn the_companions_commands_give_the_thrust_after_the_delay() {
+        let l = read(&log(20, 50, 50)).expect("a log");
+        assert_eq!(l.thrust_source, ThrustSource::Commands);
+        assert!((l.position_hz - 50.0).abs() < 0.1 && (l.thrust_hz - 50.0).abs() < 0.1);
+        let s = l.samples(0.05);
+        // The first 50 ms have no thrust acting yet; every later sample has the one given.
+        assert!(!s[0].usable && !s[2].usable);
+        assert!(s[3..].iter().all(|x| x.usable && x.thrust == 0.5), "{:?}", &s[..5]);
+    }
+}
