@@ -207,6 +207,13 @@ impl CompanionConfig {
             0.0,
             600.0,
         )?;
+        if let Some(why) = c
+            .vehicle
+            .hover_throttle
+            .and_then(|h| crate::control::position::thrust_limit_problem(c.control.thrust_max_weights, h))
+        {
+            return Err(ConfigError::invalid(file, "vehicle.hover_throttle", why));
+        }
         Ok(c)
     }
 }
@@ -250,7 +257,13 @@ fn check_control(file: &str, g: &ControlGains) -> Result<(), ConfigError> {
     check_range(file, "control.ki_vel_per_s2", &g.ki_vel_per_s2, 0.0, 50.0)?;
     check_range(file, "control.kd_vel", &g.kd_vel, 0.0, 10.0)?;
     check_range(file, "control.tilt_max_deg", &[g.tilt_max_deg], 1.0, 80.0)?;
-    check_range(file, "control.thrust_max_weights", &[g.thrust_max_weights], 1.05, 10.0)?;
+    check_range(
+        file,
+        "control.thrust_max_weights",
+        &[g.thrust_max_weights],
+        crate::control::position::HOVER_MARGIN_WEIGHTS,
+        10.0,
+    )?;
     check_range(file, "control.integral_max_m_s2", &[g.integral_max_m_s2], 0.0, 20.0)
 }
 
@@ -409,6 +422,21 @@ mod tests {
             "{printed}"
         );
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_hover_throttle_that_leaves_no_thrust_margin_is_refused() {
+        let text = DEFAULT_CONFIG.replace("# hover_throttle = 0.5", "hover_throttle = 0.9");
+        let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
+        assert!(
+            e.contains("vehicle.hover_throttle") && e.contains("margin") && !e.contains('\n'),
+            "{e}"
+        );
+        let text = DEFAULT_CONFIG.replace("# hover_throttle = 0.5", "hover_throttle = 0.75");
+        assert!(CompanionConfig::from_toml("c.toml", &text).is_ok());
+        let text = DEFAULT_CONFIG.replace("thrust_max_weights = 1.8", "thrust_max_weights = 1.1");
+        let e = CompanionConfig::from_toml("c.toml", &text).unwrap_err().to_string();
+        assert!(e.contains("control.thrust_max_weights"), "{e}");
     }
 
     #[test]

@@ -49,6 +49,9 @@ pub struct SimFlight {
     pub keep_truth: bool,
     /// The simulated airframe (the simulator's truth; the companion has only its own model).
     pub vehicle: VehicleParams,
+    /// Parameters of the simulated autopilot set before the flight (MPC_THR_HOVER 0.8: a heavy
+    /// build, whose full throttle is 1.25 weights).
+    pub sim_params: Vec<(&'static str, f64)>,
 }
 
 impl SimFlight {
@@ -68,6 +71,7 @@ impl SimFlight {
             telemetry: Telemetry::Ideal,
             keep_truth: true,
             vehicle: VehicleParams::default_1_5kg(),
+            sim_params: Vec::new(),
         }
     }
 }
@@ -98,6 +102,9 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
             .params
             .set("GUID_OPTIONS", f.guid_options)
             .map_err(|e| e.to_string())?;
+    }
+    for (name, value) in &f.sim_params {
+        vehicle.autopilot.params.set(name, *value).map_err(|e| e.to_string())?;
     }
     let mut links = vec![LinkSpec::UdpOut(to)];
     links.extend(f.gcs.map(LinkSpec::UdpOut));

@@ -72,8 +72,33 @@ pub struct PositionController {
     pub gains: ControlGains,
     /// The companion's belief of the vehicle mass (kg).
     pub mass_kg: f64,
+    /// The most thrust the wire can carry, in weights: 1 / hover throttle (normalised thrust 1).
+    /// The thrust asked for stays under it and `thrust_max_weights`, so what is commanded is what
+    /// is sent, and the observer is told the thrust that was.
+    thrust_ceiling_weights: f64,
     integral: V3,
     last_vel_err: Option<V3>,
+}
+
+/// The least thrust limit (weights) that can hover with margin: 20 % over the weight to climb,
+/// tilt and hold against a gust.
+pub const HOVER_MARGIN_WEIGHTS: f64 = 1.2;
+
+/// The one thrust limit (weights): `thrust_max_weights`, or what the normalisation can carry,
+/// 1 / hover throttle, whichever is less.
+pub fn thrust_limit_weights(thrust_max_weights: f64, hover_throttle: f64) -> f64 {
+    thrust_max_weights.min(1.0 / hover_throttle)
+}
+
+/// Why these limits cannot fly a vehicle with margin, in one line; `None` when they can.
+pub fn thrust_limit_problem(thrust_max_weights: f64, hover_throttle: f64) -> Option<String> {
+    let limit = thrust_limit_weights(thrust_max_weights, hover_throttle);
+    (limit < HOVER_MARGIN_WEIGHTS).then(|| {
+        format!(
+            "thrust limit {limit:.2} weights (thrust_max_weights {thrust_max_weights}, or full throttle at hover throttle {hover_throttle}: 1/{hover_throttle} = {:.2}) leaves less than the {HOVER_MARGIN_WEIGHTS} needed to hover with margin",
+            1.0 / hover_throttle
+        )
+    })
 }
 
 impl PositionController {
@@ -81,8 +106,17 @@ impl PositionController {
         PositionController {
             gains,
             mass_kg,
+            thrust_ceiling_weights: f64::INFINITY,
             integral: V3::zeros(),
             last_vel_err: None,
+        }
+    }
+
+    /// The hover throttle the thrust is normalised with: the thrust asked for stays under
+    /// 1 / hover weights, the most the normalisation can carry.
+    pub fn set_hover_throttle(&mut self, hover_throttle: f64) {
+        if hover_throttle.is_finite() && hover_throttle > 0.0 {
+            self.thrust_ceiling_weights = 1.0 / hover_throttle;
         }
     }
 
@@ -139,7 +173,7 @@ impl PositionController {
             t.x *= max_h / horiz;
             t.y *= max_h / horiz;
         }
-        let thrust_max = g.thrust_max_weights * self.mass_kg * GRAVITY;
+        let thrust_max = g.thrust_max_weights.min(self.thrust_ceiling_weights) * self.mass_kg * GRAVITY;
         let b3 = -t.normalize();
         let b1c = V3::new(r.yaw.cos(), r.yaw.sin(), 0.0);
         let b2 = b3.cross(&b1c).normalize();
@@ -187,6 +221,40 @@ mod tests {
         assert!((out.thrust_n - 1.5 * GRAVITY).abs() < 1e-9);
         assert!(out.attitude.angle() < 1e-9);
         assert!((normalised_thrust(out.thrust_n, 1.5, 0.5) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_heavy_build_is_limited_where_the_wire_saturates() {
+        // Hover throttle 0.7: full throttle is 1/0.7 = 1.43 weights, under thrust_max_weights 1.8.
+        let mut c = PositionController::new(ControlGains::default(), 1.5);
+        c.set_hover_throttle(0.7);
+        let climb = Reference {
+            position: V3::new(0.0, 0.0, -12.0),
+            ..Default::default()
+        };
+        let out = c.update(&hover_state(), &climb, &V3::zeros(), 0.01, false);
+        let weight = 1.5 * GRAVITY;
+        assert!((out.thrust_n - weight / 0.7).abs() < 1e-9, "{}", out.thrust_n / weight);
+        // So the normalisation does not clip it: what is commanded is what is sent.
+        let u = normalised_thrust(out.thrust_n, 1.5, 0.7);
+        assert!((u - 1.0).abs() < 1e-12 && (0.7 * out.thrust_n / weight - u).abs() < 1e-12);
+        // A light build keeps the configured limit.
+        c.set_hover_throttle(0.4);
+        let out = c.update(&hover_state(), &climb, &V3::zeros(), 0.01, false);
+        assert!((out.thrust_n - 1.8 * weight).abs() < 1e-9);
+    }
+
+    #[test]
+    fn limits_that_cannot_hover_with_margin_are_named() {
+        assert!(thrust_limit_problem(1.8, 0.5).is_none());
+        assert!(thrust_limit_problem(1.8, 0.8).is_none(), "1.25 weights");
+        let why = thrust_limit_problem(1.8, 0.9).expect("1.11 weights");
+        assert!(
+            why.contains("1.11") && why.contains("1.2") && !why.contains('\n'),
+            "{why}"
+        );
+        assert!(thrust_limit_problem(1.15, 0.5).is_some());
+        assert_eq!(thrust_limit_weights(1.8, 0.7), 1.0 / 0.7);
     }
 
     #[test]

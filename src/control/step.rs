@@ -209,6 +209,9 @@ impl ControlStep {
             },
             Demand::Track { reference, integrate } => {
                 let reference = as_recorded(&reference);
+                // One thrust limit: what the normalisation with this hover throttle can carry.
+                let hover = self.hover_throttle();
+                self.cycle.ctrl.set_hover_throttle(hover);
                 let CycleOutput {
                     command,
                     force_estimate,

@@ -131,6 +131,9 @@ pub struct Engagement {
     pub force_disarm: bool,
     /// Someone else seems to have taken the vehicle: since when (vehicle s), and why.
     takeover_pending: Option<(f64, String)>,
+    /// The configured thrust limit (weights): with the autopilot's hover throttle it must leave
+    /// margin to hover, or nothing is commanded.
+    pub thrust_max_weights: f64,
 }
 
 const RETRY_S: f64 = 1.0;
@@ -168,7 +171,14 @@ impl Engagement {
             engaged_mode: None,
             force_disarm: false,
             takeover_pending: None,
+            thrust_max_weights: f64::INFINITY,
         }
+    }
+
+    /// The configured thrust limit (weights), checked against the autopilot's hover throttle.
+    pub fn thrust_max(mut self, weights: f64) -> Self {
+        self.thrust_max_weights = weights;
+        self
     }
 
     /// Refuse any autopilot but PX4 (see the field).
@@ -370,6 +380,13 @@ impl Engagement {
         let hover_ok = !self.need_hover_param || o.hover_throttle.is_some();
         let guid_ok = kind == AutopilotKind::Px4 || o.guid_options.is_some();
         if hover_ok && guid_ok {
+            let problem = o
+                .hover_throttle
+                .filter(|_| self.need_hover_param)
+                .and_then(|h| crate::control::position::thrust_limit_problem(self.thrust_max_weights, h));
+            if let Some(why) = problem {
+                return self.abort(now, format!("the autopilot's hover throttle: {why}"));
+            }
             let lacks_thrust_bit = |g: &f64| (*g as u32) & GUID_OPTIONS_THRUST == 0;
             if let Some(g) = o
                 .guid_options

@@ -63,6 +63,28 @@ fn walks_through_a_px4_engagement_and_aborts_on_stale_state() {
 }
 
 #[test]
+fn an_autopilot_hover_throttle_that_leaves_no_thrust_margin_is_refused() {
+    let mut e = Engagement::new(true, true).thrust_max(1.8);
+    let mut o = Observed {
+        autopilot: Some(AutopilotKind::Px4),
+        link_alive: true,
+        state_fresh: true,
+        ..Default::default()
+    };
+    e.tick(&o);
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::ReadParams);
+    o.hover_throttle = Some(0.9);
+    e.tick(&o);
+    assert!(
+        matches!(&e.phase, Phase::Aborted(why) if why.contains("hover throttle") && why.contains("margin")),
+        "{:?}",
+        e.phase
+    );
+    assert_eq!(e.streaming(), Streaming::Nothing, "nothing commanded");
+}
+
+#[test]
 fn refuses_ardupilot_without_thrust_bit() {
     let mut e = Engagement::new(true, false);
     let o = Observed {

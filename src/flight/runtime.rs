@@ -150,7 +150,9 @@ impl Runtime {
             autopilot_tracked: false,
             controller_logged: None,
             controller_reset: false,
-            eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none()).px4_only(opts.track_with_autopilot),
+            eng: Engagement::new(opts.arm, c.vehicle.hover_throttle.is_none())
+                .px4_only(opts.track_with_autopilot)
+                .thrust_max(c.control.thrust_max_weights),
             obs: Observed::default(),
             t0_wall: Instant::now(),
             last_hb_rx: None,
