@@ -46,7 +46,7 @@ fn fly(vehicle: VehicleParams, config: CompanionConfig, mission: Mission, tlog: 
     f.vehicle = vehicle;
     f.config = config;
     f.mission = mission;
-    f.speed = 20.0;
+    f.speed = 10.0;
     f.record = Some(tlog.to_path_buf());
     let (_, sim) = runtime().block_on(fly_simulated(&f)).expect("flight");
     assert!(sim.crash.is_none(), "{:?}", sim.crash);
@@ -181,7 +181,7 @@ fn mean_wind_error(config: &CompanionConfig, seed: u64) -> [f64; 2] {
     f.telemetry = Telemetry::parse("gps").expect("preset");
     f.config = config.clone();
     f.seed = seed;
-    f.speed = 20.0;
+    f.speed = 10.0;
     let (flight, sim) = runtime().block_on(fly_simulated(&f)).expect("flight");
     let truth = wind_driver::cmd::demo::wind_truth(&sim);
     let w = wind_driver::plots::WindErrors::of(&flight.log, &truth).expect("wind compared with the truth");
@@ -198,7 +198,7 @@ fn in_steady_wind_the_fit_separates_wind_and_drag() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
     f.telemetry = Telemetry::parse("gps").expect("preset");
     f.mission = identification_mission();
-    f.speed = 20.0;
+    f.speed = 10.0;
     f.record = Some(tlog.clone());
     runtime().block_on(fly_simulated(&f)).expect("flight");
     let fit = fit_of(&tlog);
@@ -217,7 +217,7 @@ fn in_steady_wind_the_fit_separates_wind_and_drag() {
     let mut east: Vec<f64> = (1..=3).map(|s| mean_wind_error(&fitted, s)[1].abs()).collect();
     east.sort_by(f64::total_cmp);
     println!("mean east wind error, seeds 1-3, identified in the wind: {east:?}");
-    // Measured 0.084, 0.168, 0.236 here (`demo` seeds 1-5: median 0.07; the shipped model 0.16,
+    // Measured 0.05, 0.16, 0.24 here (`demo` seeds 1-5: median 0.07; the shipped model 0.16,
     // one fitted in calm air 0.30: its drag is that of 1-3 m/s).
     assert!(east[1] <= 0.2, "{east:?}");
 }
