@@ -44,7 +44,24 @@ async fn blown_out(kind: AutopilotKind, engaged: u32, handed: u32) -> common::Se
         at.vehicle_t
     );
     assert!(last.t <= at.vehicle_t + 0.15, "commands went on after the hand-back");
-    assert!((6.0..7.5).contains(&east), "breach seen late: {east} m east");
+    // The breach is seen at the first sample outside, and the vehicle handed back within a
+    // second of it (it flies downwind at several m/s by then: the spool-up holds it on the
+    // ground at idle, so the wind only takes it once it lifts).
+    let out = flight
+        .log
+        .iter()
+        .find(|r| (r.n - flight.origin.x).hypot(r.e - flight.origin.y) > 6.0)
+        .expect("a sample outside the fence");
+    println!(
+        "first sample outside at {:.2} s, {east:.2} m east at the last command",
+        out.t
+    );
+    assert!(
+        last.t - out.t <= 1.0,
+        "handed back {:.2} s after the breach",
+        last.t - out.t
+    );
+    assert!(east > 6.0, "{east} m east");
     let _ = sitl.stop().await;
     seen
 }

@@ -76,6 +76,8 @@ pub struct PositionController {
     /// The thrust asked for stays under it and `thrust_max_weights`, so what is commanded is what
     /// is sent, and the observer is told the thrust that was.
     thrust_ceiling_weights: f64,
+    /// A lower limit for a while (weights): the spool-up's ramp on the ground.
+    thrust_ramp_weights: f64,
     integral: V3,
     last_vel_err: Option<V3>,
 }
@@ -107,6 +109,7 @@ impl PositionController {
             gains,
             mass_kg,
             thrust_ceiling_weights: f64::INFINITY,
+            thrust_ramp_weights: f64::INFINITY,
             integral: V3::zeros(),
             last_vel_err: None,
         }
@@ -118,6 +121,11 @@ impl PositionController {
         if hover_throttle.is_finite() && hover_throttle > 0.0 {
             self.thrust_ceiling_weights = 1.0 / hover_throttle;
         }
+    }
+
+    /// Limit the thrust further (weights) while `Some`: the spool-up's ramp.
+    pub fn set_thrust_ramp(&mut self, weights: Option<f64>) {
+        self.thrust_ramp_weights = weights.filter(|w| w.is_finite() && *w >= 0.0).unwrap_or(f64::INFINITY);
     }
 
     /// Hand the integrator's force over (N, NED: the disturbance it was cancelling) and clear it,
@@ -173,7 +181,11 @@ impl PositionController {
             t.x *= max_h / horiz;
             t.y *= max_h / horiz;
         }
-        let thrust_max = g.thrust_max_weights.min(self.thrust_ceiling_weights) * self.mass_kg * GRAVITY;
+        let weights = g
+            .thrust_max_weights
+            .min(self.thrust_ceiling_weights)
+            .min(self.thrust_ramp_weights);
+        let thrust_max = weights * self.mass_kg * GRAVITY;
         let b3 = -t.normalize();
         let b1c = V3::new(r.yaw.cos(), r.yaw.sin(), 0.0);
         let b2 = b3.cross(&b1c).normalize();

@@ -183,6 +183,11 @@ impl ControlStep {
         self.cycle.ctrl.reset();
     }
 
+    /// Limit the thrust to `weights` while `Some` (the spool-up's ramp on the ground).
+    pub fn set_thrust_ramp(&mut self, weights: Option<f64>) {
+        self.cycle.ctrl.set_thrust_ramp(weights);
+    }
+
     /// The hover throttle the autopilot reported (MPC_THR_HOVER, MOT_THST_HOVER); the latest
     /// plausible one counts unless the configuration gives one.
     pub fn report_hover_throttle(&mut self, hover: f64) {

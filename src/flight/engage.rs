@@ -134,7 +134,15 @@ pub struct Engagement {
     /// The configured thrust limit (weights): with the autopilot's hover throttle it must leave
     /// margin to hover, or nothing is commanded.
     pub thrust_max_weights: f64,
+    /// The spool-up began on the ground (the autopilot said so), so its thrust ramps from idle;
+    /// and how long it lasts (s).
+    spool_from_ground: bool,
+    spool_wait_s: f64,
 }
+
+/// The thrust on the ground before and at the start of the spool-up (weights): enough to keep
+/// the motors turning, far from lifting a vehicle or sliding it on a slope.
+pub const IDLE_THRUST_WEIGHTS: f64 = 0.1;
 
 const RETRY_S: f64 = 1.0;
 /// Vehicle seconds of descent after which a landing the autopilot never confirms ends the flight:
@@ -172,7 +180,32 @@ impl Engagement {
             force_disarm: false,
             takeover_pending: None,
             thrust_max_weights: f64::INFINITY,
+            spool_from_ground: false,
+            spool_wait_s: 0.5,
         }
+    }
+
+    /// The most thrust (weights) the phase allows on the ground: idle until armed, then a ramp
+    /// from idle to the weight over the spool-up, as autopilots spool their motors, so a vehicle
+    /// on a slope or in wind does not skid or hop. `None`: no limit (in flight, or a start in the
+    /// air, or an autopilot that does not say it is on the ground).
+    pub fn thrust_ramp(&self, o: &Observed) -> Option<f64> {
+        match self.phase {
+            Phase::Prestream | Phase::SwitchMode | Phase::Arm => {
+                (o.on_ground == Some(true)).then_some(IDLE_THRUST_WEIGHTS)
+            }
+            Phase::SpoolUp if self.spool_from_ground => {
+                let k = ((o.now - self.since) / self.spool_wait_s).clamp(0.0, 1.0);
+                Some(IDLE_THRUST_WEIGHTS + (1.0 - IDLE_THRUST_WEIGHTS) * k)
+            }
+            _ => None,
+        }
+    }
+
+    /// Into the spool-up, noting whether it starts on the ground.
+    fn spool_up_from(&mut self, o: &Observed) {
+        self.spool_from_ground = o.on_ground == Some(true);
+        self.go(Phase::SpoolUp, o.now);
     }
 
     /// The configured thrust limit (weights), checked against the autopilot's hover throttle.
@@ -429,7 +462,11 @@ impl Engagement {
         };
         if o.custom_mode == want {
             self.engaged_mode = Some(want);
-            self.go(if o.armed { Phase::SpoolUp } else { Phase::Arm }, now);
+            if o.armed {
+                self.spool_up_from(o);
+            } else {
+                self.go(Phase::Arm, now);
+            }
             return Vec::new();
         }
         match self.retry(now) {
@@ -442,7 +479,7 @@ impl Engagement {
     fn arm_vehicle(&mut self, o: &Observed) -> Vec<Action> {
         let now = o.now;
         if o.armed {
-            self.go(Phase::SpoolUp, now);
+            self.spool_up_from(o);
             return Vec::new();
         }
         if !self.arm {
@@ -470,6 +507,7 @@ impl Engagement {
         } else {
             0.5
         };
+        self.spool_wait_s = wait;
         if o.now - self.since >= wait {
             self.go(Phase::Mission, o.now);
             return vec![Action::StartMission];

@@ -258,3 +258,52 @@ fn a_px4_baseline_is_refused_on_another_autopilot_before_anything_is_commanded()
         }
     }
 }
+
+#[test]
+fn the_thrust_ramps_from_idle_over_the_spool_up_only_from_the_ground() {
+    let mut e = Engagement::new(true, false);
+    let mut o = Observed {
+        now: 10.0,
+        autopilot: Some(AutopilotKind::Px4),
+        link_alive: true,
+        state_fresh: true,
+        on_ground: Some(true),
+        custom_mode: PX4_OFFBOARD,
+        ..Default::default()
+    };
+    e.go(Phase::Arm, 10.0);
+    assert_eq!(e.thrust_ramp(&o), Some(IDLE_THRUST_WEIGHTS), "idle until armed");
+    o.armed = true;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::SpoolUp);
+    let ramp: Vec<f64> = [10.0, 10.25, 10.5, 11.0]
+        .iter()
+        .map(|&t| {
+            o.now = t;
+            e.thrust_ramp(&o).expect("ramping")
+        })
+        .collect();
+    assert!(
+        (ramp[0] - 0.1).abs() < 1e-12 && (ramp[1] - 0.55).abs() < 1e-9,
+        "{ramp:?}"
+    );
+    assert_eq!(ramp[2], 1.0);
+    assert_eq!(ramp[3], 1.0);
+    o.now = 10.6;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::Mission);
+    assert_eq!(e.thrust_ramp(&o), None, "no limit in flight");
+    // Already flying when engaged (a pilot took off first): never cut to idle.
+    let mut e = Engagement::new(true, false);
+    o.on_ground = Some(false);
+    e.go(Phase::SwitchMode, 20.0);
+    assert_eq!(e.thrust_ramp(&o), None);
+    o.now = 20.1;
+    e.tick(&o);
+    assert_eq!(e.phase, Phase::SpoolUp);
+    assert_eq!(e.thrust_ramp(&o), None);
+    // An autopilot that does not say whether it is on the ground: no ramp either.
+    o.on_ground = None;
+    e.go(Phase::Arm, 30.0);
+    assert_eq!(e.thrust_ramp(&o), None);
+}

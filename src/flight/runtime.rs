@@ -423,6 +423,7 @@ impl Runtime {
                 self.controller_logged = Some(integrate);
                 self.controller_reset = false;
             }
+            self.step.set_thrust_ramp(self.eng.thrust_ramp(&self.obs));
             let out = self.step.step(&sample, Demand::Track { reference, integrate });
             link.record_only(command::reference_target(time_ms, &out.reference));
             out
