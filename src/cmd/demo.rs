@@ -82,6 +82,12 @@ fn free_udp_port() -> std::io::Result<u16> {
 
 /// Start the bundled simulator sending to `to` (it answers whoever talks to it).
 pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server::RunningSitl, String> {
+    start_sim_on(f, LinkSpec::UdpOut(to)).await
+}
+
+/// Start the bundled simulator on the companion's link `link` (and the ground station's, if
+/// any): a test can bring a "rebooted" autopilot up on the address the last one had.
+pub async fn start_sim_on(f: &SimFlight, link: LinkSpec) -> Result<server::RunningSitl, String> {
     let personality = match f.autopilot {
         AutopilotKind::Px4 => Personality::Px4,
         AutopilotKind::ArduPilot => Personality::ArduPilot,
@@ -106,7 +112,7 @@ pub async fn start_sim(f: &SimFlight, to: std::net::SocketAddr) -> Result<server
     for (name, value) in &f.sim_params {
         vehicle.autopilot.params.set(name, *value).map_err(|e| e.to_string())?;
     }
-    let mut links = vec![LinkSpec::UdpOut(to)];
+    let mut links = vec![link];
     links.extend(f.gcs.map(LinkSpec::UdpOut));
     let cfg = ServerConfig {
         links,

@@ -42,6 +42,8 @@ pub struct RejectionCounts {
     pub out_of_order: u64,
     pub not_unit_quaternion: u64,
     pub stale: u64,
+    /// Samples on a clock that had gone back by seconds, before the restart was confirmed.
+    pub clock_restart: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -65,7 +67,17 @@ pub struct StateAssembler {
     /// LOCAL_POSITION_NED does.
     seen_quaternion: bool,
     seen_local_position: bool,
+    /// Samples far behind the clock, in a row: (their latest time s, how many).
+    restart_candidate: Option<(f64, u32)>,
+    /// A restart of the vehicle's clock confirmed and not yet taken: (from s, to s).
+    restart: Option<(f64, f64)>,
 }
+
+/// A sample this far (s) behind the latest accepted one is no reordered datagram but a clock
+/// that started again (an autopilot reboot); `RESTART_CONFIRM` of them in a row, in order among
+/// themselves, confirm it: the state then starts again from them.
+pub const CLOCK_RESTART_BACK_S: f64 = 2.0;
+const RESTART_CONFIRM: u32 = 5;
 
 fn finite(xs: &[f32]) -> bool {
     xs.iter().all(|x| x.is_finite())
@@ -84,6 +96,8 @@ impl StateAssembler {
             rejected: RejectionCounts::default(),
             seen_quaternion: false,
             seen_local_position: false,
+            restart_candidate: None,
+            restart: None,
         }
     }
 
@@ -180,6 +194,48 @@ impl StateAssembler {
         self.set_attitude(time_boot_ms, q, v3(rates[0], rates[1], rates[2]), now)
     }
 
+    /// The latest vehicle time accepted on either stream (s).
+    fn latest(&self) -> Option<f64> {
+        match (self.attitude.map(|a| a.t), self.position.map(|p| p.t)) {
+            (Some(a), Some(p)) => Some(a.max(p)),
+            (a, p) => a.or(p),
+        }
+    }
+
+    /// Whether a sample at `t` (s) may be taken, after `last` on its own stream: newer, or the
+    /// confirmation of a restarted clock (the state then starts again).
+    fn in_order(&mut self, t: f64, last: Option<f64>) -> Result<(), Rejection> {
+        let latest = self.latest();
+        if latest.is_some_and(|l| t < l - CLOCK_RESTART_BACK_S) {
+            let (n, k) = match self.restart_candidate {
+                // The new clock's samples come from two streams: in order within a tick.
+                Some((c, k)) if t >= c - 0.1 => (c.max(t), k + 1),
+                _ => (t, 1),
+            };
+            if k < RESTART_CONFIRM {
+                self.restart_candidate = Some((n, k));
+                self.rejected.clock_restart += 1;
+                return Err(Rejection::OutOfOrder);
+            }
+            self.restart = Some((latest.unwrap_or(0.0), t));
+            self.restart_candidate = None;
+            self.attitude = None;
+            self.position = None;
+            return Ok(());
+        }
+        if last.is_some_and(|l| t <= l) {
+            return self.count(Rejection::OutOfOrder);
+        }
+        // A sample on the running clock: whatever lagged far behind was stray, not a restart.
+        self.restart_candidate = None;
+        Ok(())
+    }
+
+    /// A restart of the vehicle's clock seen since the last call: (from, to) vehicle s.
+    pub fn take_clock_restart(&mut self) -> Option<(f64, f64)> {
+        self.restart.take()
+    }
+
     fn set_attitude(
         &mut self,
         time_boot_ms: u32,
@@ -188,9 +244,7 @@ impl StateAssembler {
         now: f64,
     ) -> Result<(), Rejection> {
         let t = f64::from(time_boot_ms) * 1e-3;
-        if self.attitude.is_some_and(|a| t <= a.t) {
-            return self.count(Rejection::OutOfOrder);
-        }
+        self.in_order(t, self.attitude.map(|a| a.t))?;
         self.attitude = Some(Stamped {
             t,
             arrived: now,
@@ -211,9 +265,7 @@ impl StateAssembler {
             return self.count(Rejection::NonFinite);
         }
         let t = f64::from(time_boot_ms) * 1e-3;
-        if self.position.is_some_and(|s| t <= s.t) {
-            return self.count(Rejection::OutOfOrder);
-        }
+        self.in_order(t, self.position.map(|p| p.t))?;
         self.position = Some(Stamped {
             t,
             arrived: now,
@@ -278,6 +330,7 @@ impl StateAssembler {
     pub fn reset(&mut self) {
         self.attitude = None;
         self.position = None;
+        self.restart_candidate = None;
     }
 }
 
@@ -314,7 +367,8 @@ mod tests {
                 non_finite: 1,
                 out_of_order: 1,
                 not_unit_quaternion: 1,
-                stale: 1
+                stale: 1,
+                clock_restart: 0,
             }
         );
     }
@@ -347,5 +401,42 @@ mod tests {
         assert_eq!(s.on_message(&quaternion(1010), 0.01), Some(1010));
         assert_eq!(s.on_message(&quaternion(1010), 0.01), None);
         assert_eq!(s.rejected.out_of_order, 1);
+    }
+
+    #[test]
+    fn a_clock_that_starts_again_is_a_restart_once_confirmed_and_a_late_datagram_is_not() {
+        let mut s = StateAssembler::new(0.3);
+        let q = [1.0, 0.0, 0.0, 0.0];
+        for k in 0..100u32 {
+            let ms = 60_000 + 10 * k;
+            s.on_attitude_quaternion(ms, q, [0.0; 3], 0.0).unwrap();
+            s.on_local_position(ms, [0.0; 3], [0.0; 3], 0.0).unwrap();
+        }
+        // One datagram from a second ago: out of order, no restart.
+        assert_eq!(
+            s.on_attitude_quaternion(59_500, q, [0.0; 3], 0.0),
+            Err(Rejection::OutOfOrder)
+        );
+        // A single stray one from long ago does not restart the clock either.
+        assert!(s.on_attitude_quaternion(1_000, q, [0.0; 3], 0.0).is_err());
+        assert!(s.on_attitude_quaternion(61_000, q, [0.0; 3], 0.0).is_ok());
+        assert!(s.take_clock_restart().is_none());
+        // The autopilot rebooted: its clock starts near zero and runs on, both streams.
+        let mut taken = Vec::new();
+        for k in 0..5u32 {
+            let ms = 800 + 10 * k;
+            taken.push(s.on_attitude_quaternion(ms, q, [0.0; 3], 0.0).is_ok());
+            let _ = s.on_local_position(ms, [0.0; 3], [0.0; 3], 0.0);
+        }
+        assert_eq!(
+            taken,
+            [false, false, true, true, true],
+            "confirmed on the fifth in a row"
+        );
+        let (from, to) = s.take_clock_restart().expect("a restart");
+        assert!((from - 61.0).abs() < 1e-9 && (to - 0.82).abs() < 1e-9, "{from} -> {to}");
+        assert!(s.take_clock_restart().is_none(), "reported once");
+        assert_eq!(s.rejected.clock_restart, 5);
+        assert!(s.current(0.0).is_some(), "the state runs on the new clock");
     }
 }

@@ -9,6 +9,8 @@
 
 use mavlink::dialects::ardupilotmega::MavCmd;
 
+pub use super::observed::Observed;
+
 /// The operator's name of a mode of this autopilot.
 pub fn mode_name(kind: AutopilotKind, custom_mode: u32) -> String {
     match kind {
@@ -62,35 +64,6 @@ pub enum Streaming {
     Land,
     /// Zero thrust on the ground before disarming.
     ZeroThrust,
-}
-
-/// What the runtime knows at an instant.
-#[derive(Debug, Clone, Default)]
-pub struct Observed {
-    /// Vehicle clock (s).
-    pub now: f64,
-    pub autopilot: Option<AutopilotKind>,
-    pub armed: bool,
-    pub custom_mode: u32,
-    /// Attitude and position fresh (judged on the local clock).
-    pub state_fresh: bool,
-    /// Autopilot heartbeat recent (local clock).
-    pub link_alive: bool,
-    /// EXTENDED_SYS_STATE says on the ground.
-    pub on_ground: Option<bool>,
-    pub hover_throttle: Option<f64>,
-    pub guid_options: Option<f64>,
-    /// The mission reference has reached its end.
-    pub mission_done: bool,
-    /// The HEARTBEAT's system_status is STANDBY (ArduCopter: its land detector says landed).
-    pub standby: bool,
-    /// The companion's own evidence of touchdown during the landing: the descent reference is
-    /// below the vehicle and the vehicle has not moved for half a second.
-    pub touchdown: bool,
-    /// Seconds the vehicle has kept still while the companion commands zero thrust.
-    pub still_at_min_thrust_s: f64,
-    /// Two senders answer as the autopilot (see `link::sources`): why.
-    pub duplicate: Option<String>,
 }
 
 /// Something for the runtime to do.
@@ -276,6 +249,19 @@ impl Engagement {
 
     /// Advance with what is known now.
     pub fn tick(&mut self, o: &Observed) -> Vec<Action> {
+        if let Some(why) = o
+            .rebooted
+            .as_ref()
+            .filter(|_| !matches!(self.phase, Phase::Done | Phase::Aborted(_)))
+        {
+            // It knows nothing of the flight, and may be in any mode: the operator decides.
+            let what = if self.engaged() {
+                "stopped commanding, the autopilot has control; the companion does not re-engage by itself"
+            } else {
+                "nothing was commanded"
+            };
+            return self.abort(o.now, format!("{why}: {what}"));
+        }
         if let Some(why) = o
             .duplicate
             .as_ref()

@@ -307,3 +307,27 @@ fn the_thrust_ramps_from_idle_over_the_spool_up_only_from_the_ground() {
     e.go(Phase::Arm, 30.0);
     assert_eq!(e.thrust_ramp(&o), None);
 }
+
+#[test]
+fn a_reboot_aborts_and_names_it_engaged_or_not() {
+    for engaged in [true, false] {
+        let mut e = Engagement::new(true, false);
+        e.go(if engaged { Phase::Mission } else { Phase::Prestream }, 5.0);
+        let o = Observed {
+            now: 6.0,
+            autopilot: Some(AutopilotKind::Px4),
+            link_alive: true,
+            state_fresh: true,
+            rebooted: Some("the autopilot rebooted: its clock went back from 61.0 s to 0.8 s".into()),
+            ..Default::default()
+        };
+        let said = e.tick(&o);
+        assert!(matches!(said[..], [Action::Abort(_)]), "{said:?}");
+        let Phase::Aborted(why) = &e.phase else {
+            panic!("{:?}", e.phase)
+        };
+        assert!(why.contains("rebooted") && why.contains("61.0 s"), "{why}");
+        assert_eq!(why.contains("does not re-engage"), engaged, "{why}");
+        assert_eq!(e.streaming(), Streaming::Nothing);
+    }
+}

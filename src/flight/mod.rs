@@ -4,7 +4,8 @@
 //! the heartbeat and the failsafe policy). `summary` holds what a flight is given and returns.
 //! Over a known world, `route` plans the mission's legs before takeoff and runs the replanner
 //! thread; `replan` is the in-flight policy of when to replan and what to keep. `own_commands`
-//! answers what a ground station asks the companion itself.
+//! answers what a ground station asks the companion itself. `observed` is what the runtime
+//! knows of the autopilot at an instant, which the engagement decides on.
 //!
 //! May use every earlier stage (`link`, `estimation`, `planning`, `control`) and `config`;
 //! only `cmd` and `plots` use it.
@@ -14,6 +15,7 @@ pub mod fence;
 pub mod flight_log;
 mod fly;
 pub mod mission;
+pub mod observed;
 mod own_commands;
 mod replan;
 pub mod route;

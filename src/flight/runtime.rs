@@ -249,7 +249,15 @@ impl Runtime {
             | MavMessage::ATTITUDE(_)
             | MavMessage::LOCAL_POSITION_NED(_)
             | MavMessage::ODOMETRY(_) => {
-                if let Some(ms) = self.asm.on_message(m, now) {
+                let accepted = self.asm.on_message(m, now);
+                if let Some((from, to)) = self.asm.take_clock_restart() {
+                    // An autopilot that rebooted knows nothing of the flight: never command it again.
+                    self.obs.rebooted.get_or_insert(format!(
+                        "the autopilot rebooted: its clock went back from {from:.1} s to {to:.1} s"
+                    ));
+                    tracing::error!("the autopilot's clock went back from {from:.1} s to {to:.1} s: it rebooted");
+                }
+                if let Some(ms) = accepted.filter(|_| self.obs.rebooted.is_none()) {
                     // The vehicle clock advances only with accepted samples: a bad stamp cannot jump it.
                     self.vehicle_t = f64::from(ms) * 1e-3;
                     self.control_step(link);

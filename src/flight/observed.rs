@@ -1,0 +1,34 @@
+//! What the runtime observed of the autopilot at an instant: the engagement decides on it.
+
+use super::engage::AutopilotKind;
+
+/// What the runtime knows at an instant.
+#[derive(Debug, Clone, Default)]
+pub struct Observed {
+    /// Vehicle clock (s).
+    pub now: f64,
+    pub autopilot: Option<AutopilotKind>,
+    pub armed: bool,
+    pub custom_mode: u32,
+    /// Attitude and position fresh (judged on the local clock).
+    pub state_fresh: bool,
+    /// Autopilot heartbeat recent (local clock).
+    pub link_alive: bool,
+    /// EXTENDED_SYS_STATE says on the ground.
+    pub on_ground: Option<bool>,
+    pub hover_throttle: Option<f64>,
+    pub guid_options: Option<f64>,
+    /// The mission reference has reached its end.
+    pub mission_done: bool,
+    /// The HEARTBEAT's system_status is STANDBY (ArduCopter: its land detector says landed).
+    pub standby: bool,
+    /// The companion's own evidence of touchdown during the landing: the descent reference is
+    /// below the vehicle and the vehicle has not moved for half a second.
+    pub touchdown: bool,
+    /// Seconds the vehicle has kept still while the companion commands zero thrust.
+    pub still_at_min_thrust_s: f64,
+    /// Two senders answer as the autopilot (see `link::sources`): why.
+    pub duplicate: Option<String>,
+    /// The autopilot's clock started again (a reboot, see `StateAssembler`): what was seen.
+    pub rebooted: Option<String>,
+}
