@@ -53,7 +53,7 @@ async fn a_reboot_on_udp_stops_the_companion_and_it_never_reengages() {
         why.starts_with("the autopilot rebooted: its clock went back from") && why.contains("does not re-engage"),
         "{why}"
     );
-    assert!(s.rejected.clock_restart >= 4, "{:?}", s.rejected);
+    assert_eq!(s.rejected.clock_restart, 1, "{:?}", s.rejected);
     // Nothing went to the rebooted autopilot: it stays disarmed on the ground, in its own mode.
     tokio::time::sleep(Duration::from_secs(2)).await;
     let after = rebooted.stop().await;

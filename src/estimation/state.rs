@@ -42,7 +42,8 @@ pub struct RejectionCounts {
     pub out_of_order: u64,
     pub not_unit_quaternion: u64,
     pub stale: u64,
-    /// Samples on a clock that had gone back by seconds, before the restart was confirmed.
+    /// Restarts of the vehicle's clock (reboots); the samples that showed one, before it was
+    /// confirmed, count as out of order.
     pub clock_restart: u64,
 }
 
@@ -67,8 +68,9 @@ pub struct StateAssembler {
     /// LOCAL_POSITION_NED does.
     seen_quaternion: bool,
     seen_local_position: bool,
-    /// Samples far behind the clock, in a row: (their latest time s, how many).
-    restart_candidate: Option<(f64, u32)>,
+    /// Samples far behind the clock, in a row: the latest of each stream (attitude, position)
+    /// on that clock (s), and how many.
+    restart_candidate: Option<([Option<f64>; 2], u32)>,
     /// A restart of the vehicle's clock confirmed and not yet taken: (from s, to s).
     restart: Option<(f64, f64)>,
 }
@@ -202,21 +204,22 @@ impl StateAssembler {
         }
     }
 
-    /// Whether a sample at `t` (s) may be taken, after `last` on its own stream: newer, or the
-    /// confirmation of a restarted clock (the state then starts again).
-    fn in_order(&mut self, t: f64, last: Option<f64>) -> Result<(), Rejection> {
+    /// Whether a sample at `t` (s) of `stream` may be taken, after `last` on that stream: newer,
+    /// or the confirmation of a restarted clock (the state then starts again).
+    fn in_order(&mut self, t: f64, last: Option<f64>, stream: usize) -> Result<(), Rejection> {
         let latest = self.latest();
         if latest.is_some_and(|l| t < l - CLOCK_RESTART_BACK_S) {
-            let (n, k) = match self.restart_candidate {
-                // The new clock's samples come from two streams: in order within a tick.
-                Some((c, k)) if t >= c - 0.1 => (c.max(t), k + 1),
-                _ => (t, 1),
-            };
-            if k < RESTART_CONFIRM {
-                self.restart_candidate = Some((n, k));
-                self.rejected.clock_restart += 1;
-                return Err(Rejection::OutOfOrder);
+            // A new clock runs on: each stream's samples on it newer than its last one there.
+            let (mut lasts, k) = self.restart_candidate.unwrap_or(([None, None], 0));
+            if lasts[stream].is_some_and(|c| t <= c) {
+                return self.count(Rejection::OutOfOrder);
             }
+            lasts[stream] = Some(t);
+            if k + 1 < RESTART_CONFIRM {
+                self.restart_candidate = Some((lasts, k + 1));
+                return self.count(Rejection::OutOfOrder);
+            }
+            self.rejected.clock_restart += 1;
             self.restart = Some((latest.unwrap_or(0.0), t));
             self.restart_candidate = None;
             self.attitude = None;
@@ -244,7 +247,7 @@ impl StateAssembler {
         now: f64,
     ) -> Result<(), Rejection> {
         let t = f64::from(time_boot_ms) * 1e-3;
-        self.in_order(t, self.attitude.map(|a| a.t))?;
+        self.in_order(t, self.attitude.map(|a| a.t), 0)?;
         self.attitude = Some(Stamped {
             t,
             arrived: now,
@@ -265,7 +268,7 @@ impl StateAssembler {
             return self.count(Rejection::NonFinite);
         }
         let t = f64::from(time_boot_ms) * 1e-3;
-        self.in_order(t, self.position.map(|p| p.t))?;
+        self.in_order(t, self.position.map(|p| p.t), 1)?;
         self.position = Some(Stamped {
             t,
             arrived: now,
@@ -421,6 +424,12 @@ mod tests {
         assert!(s.on_attitude_quaternion(1_000, q, [0.0; 3], 0.0).is_err());
         assert!(s.on_attitude_quaternion(61_000, q, [0.0; 3], 0.0).is_ok());
         assert!(s.take_clock_restart().is_none());
+        // Old samples repeated (a replay, a stuck sender) are not a clock running on.
+        for _ in 0..10 {
+            let _ = s.on_local_position(1, [0.0; 3], [0.0; 3], 0.0);
+        }
+        assert!(s.take_clock_restart().is_none());
+        assert!(s.on_attitude_quaternion(61_010, q, [0.0; 3], 0.0).is_ok());
         // The autopilot rebooted: its clock starts near zero and runs on, both streams.
         let mut taken = Vec::new();
         for k in 0..5u32 {
@@ -434,9 +443,12 @@ mod tests {
             "confirmed on the fifth in a row"
         );
         let (from, to) = s.take_clock_restart().expect("a restart");
-        assert!((from - 61.0).abs() < 1e-9 && (to - 0.82).abs() < 1e-9, "{from} -> {to}");
+        assert!(
+            (from - 61.01).abs() < 1e-9 && (to - 0.82).abs() < 1e-9,
+            "{from} -> {to}"
+        );
         assert!(s.take_clock_restart().is_none(), "reported once");
-        assert_eq!(s.rejected.clock_restart, 5);
+        assert_eq!(s.rejected.clock_restart, 1, "{:?}", s.rejected);
         assert!(s.current(0.0).is_some(), "the state runs on the new clock");
     }
 }
