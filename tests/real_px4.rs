@@ -333,6 +333,39 @@ async fn real_px4_identified_model_against_px4s_own_position_control() {
     );
 }
 
+/// A pilot arms and takes off with a ground station (MAV_CMD_NAV_TAKEOFF), and only then starts
+/// the companion: it refuses, having commanded nothing, and PX4 goes on hovering in its own mode.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn real_px4_airborne_start_is_refused_and_px4_keeps_hovering() {
+    let Some(home) = px4_home() else { return };
+    let px4 = Px4::start(&home, 2);
+    let gcs = px4.gcs().await;
+    assert!(
+        gcs.take_off((px4.system_id(), 1)).await,
+        "the pilot's takeoff: {:?}",
+        gcs.snapshot().last_beat()
+    );
+    let (code, s, err) = finish(px4.fly()).await;
+    let why = s["reason"].as_str().unwrap_or_default();
+    println!(
+        "airborne start on real PX4: exit {code:?}, {why}; {} commands",
+        s["commands_sent"]
+    );
+    assert_eq!(code, Some(1), "{s}\n{err}");
+    assert_eq!(why, wind_driver::flight::engage::AIRBORNE_START);
+    assert_eq!(s["commands_sent"], 0, "{s}");
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let seen = gcs.snapshot();
+    let b = seen.last_beat().unwrap();
+    let z = seen.positions.last().unwrap().2[2];
+    println!(
+        "PX4 after: custom_mode {:#x}, armed {}, {:.2} m up",
+        b.custom_mode, b.armed, -z
+    );
+    assert!(b.armed && b.custom_mode != PX4_OFFBOARD, "{b:?}");
+    assert!(z < -1.5, "still in the air: {z}");
+}
+
 /// Start PX4 and the companion, and wait until the vehicle is airborne in OFFBOARD.
 async fn airborne(instance: u16) -> Option<(Px4, Gcs, Child)> {
     let home = px4_home()?;

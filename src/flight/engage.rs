@@ -113,6 +113,9 @@ pub struct Engagement {
     spool_wait_s: f64,
 }
 
+/// Why an airborne start is refused: the vehicle stays with the autopilot, in its own mode.
+pub const AIRBORNE_START: &str = "the vehicle is already flying (armed, and the autopilot says it is in the air): the companion starts only on the ground; nothing was commanded, the vehicle stays with the autopilot in its mode";
+
 /// The thrust on the ground before and at the start of the spool-up (weights): enough to keep
 /// the motors turning, far from lifting a vehicle or sliding it on a slope.
 pub const IDLE_THRUST_WEIGHTS: f64 = 0.1;
@@ -415,6 +418,14 @@ impl Engagement {
                     now,
                     format!("GUID_OPTIONS = {g} lacks bit 3 (8): thrust would be read as climb rate; set GUID_OPTIONS to include 8"),
                 );
+            }
+            if o.armed && o.on_ground.is_none() && now - self.since < 2.0 {
+                // Armed: whether it is in the air decides; the landed state streams at 5 Hz.
+                return Vec::new();
+            }
+            if o.armed && o.on_ground == Some(false) {
+                // Its mission, fence floor and landing would all be taken from a point in the air.
+                return self.abort(now, AIRBORNE_START.into());
             }
             self.go(Phase::Prestream, now);
             return Vec::new();

@@ -331,3 +331,28 @@ fn a_reboot_aborts_and_names_it_engaged_or_not() {
         assert_eq!(e.streaming(), Streaming::Nothing);
     }
 }
+
+#[test]
+fn an_airborne_start_is_refused_before_anything_is_commanded() {
+    let mut e = Engagement::new(true, false);
+    let o = Observed {
+        autopilot: Some(AutopilotKind::Px4),
+        link_alive: true,
+        state_fresh: true,
+        armed: true,
+        on_ground: Some(false),
+        ..Default::default()
+    };
+    e.go(Phase::ReadParams, 0.0);
+    let said = e.tick(&o);
+    assert_eq!(said, vec![Action::Abort(AIRBORNE_START.into())]);
+    assert_eq!(e.streaming(), Streaming::Nothing);
+    // Armed on the ground (a pilot armed it: --no-arm) still flies.
+    let mut e = Engagement::new(false, false);
+    e.go(Phase::ReadParams, 0.0);
+    e.tick(&Observed {
+        on_ground: Some(true),
+        ..o
+    });
+    assert_eq!(e.phase, Phase::Prestream);
+}

@@ -155,6 +155,28 @@ impl Gcs {
         .await
     }
 
+    /// As a pilot with a ground station: arm `target` (retried until the autopilot accepts, its
+    /// estimator may not be ready), then MAV_CMD_NAV_TAKEOFF to its default altitude, and wait
+    /// until it is 1.5 m up. False if any of it did not happen within a minute.
+    #[allow(dead_code)] // not every test binary takes off
+    pub async fn take_off(&self, target: (u8, u8)) -> bool {
+        let arm = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let deadline = std::time::Instant::now() + Duration::from_secs(60);
+        while !self.snapshot().last_beat().is_some_and(|b| b.armed) {
+            if std::time::Instant::now() > deadline {
+                return false;
+            }
+            self.command_to(target, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm).await;
+            tokio::time::sleep(Duration::from_millis(500)).await;
+        }
+        let takeoff = [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN];
+        self.command_to(target, MavCmd::MAV_CMD_NAV_TAKEOFF, takeoff).await;
+        self.wait_for(Duration::from_secs(60), |s| {
+            s.positions.last().is_some_and(|p| p.2[2] < -1.5)
+        })
+        .await
+    }
+
     /// A COMMAND_LONG from system 255 (a ground station) to the vehicle.
     pub async fn command(&self, command: MavCmd, p: [f32; 7]) {
         self.command_to((1, 1), command, p).await
