@@ -34,7 +34,7 @@ pub(super) struct Runtime {
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
     last_wind_msg: Option<MavMessage>,
     /// The controller's integrate flag last written to the recording, and a reset to write.
-    controller_logged: Option<bool>,
+    controller_logged: Option<(bool, Option<f32>)>,
     controller_reset: bool,
     /// The autopilot's position controller flew the last step (`--track-with autopilot`).
     autopilot_tracked: bool,
@@ -426,12 +426,13 @@ impl Runtime {
         } else {
             // The recording gets what a replay needs to re-run this step: the controller's
             // state changes and the reference as tracked (never sent: too much for a radio).
-            if self.controller_logged != Some(integrate) || self.controller_reset {
-                link.record_only(messages::controller_marker(s.t, integrate, self.controller_reset));
-                self.controller_logged = Some(integrate);
+            let ramp = self.eng.thrust_ramp(&self.obs).map(|w| w as f32);
+            if self.controller_logged != Some((integrate, ramp)) || self.controller_reset {
+                link.record_only(messages::controller_marker(s.t, integrate, self.controller_reset, ramp));
+                self.controller_logged = Some((integrate, ramp));
                 self.controller_reset = false;
             }
-            self.step.set_thrust_ramp(self.eng.thrust_ramp(&self.obs));
+            self.step.set_thrust_ramp(ramp.map(f64::from));
             let out = self.step.step(&sample, Demand::Track { reference, integrate });
             link.record_only(command::reference_target(time_ms, &out.reference));
             out

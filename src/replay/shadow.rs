@@ -206,6 +206,8 @@ impl Shadow {
                     if d.y > 0.5 {
                         self.step.reset_controller();
                     }
+                    let ramp = (d.z.is_finite() && d.z > 0.0).then(|| f64::from(d.z));
+                    self.step.set_thrust_ramp(ramp);
                 } else if name == OBSERVER_ON {
                     self.markers = true;
                     let prior = V3::new(f64::from(d.x), f64::from(d.y), f64::from(d.z));
