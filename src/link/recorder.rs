@@ -3,12 +3,16 @@
 //! of its own so the control loop never waits on a disk. A full queue drops the frame and counts
 //! it; a write error (a full or vanished disk) is reported once, counted, and the flight goes on.
 //! The file is flushed every half second, so a killed process leaves a log readable up to then.
+//! Frames are stamped on the monotonic clock, anchored to UNIX time once when the recording
+//! starts: a companion computer without a real-time clock has its wall clock stepped by NTP or
+//! GPS after boot, and the log's stamps must not jump with it. A step of the wall clock against
+//! the anchor is counted and reported instead.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicI64, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -37,6 +41,60 @@ pub struct RecordingReport {
     pub write_errors: u64,
     /// The first write error, in words.
     pub error: Option<String>,
+    /// Times the wall clock stepped by more than a second against the recording's own clock
+    /// (NTP or GPS setting it), and the largest step (s). The stamps did not follow them.
+    pub wall_clock_steps: u64,
+    pub largest_wall_clock_step_s: f64,
+}
+
+/// A wall-clock step smaller than this (s) is drift, not a step.
+const WALL_STEP_S: f64 = 1.0;
+
+/// The recording's clock: UNIX time read once, then the monotonic clock.
+#[derive(Debug)]
+pub struct RecordClock {
+    anchor: Instant,
+    anchor_unix_us: u64,
+    /// The wall clock's offset from this clock at the last step (µs), and the steps seen.
+    offset_us: AtomicI64,
+    steps: AtomicU64,
+    largest_step_us: AtomicU64,
+}
+
+impl RecordClock {
+    /// Anchored at `mono`, which the wall clock reads as `wall`.
+    pub fn new(mono: Instant, wall: SystemTime) -> Self {
+        RecordClock {
+            anchor: mono,
+            anchor_unix_us: unix_us(wall),
+            offset_us: AtomicI64::new(0),
+            steps: AtomicU64::new(0),
+            largest_step_us: AtomicU64::new(0),
+        }
+    }
+
+    /// The stamp (UNIX µs) of `mono`, when the wall clock reads `wall`; a wall clock that moved
+    /// by more than a second since the last look is counted as a step.
+    pub fn stamp(&self, mono: Instant, wall: SystemTime) -> u64 {
+        let us = self.anchor_unix_us + mono.saturating_duration_since(self.anchor).as_micros() as u64;
+        let offset = unix_us(wall) as i64 - us as i64;
+        let last = self.offset_us.load(Ordering::Relaxed);
+        if (offset - last).unsigned_abs() as f64 > WALL_STEP_S * 1e6 {
+            self.offset_us.store(offset, Ordering::Relaxed);
+            self.steps.fetch_add(1, Ordering::Relaxed);
+            self.largest_step_us
+                .fetch_max((offset - last).unsigned_abs(), Ordering::Relaxed);
+            tracing::warn!(
+                "the wall clock stepped by {:+.3} s during the recording; the tlog's stamps keep the monotonic clock",
+                (offset - last) as f64 * 1e-6
+            );
+        }
+        us
+    }
+}
+
+fn unix_us(t: SystemTime) -> u64 {
+    t.duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as u64)
 }
 
 /// Where the link hands its frames (cheap to clone into each task).
@@ -44,14 +102,13 @@ pub struct RecordingReport {
 pub struct RecordTx {
     tx: SyncSender<Option<Vec<u8>>>,
     stats: Arc<RecorderStats>,
+    clock: Arc<RecordClock>,
 }
 
 impl RecordTx {
     /// Queue one raw frame, stamped now; never waits.
     pub fn record(&self, frame: &[u8]) {
-        let us = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_micros() as u64);
+        let us = self.clock.stamp(Instant::now(), SystemTime::now());
         let mut rec = Vec::with_capacity(8 + frame.len());
         // The low two bits carry the link number for pymavlink; ours is link 0.
         rec.extend_from_slice(&(us & !3).to_be_bytes());
@@ -80,7 +137,11 @@ impl Recorder {
             .spawn(move || write_loop(BufWriter::new(file), rx, &s, &p))?;
         Ok(Recorder {
             path: path.to_path_buf(),
-            tx: RecordTx { tx, stats },
+            tx: RecordTx {
+                tx,
+                stats,
+                clock: Arc::new(RecordClock::new(Instant::now(), SystemTime::now())),
+            },
             thread,
         })
     }
@@ -103,6 +164,8 @@ impl Recorder {
             dropped: s.dropped.load(Ordering::Relaxed),
             write_errors: s.write_errors.load(Ordering::Relaxed),
             error,
+            wall_clock_steps: self.tx.clock.steps.load(Ordering::Relaxed),
+            largest_wall_clock_step_s: self.tx.clock.largest_step_us.load(Ordering::Relaxed) as f64 * 1e-6,
         }
     }
 }
@@ -190,5 +253,23 @@ mod tests {
             assert!(rep.write_errors + rep.dropped > 0 && rep.frames < 5000, "{rep:?}");
         }
         std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn stamps_keep_the_monotonic_clock_when_the_wall_clock_steps() {
+        let t0 = Instant::now();
+        let w0 = UNIX_EPOCH + Duration::from_secs(1_000_000);
+        let c = RecordClock::new(t0, w0);
+        let at = |s: u64| t0 + Duration::from_secs(s);
+        assert_eq!(c.stamp(at(1), w0 + Duration::from_secs(1)), 1_000_001_000_000);
+        // NTP sets the clock an hour ahead: the stamps go on from the anchor, the step is counted.
+        let stepped = w0 + Duration::from_secs(3602);
+        assert_eq!(c.stamp(at(2), stepped), 1_000_002_000_000);
+        assert_eq!(c.stamp(at(3), stepped + Duration::from_secs(1)), 1_000_003_000_000);
+        assert_eq!(c.steps.load(Ordering::Relaxed), 1, "one step, counted once");
+        assert_eq!(c.largest_step_us.load(Ordering::Relaxed), 3_600_000_000);
+        // Drift of a few milliseconds is no step.
+        let _ = c.stamp(at(4), stepped + Duration::from_millis(2_004));
+        assert_eq!(c.steps.load(Ordering::Relaxed), 1);
     }
 }
