@@ -338,6 +338,10 @@ async fn real_px4_identified_model_against_px4s_own_position_control() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn real_px4_airborne_start_is_refused_and_px4_keeps_hovering() {
     let Some(home) = px4_home() else { return };
+    // After the first batch (PX4's own flights, the takeover and SIGTERM tests) has landed: a
+    // sixth PX4 at once on two cores starved the others' estimators (one fell back to Altitude).
+    // The identification test runs 225 s, so this adds no wall time.
+    tokio::time::sleep(Duration::from_secs(90)).await;
     let px4 = Px4::start(&home, 2);
     let gcs = px4.gcs().await;
     assert!(
