@@ -13,7 +13,8 @@ use wind_driver::replay::identify_log;
 use wind_sitl::physics::vehicle_params::VehicleParams;
 use wind_sitl::vehicle::estimator::Telemetry;
 
-const GRAVITY: f64 = 9.80665;
+// The simulator's gravity, the one its hover is computed with.
+use wind_sitl::physics::dynamics::GRAVITY;
 
 /// The airframe's rotor drag per unit mass at hover, 4 ω_hover k / m (1/s): horizontal, vertical.
 fn drag_truth(v: &VehicleParams) -> (f64, f64) {

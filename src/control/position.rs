@@ -72,10 +72,10 @@ pub struct PositionController {
     pub gains: ControlGains,
     /// The companion's belief of the vehicle mass (kg).
     pub mass_kg: f64,
-    /// The most thrust the wire can carry, in weights: 1 / hover throttle (normalised thrust 1).
-    /// The thrust asked for stays under it and `thrust_max_weights`, so what is commanded is what
-    /// is sent, and the observer is told the thrust that was.
-    thrust_ceiling_weights: f64,
+    /// The hover throttle the thrust is normalised with: the thrust asked for stays under
+    /// `thrust_limit_weights` of it, so what is commanded is what is sent, and the observer is
+    /// told the thrust that was. `None` until the step sets it (then only `thrust_max_weights`).
+    hover_throttle: Option<f64>,
     /// A lower limit for a while (weights): the spool-up's ramp on the ground.
     thrust_ramp_weights: f64,
     integral: V3,
@@ -108,7 +108,7 @@ impl PositionController {
         PositionController {
             gains,
             mass_kg,
-            thrust_ceiling_weights: f64::INFINITY,
+            hover_throttle: None,
             thrust_ramp_weights: f64::INFINITY,
             integral: V3::zeros(),
             last_vel_err: None,
@@ -119,7 +119,7 @@ impl PositionController {
     /// 1 / hover weights, the most the normalisation can carry.
     pub fn set_hover_throttle(&mut self, hover_throttle: f64) {
         if hover_throttle.is_finite() && hover_throttle > 0.0 {
-            self.thrust_ceiling_weights = 1.0 / hover_throttle;
+            self.hover_throttle = Some(hover_throttle);
         }
     }
 
@@ -181,9 +181,9 @@ impl PositionController {
             t.x *= max_h / horiz;
             t.y *= max_h / horiz;
         }
-        let weights = g
-            .thrust_max_weights
-            .min(self.thrust_ceiling_weights)
+        let weights = self
+            .hover_throttle
+            .map_or(g.thrust_max_weights, |h| thrust_limit_weights(g.thrust_max_weights, h))
             .min(self.thrust_ramp_weights);
         let thrust_max = weights * self.mass_kg * GRAVITY;
         let b3 = -t.normalize();
