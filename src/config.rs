@@ -315,10 +315,10 @@ fn check_planner(file: &str, p: &PlannerConfig) -> Result<(), ConfigError> {
     check_range(file, "planner.switch_margin", &[p.switch_margin], 0.0, 1.0)?;
     check_range(
         file,
-        "planner.solver_time_limit_s",
-        &[p.solver_time_limit_s],
-        0.001,
+        "planner.solver_max_iterations",
+        &[f64::from(p.solver_max_iterations)],
         10.0,
+        10_000.0,
     )
 }
 

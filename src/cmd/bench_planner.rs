@@ -7,7 +7,7 @@ use super::planner_scenarios::{LAYER_ALT_M, PathfindingGraph, TABLE_R3_WORLD, ba
 use crate::planning::back_end::{EndState, plan};
 use crate::planning::front_end::grid::Grid;
 use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
-use crate::planning::planner::{Planner, PlannerConfig};
+use crate::planning::planner::Planner;
 use crate::planning::world::obstacle_map;
 use nalgebra::Vector3;
 use serde_json::{Value, json};
@@ -21,7 +21,7 @@ type V3 = Vector3<f64>;
 /// Planner altitude (NED z, m) of the R3 queries.
 const ALT_Z: f64 = -LAYER_ALT_M;
 
-/// Times `f` `n` times: `{"p50_ms", "min_ms", "max_ms", "samples"}` (and `target_ms` if given)
+/// Times `f` `n` times: `{"p50_ms", "p99_ms", "min_ms", "max_ms", "samples"}` (and `target_ms` if given)
 /// with `f`'s last result.
 fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, String>) -> Result<(Value, T), String> {
     let mut ms = Vec::with_capacity(n);
@@ -33,8 +33,10 @@ fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, St
         last = Some(r);
     }
     ms.sort_by(f64::total_cmp);
+    let p99 = ms[((ms.len() as f64 * 0.99).ceil() as usize).clamp(1, ms.len()) - 1];
     let mut v = json!({
         "p50_ms": ms[(ms.len() - 1) / 2],
+        "p99_ms": p99,
         "min_ms": ms[0],
         "max_ms": ms[ms.len() - 1],
         "samples": ms.len(),
@@ -114,18 +116,37 @@ pub fn planner_benches() -> Result<Value, String> {
         json!({ "control_points": p.control_points().len(), "solves": p.stats.solves }),
     );
 
-    // A whole replan from rest at (2, 4) to (8, 5) in the R3 world.
-    let mut planner = Planner::new(map, &PlannerConfig::default(), ALT_Z, 0.41, 1.8, 35.0)?;
-    let (replan, planned) = time(3, None, || planner.plan(EndState::rest(start), goal, wind))?;
+    // A whole replan from rest at (2, 4) to (8, 5) in the R3 world, on the shipped planner
+    // settings (`config/companion.toml`: a_max 4 m/s², so 8 m/s of wind, 3.3 m/s² to hold
+    // still, leaves room to fly; the paper's 3.0 leaves none and no plan is soft-feasible).
+    let shipped = crate::config::CompanionConfig::bundled();
+    let k = shipped.vehicle.drag_xy_n_s_per_m / shipped.vehicle.mass_kg;
+    let mut planner = Planner::new(map, &shipped.planner, ALT_Z, k, 1.8, 35.0)?;
+    let (replan, planned) = time(21, None, || planner.plan(EndState::rest(start), goal, wind))?;
     let replan = with(
         replan,
-        json!({
-            "waypoints": planned.waypoints.len(),
-            "solves": planned.plan.stats.solves,
-            "duration_s": planned.plan.duration,
-            "soft_feasible": planned.plan.soft_feasible,
-            "v_nom": planned.plan.stats.v_nom,
-        }),
+        plan_figures(&planned, start, goal, wind, k, shipped.planner.a_max_m_s2)?,
+    );
+
+    // The replan a flight makes: 1 s into that plan, the wind estimate moved by 1 m/s, searched
+    // from the flown plan's speed.
+    let at = planned
+        .plan
+        .samples
+        .iter()
+        .find(|s| s.t >= 1.0)
+        .ok_or("bench: the replan's plan is shorter than 1 s")?;
+    let moving = EndState {
+        p: at.p,
+        v: at.v,
+        a: at.a,
+    };
+    let wind2 = wind + V3::new(0.6, 0.8, 0.0);
+    let hint = Some(planned.plan.stats.v_nom);
+    let (warm, warm_plan) = time(21, None, || planner.plan_from_speed(moving, goal, wind2, hint))?;
+    let warm = with(
+        warm,
+        plan_figures(&warm_plan, at.p, goal, wind2, k, shipped.planner.a_max_m_s2)?,
     );
     Ok(json!({
         "wastar_r3": wastar_r3,
@@ -133,5 +154,42 @@ pub fn planner_benches() -> Result<Value, String> {
         "pathfinding_3d": pathfinding_3d,
         "backend": backend,
         "replan": replan,
+        "replan_in_flight": warm,
+    }))
+}
+
+/// A plan's figures for the bench: waypoints, solves, whether it is soft-feasible, its duration
+/// against the time-optimal rest-to-rest flight along the straight line (a lower bound: the
+/// wind's component along that line helps, its cross component is ignored). A soft-infeasible
+/// plan is a bench failure.
+fn plan_figures(
+    p: &crate::planning::planner::Planned,
+    from: V3,
+    to: V3,
+    wind: V3,
+    k: f64,
+    a_max: f64,
+) -> Result<Value, String> {
+    if !p.plan.soft_feasible {
+        return Err(format!(
+            "bench: the planner's plan is soft-infeasible (excess {:.3} m/s² over a_max, v_nom {:.2} m/s)",
+            p.plan.max_excess, p.plan.stats.v_nom
+        ));
+    }
+    let line = to - from;
+    let along = wind.dot(&line) / line.norm();
+    let bound = crate::planning::back_end::rest_to_rest_min_time(line.norm(), a_max, k, along);
+    let st = &p.plan.stats;
+    Ok(json!({
+        "waypoints": p.waypoints.len(),
+        "solves": st.solves,
+        "candidates": st.candidates,
+        "iterations": st.iterations,
+        "iteration_limited": st.iteration_limited,
+        "duration_s": p.plan.duration,
+        "bound_duration_s": bound,
+        "duration_over_bound": bound.map(|b| p.plan.duration / b),
+        "soft_feasible": p.plan.soft_feasible,
+        "v_nom": st.v_nom,
     }))
 }

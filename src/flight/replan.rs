@@ -190,6 +190,7 @@ impl Runtime {
             current,
             from_measured,
             tube_m: self.tube.p99_m().map_or(cfg.initial_tube_m(), |p| cfg.tube_for(p)),
+            speed_hint: Some(leg.planned.plan.stats.v_nom),
         };
         if let Some(r) = self.replanner.as_mut()
             && r.request(request)

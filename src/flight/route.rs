@@ -177,6 +177,8 @@ pub struct ReplanRequest {
     /// The tube to keep beyond radius + margin (m): the tracking error measured in flight plus
     /// the position estimate's uncertainty.
     pub tube_m: f64,
+    /// Where the time allocation starts: the flown plan's nominal speed (m/s).
+    pub speed_hint: Option<f64>,
 }
 
 /// The answer, with how long the planner took (wall ms) and both costs under the request's wind
@@ -205,7 +207,7 @@ impl Replanner {
                 let t0 = Instant::now();
                 let planned = planner
                     .set_tube(r.tube_m, &r.start.p)
-                    .and_then(|()| planner.plan(r.start, r.goal, r.wind));
+                    .and_then(|()| planner.plan_from_speed(r.start, r.goal, r.wind, r.speed_hint));
                 let cost =
                     |planner: &mut Planner, pts: &[V3]| planner.trajectory_cost(pts, r.wind).unwrap_or(f64::INFINITY);
                 let candidate_cost = match &planned {
@@ -324,6 +326,9 @@ mod tests {
             v: r.velocity,
             a: r.acceleration,
         };
+        // As the replanner does: a start inside the grid's inflation shrinks it to let it leave.
+        let tube = planner.tube_m();
+        planner.set_tube(tube, &start.p).unwrap();
         let planned = planner.plan(start, route.legs[0].goal, V3::new(0.0, 4.5, 0.0)).unwrap();
         let new = route.respliced(&tr, 0, t_switch, &planned, origin);
         let (before, after) = (new.sample(t_switch - 1e-6), new.sample(t_switch + 0.011));
@@ -387,5 +392,59 @@ mod tests {
         );
         assert!(windy_in_wind < 0.9 * still_in_wind);
         assert!(still_calm < 0.9 * windy_calm);
+    }
+    /// Every leg of the forest in a 6 m/s crosswind and a replan from half-way with the
+    /// estimate moved, on the shipped planner: control points and durations.
+    fn forest_plans() -> Vec<(Vec<V3>, f64, usize)> {
+        let (w, m, _) = forest();
+        let c = CompanionConfig::bundled();
+        let mut planner = planner_for(&w, &m, &c).unwrap();
+        let (route, _) = Route::plan(&w, &m, &c).unwrap();
+        let mut out = vec![];
+        for leg in &route.legs {
+            let p = planner
+                .plan(EndState::rest(leg.from), leg.goal, V3::new(0.0, 6.0, 0.0))
+                .unwrap();
+            let s = &p.plan.samples[p.plan.samples.len() / 2];
+            let start = EndState { p: s.p, v: s.v, a: s.a };
+            let tube = planner.tube_m();
+            planner.set_tube(tube, &start.p).unwrap();
+            let r = planner
+                .plan_from_speed(start, leg.goal, V3::new(0.8, 5.2, 0.0), Some(p.plan.stats.v_nom))
+                .unwrap();
+            for q in [p, r] {
+                let pts = q.plan.segments.iter().flat_map(|g| g.control_points.clone()).collect();
+                out.push((pts, q.plan.duration, q.plan.stats.solves));
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_same_inputs_give_the_same_plans_on_a_busy_computer() {
+        // No solver time limit: a plan is a function of its inputs. Plan the forest alone, then
+        // again with every core spinning (and twice as many threads as cores).
+        let quiet = forest_plans();
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let hogs: Vec<_> = (0..2 * cores)
+            .map(|_| {
+                let stop = stop.clone();
+                std::thread::spawn(move || {
+                    let mut x = 0u64;
+                    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                    }
+                })
+            })
+            .collect();
+        let busy = forest_plans();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        hogs.into_iter().for_each(|h| h.join().unwrap());
+        assert_eq!(quiet.len(), busy.len());
+        for (k, (a, b)) in quiet.iter().zip(&busy).enumerate() {
+            assert_eq!(a.0, b.0, "plan {k}: control points differ");
+            assert_eq!((a.1, a.2), (b.1, b.2), "plan {k}: duration or solves differ");
+        }
     }
 }

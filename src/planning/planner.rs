@@ -62,8 +62,9 @@ pub struct PlannerConfig {
     /// this share (or the flown one became unsafe or is no longer followed): no flipping
     /// between two sides.
     pub switch_margin: f64,
-    /// Clarabel's time limit per solve (s).
-    pub solver_time_limit_s: f64,
+    /// Clarabel's iteration limit per solve. There is no time limit: a plan is a function of its
+    /// inputs, whatever the computer's speed or load.
+    pub solver_max_iterations: u32,
 }
 
 impl Default for PlannerConfig {
@@ -89,7 +90,7 @@ impl Default for PlannerConfig {
             replan_wind_change_m_s: 1.0,
             replan_tracking_error_m: 0.5,
             switch_margin: 0.1,
-            solver_time_limit_s: 0.05,
+            solver_max_iterations: 100,
         }
     }
 }
@@ -118,7 +119,7 @@ impl PlannerConfig {
             thrust_max_weights,
             tilt_max_deg,
             v_nom_max: self.nominal_speed_max_m_s,
-            time_limit_s: self.solver_time_limit_s,
+            solver_max_iter: self.solver_max_iterations,
             ..BackendConfig::default()
         }
     }
@@ -296,6 +297,20 @@ impl Planner {
     /// Plan from `start` to rest at `goal` (both at the planner's altitude) in the wind `wind`
     /// (NED, m/s). Errors say what was wrong in one line.
     pub fn plan(&mut self, start: EndState, goal: V3, wind: V3) -> Result<Planned, String> {
+        self.plan_from_speed(start, goal, wind, None)
+    }
+
+    /// `plan` with the time allocation searched from `speed_hint` (m/s, a plan's `v_nom`, for
+    /// example the flown one's) instead of the fastest speed: a replan whose speed barely moved
+    /// then takes a few solves. Its speed can differ from `plan`'s by the search's tolerance
+    /// (`speed_rel_tol`); the same inputs and hint give the same plan.
+    pub fn plan_from_speed(
+        &mut self,
+        start: EndState,
+        goal: V3,
+        wind: V3,
+        speed_hint: Option<f64>,
+    ) -> Result<Planned, String> {
         let flat = |p: V3| V3::new(p.x, p.y, self.altitude_z);
         let (from, to) = (flat(start.p), flat(goal));
         if !self.map.inside_bounds(&to) {
@@ -323,7 +338,9 @@ impl Planner {
                 a: V3::new(start.a.x, start.a.y, 0.0),
             },
             terminal: TerminalCondition::Rest,
-            time: TimeAllocation::MinTime,
+            time: speed_hint
+                .filter(|v| v.is_finite() && *v > 0.0)
+                .map_or(TimeAllocation::MinTime, TimeAllocation::MinTimeFrom),
             wind: Wind::with_self_drag(flat_wind, self.drag_per_mass),
             initial_yaw: 0.0,
         };

@@ -13,6 +13,9 @@ pub enum PlanError {
     Solver(String),
     /// A solved trajectory failed the post-check (clearance or the hard thrust limit).
     Unsafe(String),
+    /// Clarabel stopped at its iteration limit (this many) before converging: deterministic,
+    /// but a sign that the problem is badly scaled, so it is counted apart (`SolveStats`).
+    IterationLimit(u32),
 }
 
 impl fmt::Display for PlanError {
@@ -21,6 +24,7 @@ impl fmt::Display for PlanError {
             PlanError::InvalidInput(m) => write!(f, "invalid input: {m}"),
             PlanError::Solver(m) => write!(f, "solver: {m}"),
             PlanError::Unsafe(m) => write!(f, "unsafe plan: {m}"),
+            PlanError::IterationLimit(n) => write!(f, "solver: Clarabel stopped at its iteration limit ({n})"),
         }
     }
 }

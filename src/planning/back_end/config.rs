@@ -49,16 +49,19 @@ pub struct BackendConfig {
     /// Bisection bracket for the nominal speed ds/Δt, m/s.
     pub v_nom_min: f64,
     pub v_nom_max: f64,
-    /// Min-time search: descending scan factor in (0, 1), then this many bisection steps.
+    /// Min-time search (`time_allocation`): the largest step down while no speed is accepted
+    /// (a factor in (0, 1)); the search stops when the fastest accepted and the slowest rejected
+    /// speed are within `speed_rel_tol` of each other, or after `max_time_candidates` speeds.
     pub scan_ratio: f64,
-    pub bisection_iters: usize,
+    pub speed_rel_tol: f64,
+    pub max_time_candidates: usize,
     /// A plan is soft-feasible when max(‖a_c‖ − a_max) < this, m/s².
     pub slack_tol: f64,
     /// When no speed in the bracket is soft-feasible, return the fastest safe plan whose excess
     /// is within slack_tol of the least-exceeding one (`soft_feasible = false`), not an error.
     pub soft_fallback: bool,
-    /// Per-solve Clarabel limits.
-    pub time_limit_s: f64,
+    /// Clarabel's iteration limit per solve. There is no time limit: the same inputs give the
+    /// same plan on a slow or busy computer.
     pub solver_max_iter: u32,
     /// Output sample rate, Hz.
     pub sample_rate_hz: f64,
@@ -89,10 +92,10 @@ impl Default for BackendConfig {
             v_nom_min: 0.3,
             v_nom_max: 8.0,
             scan_ratio: 0.7,
-            bisection_iters: 8,
+            speed_rel_tol: 0.005,
+            max_time_candidates: 24,
             slack_tol: 1e-3,
             soft_fallback: true,
-            time_limit_s: 0.05,
             solver_max_iter: 100,
             sample_rate_hz: 100.0,
         }
@@ -103,7 +106,7 @@ impl BackendConfig {
     pub(crate) fn validate(&self) -> Result<(), PlanError> {
         #[rustfmt::skip]
         let pos = [("ds", self.ds), ("a_max", self.a_max), ("gravity", self.gravity), ("v_nom_min", self.v_nom_min),
-            ("time_limit_s", self.time_limit_s), ("sample_rate_hz", self.sample_rate_hz),
+            ("speed_rel_tol", self.speed_rel_tol), ("sample_rate_hz", self.sample_rate_hz),
             ("tilt_max_deg", self.tilt_max_deg), ("clearance_query_m", self.clearance_query_m),
             ("soft_clearance_m", self.soft_clearance_m), ("jerk_scale", self.jerk_scale)];
         for (name, v) in pos {
@@ -132,8 +135,14 @@ impl BackendConfig {
         if !(self.v_nom_max.is_finite() && self.v_nom_max >= self.v_nom_min) {
             return invalid("v_nom_max must be finite and ≥ v_nom_min");
         }
-        if self.bisection_iters > 64 || self.relinearise > 20 || !(1..=64).contains(&self.clearance_samples_per_span) {
-            return invalid("need bisection_iters ≤ 64, relinearise ≤ 20, clearance_samples_per_span in 1..=64");
+        if !(2..=64).contains(&self.max_time_candidates)
+            || self.relinearise > 20
+            || !(1..=64).contains(&self.clearance_samples_per_span)
+            || !(1..=10_000).contains(&self.solver_max_iter)
+        {
+            return invalid(
+                "need max_time_candidates in 2..=64, relinearise ≤ 20, clearance_samples_per_span in 1..=64, solver_max_iter in 1..=10000",
+            );
         }
         if !(self.scan_ratio > 0.05 && self.scan_ratio < 1.0) {
             return invalid(format!("scan_ratio must be in (0.05, 1), got {}", self.scan_ratio));

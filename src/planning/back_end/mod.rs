@@ -8,7 +8,8 @@
 //! * [`bspline`] — uniform cubic B-spline maths (evaluation, sampling, polyline resampling, end states).
 //! * `socp` (private) — one convex sub-problem (docs/maths.md §6.2) for a fixed knot span.
 //! * [`config`] — [`BackendConfig`], the tuning knobs with the paper's defaults (docs/maths.md §8).
-//! * [`optimise`] — time allocation, re-linearisation, post-checks, [`Plan`].
+//! * [`optimise`] — re-linearisation, post-checks, [`Plan`].
+//! * `time_allocation` (private) — the minimum-time knot span in a few solves.
 //! * [`receding`] — receding-horizon chaining (free terminal velocity) and the bench scenario.
 //! * [`energy`] — momentum-theory propulsion energy (docs/maths.md §7).
 //!
@@ -22,6 +23,7 @@ pub mod energy;
 pub mod optimise;
 pub mod receding;
 mod socp;
+mod time_allocation;
 
 #[cfg(test)]
 mod tests;

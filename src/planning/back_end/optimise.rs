@@ -24,8 +24,11 @@ pub enum TerminalCondition {
 /// How the knot span is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum TimeAllocation {
-    /// Bisection on v_nom for the fastest soft-feasible plan.
+    /// The fastest soft-feasible plan, searched from v_nom_max.
     MinTime,
+    /// The same, searched from this v_nom (m/s), for example the last plan's: a replan whose
+    /// speed barely moved then takes a few solves.
+    MinTimeFrom(f64),
     /// Δt = ds / v_nom for the given v_nom (m/s): the plan may exceed a_max softly.
     FixedSpeed(f64),
 }
@@ -50,8 +53,26 @@ pub struct SolveStats {
     pub solves: usize,
     /// Time Clarabel reports for its solves, ms (the caller times the whole plan).
     pub solver_ms: f64,
+    /// Clarabel's iterations over all solves: the plan's work, the same on any machine.
+    pub iterations: usize,
+    /// Solves that stopped at Clarabel's iteration limit (their speed counts as rejected).
+    pub iteration_limited: usize,
+    /// Knot spans (nominal speeds) the time allocation tried.
+    pub candidates: usize,
     /// Nominal speed ds/Δt of the last segment, m/s.
     pub v_nom: f64,
+}
+
+impl SolveStats {
+    /// Add another plan's work (a receding horizon's) to this one.
+    pub fn add(&mut self, o: &SolveStats) {
+        self.solves += o.solves;
+        self.solver_ms += o.solver_ms;
+        self.iterations += o.iterations;
+        self.iteration_limited += o.iteration_limited;
+        self.candidates += o.candidates;
+        self.v_nom = o.v_nom;
+    }
 }
 
 /// A planned trajectory with its soft and hard figures.
@@ -92,7 +113,7 @@ impl Plan {
 /// Prepared geometry shared by all candidate knot spans.
 pub(crate) struct Setup {
     interior: Vec<Vector3<f64>>, // resampled path without its first and last point
-    start: EndState,
+    pub(crate) start: EndState,
     goal: Vector3<f64>,
 }
 
@@ -151,14 +172,47 @@ fn halfspace(map: &dyn Clearance, p: &Vector3<f64>, cfg: &BackendConfig) -> Opti
     Some(HalfSpace { n, c: n.dot(&o) })
 }
 
-/// One segment at a fixed knot span: solve, re-linearise, sample, check.
-fn solve_fixed(
+/// The obstacle half-spaces a solve was linearised on: per control point, and per curve point
+/// (span, parameter).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct Planes {
+    points: Vec<Option<HalfSpace>>,
+    curve: Vec<(usize, f64, HalfSpace)>,
+}
+
+/// A plane moved by less than this (unit normal, offset in m) counts as the same plane: the
+/// re-linearisation has converged.
+const PLANE_TOL: f64 = 1e-4;
+
+impl Planes {
+    pub(crate) fn close_to(&self, o: &Planes) -> bool {
+        let same = |a: &HalfSpace, b: &HalfSpace| (a.n - b.n).norm() < PLANE_TOL && (a.c - b.c).abs() < PLANE_TOL;
+        self.points.len() == o.points.len()
+            && self.curve.len() == o.curve.len()
+            && self.points.iter().zip(&o.points).all(|(a, b)| match (a, b) {
+                (None, None) => true,
+                (Some(a), Some(b)) => same(a, b),
+                _ => false,
+            })
+            && self
+                .curve
+                .iter()
+                .zip(&o.curve)
+                .all(|(a, b)| a.0 == b.0 && a.1 == b.1 && same(&a.2, &b.2))
+    }
+}
+
+/// One segment at a fixed knot span: solve, re-linearise, sample, check. `warm`: the planes of
+/// a solve at a nearby span (the time allocation's last candidate) to start from instead of the
+/// initial guess's; on return, this solve's last planes.
+pub(crate) fn solve_fixed(
     s: &Setup,
     req: &PlanRequest,
     cfg: &BackendConfig,
     map: &dyn Clearance,
     v_nom: f64,
     stats: &mut SolveStats,
+    warm: &mut Option<Planes>,
 ) -> Result<Plan, PlanError> {
     let dt = cfg.ds / v_nom;
     let head = s.start.control_points(dt);
@@ -215,8 +269,10 @@ fn solve_fixed(
         }
         out
     };
-    let mut pp: Vec<_> = (0..n).map(|i| point_planes(&q0, i)).collect();
-    let mut cp = curve_planes(&q0, &[]);
+    let (mut pp, mut cp) = match warm.take() {
+        Some(w) if w.points.len() == n => (w.points, w.curve),
+        _ => ((0..n).map(|i| point_planes(&q0, i)).collect(), curve_planes(&q0, &[])),
+    };
     // q0 stays the regulariser target; only the planes move with the iterate.
     let mut sol = None;
     for _ in 0..=cfg.relinearise {
@@ -231,17 +287,38 @@ fn solve_fixed(
             wind: &req.wind,
         };
         stats.solves += 1;
-        let r = socp::solve(&sp, cfg)?;
+        let r = match socp::solve(&sp, cfg) {
+            Ok(r) => r,
+            Err(e) => {
+                stats.iteration_limited += usize::from(matches!(e, PlanError::IterationLimit(_)));
+                return Err(e);
+            }
+        };
         stats.solver_ms += r.solve_time_s * 1e3;
+        stats.iterations += r.iterations as usize;
         // Keep the old plane where the new point sees no obstacle (avoids oscillation).
+        let (old_pp, old_cp) = (pp.clone(), std::mem::take(&mut cp));
         for (i, h) in pp.iter_mut().enumerate() {
             if let Some(new) = point_planes(&r.q, i) {
                 *h = Some(new);
             }
         }
-        cp = curve_planes(&r.q, &cp);
+        cp = curve_planes(&r.q, &old_cp);
         sol = Some(r);
+        // The same planes would give the same solve again (open air: no plane at all).
+        let before = Planes {
+            points: old_pp,
+            curve: old_cp,
+        };
+        let converged = before.close_to(&Planes {
+            points: pp.clone(),
+            curve: cp.clone(),
+        });
+        if converged {
+            break;
+        }
     }
+    *warm = Some(Planes { points: pp, curve: cp });
     let sol = sol.ok_or_else(|| PlanError::Solver("no solve ran".into()))?;
     let spline = UniformBSpline::new(sol.q, dt)?;
     let samples = spline.sample(cfg.sample_rate_hz, req.initial_yaw)?;
@@ -305,8 +382,8 @@ pub(crate) fn evaluate(
 
 /// Plan one trajectory along `req.path`.
 ///
-/// MinTime bisects v_nom in `[v_nom_min, v_nom_max]`; a candidate is accepted when it solves,
-/// passes the post-checks and is soft-feasible. Failures at a speed count as "too fast".
+/// MinTime searches v_nom in `[v_nom_min, v_nom_max]` (`time_allocation`); a candidate is
+/// accepted when it solves, passes the post-checks and is soft-feasible.
 pub fn plan(req: &PlanRequest, cfg: &BackendConfig, map: &dyn Clearance) -> Result<Plan, PlanError> {
     let s = prepare(req, cfg)?;
     let mut stats = SolveStats::default();
@@ -315,97 +392,20 @@ pub fn plan(req: &PlanRequest, cfg: &BackendConfig, map: &dyn Clearance) -> Resu
             if !(v.is_finite() && v > 0.0) {
                 return invalid(format!("fixed speed must be finite and > 0, got {v}"));
             }
-            solve_fixed(&s, req, cfg, map, v, &mut stats)
+            solve_fixed(&s, req, cfg, map, v, &mut stats, &mut None)
         }
-        TimeAllocation::MinTime => min_time(&s, req, cfg, map, &mut stats),
+        TimeAllocation::MinTime => super::time_allocation::min_time(&s, req, cfg, map, cfg.v_nom_max, &mut stats),
+        TimeAllocation::MinTimeFrom(v) => {
+            if !(v.is_finite() && v > 0.0) {
+                return invalid(format!(
+                    "start speed of the time allocation must be finite and > 0, got {v}"
+                ));
+            }
+            super::time_allocation::min_time(&s, req, cfg, map, v, &mut stats)
+        }
     }?;
     stats.v_nom = result.stats.v_nom;
+    stats.candidates = stats.candidates.max(1);
     result.stats = stats;
     Ok(result)
-}
-
-/// Largest soft-feasible v_nom: a descending geometric scan from v_nom_max (factor scan_ratio)
-/// to the first acceptable speed, then bisection between it and the rejected speed above it.
-/// Plain bisection from v_nom_min is not enough: with a moving start state the acceptable speeds
-/// form an interval (too slow fights the initial velocity as much as too fast). That interval
-/// can be narrower than one scan step at speed (a fast start that must slow a little for the
-/// stop ahead was feasible only near 10 m/s, between the scan's 12 and 8.4), so the start speed
-/// and, for a capped end, its mean with the cap are scanned too.
-///
-/// If no scanned speed is soft-feasible and `soft_fallback` is set, the threshold is relaxed to
-/// (smallest excess seen + slack_tol) and the same search returns the fastest plan within it.
-fn min_time(
-    s: &Setup,
-    req: &PlanRequest,
-    cfg: &BackendConfig,
-    map: &dyn Clearance,
-    stats: &mut SolveStats,
-) -> Result<Plan, PlanError> {
-    let mut scanned: Vec<(f64, Result<Plan, PlanError>)> = vec![];
-    // Extra candidates, descending: the start speed and, when the end speed is capped below it,
-    // the mean of the two (a horizon that must slow down flies near that mean).
-    let v0 = s.start.v.norm();
-    let mut extra: Vec<f64> = vec![v0];
-    if let TerminalCondition::FreeBelow(cap) = req.terminal
-        && cap < v0
-    {
-        extra.push(0.5 * (v0 + cap));
-    }
-    let mut v = cfg.v_nom_max;
-    loop {
-        let r = solve_fixed(s, req, cfg, map, v, stats);
-        let done = r.as_ref().is_ok_and(|p| p.soft_feasible) || v <= cfg.v_nom_min;
-        scanned.push((v, r));
-        if done {
-            break;
-        }
-        let next = (v * cfg.scan_ratio).max(cfg.v_nom_min);
-        v = extra.iter().copied().find(|&x| x > next && x < v).unwrap_or(next);
-    }
-    let ok_within = |r: &Result<Plan, PlanError>, tol: f64| r.as_ref().is_ok_and(|p| p.max_excess < tol);
-    let mut tol = cfg.slack_tol;
-    if !scanned.iter().any(|(_, r)| ok_within(r, tol)) {
-        let why = scanned
-            .iter()
-            .find_map(|(_, r)| r.as_ref().err())
-            .map_or_else(String::new, |e| format!(" ({e})"));
-        let least = scanned
-            .iter()
-            .filter_map(|(_, r)| r.as_ref().ok())
-            .map(|p| p.max_excess)
-            .fold(f64::INFINITY, f64::min);
-        if !cfg.soft_fallback || !least.is_finite() {
-            return Err(PlanError::Solver(format!(
-                "no {}speed in [{}, {}] m/s{why}",
-                if least.is_finite() {
-                    "soft-feasible "
-                } else {
-                    "solvable "
-                },
-                cfg.v_nom_min,
-                cfg.v_nom_max
-            )));
-        }
-        tol = least + cfg.slack_tol;
-    }
-    let Some(idx) = scanned.iter().position(|(_, r)| ok_within(r, tol)) else {
-        return Err(PlanError::Solver("time allocation found no plan".into()));
-    };
-    let mut hi = if idx > 0 {
-        scanned[idx - 1].0
-    } else {
-        return scanned.swap_remove(idx).1;
-    };
-    let (mut lo, mut best) = scanned.swap_remove(idx);
-    for _ in 0..cfg.bisection_iters {
-        let mid = 0.5 * (lo + hi);
-        let r = solve_fixed(s, req, cfg, map, mid, stats);
-        if ok_within(&r, tol) {
-            lo = mid;
-            best = r;
-        } else {
-            hi = mid;
-        }
-    }
-    best
 }

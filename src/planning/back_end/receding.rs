@@ -89,9 +89,7 @@ pub fn plan_receding(
             PlanError::Solver(m) => PlanError::Solver(format!("horizon {k}: {m}")),
             other => other,
         })?;
-        stats.solves += p.stats.solves;
-        stats.solver_ms += p.stats.solver_ms;
-        stats.v_nom = p.stats.v_nom;
+        stats.add(&p.stats);
         excess = excess.max(p.max_excess);
         let t_off = samples.last().map_or(0.0, |s: &Sample| s.t);
         let skip = usize::from(!samples.is_empty()); // the joint sample is shared

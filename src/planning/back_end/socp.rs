@@ -68,6 +68,8 @@ pub struct SubSolution {
     pub max_excess: f64,
     /// Clarabel's own solve time (s): the planner reads no clock of its own.
     pub solve_time_s: f64,
+    /// Clarabel's interior-point iterations: the solve's work, the same on any machine.
+    pub iterations: u32,
 }
 
 /// Sparse rows of `A x + z = b` in cone order, plus the cone list.
@@ -312,15 +314,16 @@ fn cone_rows(
     Ok(())
 }
 
-/// Run Clarabel quietly within the time limit; its internal asserts must not take the planner
-/// down. Returns the status, x and Clarabel's own solve time (s).
+/// Run Clarabel quietly within its iteration limit (no time limit: a plan is a function of its
+/// inputs, not of how busy the computer is); its internal asserts must not take the planner
+/// down. Returns the status, x, Clarabel's own solve time (s) and its iterations.
 fn run_clarabel(
     p: (Vec<usize>, Vec<usize>, Vec<f64>, Vec<f64>),
     rows: Rows,
     cones: &[SupportedConeT<f64>],
     nx: usize,
     cfg: &BackendConfig,
-) -> Result<(SolverStatus, Vec<f64>, f64), PlanError> {
+) -> Result<(SolverStatus, Vec<f64>, f64, u32), PlanError> {
     let (pi, pj, pv, q) = p;
     if !pv.iter().chain(&q).chain(&rows.v).chain(&rows.b).all(|x| x.is_finite()) {
         return Err(PlanError::InvalidInput("non-finite number in the conic problem".into()));
@@ -330,7 +333,6 @@ fn run_clarabel(
     let a_mat = CscMatrix::new_from_triplets(m, nx, rows.i, rows.j, rows.v);
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
-        .time_limit(cfg.time_limit_s)
         .max_iter(cfg.solver_max_iter)
         .build()
         .map_err(|e| PlanError::InvalidInput(format!("solver settings: {e}")))?;
@@ -338,7 +340,12 @@ fn run_clarabel(
         let mut s = DefaultSolver::new(&p_mat, &q, &a_mat, &rows.b, cones, settings)
             .map_err(|e| PlanError::Solver(format!("setup: {e}")))?;
         s.solve();
-        Ok::<_, PlanError>((s.solution.status, s.solution.x, s.solution.solve_time))
+        Ok::<_, PlanError>((
+            s.solution.status,
+            s.solution.x,
+            s.solution.solve_time,
+            s.solution.iterations,
+        ))
     }));
     match run {
         Ok(r) => r,
@@ -370,7 +377,10 @@ pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanEr
     let c = ctrl_acc_coeffs(sp.dt, sp.wind);
     let w = sp.wind.acc;
     cone_rows(sp, cfg, l, &c, &mut rows, &mut cones)?;
-    let (status, x, solve_time_s) = run_clarabel(cost(sp, cfg, l), rows, &cones, l.nx, cfg)?;
+    let (status, x, solve_time_s, iterations) = run_clarabel(cost(sp, cfg, l), rows, &cones, l.nx, cfg)?;
+    if status == SolverStatus::MaxIterations {
+        return Err(PlanError::IterationLimit(cfg.solver_max_iter));
+    }
     if status != SolverStatus::Solved {
         return Err(PlanError::Solver(format!(
             "Clarabel status {status:?} (dt {:.4} s)",
@@ -397,5 +407,6 @@ pub fn solve(sp: &Subproblem, cfg: &BackendConfig) -> Result<SubSolution, PlanEr
         q: out,
         max_excess,
         solve_time_s,
+        iterations,
     })
 }

@@ -406,11 +406,9 @@ mod tests {
             .collect();
         let b = Some((Vector3::zeros(), Vector3::new(20.0, 20.0, 5.0)));
         let map = ObstacleMap::new(shapes, b, 0.0).unwrap();
-        let t = std::time::Instant::now();
+        // Its build time is the bench's (`wastar_3d`), not a timed test's.
         let g = Grid::build(&map, 0.1, 0.3, None).unwrap();
-        let dt = t.elapsed();
         assert_eq!(g.len(), 200 * 200 * 50);
         assert!(g.occupancy().iter().any(|&o| o));
-        assert!(dt.as_secs_f64() < 0.5, "200x200x50 grid took {dt:?}");
     }
 }
