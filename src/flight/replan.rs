@@ -15,7 +15,9 @@
 //!   also be shorter by the margin. A kept plan takes the new wind as its own, so the wind must move
 //!   a full `replan_wind_change_m_s` again before the next ask. A failed plan keeps the current one
 //!   (which ends at rest at its waypoint, a hover, if nothing better comes). A late answer is
-//!   dropped and the lead doubles.
+//!   dropped and the lead doubles; one with half the lead to spare halves it (`lead_after`). A
+//!   whole-leg replacement that comes after its leg started is no failure: the next ask replans
+//!   the leg mid-way.
 
 use super::route::ReplanRequest;
 use super::runtime::Runtime;
@@ -27,6 +29,48 @@ type V3 = Vector3<f64>;
 /// The wind must stand off the plan's this long (vehicle s) before a replan for it: the slow
 /// product already averages 10 s, and this keeps a passing excursion from deciding a route.
 pub const WIND_HOLD_S: f64 = 1.0;
+
+/// The replan lead's floor and ceiling (vehicle s): it doubles after a late answer and halves
+/// after one that came with half of it to spare.
+pub const LEAD_FLOOR_S: f64 = 1.0;
+pub const LEAD_MAX_S: f64 = 8.0;
+
+/// Plans kept for the plots (the first of each leg and the latest replans): a long flight
+/// with many replans must not grow the route without bound.
+pub const HISTORY_MAX: usize = 64;
+
+/// What became of a replan's answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Answer {
+    OnTime,
+    /// A whole-leg replacement that came after its leg started.
+    LegStarted,
+    /// A mid-leg replan that came after its switch time.
+    Late,
+}
+
+/// The lead after an answer that came `spare_s` before its switch (negative: after it): late
+/// doubles it (at most `LEAD_MAX_S`), on time with half of it to spare halves it (at least
+/// `LEAD_FLOOR_S`). A whole-leg replacement's switch is its leg's start, so it leaves the lead
+/// alone.
+pub fn lead_after(lead_s: f64, whole_leg: bool, spare_s: f64) -> (f64, Answer) {
+    match (spare_s > 0.0, whole_leg) {
+        (false, true) => (lead_s, Answer::LegStarted),
+        (false, false) => ((lead_s * 2.0).min(LEAD_MAX_S), Answer::Late),
+        (true, true) => (lead_s, Answer::OnTime),
+        (true, false) if spare_s > 0.5 * lead_s => ((0.5 * lead_s).max(LEAD_FLOOR_S), Answer::OnTime),
+        (true, false) => (lead_s, Answer::OnTime),
+    }
+}
+
+/// Add a plan to the plots' history, keeping at most `HISTORY_MAX`: the first `keep_first`
+/// (each leg's first plan) stay, the oldest replan goes.
+pub fn push_bounded(history: &mut Vec<Vec<V3>>, plan: Vec<V3>, keep_first: usize) {
+    history.push(plan);
+    if history.len() > HISTORY_MAX {
+        history.remove(keep_first.min(HISTORY_MAX / 2));
+    }
+}
 
 impl Runtime {
     /// One look at the replanner: take an answer if there is one, ask if needed.
@@ -53,16 +97,30 @@ impl Runtime {
                 return;
             }
         };
-        if r.t_switch <= rel {
-            self.summary.plan_failures += 1;
-            self.replan_lead_s = (self.replan_lead_s * 2.0).min(8.0);
-            tracing::warn!(
-                "replan of leg {} came {:.2} s late; lead now {:.1} s",
-                r.leg,
-                rel - r.t_switch,
-                self.replan_lead_s
-            );
-            return;
+        let spare_s = r.t_switch - rel;
+        let (lead, answer) = lead_after(self.replan_lead_s, r.whole_leg, spare_s);
+        self.replan_lead_s = lead;
+        match answer {
+            Answer::OnTime => {}
+            Answer::LegStarted => {
+                // The switch was the leg's start, not the lead: nothing failed, and the next
+                // ask replans the leg mid-way.
+                tracing::info!(
+                    "replan of leg {} came after the leg started; asking again mid-leg",
+                    r.leg
+                );
+                return;
+            }
+            Answer::Late => {
+                self.summary.plan_failures += 1;
+                tracing::warn!(
+                    "replan of leg {} came {:.2} s late; lead now {:.1} s",
+                    r.leg,
+                    -spare_s,
+                    self.replan_lead_s
+                );
+                return;
+            }
         }
         let Some(route) = self.route.as_mut() else { return };
         let Some(leg) = route.legs.get(r.leg) else { return };
@@ -96,7 +154,12 @@ impl Runtime {
             // Mid-leg: the leg now "starts" where the new plan does, so its duration stays the plan's.
             self.leg_starts[r.leg] = r.t_switch;
         }
-        route.history.push(planned.plan.samples.iter().map(|s| s.p).collect());
+        let first_plans = route.legs.len();
+        push_bounded(
+            &mut route.history,
+            planned.plan.samples.iter().map(|s| s.p).collect(),
+            first_plans,
+        );
         route.legs[r.leg].planned = planned;
         self.mission = Some((new, t0, takeoff));
         self.summary.replans += 1;
@@ -191,6 +254,7 @@ impl Runtime {
             from_measured,
             tube_m: self.tube.p99_m().map_or(cfg.initial_tube_m(), |p| cfg.tube_for(p)),
             speed_hint: Some(leg.planned.plan.stats.v_nom),
+            whole_leg: !running,
         };
         if let Some(r) = self.replanner.as_mut()
             && r.request(request)
@@ -294,5 +358,32 @@ mod tests {
         assert_eq!(leg.planned.wind, V3::new(0.0, 6.0, 0.0));
         // Round the lee (east) side of the forest now.
         assert!(leg.planned.plan.samples.iter().any(|s| s.p.y > 2.9));
+    }
+
+    #[test]
+    fn the_lead_doubles_when_late_and_comes_back_when_answers_have_room() {
+        let (l, a) = lead_after(1.0, false, -0.2);
+        assert_eq!((l, a), (2.0, Answer::Late));
+        let (l, _) = lead_after(l, false, -0.1);
+        assert_eq!(l, 4.0);
+        assert_eq!(lead_after(6.0, false, -1.0).0, LEAD_MAX_S);
+        // On time with 3 of 4 s to spare: halves; with 1 of 4 s: stays; never under the floor.
+        assert_eq!(lead_after(4.0, false, 3.0), (2.0, Answer::OnTime));
+        assert_eq!(lead_after(4.0, false, 1.0), (4.0, Answer::OnTime));
+        assert_eq!(lead_after(1.0, false, 0.9).0, LEAD_FLOOR_S);
+        // A leg that started before its whole replacement came is no failure and moves nothing.
+        assert_eq!(lead_after(2.0, true, -0.5), (2.0, Answer::LegStarted));
+    }
+
+    #[test]
+    fn the_history_is_bounded_and_keeps_the_legs_first_plans() {
+        let mut h: Vec<Vec<V3>> = (0..3).map(|k| vec![V3::new(k as f64, 0.0, 0.0)]).collect();
+        for k in 0..1000 {
+            push_bounded(&mut h, vec![V3::new(100.0 + k as f64, 0.0, 0.0)], 3);
+        }
+        assert_eq!(h.len(), HISTORY_MAX);
+        assert_eq!((h[0][0].x, h[2][0].x), (0.0, 2.0));
+        assert_eq!(h[HISTORY_MAX - 1][0].x, 1099.0);
+        assert_eq!(h[3][0].x, 1100.0 - (HISTORY_MAX - 3) as f64);
     }
 }

@@ -179,6 +179,9 @@ pub struct ReplanRequest {
     pub tube_m: f64,
     /// Where the time allocation starts: the flown plan's nominal speed (m/s).
     pub speed_hint: Option<f64>,
+    /// A leg not yet started, replaced whole from its start (its switch is the leg's start,
+    /// not the lead).
+    pub whole_leg: bool,
 }
 
 /// The answer, with how long the planner took (wall ms) and both costs under the request's wind

@@ -122,7 +122,7 @@ impl Runtime {
             judged: false,
             clearance: f64::INFINITY,
             last_replan_wall: f64::NEG_INFINITY,
-            replan_lead_s: 1.0,
+            replan_lead_s: super::replan::LEAD_FLOOR_S,
             replan_ms: Vec::new(),
             origin: V3::zeros(),
             last_pv: None,
