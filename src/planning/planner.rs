@@ -95,6 +95,10 @@ impl Default for PlannerConfig {
     }
 }
 
+/// The time allocation's tolerance in flight: a plan up to 2 % slower than the fastest, for
+/// about two solves fewer a replan (the paper's experiments keep the back end's 0.5 %).
+pub const FLIGHT_SPEED_REL_TOL: f64 = 0.02;
+
 impl PlannerConfig {
     /// The tube before any tracking error is measured (m).
     pub fn initial_tube_m(&self) -> f64 {
@@ -120,6 +124,7 @@ impl PlannerConfig {
             tilt_max_deg,
             v_nom_max: self.nominal_speed_max_m_s,
             solver_max_iter: self.solver_max_iterations,
+            speed_rel_tol: FLIGHT_SPEED_REL_TOL,
             ..BackendConfig::default()
         }
     }
