@@ -110,6 +110,12 @@ struct RunArgs {
     /// (PX4's rules). Without it, the first SETUP_SIGNING sets a key.
     #[arg(long, value_name = "FILE")]
     signing_key: Option<PathBuf>,
+    /// A fault of the estimator, repeatable: `ekf-reset@T[:N,E]` (at T s the position estimate
+    /// steps by N, E m, default 1.5, 1; ODOMETRY's reset_counter counts it) or `gps-glitch@T:D`
+    /// (from T s for D s the GNSS is rejected: ESTIMATOR_STATUS / EKF_STATUS_REPORT say so and
+    /// the estimate drifts, then resets onto the GNSS).
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
 }
 
 fn fail(msg: impl std::fmt::Display) -> ExitCode {
@@ -140,6 +146,12 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
     cfg.wind = parse_wind_spec(&args.wind, args.seed).map_err(|e| e.to_string())?;
     cfg.seed = args.seed;
     cfg.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse(&args.telemetry)?;
+    cfg.faults = wind_sitl::vehicle::estimator_faults::EstimatorFaults(
+        args.faults
+            .iter()
+            .map(|s| wind_sitl::vehicle::estimator_faults::EstimatorFault::parse(s))
+            .collect::<Result<_, _>>()?,
+    );
     if let Some(w) = &args.world {
         cfg.world = World::load(w).map_err(|e| e.to_string())?;
     }

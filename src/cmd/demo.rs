@@ -18,6 +18,7 @@ use wind_sitl::physics::wind::parse_wind_spec;
 use wind_sitl::server::link::LinkSpec;
 use wind_sitl::server::{self, RunSummary, ServerConfig, StreamProfile};
 use wind_sitl::vehicle::estimator::Telemetry;
+use wind_sitl::vehicle::estimator_faults::{EstimatorFault, EstimatorFaults};
 use wind_sitl::vehicle::{SimConfig, SimVehicle};
 
 /// How to run a simulated flight.
@@ -52,6 +53,8 @@ pub struct SimFlight {
     /// Parameters of the simulated autopilot set before the flight (MPC_THR_HOVER 0.8: a heavy
     /// build, whose full throttle is 1.25 weights).
     pub sim_params: Vec<(&'static str, f64)>,
+    /// Faults of the simulated autopilot's estimator (`wind-sitl --fault`).
+    pub faults: wind_sitl::vehicle::estimator_faults::EstimatorFaults,
 }
 
 impl SimFlight {
@@ -72,6 +75,7 @@ impl SimFlight {
             keep_truth: true,
             vehicle: VehicleParams::default_1_5kg(),
             sim_params: Vec::new(),
+            faults: EstimatorFaults::default(),
         }
     }
 }
@@ -97,6 +101,7 @@ pub async fn start_sim_on(f: &SimFlight, link: LinkSpec) -> Result<server::Runni
     cfg.wind = parse_wind_spec(&f.wind, f.seed).map_err(|e| e.to_string())?;
     cfg.seed = f.seed;
     cfg.telemetry = f.telemetry;
+    cfg.faults = f.faults.clone();
     if let Some(w) = &f.world {
         cfg.world = World::from_file("world", w).map_err(|e| e.to_string())?;
     }
@@ -242,6 +247,11 @@ pub struct Args {
     /// (config/vehicles/). The companion flies on its own model (--config) either way.
     #[arg(long, default_value = "default")]
     vehicle: String,
+    /// A fault of the simulated autopilot's estimator, repeatable, as `wind-sitl --fault` takes
+    /// it: `ekf-reset@T[:N,E]` (the position estimate steps by N, E m at T s) or
+    /// `gps-glitch@T:D` (the GNSS is rejected for D s from T s, then the estimate resets).
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
 }
 
 /// Fly the default windy mission against the bundled simulator; write the tlog, CSV and plots.
@@ -258,6 +268,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         seed,
         telemetry,
         vehicle,
+        faults,
     } = a;
     if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
         return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
@@ -273,6 +284,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     f.seed = seed;
     f.telemetry = match Telemetry::parse(&telemetry) {
         Ok(t) => t,
+        Err(e) => return fail(e, 2),
+    };
+    f.faults = match faults.iter().map(|s| EstimatorFault::parse(s)).collect() {
+        Ok(v) => EstimatorFaults(v),
         Err(e) => return fail(e, 2),
     };
     f.vehicle = match VehicleParams::load(&vehicle) {

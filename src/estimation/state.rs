@@ -73,7 +73,25 @@ pub struct StateAssembler {
     restart_candidate: Option<([Option<f64>; 2], u32)>,
     /// A restart of the vehicle's clock confirmed and not yet taken: (from s, to s).
     restart: Option<(f64, f64)>,
+    /// The position estimate's steps (NED, m), taken out of every position and given back at
+    /// `STEP_GIVE_BACK_M_S`: the companion's frame does not jump when the autopilot's
+    /// estimator resets.
+    frame_offset: V3,
+    /// Steps taken out, and the latest not yet reported: (vehicle s, step NED m).
+    pub position_steps: u64,
+    step_to_report: Option<(f64, V3)>,
 }
+
+/// A position sample that lands farther than this from where the last one's velocity put it
+/// (m, plus what `STEP_ACCEL_M_S2` could do over the gap) is a step of the estimate, not motion:
+/// an estimator reset or a GNSS glitch's recovery.
+pub const STEP_MIN_M: f64 = 0.25;
+const STEP_ACCEL_M_S2: f64 = 20.0;
+/// Over a longer gap the motion is not known well enough to tell a step from it.
+const STEP_MAX_GAP_S: f64 = 0.5;
+/// How fast a step taken out is given back (m/s): the estimate after a reset is the
+/// autopilot's better one, and the map and fence are in its frame.
+pub const STEP_GIVE_BACK_M_S: f64 = 0.25;
 
 /// A sample this far (s) behind the latest accepted one is no reordered datagram but a clock
 /// that started again (an autopilot reboot); `RESTART_CONFIRM` of them in a row, in order among
@@ -100,7 +118,20 @@ impl StateAssembler {
             seen_local_position: false,
             restart_candidate: None,
             restart: None,
+            frame_offset: V3::zeros(),
+            position_steps: 0,
+            step_to_report: None,
         }
+    }
+
+    /// The latest step of the position estimate taken out (vehicle s, NED m), once.
+    pub fn take_position_step(&mut self) -> Option<(f64, V3)> {
+        self.step_to_report.take()
+    }
+
+    /// The sum of the steps taken out so far (NED, m).
+    pub fn frame_offset(&self) -> V3 {
+        self.frame_offset
     }
 
     /// One telemetry message from the autopilot, as the companion uses it (flying or replaying):
@@ -269,10 +300,29 @@ impl StateAssembler {
         }
         let t = f64::from(time_boot_ms) * 1e-3;
         self.in_order(t, self.position.map(|p| p.t), 1)?;
+        if let Some(last) = self.position {
+            // The step taken out is given back slowly: the vehicle moves to where the
+            // autopilot's new estimate says it should be, at a walking pace, not in one jump.
+            let give_back = STEP_GIVE_BACK_M_S * (t - last.t).max(0.0);
+            let n = self.frame_offset.norm();
+            self.frame_offset *= if n > give_back { 1.0 - give_back / n } else { 0.0 };
+        }
+        let mut pos = v3(p[0], p[1], p[2]) - self.frame_offset;
+        if let Some(last) = self.position {
+            let gap = t - last.t;
+            let expected = last.value.0 + last.value.1 * gap;
+            let jump = pos - expected;
+            if gap > 0.0 && gap <= STEP_MAX_GAP_S && jump.norm() > STEP_MIN_M + 0.5 * STEP_ACCEL_M_S2 * gap * gap {
+                self.frame_offset += jump;
+                pos -= jump;
+                self.position_steps += 1;
+                self.step_to_report = Some((t, jump));
+            }
+        }
         self.position = Some(Stamped {
             t,
             arrived: now,
-            value: (v3(p[0], p[1], p[2]), v3(v[0], v[1], v[2])),
+            value: (pos, v3(v[0], v[1], v[2])),
         });
         Ok(())
     }
@@ -450,5 +500,51 @@ mod tests {
         assert!(s.take_clock_restart().is_none(), "reported once");
         assert_eq!(s.rejected.clock_restart, 1, "{:?}", s.rejected);
         assert!(s.current(0.0).is_some(), "the state runs on the new clock");
+    }
+
+    #[test]
+    fn a_step_of_the_estimate_is_taken_out_and_motion_is_not() {
+        let mut a = StateAssembler::new(0.5);
+        // 2 m/s north at 30 Hz, then the estimate jumps 1.5 m north, 1 m east at sample 10.
+        let mut last = V3::zeros();
+        for k in 0..20u32 {
+            let t_ms = 1000 + k * 33;
+            let x = 2.0 * f64::from(k) * 0.033 + if k >= 10 { 1.5 } else { 0.0 };
+            let y = if k >= 10 { 1.0 } else { 0.0 };
+            a.on_local_position(t_ms, [x as f32, y as f32, -2.0], [2.0, 0.0, 0.0], 1.0)
+                .unwrap();
+            let p = a.position.unwrap().value.0;
+            if k > 0 {
+                // 6.6 cm a sample of motion; after the step, 8 mm of it given back a sample.
+                let d = p - last;
+                assert!(
+                    (d.norm() - 0.066).abs() < 0.01 && d.y.abs() < 0.006,
+                    "sample {k}: {d:?}"
+                );
+            }
+            last = p;
+        }
+        assert_eq!(a.position_steps, 1);
+        let (t, step) = a.take_position_step().unwrap();
+        assert!(
+            (t - 1.33).abs() < 1e-9 && (step - V3::new(1.5, 1.0, 0.0)).norm() < 1e-3,
+            "{t} {step:?}"
+        );
+        assert_eq!(a.take_position_step(), None);
+        // 9 samples of 33 ms after it, 0.07 m of the 1.8 m given back.
+        assert!((a.frame_offset().norm() - (1.5f64.hypot(1.0) - 9.0 * 0.033 * STEP_GIVE_BACK_M_S)).abs() < 1e-3);
+        // A hard manoeuvre the velocity reports is no step: 10 m/s in 33 ms, under 20 m/s^2.
+        let mut b = StateAssembler::new(0.5);
+        b.on_local_position(1000, [0.0, 0.0, -2.0], [0.0, 0.0, 0.0], 1.0)
+            .unwrap();
+        b.on_local_position(1033, [0.01, 0.0, -2.0], [0.6, 0.0, 0.0], 1.0)
+            .unwrap();
+        b.on_local_position(1066, [0.04, 0.0, -2.0], [1.2, 0.0, 0.0], 1.0)
+            .unwrap();
+        assert_eq!(b.position_steps, 0);
+        // After a gap too long to tell motion from a step, nothing is taken out.
+        b.on_local_position(2066, [3.0, 0.0, -2.0], [1.2, 0.0, 0.0], 1.0)
+            .unwrap();
+        assert_eq!(b.position_steps, 0);
     }
 }

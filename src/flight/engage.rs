@@ -7,6 +7,7 @@
 //! the autopilot's own failsafe takes over. Pure: the runtime feeds it observations, it answers
 //! with actions; time is the vehicle's clock.
 
+use super::estimator_health;
 use mavlink::dialects::ardupilotmega::MavCmd;
 
 pub use super::autopilot::{APM_GUIDED_NOGPS, AutopilotKind, GUID_OPTIONS_THRUST, PX4_OFFBOARD, mode_name};
@@ -215,6 +216,11 @@ impl Engagement {
         )
     }
 
+    /// Commanding a vehicle that may be in the air: the estimator's health matters there.
+    fn commanding_airborne(&self) -> bool {
+        matches!(self.phase, Phase::SpoolUp | Phase::Mission | Phase::Land)
+    }
+
     fn retry(&mut self, now: f64) -> Option<bool> {
         if now - self.last_try < RETRY_S {
             return None;
@@ -260,6 +266,10 @@ impl Engagement {
         if let Some(out) = self.failsafe(o).or_else(|| self.takeover(o)) {
             return out;
         }
+        if let Some(why) = estimator_health::in_flight(o).filter(|_| self.commanding_airborne()) {
+            self.faulted = true;
+            return self.abort(o.now, why);
+        }
         let now = o.now;
         match self.phase.clone() {
             Phase::WaitHeartbeat => self.wait_heartbeat(o),
@@ -268,10 +278,16 @@ impl Engagement {
             Phase::Prestream => {
                 // PX4's commander needs only one fresh setpoint, its docs ask for more than 1 s:
                 // stream 1.5 s so that any PX4 release sees a steady stream before the switch.
-                if now - self.since > 1.5 {
-                    self.go(Phase::SwitchMode, now);
+                match estimator_health::before_engaging(o, now - self.since) {
+                    _ if now - self.since <= 1.5 => Vec::new(),
+                    Some(Err(why)) => self.abort(now, why),
+                    Some(Ok(say)) if self.retry(now).is_some() => vec![Action::Say(say)],
+                    Some(Ok(_)) => Vec::new(),
+                    None => {
+                        self.go(Phase::SwitchMode, now);
+                        Vec::new()
+                    }
                 }
-                Vec::new()
             }
             Phase::SwitchMode => self.switch_mode(o),
             Phase::Arm => self.arm_vehicle(o),

@@ -12,6 +12,7 @@
 
 pub mod autopilot;
 pub mod engage;
+pub mod estimator_health;
 pub mod fence;
 pub mod flight_log;
 mod fly;
@@ -21,6 +22,7 @@ mod own_commands;
 mod replan;
 pub mod route;
 mod runtime;
+mod runtime_health;
 pub(crate) mod streams;
 pub mod summary;
 mod tube;

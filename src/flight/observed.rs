@@ -31,4 +31,7 @@ pub struct Observed {
     pub duplicate: Option<String>,
     /// The autopilot's clock started again (a reboot, see `StateAssembler`): what was seen.
     pub rebooted: Option<String>,
+    /// The autopilot's estimator reports itself unhealthy (`estimator_health`): why, and since
+    /// when (vehicle s). None: healthy, or no report yet.
+    pub estimator_unhealthy: Option<(String, f64)>,
 }

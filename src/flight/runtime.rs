@@ -257,11 +257,15 @@ impl Runtime {
                     ));
                     tracing::error!("the autopilot's clock went back from {from:.1} s to {to:.1} s: it rebooted");
                 }
+                self.take_position_step();
                 if let Some(ms) = accepted.filter(|_| self.obs.rebooted.is_none()) {
                     // The vehicle clock advances only with accepted samples: a bad stamp cannot jump it.
                     self.vehicle_t = f64::from(ms) * 1e-3;
                     self.control_step(link);
                 }
+            }
+            MavMessage::ESTIMATOR_STATUS(_) | MavMessage::EKF_STATUS_REPORT(_) if autopilot_component => {
+                self.on_estimator_health(m);
             }
             MavMessage::EXTENDED_SYS_STATE(e) => {
                 self.obs.on_ground = Some(e.landed_state == apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND);

@@ -18,6 +18,10 @@ pub const ATTITUDE_QUATERNION: u32 = 31;
 pub const LOCAL_POSITION_NED: u32 = 32;
 pub const ODOMETRY: u32 = 331;
 pub const EXTENDED_SYS_STATE: u32 = 245;
+pub const ESTIMATOR_STATUS: u32 = 230;
+pub const EKF_STATUS_REPORT: u32 = 193;
+/// The rate the estimator's health is asked at (Hz).
+const HEALTH_HZ: f64 = 2.0;
 /// Streams the companion does not read, turned off on its link: ATTITUDE (Euler; the quaternion
 /// is used), GLOBAL_POSITION_INT (PX4 sends it at 50 Hz on its onboard link), HIGHRES_IMU,
 /// ODOMETRY. Each costs a datagram, a wake-up and a decode: at 100 Hz they were half of the
@@ -125,6 +129,8 @@ impl StreamWatch {
             (LOCAL_POSITION_NED, self.rates.position_hz),
             (EXTENDED_SYS_STATE, 5.0),
         ];
+        // The estimator's health (`estimator_health`), faster than PX4's 0.5 Hz default.
+        out.push((if px4 { ESTIMATOR_STATUS } else { EKF_STATUS_REPORT }, HEALTH_HZ));
         let off = UNUSED.iter().filter(|&&id| px4 || id != ODOMETRY);
         out.extend(off.map(|&id| (id, -1.0)));
         if px4 {
@@ -307,6 +313,7 @@ mod tests {
                 (31, 100.0),
                 (32, 50.0),
                 (245, 5.0),
+                (230, 2.0),
                 (30, -1.0),
                 (33, -1.0),
                 (105, -1.0),
@@ -336,8 +343,8 @@ mod tests {
         // A reconnection asks again, once.
         assert_eq!(
             w.on_connect(200.0, false).len(),
-            7,
-            "ArduCopter: no ODOMETRY to turn off"
+            8,
+            "ArduCopter: no ODOMETRY to turn off, EKF_STATUS_REPORT asked"
         );
     }
 

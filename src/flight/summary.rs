@@ -132,6 +132,14 @@ pub struct FlightSummary {
     /// Propulsion energy from the commanded thrust while airborne (J; momentum theory, see
     /// `planning::back_end::energy`).
     pub energy_j: f64,
+    /// The autopilot's position estimate stepped (a reset or a GNSS glitch's recovery): how
+    /// often, and the largest step (m). Each was taken out of the companion's frame, so the
+    /// reference did not move with it.
+    pub estimator_steps: u64,
+    pub largest_estimator_step_m: f64,
+    /// Seconds of flight the autopilot's estimator reported itself unhealthy (ESTIMATOR_STATUS
+    /// or EKF_STATUS_REPORT).
+    pub estimator_unhealthy_s: f64,
 }
 
 /// A finished flight.

@@ -368,10 +368,20 @@ mod tests {
                 });
                 sh.on_message(1, 1, &e, now);
             }
-            let z = if airborne { -2.0 } else { 0.0 };
+            // The last 0.2 s on the ground it climbs at 10 m/s to 2 m (a jump with no velocity
+            // would be a step of the estimate, and taken out).
+            let climbing = (90..100).contains(&k);
+            let z = if airborne {
+                -2.0
+            } else if climbing {
+                -0.2 * f64::from(k - 89) as f32
+            } else {
+                0.0
+            };
             let p = MavMessage::LOCAL_POSITION_NED(apm::LOCAL_POSITION_NED_DATA {
                 time_boot_ms: t_ms,
                 z,
+                vz: if climbing { -10.0 } else { 0.0 },
                 ..Default::default()
             });
             sh.on_message(1, 1, &p, now);
@@ -394,13 +404,19 @@ mod tests {
             let sh = unmarked_flight(landed_state);
             assert_eq!(sh.commands, 200);
             let first = sh.rows.first().map(|r| r.t).unwrap_or(f64::NAN);
-            // The first airborne sample is at 3.0 s; never a sample on the ground.
+            // In the air from 3.0 s by the landed state; without it, from the first sample
+            // 0.5 m up in the climb (0.6 m at 2.84 s). Never a sample on the ground.
+            let (t, rows, up) = if landed_state {
+                (3.0, 100, -1.0)
+            } else {
+                (2.84, 108, -0.5)
+            };
             assert!(
-                (first - 3.0).abs() < 1e-9,
+                (first - t).abs() < 1e-9,
                 "landed state {landed_state}: first row at {first} s"
             );
-            assert_eq!(sh.rows.len(), 100, "landed state {landed_state}");
-            assert!(sh.rows.iter().all(|r| r.d < -1.0));
+            assert_eq!(sh.rows.len(), rows, "landed state {landed_state}");
+            assert!(sh.rows.iter().all(|r| r.d < up), "landed state {landed_state}");
         }
     }
 }

@@ -243,6 +243,9 @@ pub struct Estimator {
     /// the time of the next draw (s).
     white: [V3; 4],
     next_output_t: f64,
+    /// Injected faults (`--fault`) and their effect at the last step.
+    faults: super::estimator_faults::EstimatorFaults,
+    now: super::estimator_faults::FaultState,
 }
 
 /// EKF2's output samples come on an 8 ms grid (measured); the white parts change only there.
@@ -292,11 +295,25 @@ impl Estimator {
             history: VecDeque::new(),
             white: [V3::zeros(); 4],
             next_output_t: 0.0,
+            faults: Default::default(),
+            now: Default::default(),
         }
+    }
+
+    /// Inject these faults (their times are the simulator's clock).
+    pub fn with_faults(mut self, faults: super::estimator_faults::EstimatorFaults) -> Self {
+        self.faults = faults;
+        self
+    }
+
+    /// The injected faults' effect now: resets so far, a GNSS glitch.
+    pub fn fault_state(&self) -> super::estimator_faults::FaultState {
+        self.now
     }
 
     /// Advance to time `t` (s) with the true state after a physics step of `dt` (s).
     pub fn step(&mut self, t: f64, truth: &RigidState, dt: f64) {
+        self.now = self.faults.at(t);
         let Some(m) = self.model else { return };
         let lagged = self.lagged.get_or_insert(*truth);
         let k = if m.lag_s > 0.0 {
@@ -347,12 +364,16 @@ impl Estimator {
 
     /// The autopilot's own estimate now (it has no link between it and its controllers).
     pub fn latest(&self, truth: &RigidState) -> RigidState {
-        self.history.back().map_or(*truth, |(_, s)| *s)
+        let mut s = self.history.back().map_or(*truth, |(_, s)| *s);
+        s.position += self.now.offset_enu;
+        s
     }
 
     /// What the link carries now: the estimate `transport_delay_s` old, and its stamp (s).
     pub fn on_link(&self, t: f64, truth: &RigidState) -> (f64, RigidState) {
-        self.history.front().map_or((t, *truth), |(ts, s)| (*ts, *s))
+        let (ts, mut s) = self.history.front().map_or((t, *truth), |(ts, s)| (*ts, *s));
+        s.position += self.faults.at(ts).offset_enu;
+        (ts, s)
     }
 }
 

@@ -7,7 +7,9 @@
 
 pub mod battery;
 pub mod estimator;
+pub mod estimator_faults;
 pub mod telemetry;
+pub mod telemetry_health;
 
 use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
 use crate::frames::flu_to_frd;
@@ -50,6 +52,8 @@ pub struct SimConfig {
     /// What the telemetry (and the autopilot's own control) sees: the exact state or an
     /// estimator's.
     pub telemetry: estimator::Telemetry,
+    /// Estimator faults injected at given times (`--fault`).
+    pub faults: estimator_faults::EstimatorFaults,
 }
 
 impl SimConfig {
@@ -66,6 +70,7 @@ impl SimConfig {
             start_yaw: std::f64::consts::FRAC_PI_2,
             push: None,
             telemetry: estimator::Telemetry::Ideal,
+            faults: Default::default(),
         }
     }
 }
@@ -144,7 +149,7 @@ impl SimVehicle {
             push: cfg.push,
             push_now: V3::zeros(),
             noise: StdRng::seed_from_u64(cfg.seed),
-            estimator: estimator::Estimator::new(cfg.telemetry, cfg.seed),
+            estimator: estimator::Estimator::new(cfg.telemetry, cfg.seed).with_faults(cfg.faults.clone()),
             outbox: Vec::new(),
             battery: battery::Battery::default(),
             telemetry_enabled: true,
@@ -305,6 +310,7 @@ impl SimVehicle {
             on_ground: self.on_ground,
             crashed: self.crash.is_some(),
             battery: &self.battery,
+            faults: self.estimator.fault_state(),
         }
     }
 

@@ -24,6 +24,7 @@ pub const ID_HIGHRES_IMU: u32 = 105;
 pub const ID_AUTOPILOT_VERSION: u32 = 148;
 pub const ID_BATTERY_STATUS: u32 = 147;
 pub const ID_EKF_STATUS_REPORT: u32 = 193;
+pub const ID_ESTIMATOR_STATUS: u32 = 230;
 pub const ID_HOME_POSITION: u32 = 242;
 pub const ID_EXTENDED_SYS_STATE: u32 = 245;
 pub const ID_ODOMETRY: u32 = 331;
@@ -49,7 +50,7 @@ pub enum StreamProfile {
 /// PX4's default rates (Hz) for the messages this simulator builds, as upstream PX4 SITL (SIH)
 /// streamed them, counted over 5 s on each link. GPS_RAW_INT is unlimited on the onboard link,
 /// so it comes at the GPS's own 8 Hz.
-const PX4_ONBOARD: [(u32, f64); 13] = [
+const PX4_ONBOARD: [(u32, f64); 14] = [
     (ID_HEARTBEAT, 1.0),
     (ID_SYS_STATUS, 5.0),
     (ID_BATTERY_STATUS, 0.5),
@@ -63,9 +64,10 @@ const PX4_ONBOARD: [(u32, f64); 13] = [
     (ID_GPS_RAW_INT, 8.0),
     (ID_ATTITUDE_TARGET, 10.0),
     (ID_HOME_POSITION, 0.5),
+    (ID_ESTIMATOR_STATUS, 0.5),
 ];
 /// PX4 SITL's ground-station link: no ODOMETRY and no HIGHRES_IMU.
-const PX4_GROUND_STATION: [(u32, f64); 11] = [
+const PX4_GROUND_STATION: [(u32, f64); 12] = [
     (ID_HEARTBEAT, 1.0),
     (ID_SYS_STATUS, 1.0),
     (ID_BATTERY_STATUS, 0.5),
@@ -77,6 +79,7 @@ const PX4_GROUND_STATION: [(u32, f64); 11] = [
     (ID_GPS_RAW_INT, 5.0),
     (ID_ATTITUDE_TARGET, 50.0),
     (ID_HOME_POSITION, 0.5),
+    (ID_ESTIMATOR_STATUS, 0.5),
 ];
 /// ArduCopter, every link. It has no ODOMETRY stream: SET_MESSAGE_INTERVAL for 331 is DENIED
 /// ("No ap_message for mavlink id (331)").
@@ -198,6 +201,8 @@ pub struct TelemetryInput<'a> {
     pub on_ground: bool,
     pub crashed: bool,
     pub battery: &'a super::battery::Battery,
+    /// Injected estimator faults now: resets so far, a GNSS glitch.
+    pub faults: super::estimator_faults::FaultState,
 }
 
 fn time_boot_ms(t: f64) -> u32 {
@@ -245,7 +250,8 @@ pub fn build(id: u32, i: &TelemetryInput) -> Option<MavMessage> {
         ID_GPS_RAW_INT => gps_raw_int(i, &w, ready),
         ID_ATTITUDE_TARGET => attitude_target(i),
         ID_HOME_POSITION if ready => home_position(),
-        ID_EKF_STATUS_REPORT => ekf_status(ready),
+        ID_EKF_STATUS_REPORT => super::telemetry_health::ekf_status(ready, i.faults.gps_glitch),
+        ID_ESTIMATOR_STATUS => super::telemetry_health::estimator_status(i.t, ready, i.faults.gps_glitch),
         ID_AUTOPILOT_VERSION => autopilot_version(i.autopilot),
         ID_BATTERY_STATUS => battery_status(i.battery),
         _ => return None,
@@ -341,7 +347,7 @@ fn odometry(i: &TelemetryInput, w: &WireEstimate) -> MavMessage {
         velocity_covariance: cov,
         frame_id: apm::MavFrame::MAV_FRAME_LOCAL_NED,
         child_frame_id: apm::MavFrame::MAV_FRAME_BODY_FRD,
-        reset_counter: 0,
+        reset_counter: i.faults.resets,
         estimator_type: apm::MavEstimatorType::MAV_ESTIMATOR_TYPE_AUTOPILOT,
         quality: 100,
     })
@@ -522,31 +528,6 @@ fn sys_status(i: &TelemetryInput, ready: bool) -> MavMessage {
         onboard_control_sensors_present_extended: apm::MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_enabled_extended: apm::MavSysStatusSensorExtended::empty(),
         onboard_control_sensors_health_extended: apm::MavSysStatusSensorExtended::empty(),
-    })
-}
-
-fn ekf_status(ready: bool) -> MavMessage {
-    use apm::EkfStatusFlags as F;
-    let flags = if ready {
-        F::EKF_ATTITUDE
-            | F::EKF_VELOCITY_HORIZ
-            | F::EKF_VELOCITY_VERT
-            | F::EKF_POS_HORIZ_REL
-            | F::EKF_POS_HORIZ_ABS
-            | F::EKF_POS_VERT_ABS
-            | F::EKF_PRED_POS_HORIZ_REL
-            | F::EKF_PRED_POS_HORIZ_ABS
-    } else {
-        F::EKF_ATTITUDE | F::EKF_VELOCITY_VERT | F::EKF_CONST_POS_MODE
-    };
-    MavMessage::EKF_STATUS_REPORT(apm::EKF_STATUS_REPORT_DATA {
-        velocity_variance: 0.05,
-        pos_horiz_variance: if ready { 0.05 } else { 1.0 },
-        pos_vert_variance: 0.05,
-        compass_variance: 0.02,
-        terrain_alt_variance: 0.0,
-        flags,
-        airspeed_variance: 0.0,
     })
 }
 
