@@ -2,7 +2,7 @@
 //! `experiment lossy` on a short mission in R15 wind at 6 m/s (IWSO feed-forward). Every flight
 //! must complete within 2x the clean link's RMSE, and the companion's own count of the
 //! autopilot's lost, duplicated and reordered frames must match what the relay did.
-//! The six flights run at once (real time leaves the cores mostly idle).
+//! The seven flights run at once (real time leaves the cores mostly idle).
 
 use wind_driver::cmd::demo::{SimFlight, fly_simulated_through};
 use wind_driver::cmd::experiment::lossy_cases;
@@ -56,7 +56,12 @@ async fn every_fault_completes_within_twice_the_clean_rmse_and_is_counted() {
         let near = |seen: u64, did: u64| seen.abs_diff(did) as f64 <= 0.05 * did as f64 + 3.0;
         assert!(near(q.lost, lost), "{name}: lost {} against {lost}", q.lost);
         assert!(near(q.duplicated, up.duplicated), "{name}: {q:?} against {up:?}");
-        assert!(near(q.reordered, up.reordered), "{name}: {q:?} against {up:?}");
+        // Datagrams that overtake each other on their own timers are not counted by the relay.
+        if !faults.jitter_each {
+            assert!(near(q.reordered, up.reordered), "{name}: {q:?} against {up:?}");
+        } else {
+            assert!(q.reordered > 100, "{name}: {q:?}");
+        }
         if *faults == Default::default() {
             assert_eq!((q.lost, q.duplicated, q.reordered), (0, 0, 0), "{q:?}");
         }

@@ -63,6 +63,21 @@ pub fn lead_after(lead_s: f64, whole_leg: bool, spare_s: f64) -> (f64, Answer) {
     }
 }
 
+/// A measured state (takeoff-relative) carried from now to the switch: the vehicle keeps its
+/// offset from the flown reference, in position and velocity, while that reference moves from
+/// `now_ref` to `at_ref`; its acceleration is the reference's there.
+pub fn carried_to_switch(
+    measured: &EndState,
+    now_ref: &crate::control::position::Reference,
+    at_ref: &crate::control::position::Reference,
+) -> EndState {
+    EndState {
+        p: measured.p + (at_ref.position - now_ref.position),
+        v: measured.v + (at_ref.velocity - now_ref.velocity),
+        a: at_ref.acceleration,
+    }
+}
+
 /// Add a plan to the plots' history, keeping at most `HISTORY_MAX`: the first `keep_first`
 /// (each leg's first plan) stay, the oldest replan goes.
 pub fn push_bounded(history: &mut Vec<Vec<V3>>, plan: Vec<V3>, keep_first: usize) {
@@ -221,8 +236,10 @@ impl Runtime {
         let (t_switch, start) = if !running {
             (start_t, EndState::rest(leg.from))
         } else if lost {
-            let s = self.measured_relative();
-            (at, s)
+            // Where the vehicle will be at the switch, not where it is now: the answer takes
+            // over `lead` later, and meanwhile the vehicle flies on with the flown reference.
+            let (now_ref, at_ref) = (tr.sample(rel), tr.sample(at));
+            (at, carried_to_switch(&self.measured_relative(), &now_ref, &at_ref))
         } else {
             let r = tr.sample(at);
             (
@@ -385,5 +402,25 @@ mod tests {
         assert_eq!((h[0][0].x, h[2][0].x), (0.0, 2.0));
         assert_eq!(h[HISTORY_MAX - 1][0].x, 1099.0);
         assert_eq!(h[3][0].x, 1100.0 - (HISTORY_MAX - 3) as f64);
+    }
+
+    #[test]
+    fn a_replan_from_the_measured_state_starts_where_the_vehicle_will_be_at_the_switch() {
+        use crate::control::position::Reference;
+        // 1 m east of a reference that flies north at 2 m/s; the switch is 1 s ahead.
+        let at = |t: f64| Reference {
+            position: V3::new(2.0 * t, 0.0, -2.0),
+            velocity: V3::new(2.0, 0.0, 0.0),
+            ..Default::default()
+        };
+        let measured = EndState {
+            p: V3::new(0.0, 1.0, -2.0),
+            v: V3::new(1.5, 0.0, 0.0),
+            a: V3::zeros(),
+        };
+        let s = carried_to_switch(&measured, &at(0.0), &at(1.0));
+        // 2 m further north, still 1 m east and 0.5 m/s slow: where the vehicle is then, not
+        // the 2 m behind it that starting from now's measurement made the reference jump.
+        assert!((s.p - V3::new(2.0, 1.0, -2.0)).norm() < 1e-12 && (s.v - V3::new(1.5, 0.0, 0.0)).norm() < 1e-12);
     }
 }

@@ -240,7 +240,7 @@ impl Runtime {
         let now = at.duration_since(self.t0_wall).as_secs_f64();
         let autopilot_component = h.component_id == self.target.1;
         if autopilot_component && self.obs.duplicate.is_none() {
-            self.obs.duplicate = self.sources.on_frame(h.sequence, now);
+            self.obs.duplicate = self.sources.on_frame(h.sequence, link::sources::fingerprint(m), now);
         }
         self.streams.on_message(m.message_id(), self.vehicle_t);
         match m {

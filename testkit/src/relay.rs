@@ -32,6 +32,9 @@ pub struct Faults {
     /// radio keeps it.
     pub delay_s: f64,
     pub jitter_s: f64,
+    /// Draw the jitter for every datagram on its own instead: datagrams then overtake each
+    /// other, as on a mesh, a cellular path or a relay with parallel queues.
+    pub jitter_each: bool,
     /// Held back and sent after the next datagram (0..1).
     pub reorder: f64,
     /// Sent twice (0..1).
@@ -321,6 +324,17 @@ async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut loss
             out.extend(lossy.held.take());
         }
         for d in out {
+            if lossy.f.jitter_each {
+                // Each on its own timer: a later datagram can leave first.
+                let j: f64 = StandardUniform.sample(&mut lossy.rng);
+                let due = now + Duration::from_secs_f64((lossy.f.delay_s + j * lossy.f.jitter_s).max(0.0));
+                let (to, shared) = (to.clone(), shared.clone());
+                tokio::spawn(async move {
+                    tokio::time::sleep_until(due.into()).await;
+                    send_one(&to, d, dest, target, &shared).await;
+                });
+                continue;
+            }
             // A radio delays but keeps the order: a datagram leaves no earlier than the one before.
             let due = (now + lossy.delay(now)).max(last_due);
             last_due = due;
@@ -343,19 +357,24 @@ async fn send_in_order(
         if due > Instant::now() {
             tokio::time::sleep_until(due.into()).await;
         }
-        // Stamped before it leaves: the answer can come back before `send_to` returns.
-        {
-            let mut s = lock(&shared);
-            let s = &mut *s;
-            let c = match target {
-                Target::Companion(_) => &mut s.to_companion,
-                Target::Vehicle => &mut s.to_vehicle,
-            };
-            c.forwarded += 1;
-            observe(&mut s.timing, c, &mut s.commands, &d, target);
-        }
-        let _ = to.send_to(&d, dest).await;
+        send_one(&to, d, dest, target, &shared).await;
     }
+}
+
+/// Count, time and send one datagram.
+async fn send_one(to: &UdpSocket, d: Vec<u8>, dest: SocketAddr, target: Target, shared: &Mutex<Shared>) {
+    // Stamped before it leaves: the answer can come back before `send_to` returns.
+    {
+        let mut s = lock(shared);
+        let s = &mut *s;
+        let c = match target {
+            Target::Companion(_) => &mut s.to_companion,
+            Target::Vehicle => &mut s.to_vehicle,
+        };
+        c.forwarded += 1;
+        observe(&mut s.timing, c, &mut s.commands, &d, target);
+    }
+    let _ = to.send_to(&d, dest).await;
 }
 
 fn lock(s: &Mutex<Shared>) -> std::sync::MutexGuard<'_, Shared> {

@@ -1,6 +1,7 @@
 //! `experiment lossy`: the default mission in R15 wind at 6 m/s (IWSO feed-forward, the default
 //! configuration) through a relay that spoils the link as real radios do, in both directions:
-//! random loss, jitter with reordering, duplicates, corrupted bytes, bursts of total loss. Flown in
+//! random loss, jitter with reordering (a radio's, which keeps the order, and one drawn for each
+//! datagram, which does not), duplicates, corrupted bytes, bursts of total loss. Flown in
 //! real time (speed 1), since the link's delays and the companion's timeouts are wall-clock
 //! seconds, on the exact state so that the link, not the estimator's noise, is what is measured.
 
@@ -22,6 +23,14 @@ pub fn cases() -> Vec<(&'static str, Faults)> {
             Faults {
                 jitter_s: 0.05,
                 reorder: 0.02,
+                ..f
+            },
+        ),
+        (
+            "0-50 ms on each datagram (heavy reordering)",
+            Faults {
+                jitter_s: 0.05,
+                jitter_each: true,
                 ..f
             },
         ),
