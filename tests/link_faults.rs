@@ -391,10 +391,10 @@ async fn ardupilot_streams_are_asked_for_once_and_odometry_never() {
         .count();
     println!("SET_MESSAGE_INTERVAL sent {asked} times; received {:?}", s.telemetry_hz);
     assert_eq!(
-        asked, 7,
-        "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, EXTENDED_SYS_STATE on, ATTITUDE, \
-         GLOBAL_POSITION_INT, HIGHRES_IMU and ATTITUDE_TARGET off, once each; nothing about \
-         ODOMETRY, which ArduCopter does not have"
+        asked, 8,
+        "ATTITUDE_QUATERNION, LOCAL_POSITION_NED, EXTENDED_SYS_STATE and EKF_STATUS_REPORT on, \
+         ATTITUDE, GLOBAL_POSITION_INT, HIGHRES_IMU and ATTITUDE_TARGET off, once each; nothing \
+         about ODOMETRY, which ArduCopter does not have"
     );
     assert!(!s.telemetry_hz.contains_key("ODOMETRY"));
     assert!(s.telemetry_hz["ATTITUDE_QUATERNION"] > 95.0 && s.telemetry_hz["LOCAL_POSITION_NED"] > 45.0);
