@@ -340,6 +340,9 @@ mod tests {
     fn too_close_to_a_tree_replans_from_the_measured_state_whatever_the_cost() {
         let mut rt = forest_runtime();
         rt.clearance = 0.3; // under the 0.35 m radius + half the 0.3 m margin
+        // Measured 10 cm east of the reference, at its speed.
+        let r = rt.mission.as_ref().unwrap().0.sample(rt.vehicle_t);
+        rt.last_pv = Some((r.position + V3::new(0.0, 0.1, 0.0), r.velocity));
         rt.replan_step();
         assert!(rt.replanner.as_ref().unwrap().busy, "a request is in flight");
         settle(&mut rt);

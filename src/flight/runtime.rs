@@ -78,7 +78,7 @@ pub(super) struct Runtime {
     /// The mission's start in local NED (the route is relative to it).
     pub origin: V3,
     /// The last state used by the control loop: position, velocity (NED).
-    last_pv: Option<(V3, V3)>,
+    pub(super) last_pv: Option<(V3, V3)>,
     pub fence: Geofence,
     /// The takeoff has climbed past the fence's floor (the floor counts from then on).
     cleared_floor: bool,

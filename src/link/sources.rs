@@ -7,8 +7,11 @@
 //!   numbers, some way off);
 //! - the same sequence number again within `REPEAT_WITHIN` frames with other content (when the
 //!   two run close together). A repeat with the same content is a duplicate (a router, a radio).
-//! Counting the evidence over a window tells them apart, so a jittery relay that reorders
-//! heavily stays one sender. Pure: the runtime feeds frames, their content's fingerprint and time.
+//!
+//! Such frames count only while they go forward among themselves, as a second sender's do.
+//! Counting them over a window tells the cases apart: a jittery relay that reorders heavily stays
+//! one sender, and so does a spoofer repeating one sequence number. Pure: the runtime feeds
+//! frames, their content's fingerprint and time.
 
 use std::collections::VecDeque;
 
@@ -58,6 +61,8 @@ pub struct SourceCheck {
     last_at: Option<f64>,
     /// Per sequence number: the fingerprint and the index of the last frame that had it.
     seen: Vec<Option<(u64, u64)>>,
+    /// The sequence number of the last frame out of the watched sender's order.
+    other: Option<u8>,
     /// (time, evidence of a second sender) of each frame in the window.
     window: VecDeque<(f64, bool)>,
     evidence_in_window: usize,
@@ -72,6 +77,7 @@ impl Default for SourceCheck {
             newest: None,
             last_at: None,
             seen: vec![None; 256],
+            other: None,
             window: VecDeque::new(),
             evidence_in_window: 0,
             evidence_total: 0,
@@ -88,12 +94,20 @@ impl SourceCheck {
         let behind = self.newest.map_or(0, |n| n.wrapping_sub(seq));
         let silent = self.last_at.is_some_and(|t| now - t > SILENCE_S);
         self.count(seq, now);
-        // Behind by 1..=127 is late; after a silence nothing is (a burst of loss).
-        let deep = !silent && behind > REORDER_DEPTH && behind < 128;
-        let repeat = self.seen[usize::from(seq)]
-            .is_some_and(|(fp, at)| fp != fingerprint && index - at < REPEAT_WITHIN);
+        // Behind by 1..=128 is late (128 is as far as an 8-bit number can tell); after a
+        // silence nothing is (a burst of loss).
+        let deep = !silent && behind > REORDER_DEPTH && behind <= 128;
+        let repeat =
+            self.seen[usize::from(seq)].is_some_and(|(fp, at)| fp != fingerprint && index - at < REPEAT_WITHIN);
         self.seen[usize::from(seq)] = Some((fingerprint, index));
-        let evidence = deep || repeat;
+        // Only a second stream that goes forward is a second sender: frames injected again and
+        // again under one sequence number are not one (the telemetry checks reject them).
+        let candidate = deep || repeat;
+        let continues = candidate && self.other.is_some_and(|o| (1..=3).contains(&seq.wrapping_sub(o)));
+        if candidate {
+            self.other = Some(seq);
+        }
+        let evidence = continues;
         self.evidence_total += u64::from(evidence);
         self.evidence_in_window += usize::from(evidence);
         self.window.push_back((now, evidence));
@@ -176,7 +190,9 @@ mod tests {
         }
         for offset in [1u8, 3, 20, 64, 117, 128, 200, 250] {
             let (k, why) = found_after(offset).unwrap_or_else(|| panic!("offset {offset}: not found"));
-            assert!(k < 60, "offset {offset}: found after {k} frames");
+            // Close together, the repeats show once the second sender has passed the first's
+            // numbers: 2 x 20 frames, then ten of them.
+            assert!(k < 80, "offset {offset}: found after {k} frames");
             assert!(why.contains("MAV_SYS_ID"), "{why}");
         }
     }
@@ -192,7 +208,9 @@ mod tests {
         // 300 frames a second for 20 s, each delayed 0-50 ms on its own: frames arrive up to 15
         // places out of order, on most frames.
         let mut x = 7u64;
-        let mut arrivals: Vec<(f64, u64)> = (0..6000u64).map(|k| (k as f64 / 300.0 + 0.05 * lcg(&mut x), k)).collect();
+        let mut arrivals: Vec<(f64, u64)> = (0..6000u64)
+            .map(|k| (k as f64 / 300.0 + 0.05 * lcg(&mut x), k))
+            .collect();
         arrivals.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut one = SourceCheck::default();
         for (t, k) in &arrivals {

@@ -258,7 +258,7 @@ impl Lossy {
 async fn pump(from: Arc<UdpSocket>, to: Arc<UdpSocket>, target: Target, mut lossy: Lossy, shared: Arc<Mutex<Shared>>) {
     let mut buf = vec![0u8; 65536];
     let (queue, rx) = tokio::sync::mpsc::channel(8192);
-    let sender = tokio::spawn(send_in_order(to, rx, target, shared.clone()));
+    let sender = tokio::spawn(send_in_order(to.clone(), rx, target, shared.clone()));
     // The sender stops with the pump (the relay aborts the pump when dropped).
     struct AbortOnDrop(JoinHandle<()>);
     impl Drop for AbortOnDrop {
