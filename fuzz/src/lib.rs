@@ -98,7 +98,7 @@ fn frame(input: &[u8]) -> Result<(), String> {
         ..Default::default()
     };
     for (h, m) in frames(input) {
-        let _ = sources.on_frame(h.sequence, 0.0);
+        let _ = sources.on_frame(h.sequence, wind_driver::link::sources::fingerprint(&m), 0.0);
         if let MavMessage::PARAM_VALUE(p) = &m
             && let Some(h) = wind_driver::link::messages::hover_throttle_param(p)
         {
