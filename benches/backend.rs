@@ -1,6 +1,8 @@
-//! Back-end timing: one Clarabel solve of the Table R3 scenario (26 control points, target ≤ 3 ms)
-//! and a full min-time plan (bisection with re-linearisation) of the same scenario; and a whole
-//! replan (W-A* + receding-horizon back end) with the companion's `Planner` on the Table R3 world.
+//! Back-end timing: one Clarabel solve of the Table R3 scenario (26 control points, target ≤ 2 ms)
+//! and a full min-time plan (`time_allocation`) of the same scenario; and whole replans (W-A* +
+//! back end) with the companion's `Planner` on the Table R3 world and the shipped planner
+//! settings, from rest and, as in flight, from a moving state searched from the flown speed: the
+//! rows of `wind-driver bench --json` (`replan`, `replan_in_flight`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
@@ -10,7 +12,8 @@ use wind_common::world::WorldFile;
 use wind_driver::cmd::experiment::TABLE_R3_WORLD;
 use wind_driver::cmd::planner_scenarios::backend_r3;
 use wind_driver::planning::back_end::{BackendConfig, EndState, TimeAllocation, plan};
-use wind_driver::planning::planner::{Planner, PlannerConfig};
+use wind_driver::config::CompanionConfig;
+use wind_driver::planning::planner::Planner;
 use wind_driver::planning::world::obstacle_map;
 
 fn single_solve(c: &mut Criterion) {
@@ -37,18 +40,28 @@ fn min_time_plan(c: &mut Criterion) {
     g.finish();
 }
 
-/// From rest at paper (2, 4) to (8, 5) (NED (4, 2) to (5, 8)) at NED z = −1, 8 m/s toward paper +y.
+/// From rest at paper (2, 4) to (8, 5) (NED (4, 2) to (5, 8)) at NED z = −1, 8 m/s toward paper
+/// +y; then 1 s into that plan with the wind estimate 1 m/s off, from the flown plan's speed.
 fn replan(c: &mut Criterion) {
     let w: WorldFile = parse_toml("table_r3.toml", TABLE_R3_WORLD).unwrap();
     let map = obstacle_map(&w, 1.0, 4.0).unwrap();
-    let mut planner = Planner::new(map, &PlannerConfig::default(), -1.0, 0.41, 1.8, 35.0).unwrap();
+    let shipped = CompanionConfig::bundled();
+    let k = shipped.vehicle.drag_xy_n_s_per_m / shipped.vehicle.mass_kg;
+    let mut planner = Planner::new(map, &shipped.planner, -1.0, k, 1.8, 35.0).unwrap();
     let (start, goal) = (Vector3::new(4.0, 2.0, -1.0), Vector3::new(5.0, 8.0, -1.0));
     let wind = Vector3::new(8.0, 0.0, 0.0);
     let p = planner.plan(EndState::rest(start), goal, wind).unwrap();
+    let at = p.plan.samples.iter().find(|s| s.t >= 1.0).copied().unwrap();
+    let moving = EndState { p: at.p, v: at.v, a: at.a };
+    let (wind2, hint) = (wind + Vector3::new(0.6, 0.8, 0.0), Some(p.plan.stats.v_nom));
+    let q = planner.plan_from_speed(moving, goal, wind2, hint).unwrap();
     let mut g = c.benchmark_group("planner");
     g.sample_size(20);
     g.bench_function(format!("replan R3 ({} solves)", p.plan.stats.solves), |b| {
         b.iter(|| planner.plan(black_box(EndState::rest(start)), goal, wind).unwrap())
+    });
+    g.bench_function(format!("replan R3 in flight ({} solves)", q.plan.stats.solves), |b| {
+        b.iter(|| planner.plan_from_speed(black_box(moving), goal, wind2, hint).unwrap())
     });
     g.finish();
 }
