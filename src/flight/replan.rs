@@ -193,6 +193,13 @@ impl Runtime {
         );
     }
 
+    /// The controller's thrust limit (weights), the hover throttle configured or reported: what
+    /// a replan may plan with.
+    fn thrust_limit_weights(&self) -> f64 {
+        let max = self.opts.config.control.thrust_max_weights;
+        crate::control::position::thrust_limit_weights(max, self.step.hover_throttle())
+    }
+
     fn ask_replan(&mut self) {
         let wall = self.wall();
         let cfg = &self.opts.config.planner;
@@ -272,6 +279,7 @@ impl Runtime {
             tube_m: self.tube.p99_m().map_or(cfg.initial_tube_m(), |p| cfg.tube_for(p)),
             speed_hint: Some(leg.planned.plan.stats.v_nom),
             whole_leg: !running,
+            thrust_limit_weights: self.thrust_limit_weights(),
         };
         if let Some(r) = self.replanner.as_mut()
             && r.request(request)

@@ -44,12 +44,18 @@ pub fn planner_for(world: &WorldFile, mission: &Mission, config: &CompanionConfi
     let p = &config.planner;
     let map = obstacle_map(world, p.world_margin_m, mission.takeoff_altitude_m + 1.0)?;
     let drag_per_mass = config.vehicle.drag_xy_n_s_per_m / config.vehicle.mass_kg;
+    // The configured hover throttle, if any, caps it as it caps the controller; otherwise the
+    // autopilot's, with each replan once it is read.
+    let thrust = match config.vehicle.hover_throttle {
+        Some(h) => crate::control::position::thrust_limit_weights(config.control.thrust_max_weights, h),
+        None => config.control.thrust_max_weights,
+    };
     Planner::new(
         map,
         p,
         -mission.takeoff_altitude_m,
         drag_per_mass,
-        config.control.thrust_max_weights,
+        thrust,
         config.control.tilt_max_deg,
     )
 }
@@ -182,6 +188,8 @@ pub struct ReplanRequest {
     /// A leg not yet started, replaced whole from its start (its switch is the leg's start,
     /// not the lead).
     pub whole_leg: bool,
+    /// The hard thrust limit to plan with (weights): the controller's, hover throttle included.
+    pub thrust_limit_weights: f64,
 }
 
 /// The answer, with how long the planner took (wall ms) and both costs under the request's wind
@@ -210,6 +218,7 @@ impl Replanner {
                 let t0 = Instant::now();
                 let planned = planner
                     .set_tube(r.tube_m, &r.start.p)
+                    .and_then(|()| planner.set_thrust_limit(r.thrust_limit_weights))
                     .and_then(|()| planner.plan_from_speed(r.start, r.goal, r.wind, r.speed_hint));
                 let cost =
                     |planner: &mut Planner, pts: &[V3]| planner.trajectory_cost(pts, r.wind).unwrap_or(f64::INFINITY);
@@ -449,5 +458,20 @@ mod tests {
             assert_eq!(a.0, b.0, "plan {k}: control points differ");
             assert_eq!((a.1, a.2), (b.1, b.2), "plan {k}: duration or solves differ");
         }
+    }
+
+    #[test]
+    fn the_planner_keeps_the_controllers_thrust_limit_of_a_heavy_build() {
+        // Hover throttle 0.8: full throttle is 1.25 weights, under thrust_max_weights 1.8.
+        let (w, m, mut c) = forest();
+        c.vehicle.hover_throttle = Some(0.8);
+        let mut planner = planner_for(&w, &m, &c).unwrap();
+        assert!((planner.thrust_limit() - 1.25).abs() < 1e-12, "{}", planner.thrust_limit());
+        let (route, _) = Route::plan(&w, &m, &c).unwrap();
+        // In a 6 m/s crosswind, as a replan asks it: the hard limit holds.
+        planner.set_thrust_limit(1.25).unwrap();
+        let p = planner.plan(EndState::rest(route.legs[0].from), route.legs[0].goal, V3::new(0.0, 6.0, 0.0)).unwrap();
+        assert!(p.plan.max_thrust_acc <= 1.25 * 9.81 * (1.0 + 1e-6), "{} m/s^2", p.plan.max_thrust_acc);
+        assert!(planner.set_thrust_limit(f64::NAN).is_err() && planner.set_thrust_limit(0.9).is_err());
     }
 }

@@ -216,6 +216,21 @@ impl Planner {
         })
     }
 
+    /// Plan with this hard thrust limit (weights): the companion's one limit, once the
+    /// autopilot's hover throttle is known (`control::position::thrust_limit_weights`).
+    pub fn set_thrust_limit(&mut self, weights: f64) -> Result<(), String> {
+        if !(weights.is_finite() && weights > 1.0) {
+            return Err(format!("thrust limit {weights} weights: must be finite and > 1"));
+        }
+        self.backend.thrust_max_weights = weights;
+        Ok(())
+    }
+
+    /// The hard thrust limit the plans keep (weights).
+    pub fn thrust_limit(&self) -> f64 {
+        self.backend.thrust_max_weights
+    }
+
     /// The tube (m) the plans now keep beyond radius + margin.
     pub fn tube_m(&self) -> f64 {
         self.tube_m
