@@ -28,7 +28,7 @@ pub(super) struct Runtime {
     pub opts: FlyOptions,
     pub target: (u8, u8),
     pub asm: StateAssembler,
-    step: ControlStep,
+    pub(super) step: ControlStep,
     pub eng: Engagement,
     last_wind_cov: f64,
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
