@@ -11,6 +11,12 @@ use wind_driver::cmd;
     about = "Wind-aware MAVLink offboard companion for quadrotors"
 )]
 struct Cli {
+    /// More log: -v debug, -vv trace (RUST_LOG, when set, wins: RUST_LOG=wind_driver=debug).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
+    /// Less log: -q warnings and errors only, -qq errors only, -qqq none.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    quiet: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -39,7 +45,7 @@ fn main() -> ExitCode {
         Err(wind_common::cli::Stop::Error(usage)) => return cmd::fail(usage, 2),
         Err(wind_common::cli::Stop::Printed(code)) => return ExitCode::from(code),
     };
-    wind_common::cli::init_log();
+    wind_common::cli::init_log_at(cli.verbose, cli.quiet);
     // `fly` is one link and one control loop: a single-threaded runtime spares the wake-ups
     // between worker threads, which cost it two thirds of its CPU. `demo` and `bench` also run
     // the simulator in the process, on a second worker.

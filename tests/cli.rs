@@ -46,6 +46,9 @@ fn bad_input_is_one_line_with_exit_code_2() {
             vec!["fly".into(), "--heartbeat-wait-s".into(), "inf".into()],
             "--heartbeat-wait-s",
         ),
+        (vec!["fly".into(), "--target-system".into(), "0".into()], "--target-system 0"),
+        (vec!["fly".into(), "--target-component".into(), "0".into()], "--target-component 0"),
+        (vec!["fly".into(), "--target-system".into(), "256".into()], "--target-system"),
         (
             ["fly", "--track-with", "autopilot", "--autopilot", "ardupilot"]
                 .map(String::from)
@@ -345,4 +348,22 @@ fn the_demo_offers_only_the_simulators_personalities() {
     assert_eq!(code, 0);
     let line = out.lines().find(|l| l.contains("--autopilot")).unwrap_or_default();
     assert!(line.contains("px4, ardupilot") && !line.contains("auto,"), "{line}");
+}
+
+#[test]
+fn quiet_keeps_the_errors_and_drops_the_rest() {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("udpin:127.0.0.1:{port}");
+    let args = ["fly", "--no-record", "--connect", &url, "--heartbeat-wait-s", "0.5"];
+    let (code, _, normal) = run(&args);
+    assert_eq!(code, 1, "{normal}");
+    assert!(normal.contains(" INFO ") && normal.contains("ERROR"), "{normal}");
+    let quiet: Vec<&str> = ["-q"].iter().chain(args.iter()).copied().collect();
+    let (code, _, err) = run(&quiet);
+    assert_eq!(code, 1, "{err}");
+    assert!(!err.contains(" INFO ") && err.contains("ERROR"), "{err}");
+    // A system id to fly is a flag, not a copied configuration.
+    let other: Vec<&str> = args.iter().copied().chain(["--target-system", "2"]).collect();
+    let (code, _, err) = run(&other);
+    assert_eq!(code, 1, "{err}");
 }

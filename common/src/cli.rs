@@ -48,9 +48,33 @@ pub fn log_colour() -> bool {
 
 /// The log on standard error, at `RUST_LOG` or else `info`.
 pub fn init_log() {
+    init_log_at(0, 0);
+}
+
+/// The log level `-v` and `-q` give from `info`: each `-v` one more (`debug`, `trace`), each
+/// `-q` one less (`warn`, `error`, `off`). `RUST_LOG`, when set, wins (`RUST_LOG=wind_driver=debug`).
+pub fn log_level(verbose: u8, quiet: u8) -> &'static str {
+    const LEVELS: [&str; 6] = ["off", "error", "warn", "info", "debug", "trace"];
+    let i = (3 + i32::from(verbose) - i32::from(quiet)).clamp(0, 5) as usize;
+    LEVELS[i]
+}
+
+/// `init_log` at the level of `verbose` and `quiet` (`log_level`).
+pub fn init_log_at(verbose: u8, quiet: u8) {
+    let level = log_level(verbose, quiet);
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| level.into()))
         .with_writer(std::io::stderr)
         .with_ansi(log_colour())
         .init();
+}
+
+#[cfg(test)]
+mod log_tests {
+    #[test]
+    fn levels_follow_v_and_q() {
+        assert_eq!(super::log_level(0, 0), "info");
+        assert_eq!((super::log_level(1, 0), super::log_level(2, 0), super::log_level(9, 0)), ("debug", "trace", "trace"));
+        assert_eq!((super::log_level(0, 1), super::log_level(0, 2), super::log_level(0, 9)), ("warn", "error", "off"));
+    }
 }

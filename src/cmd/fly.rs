@@ -56,6 +56,12 @@ pub struct Args {
     /// Record nothing.
     #[arg(long)]
     no_record: bool,
+    /// The autopilot's MAVLink system id (default: the configuration's `link.target_system`, 1).
+    #[arg(long, value_name = "ID")]
+    target_system: Option<u8>,
+    /// The autopilot's component id (default: the configuration's `link.target_component`, 1).
+    #[arg(long, value_name = "ID")]
+    target_component: Option<u8>,
 }
 
 /// Check every input before anything is sent, then fly until done, aborted or Ctrl-C.
@@ -173,7 +179,19 @@ fn options(a: Args, record: Option<PathBuf>) -> Result<FlyOptions, String> {
                 .into(),
         );
     }
-    let config = load_config(a.config)?;
+    let mut config = load_config(a.config)?;
+    if let Some(id) = a.target_system {
+        if id == 0 {
+            return Err("--target-system 0: must be 1..255 (0 is broadcast)".into());
+        }
+        config.link.target_system = id;
+    }
+    if let Some(id) = a.target_component {
+        if id == 0 {
+            return Err("--target-component 0: must be 1..255 (0 is broadcast)".into());
+        }
+        config.link.target_component = id;
+    }
     let mission = match a.mission {
         Some(p) => Mission::load(&p).map_err(|e| e.to_string())?,
         None => Mission::default_mission(),
