@@ -362,8 +362,28 @@ fn quiet_keeps_the_errors_and_drops_the_rest() {
     let (code, _, err) = run(&quiet);
     assert_eq!(code, 1, "{err}");
     assert!(!err.contains(" INFO ") && err.contains("ERROR"), "{err}");
-    // A system id to fly is a flag, not a copied configuration.
-    let other: Vec<&str> = args.iter().copied().chain(["--target-system", "2"]).collect();
-    let (code, _, err) = run(&other);
-    assert_eq!(code, 1, "{err}");
+    // A system id to fly is a flag, not a copied configuration: an autopilot that answers as
+    // system 2 is named, and with --target-system 2 it is the one found.
+    let heartbeats = std::thread::spawn(move || {
+        let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let hb = mavlink::dialects::ardupilotmega::MavMessage::HEARTBEAT(mavlink::dialects::ardupilotmega::HEARTBEAT_DATA {
+            autopilot: mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_PX4,
+            mavtype: mavlink::dialects::ardupilotmega::MavType::MAV_TYPE_QUADROTOR,
+            ..Default::default()
+        });
+        for k in 0..60u8 {
+            let header = mavlink::MavHeader { system_id: 2, component_id: 1, sequence: k };
+            let mut buf = Vec::new();
+            mavlink::write_versioned_msg(&mut buf, mavlink::MavlinkVersion::V2, header, &hb).unwrap();
+            let _ = sock.send_to(&buf, ("127.0.0.1", port));
+            std::thread::sleep(std::time::Duration::from_millis(100));
+        }
+    });
+    let (_, out, _) = run(&["fly", "--no-record", "--json", "--connect", &url, "--heartbeat-wait-s", "1.5"]);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    let why = v["reason"].as_str().unwrap_or_default();
+    assert!(why.contains("system 2") && why.contains("--target-system 2"), "{why}");
+    let (_, _, err) = run(&["fly", "--no-record", "--connect", &url, "--heartbeat-wait-s", "1.5", "--target-system", "2"]);
+    assert!(err.contains("autopilot Px4 found"), "{err}");
+    heartbeats.join().unwrap();
 }

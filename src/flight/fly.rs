@@ -372,8 +372,8 @@ async fn supervise(rt: &mut Runtime, link: &link::Link, fault_at: &mut Option<f6
         let refused = link.signing.as_ref().map_or(0, |s| s.counts.total());
         let hint = rt.other_autopilot.map_or(String::new(), |(sys, comp)| {
             format!(
-                "; an autopilot answers as system {sys} (component {comp}), but [link] target_system is {}: \
-                 set target_system = {sys} in the --config file",
+                "; an autopilot answers as system {sys} (component {comp}), but the target system is {}: \
+                 fly --target-system {sys} (or [link] target_system = {sys} in the --config file)",
                 rt.target.0
             )
         });
