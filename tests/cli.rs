@@ -383,7 +383,17 @@ fn quiet_keeps_the_errors_and_drops_the_rest() {
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let why = v["reason"].as_str().unwrap_or_default();
     assert!(why.contains("system 2") && why.contains("--target-system 2"), "{why}");
-    let (_, _, err) = run(&["fly", "--no-record", "--connect", &url, "--heartbeat-wait-s", "1.5", "--target-system", "2"]);
+    // It then waits for a position that never comes: stopped after 3 s.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+        .args(["fly", "--no-record", "--connect", &url, "--heartbeat-wait-s", "1.5", "--target-system", "2"])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("autopilot Px4 found"), "{err}");
     heartbeats.join().unwrap();
 }
