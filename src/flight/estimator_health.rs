@@ -2,10 +2,11 @@
 //! EKF_STATUS_REPORT flags, read into one verdict the engagement acts on.
 //!
 //! Unhealthy means the position the companion flies on cannot be trusted: the attitude, the
-//! horizontal velocity or the relative horizontal position is not valid, the estimator holds a
-//! constant position (no aiding), or it says the GNSS is glitching. A lost absolute position
-//! alone (dead reckoning) is unhealthy too while a glitch is flagged, since the position then
-//! drifts and steps back at the recovery.
+//! horizontal velocity or the relative horizontal position is not valid, or the estimator says
+//! the GNSS is glitching (its position then drifts, and steps back at the recovery), or reports
+//! an accelerometer error. The constant-position bit is not read: upstream PX4 SIH reports 0x3ff,
+//! every bit up to PRED_POS_HORIZ_ABS and that one included, while healthy (measured on
+//! `../shared/px4-sitl`, 2026-12-21, on the ground).
 //!
 //! Policy (`engage`): before engaging, an unhealthy estimator is a refusal; in flight, the
 //! companion keeps flying through `UNHEALTHY_GRACE_S` of it (a short glitch ends in a step that
@@ -67,9 +68,6 @@ fn px4(f: apm::EstimatorStatusFlags) -> Result<(), String> {
         ("horizontal velocity", f.contains(F::ESTIMATOR_VELOCITY_HORIZ)),
         ("relative horizontal position", f.contains(F::ESTIMATOR_POS_HORIZ_REL)),
     ]);
-    if f.contains(F::ESTIMATOR_CONST_POS_MODE) {
-        why.push("constant-position mode (no aiding)".into());
-    }
     if f.contains(F::ESTIMATOR_GPS_GLITCH) {
         why.push("GPS glitch".into());
     }
@@ -86,9 +84,6 @@ fn ardupilot(f: apm::EkfStatusFlags) -> Result<(), String> {
         ("horizontal velocity", f.contains(F::EKF_VELOCITY_HORIZ)),
         ("relative horizontal position", f.contains(F::EKF_POS_HORIZ_REL)),
     ]);
-    if f.contains(F::EKF_CONST_POS_MODE) {
-        why.push("constant-position mode (no aiding)".into());
-    }
     if f.contains(F::EKF_GPS_GLITCHING) {
         why.push("GPS glitching".into());
     }
@@ -139,10 +134,9 @@ mod tests {
         let e = verdict(&px4_msg(F::ESTIMATOR_ATTITUDE | F::ESTIMATOR_CONST_POS_MODE))
             .unwrap()
             .unwrap_err();
-        assert!(
-            e.contains("no valid horizontal velocity") && e.contains("constant-position"),
-            "{e}"
-        );
+        assert!(e.contains("no valid horizontal velocity"), "{e}");
+        // What upstream PX4 SIH sends while healthy: 0x3ff, the constant-position bit included.
+        assert_eq!(verdict(&px4_msg(F::from_bits_truncate(0x3ff))), Some(Ok(())));
         let good = K::EKF_ATTITUDE | K::EKF_VELOCITY_HORIZ | K::EKF_POS_HORIZ_REL | K::EKF_POS_HORIZ_ABS;
         assert_eq!(verdict(&ap_msg(good)), Some(Ok(())));
         let e = verdict(&ap_msg(good | K::EKF_GPS_GLITCHING)).unwrap().unwrap_err();

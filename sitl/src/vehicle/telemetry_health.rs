@@ -44,14 +44,18 @@ pub fn ekf_status(ready: bool, glitch: bool) -> MavMessage {
 pub fn estimator_status(t: f64, ready: bool, glitch: bool) -> MavMessage {
     use apm::EstimatorStatusFlags as F;
     let glitch = ready && glitch;
-    let mut flags = F::ESTIMATOR_ATTITUDE | F::ESTIMATOR_VELOCITY_VERT | F::ESTIMATOR_POS_VERT_ABS;
+    // Upstream PX4 SIH reports 0x3ff while healthy: every bit up to PRED_POS_HORIZ_ABS, the
+    // constant-position one included (measured on ../shared/px4-sitl).
+    let mut flags = F::ESTIMATOR_ATTITUDE
+        | F::ESTIMATOR_VELOCITY_VERT
+        | F::ESTIMATOR_POS_VERT_ABS
+        | F::ESTIMATOR_POS_VERT_AGL
+        | F::ESTIMATOR_CONST_POS_MODE;
     if ready {
         flags |= F::ESTIMATOR_VELOCITY_HORIZ | F::ESTIMATOR_POS_HORIZ_REL | F::ESTIMATOR_PRED_POS_HORIZ_REL;
         if !glitch {
             flags |= F::ESTIMATOR_POS_HORIZ_ABS | F::ESTIMATOR_PRED_POS_HORIZ_ABS;
         }
-    } else {
-        flags |= F::ESTIMATOR_CONST_POS_MODE;
     }
     if glitch {
         flags |= F::ESTIMATOR_GPS_GLITCH;
