@@ -11,8 +11,8 @@ use wind_common::config_file::parse_toml;
 use wind_common::world::WorldFile;
 use wind_driver::cmd::experiment::TABLE_R3_WORLD;
 use wind_driver::cmd::planner_scenarios::backend_r3;
-use wind_driver::planning::back_end::{BackendConfig, EndState, TimeAllocation, plan};
 use wind_driver::config::CompanionConfig;
+use wind_driver::planning::back_end::{BackendConfig, EndState, TimeAllocation, plan};
 use wind_driver::planning::planner::Planner;
 use wind_driver::planning::world::obstacle_map;
 
@@ -52,7 +52,11 @@ fn replan(c: &mut Criterion) {
     let wind = Vector3::new(8.0, 0.0, 0.0);
     let p = planner.plan(EndState::rest(start), goal, wind).unwrap();
     let at = p.plan.samples.iter().find(|s| s.t >= 1.0).copied().unwrap();
-    let moving = EndState { p: at.p, v: at.v, a: at.a };
+    let moving = EndState {
+        p: at.p,
+        v: at.v,
+        a: at.a,
+    };
     let (wind2, hint) = (wind + Vector3::new(0.6, 0.8, 0.0), Some(p.plan.stats.v_nom));
     let q = planner.plan_from_speed(moving, goal, wind2, hint).unwrap();
     let mut g = c.benchmark_group("planner");

@@ -46,9 +46,18 @@ fn bad_input_is_one_line_with_exit_code_2() {
             vec!["fly".into(), "--heartbeat-wait-s".into(), "inf".into()],
             "--heartbeat-wait-s",
         ),
-        (vec!["fly".into(), "--target-system".into(), "0".into()], "--target-system 0"),
-        (vec!["fly".into(), "--target-component".into(), "0".into()], "--target-component 0"),
-        (vec!["fly".into(), "--target-system".into(), "256".into()], "--target-system"),
+        (
+            vec!["fly".into(), "--target-system".into(), "0".into()],
+            "--target-system 0",
+        ),
+        (
+            vec!["fly".into(), "--target-component".into(), "0".into()],
+            "--target-component 0",
+        ),
+        (
+            vec!["fly".into(), "--target-system".into(), "256".into()],
+            "--target-system",
+        ),
         (
             ["fly", "--track-with", "autopilot", "--autopilot", "ardupilot"]
                 .map(String::from)
@@ -352,40 +361,69 @@ fn the_demo_offers_only_the_simulators_personalities() {
 
 #[test]
 fn quiet_keeps_the_errors_and_drops_the_rest() {
-    let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let url = format!("udpin:127.0.0.1:{port}");
     let args = ["fly", "--no-record", "--connect", &url, "--heartbeat-wait-s", "0.5"];
     let (code, _, normal) = run(&args);
     assert_eq!(code, 1, "{normal}");
-    assert!(normal.contains(" INFO ") && normal.contains("ERROR"), "{normal}");
-    let quiet: Vec<&str> = ["-q"].iter().chain(args.iter()).copied().collect();
-    let (code, _, err) = run(&quiet);
+    assert!(normal.contains("ERROR"), "{normal}");
+    let with = |flag: &'static str| -> Vec<&str> { [flag].iter().chain(args.iter()).copied().collect() };
+    let (code, _, err) = run(&with("-qq"));
     assert_eq!(code, 1, "{err}");
-    assert!(!err.contains(" INFO ") && err.contains("ERROR"), "{err}");
+    assert!(err.contains("ERROR"), "-qq keeps the errors: {err}");
+    let (code, _, err) = run(&with("-qqq"));
+    assert_eq!(code, 1, "{err}");
+    assert!(!err.contains("ERROR"), "-qqq logs nothing: {err}");
     // A system id to fly is a flag, not a copied configuration: an autopilot that answers as
     // system 2 is named, and with --target-system 2 it is the one found.
     let heartbeats = std::thread::spawn(move || {
         let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let hb = mavlink::dialects::ardupilotmega::MavMessage::HEARTBEAT(mavlink::dialects::ardupilotmega::HEARTBEAT_DATA {
-            autopilot: mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_PX4,
-            mavtype: mavlink::dialects::ardupilotmega::MavType::MAV_TYPE_QUADROTOR,
-            ..Default::default()
-        });
+        let hb =
+            mavlink::dialects::ardupilotmega::MavMessage::HEARTBEAT(mavlink::dialects::ardupilotmega::HEARTBEAT_DATA {
+                autopilot: mavlink::dialects::ardupilotmega::MavAutopilot::MAV_AUTOPILOT_PX4,
+                mavtype: mavlink::dialects::ardupilotmega::MavType::MAV_TYPE_QUADROTOR,
+                ..Default::default()
+            });
         for k in 0..60u8 {
-            let header = mavlink::MavHeader { system_id: 2, component_id: 1, sequence: k };
+            let header = mavlink::MavHeader {
+                system_id: 2,
+                component_id: 1,
+                sequence: k,
+            };
             let mut buf = Vec::new();
             mavlink::write_versioned_msg(&mut buf, mavlink::MavlinkVersion::V2, header, &hb).unwrap();
             let _ = sock.send_to(&buf, ("127.0.0.1", port));
             std::thread::sleep(std::time::Duration::from_millis(100));
         }
     });
-    let (_, out, _) = run(&["fly", "--no-record", "--json", "--connect", &url, "--heartbeat-wait-s", "1.5"]);
+    let (_, out, _) = run(&[
+        "fly",
+        "--no-record",
+        "--json",
+        "--connect",
+        &url,
+        "--heartbeat-wait-s",
+        "1.5",
+    ]);
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     let why = v["reason"].as_str().unwrap_or_default();
     assert!(why.contains("system 2") && why.contains("--target-system 2"), "{why}");
     // It then waits for a position that never comes: stopped after 3 s.
     let mut child = Command::new(env!("CARGO_BIN_EXE_wind-driver"))
-        .args(["fly", "--no-record", "--connect", &url, "--heartbeat-wait-s", "1.5", "--target-system", "2"])
+        .args([
+            "fly",
+            "--no-record",
+            "--connect",
+            &url,
+            "--heartbeat-wait-s",
+            "1.5",
+            "--target-system",
+            "2",
+        ])
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()

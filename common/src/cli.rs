@@ -74,7 +74,13 @@ mod log_tests {
     #[test]
     fn levels_follow_v_and_q() {
         assert_eq!(super::log_level(0, 0), "info");
-        assert_eq!((super::log_level(1, 0), super::log_level(2, 0), super::log_level(9, 0)), ("debug", "trace", "trace"));
-        assert_eq!((super::log_level(0, 1), super::log_level(0, 2), super::log_level(0, 9)), ("warn", "error", "off"));
+        assert_eq!(
+            (super::log_level(1, 0), super::log_level(2, 0), super::log_level(9, 0)),
+            ("debug", "trace", "trace")
+        );
+        assert_eq!(
+            (super::log_level(0, 1), super::log_level(0, 2), super::log_level(0, 9)),
+            ("warn", "error", "off")
+        );
     }
 }

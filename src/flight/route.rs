@@ -466,12 +466,26 @@ mod tests {
         let (w, m, mut c) = forest();
         c.vehicle.hover_throttle = Some(0.8);
         let mut planner = planner_for(&w, &m, &c).unwrap();
-        assert!((planner.thrust_limit() - 1.25).abs() < 1e-12, "{}", planner.thrust_limit());
+        assert!(
+            (planner.thrust_limit() - 1.25).abs() < 1e-12,
+            "{}",
+            planner.thrust_limit()
+        );
         let (route, _) = Route::plan(&w, &m, &c).unwrap();
         // In a 6 m/s crosswind, as a replan asks it: the hard limit holds.
         planner.set_thrust_limit(1.25).unwrap();
-        let p = planner.plan(EndState::rest(route.legs[0].from), route.legs[0].goal, V3::new(0.0, 6.0, 0.0)).unwrap();
-        assert!(p.plan.max_thrust_acc <= 1.25 * 9.81 * (1.0 + 1e-6), "{} m/s^2", p.plan.max_thrust_acc);
+        let p = planner
+            .plan(
+                EndState::rest(route.legs[0].from),
+                route.legs[0].goal,
+                V3::new(0.0, 6.0, 0.0),
+            )
+            .unwrap();
+        assert!(
+            p.plan.max_thrust_acc <= 1.25 * 9.81 * (1.0 + 1e-6),
+            "{} m/s^2",
+            p.plan.max_thrust_acc
+        );
         assert!(planner.set_thrust_limit(f64::NAN).is_err() && planner.set_thrust_limit(0.9).is_err());
     }
 }
