@@ -424,7 +424,7 @@ async fn an_autopilot_under_another_system_id_is_named_in_the_reason() {
     println!("{why}");
     assert!(!flight.summary.completed && flight.summary.commands_sent == 0);
     assert!(
-        why.contains("an autopilot answers as system 4 (component 1)") && why.contains("set target_system = 4"),
+        why.contains("an autopilot answers as system 4 (component 1)") && why.contains("fly --target-system 4"),
         "{why}"
     );
 }
