@@ -265,6 +265,11 @@ fn bench_prints_json_with_both_measurements() {
         assert!(v[k]["p50_ms"].as_f64().is_some_and(|t| t > 0.0), "{k}: {v}");
         assert!(v[k]["samples"].as_u64().is_some_and(|n| n > 0), "{k}: {v}");
     }
+    // Each row with a target says whether it met it, from its own p50.
+    for k in ["wastar_r3", "wastar_3d", "backend", "replan"] {
+        let (p50, t) = (v[k]["p50_ms"].as_f64().unwrap(), v[k]["target_ms"].as_f64().unwrap());
+        assert_eq!(v[k]["meets_target"].as_bool(), Some(p50 <= t), "{k}: {v}");
+    }
     let (ours, theirs) = (
         v["wastar_3d"]["cost_cells"].as_f64(),
         v["wastar_3d"]["pathfinding_cost_cells"].as_f64(),

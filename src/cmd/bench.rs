@@ -290,7 +290,15 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         println!("tlog decode:     {} msg/s", v["tlog_decode"]["msgs_per_s"]);
         for (k, b) in planner.as_object().into_iter().flatten() {
             let p50 = b["p50_ms"].as_f64().unwrap_or(f64::NAN);
-            println!("{:<16} p50 {p50:.3} ms ({} samples)", format!("{k}:"), b["samples"]);
+            let verdict = b["target_ms"].as_f64().map_or(String::new(), |t| {
+                let met = if b["meets_target"] == true { "met" } else { "MISSED" };
+                format!(", target {t} ms: {met}")
+            });
+            println!(
+                "{:<16} p50 {p50:.3} ms ({} samples{verdict})",
+                format!("{k}:"),
+                b["samples"]
+            );
         }
     }
     ExitCode::SUCCESS

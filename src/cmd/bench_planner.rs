@@ -42,7 +42,8 @@ fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, St
         "samples": ms.len(),
     });
     if let Some(t) = target_ms {
-        v = with(v, json!({ "target_ms": t }));
+        let p50 = ms[(ms.len() - 1) / 2];
+        v = with(v, json!({ "target_ms": t, "meets_target": p50 <= t }));
     }
     Ok((v, last.ok_or("no sample")?))
 }
@@ -82,7 +83,7 @@ pub fn planner_benches() -> Result<Value, String> {
         heuristic_weight: 1.0,
         ..params
     });
-    let (ours, path3) = time(3, Some(100.0), || exact.plan(&grid3, &risk, s3, g3))?;
+    let (ours, path3) = time(3, Some(60.0), || exact.plan(&grid3, &risk, s3, g3))?;
     let graph = PathfindingGraph::new(&grid3, &risk);
     let (theirs, cost3) = time(1, None, || graph.astar_cost(s3, g3))?;
     if (path3.cost - cost3).abs() > 1e-6 * cost3.abs().max(1.0) {
@@ -110,7 +111,7 @@ pub fn planner_benches() -> Result<Value, String> {
 
     // One Clarabel solve of the bench scenario.
     let (req, boxes, cfg) = backend_r3();
-    let (backend, p) = time(50, Some(3.0), || plan(&req, &cfg, &boxes).map_err(|e| e.to_string()))?;
+    let (backend, p) = time(50, Some(2.0), || plan(&req, &cfg, &boxes).map_err(|e| e.to_string()))?;
     let backend = with(
         backend,
         json!({ "control_points": p.control_points().len(), "solves": p.stats.solves }),
@@ -122,7 +123,7 @@ pub fn planner_benches() -> Result<Value, String> {
     let shipped = crate::config::CompanionConfig::bundled();
     let k = shipped.vehicle.drag_xy_n_s_per_m / shipped.vehicle.mass_kg;
     let mut planner = Planner::new(map, &shipped.planner, ALT_Z, k, 1.8, 35.0)?;
-    let (replan, planned) = time(21, None, || planner.plan(EndState::rest(start), goal, wind))?;
+    let (replan, planned) = time(21, Some(20.0), || planner.plan(EndState::rest(start), goal, wind))?;
     let replan = with(
         replan,
         plan_figures(&planned, start, goal, wind, k, shipped.planner.a_max_m_s2)?,
