@@ -15,6 +15,13 @@ use wind_sitl::vehicle::estimator_faults::{EstimatorFault, EstimatorFaults};
 
 type Flown = (wind_driver::flight::Flight, RunSummary);
 
+/// Where the flight named `name` records its tlog.
+fn tlog_of(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir()
+        .join(format!("wind-driver-estimator-faults-{}-{name}", std::process::id()))
+        .join("flight.tlog")
+}
+
 fn fly(autopilot: AutopilotKind, faults: &[&str], name: &str) -> Flown {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -30,9 +37,9 @@ fn fly(autopilot: AutopilotKind, faults: &[&str], name: &str) -> Flown {
             .map(|s| EstimatorFault::parse(s).expect("fault"))
             .collect(),
     );
-    let dir = std::env::temp_dir().join(format!("wind-driver-estimator-faults-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    f.record = Some(dir.join("flight.tlog"));
+    let tlog = tlog_of(name);
+    std::fs::create_dir_all(tlog.parent().expect("folder")).expect("dir");
+    f.record = Some(tlog);
     rt.block_on(fly_simulated(&f)).expect("flight")
 }
 
@@ -137,11 +144,7 @@ fn an_estimator_reset_mid_mission_moves_neither_the_vehicle_nor_its_commands() {
         );
     }
     // The commands: no larger a step in the 2 s after the reset than anywhere else in the mission.
-    let tlog = std::env::temp_dir().join(format!(
-        "wind-driver-estimator-faults-{}-reset/flight.tlog",
-        std::process::id()
-    ));
-    let (inside, outside) = command_steps(&tlog, (19.9, 22.0), (10.0, 45.0));
+    let (inside, outside) = command_steps(&tlog_of("reset"), (19.9, 22.0), (10.0, 45.0));
     println!(
         "largest command step: thrust {:.4}, attitude {:.2} deg after the reset; elsewhere {:.4}, {:.2} deg",
         inside[0], inside[1], outside[0], outside[1]

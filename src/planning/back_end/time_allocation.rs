@@ -231,16 +231,12 @@ pub(crate) fn min_time(
     let mut lo = tried.swap_remove(best);
     // The rejected speeds above the accepted one that solved: the excess grows about linearly
     // with the speed past the limit, so two of them place the limit (a secant to zero excess).
-    let mut over: Vec<(f64, f64)> = tried
+    let rejected_above: Vec<&Tried> = tried.iter().filter(|t| t.v > lo.v && !accepted(t, tol)).collect();
+    let mut over: Vec<(f64, f64)> = rejected_above
         .iter()
-        .filter(|t| t.v > lo.v && !accepted(t, tol))
         .filter_map(|t| t.result.as_ref().ok().map(|p| (t.v, p.max_excess)))
         .collect();
-    let mut hi = tried
-        .iter()
-        .filter(|t| t.v > lo.v && !accepted(t, tol))
-        .map(|t| t.v)
-        .fold(f64::INFINITY, f64::min);
+    let mut hi = rejected_above.iter().map(|t| t.v).fold(f64::INFINITY, f64::min);
     let mut used = tried.len() + 1;
     let rel = cfg.speed_rel_tol;
     let mut since_halved = 0;
