@@ -37,6 +37,9 @@ enum Command {
     Replay(cmd::replay::Args),
     /// Fit the companion's vehicle model (hover throttle, drag) to a recorded flight.
     Identify(cmd::identify::Args),
+    /// Fly many seeded lockstep flights from one spec (config/sweeps/), on the local cores or as
+    /// one shard of a Slurm array or Kubernetes Indexed Job; `sweep merge` joins the shards.
+    Sweep(cmd::sweep::Args),
 }
 
 fn main() -> ExitCode {
@@ -45,7 +48,13 @@ fn main() -> ExitCode {
         Err(wind_common::cli::Stop::Error(usage)) => return cmd::fail(usage, 2),
         Err(wind_common::cli::Stop::Printed(code)) => return ExitCode::from(code),
     };
-    wind_common::cli::init_log_at(cli.verbose, cli.quiet);
+    // A sweep's flights keep their own lines (phases, replans) to themselves unless -v.
+    let quieter = if matches!(cli.command, Command::Sweep(_)) {
+        cmd::sweep::QUIETER_LOG
+    } else {
+        ""
+    };
+    wind_common::cli::init_log_filtered(cli.verbose, cli.quiet, quieter);
     // `fly` is one link and one control loop: a single-threaded runtime spares the wake-ups
     // between worker threads, which cost it two thirds of its CPU. `demo` and `bench` also run
     // the simulator in the process, on a second worker.
@@ -67,5 +76,6 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::run(a, &rt),
         Command::Replay(a) => cmd::replay::run(a, &rt),
         Command::Identify(a) => cmd::identify::run(a),
+        Command::Sweep(a) => cmd::sweep::run(a),
     }
 }

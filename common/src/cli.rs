@@ -61,9 +61,24 @@ pub fn log_level(verbose: u8, quiet: u8) -> &'static str {
 
 /// `init_log` at the level of `verbose` and `quiet` (`log_level`).
 pub fn init_log_at(verbose: u8, quiet: u8) {
+    init_log_filtered(verbose, quiet, "");
+}
+
+/// `init_log_at`, with `quieter` (comma-separated `target=level` directives, e.g.
+/// `wind_driver::flight=warn`) applied at the default level only: a command that flies many
+/// flights keeps each flight's own lines out of its log unless `-v` asks for them.
+pub fn init_log_filtered(verbose: u8, quiet: u8, quieter: &str) {
     let level = log_level(verbose, quiet);
+    let directives = if verbose == 0 && quiet == 0 && !quieter.is_empty() {
+        format!("{level},{quieter}")
+    } else {
+        level.to_string()
+    };
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| level.into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(directives)),
+        )
         .with_writer(std::io::stderr)
         .with_ansi(log_colour())
         .init();

@@ -55,6 +55,8 @@ pub struct SimFlight {
     pub sim_params: Vec<(&'static str, f64)>,
     /// Faults of the simulated autopilot's estimator (`wind-sitl --fault`).
     pub faults: wind_sitl::vehicle::estimator_faults::EstimatorFaults,
+    /// Fly on a paused virtual clock (see `fly_lockstep`): set by that function.
+    pub lockstep: bool,
 }
 
 impl SimFlight {
@@ -76,6 +78,7 @@ impl SimFlight {
             vehicle: VehicleParams::default_1_5kg(),
             sim_params: Vec::new(),
             faults: EstimatorFaults::default(),
+            lockstep: false,
         }
     }
 }
@@ -150,6 +153,7 @@ pub fn fly_options(f: &SimFlight, listen: std::net::SocketAddr) -> FlyOptions {
         world: f.world.clone(),
         record: f.record.clone(),
         track_with_autopilot: false,
+        lockstep: f.lockstep,
     }
 }
 
@@ -169,6 +173,25 @@ pub async fn fly_simulated(f: &SimFlight) -> Result<(Flight, RunSummary), String
     let flight = flight::fly(fly_options(f, addr), stop_rx).await;
     let sim = sitl.stop().await;
     Ok((flight?, sim))
+}
+
+/// Fly once, deterministically: the simulator and the companion on one thread, on a paused
+/// clock that jumps to the next timer whenever both wait (tokio's paused time), over the same
+/// loopback sockets. The simulator runs at speed 1 on that clock, so the companion's timeouts
+/// are simulated seconds; the companion's computing, replans included, takes no simulated
+/// time (as a lockstep SITL). The same `f` gives the same flight, bit for bit, on any machine
+/// load: what `sweep` needs. Blocks the calling thread; call it from outside a runtime.
+pub fn fly_lockstep(f: &SimFlight) -> Result<(Flight, RunSummary), String> {
+    let mut f = f.clone();
+    f.speed = 1.0;
+    f.lockstep = true;
+    f.progress = false;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .start_paused(true)
+        .build()
+        .map_err(|e| format!("runtime: {e}"))?;
+    rt.block_on(fly_simulated(&f))
 }
 
 /// What a flight through a spoiling relay gave: the companion's flight, the simulator's
@@ -252,6 +275,11 @@ pub struct Args {
     /// `gps-glitch@T:D` (the GNSS is rejected for D s from T s, then the estimate resets).
     #[arg(long = "fault", value_name = "SPEC")]
     faults: Vec<String>,
+    /// Fly on a virtual clock instead of the wall clock: the simulator and the companion take
+    /// turns, the companion's computing takes no simulated time, and the same command gives the
+    /// same flight bit for bit, as fast as the machine goes (`--speed` is then unused).
+    #[arg(long)]
+    lockstep: bool,
 }
 
 /// Fly the default windy mission against the bundled simulator; write the tlog, CSV and plots.
@@ -269,6 +297,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         telemetry,
         vehicle,
         faults,
+        lockstep,
     } = a;
     if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
         return fail(format!("--speed {speed}: must be in (0, 100]"), 2);
@@ -305,8 +334,13 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
     if let Err(e) = flight::preflight(&fly_options(&f, std::net::SocketAddr::from(([127, 0, 0, 1], 9)))) {
         return fail(e, 2);
     }
-    rt.block_on(async move {
-        let (flight, sim) = match fly_simulated(&f).await {
+    let flown = if lockstep {
+        fly_lockstep(&f)
+    } else {
+        rt.block_on(fly_simulated(&f))
+    };
+    {
+        let (flight, sim) = match flown {
             Ok(x) => x,
             Err(e) => return fail(e, 1),
         };
@@ -358,7 +392,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         }
         print_summary(&summary, json, &extra);
         outcome(&summary)
-    })
+    }
 }
 
 /// The simulator's truth in the plots' own terms (the same vehicle clock as the log).

@@ -210,6 +210,7 @@ fn options(a: Args, record: Option<PathBuf>) -> Result<FlyOptions, String> {
         world,
         record,
         track_with_autopilot: a.track_with == TrackWith::Autopilot,
+        lockstep: false,
     })
 }
 

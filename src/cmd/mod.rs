@@ -14,6 +14,7 @@ pub mod fly;
 pub mod identify;
 pub mod planner_scenarios;
 pub mod replay;
+pub mod sweep;
 
 use crate::config::CompanionConfig;
 use crate::flight::FlightSummary;

@@ -57,6 +57,28 @@ impl Default for ControlGains {
     }
 }
 
+/// The tracking error (position, velocity; NED) `t` seconds after it was `e0`, `de0`, as the
+/// controller's own loop closes it: e'' = -kv e' - kv kp e per axis, the integral and the
+/// derivative term left out (they act over seconds, and the derivative gain is 0 by default).
+/// RK4 in steps of at most 25 ms: stable for every gain the configuration accepts (up to 50 /s).
+pub fn error_after(gains: &ControlGains, e0: V3, de0: V3, t: f64) -> (V3, V3) {
+    let kp = V3::from(gains.kp_pos_per_s);
+    let kv = V3::from(gains.kp_vel_per_s);
+    let n = ((t.max(0.0) / 0.025).ceil() as usize).max(1);
+    let h = t.max(0.0) / n as f64;
+    let f = |e: V3, de: V3| (de, -kv.component_mul(&de) - kv.component_mul(&kp).component_mul(&e));
+    let (mut e, mut de) = (e0, de0);
+    for _ in 0..n {
+        let (k1e, k1v) = f(e, de);
+        let (k2e, k2v) = f(e + k1e * (h / 2.0), de + k1v * (h / 2.0));
+        let (k3e, k3v) = f(e + k2e * (h / 2.0), de + k2v * (h / 2.0));
+        let (k4e, k4v) = f(e + k3e * h, de + k3v * h);
+        e += (k1e + 2.0 * k2e + 2.0 * k3e + k4e) * (h / 6.0);
+        de += (k1v + 2.0 * k2v + 2.0 * k3v + k4v) * (h / 6.0);
+    }
+    (e, de)
+}
+
 /// The controller's output.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeThrust {
@@ -209,6 +231,25 @@ pub fn normalised_thrust(thrust_n: f64, mass_kg: f64, hover_throttle: f64) -> f6
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_tracking_error_decays_as_the_closed_loop_says() {
+        // Default gains: e'' + 3 e' + 4.5 e = 0, roots -1.5 +- 1.5i; from e = 1, e' = 0:
+        // e(t) = exp(-1.5 t) (cos 1.5 t + sin 1.5 t).
+        let g = ControlGains::default();
+        let (e, de) = error_after(&g, V3::new(1.0, 0.0, 0.0), V3::zeros(), 1.0);
+        let exact = (-1.5f64).exp() * (1.5f64.cos() + 1.5f64.sin());
+        assert!((e.x - exact).abs() < 1e-6, "{} against {exact}", e.x);
+        // The derivative: -3 exp(-1.5 t) sin 1.5 t.
+        assert!((de.x + 3.0 * (-1.5f64).exp() * 1.5f64.sin()).abs() < 1e-6);
+        assert_eq!((e.y, e.z), (0.0, 0.0));
+        // No time, no change.
+        assert_eq!(
+            error_after(&g, V3::new(0.3, 0.2, 0.1), V3::zeros(), 0.0).0,
+            V3::new(0.3, 0.2, 0.1)
+        );
+    }
+
     use super::*;
 
     fn hover_state() -> VehicleState {

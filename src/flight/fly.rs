@@ -204,6 +204,10 @@ async fn run_loop(rt: &mut Runtime, link: &mut link::Link, stop: &mut watch::Rec
     loop {
         let mut user_stop = None;
         tokio::select! {
+            // Ready branches in a fixed order: the same inputs take the same path (lockstep flights).
+            biased;
+            // A signal first: it is the operator taking the vehicle back.
+            _ = stop.changed() => { user_stop = stop.borrow().clone(); }
             ev = link.events.recv() => match ev {
                 Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, link),
                 Some(LinkEvent::Lost(why)) => tracing::warn!("link error: {why}; reconnecting"),
@@ -216,7 +220,6 @@ async fn run_loop(rt: &mut Runtime, link: &mut link::Link, stop: &mut watch::Rec
                 None => break,
             },
             _ = tick.tick() => {}
-            _ = stop.changed() => { user_stop = stop.borrow().clone(); }
         }
         observe(rt);
         if rt.obs.duplicate.is_none() {
@@ -347,6 +350,8 @@ pub(super) async fn hand_back(rt: &mut Runtime, link: &mut link::Link) -> String
             last_sent = rt.wall();
         }
         tokio::select! {
+            // Ready branches in a fixed order: the same inputs take the same path (lockstep flights).
+            biased;
             ev = link.events.recv() => match ev {
                 Some(LinkEvent::Message(h, m, at)) => rt.on_message(&h, &m, at, link),
                 None => break,

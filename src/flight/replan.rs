@@ -30,6 +30,13 @@ type V3 = Vector3<f64>;
 /// product already averages 10 s, and this keeps a passing excursion from deciding a route.
 pub const WIND_HOLD_S: f64 = 1.0;
 
+/// How long (vehicle s) after the switch of a replan taken the tracking is judged again for a
+/// replan from the measured state. Judged earlier, the error is the one the pending plan is
+/// about to correct: a replan asked then starts from an offset the vehicle has since flown
+/// out of, steps the reference by it, and the step asks for the next (a cascade of replans,
+/// seen at 0.5 s intervals with errors of 8 m in forest flights before this wait).
+pub const REPLAN_SETTLE_S: f64 = 1.0;
+
 /// The replan lead's floor and ceiling (vehicle s): it doubles after a late answer and halves
 /// after one that came with half of it to spare.
 pub const LEAD_FLOOR_S: f64 = 1.0;
@@ -63,17 +70,27 @@ pub fn lead_after(lead_s: f64, whole_leg: bool, spare_s: f64) -> (f64, Answer) {
     }
 }
 
-/// A measured state (takeoff-relative) carried from now to the switch: the vehicle keeps its
-/// offset from the flown reference, in position and velocity, while that reference moves from
-/// `now_ref` to `at_ref`; its acceleration is the reference's there.
+/// A measured state (takeoff-relative) carried from now to the switch: the vehicle's offset
+/// from the flown reference, in position and velocity, closes over the lead as the controller's
+/// loop closes it (`error_after`), while that reference moves from `now_ref` to `at_ref`; its
+/// acceleration is the reference's there. Carrying the whole offset instead started the new
+/// plan where the vehicle no longer was, and that step asked for the next replan.
 pub fn carried_to_switch(
     measured: &EndState,
     now_ref: &crate::control::position::Reference,
     at_ref: &crate::control::position::Reference,
+    gains: &crate::control::position::ControlGains,
+    lead_s: f64,
 ) -> EndState {
+    let (e, de) = crate::control::position::error_after(
+        gains,
+        measured.p - now_ref.position,
+        measured.v - now_ref.velocity,
+        lead_s,
+    );
     EndState {
-        p: measured.p + (at_ref.position - now_ref.position),
-        v: measured.v + (at_ref.velocity - now_ref.velocity),
+        p: at_ref.position + e,
+        v: at_ref.velocity + de,
         a: at_ref.acceleration,
     }
 }
@@ -177,15 +194,22 @@ impl Runtime {
         );
         route.legs[r.leg].planned = planned;
         self.mission = Some((new, t0, takeoff));
+        self.last_switch_t = r.t_switch;
         self.summary.replans += 1;
         let p = &route.legs[r.leg].planned.plan;
         tracing::info!(
-            "leg {} replanned for wind ({:.1}, {:.1}) m/s in {:.0} ms: {:.1} s, max |a - F_w/m| {:.2} m/s^2 (soft), \
-             max thrust acceleration {:.2} m/s^2 at {:.1} deg tilt (hard limit)",
+            "leg {} replanned{} for wind ({:.1}, {:.1}) m/s in {:.0} ms, from mission t = {:.1} s: {:.1} s, \
+             max |a - F_w/m| {:.2} m/s^2 (soft), max thrust acceleration {:.2} m/s^2 at {:.1} deg tilt (hard limit)",
             r.leg,
+            if r.from_measured {
+                " from the measured state"
+            } else {
+                ""
+            },
             r.wind.x,
             r.wind.y,
             res.took_ms,
+            r.t_switch,
             p.duration,
             p.max_ctrl_acc,
             p.max_thrust_acc,
@@ -201,9 +225,8 @@ impl Runtime {
     }
 
     fn ask_replan(&mut self) {
-        let wall = self.wall();
         let cfg = &self.opts.config.planner;
-        if !self.observing() || wall - self.last_replan_wall < 1.0 / cfg.replan_hz {
+        if !self.observing() || self.vehicle_t - self.last_replan_ask_t < 1.0 / cfg.replan_hz {
             return;
         }
         let (Some(route), Some((tr, t0, _))) = (self.route.as_ref(), self.mission.as_ref()) else {
@@ -234,7 +257,8 @@ impl Runtime {
         // Lost: tracking too poor, or the vehicle nearer an obstacle than the grid's inflation
         // (the plan in use no longer keeps it safe): replan from where it really is.
         let too_close = self.clearance < cfg.vehicle_radius_m + cfg.margin_m / 2.0;
-        let lost = running && (self.tracking_error > cfg.replan_tracking_error_m || too_close);
+        let settled = rel >= self.last_switch_t + REPLAN_SETTLE_S;
+        let lost = running && settled && (self.tracking_error > cfg.replan_tracking_error_m || too_close);
         if !(wind_moved || lost) {
             return;
         }
@@ -245,8 +269,17 @@ impl Runtime {
         } else if lost {
             // Where the vehicle will be at the switch, not where it is now: the answer takes
             // over `lead` later, and meanwhile the vehicle flies on with the flown reference.
-            let (now_ref, at_ref) = (tr.sample(rel), tr.sample(at));
-            (at, carried_to_switch(&self.measured_relative(), &now_ref, &at_ref))
+            // Both references takeoff-relative, as the measured state is.
+            let relative = |mut r: crate::control::position::Reference| {
+                r.position -= self.origin;
+                r
+            };
+            let (now_ref, at_ref) = (relative(tr.sample(rel)), relative(tr.sample(at)));
+            let gains = &self.opts.config.control;
+            (
+                at,
+                carried_to_switch(&self.measured_relative(), &now_ref, &at_ref, gains, at - rel),
+            )
         } else {
             let r = tr.sample(at);
             (
@@ -284,7 +317,7 @@ impl Runtime {
         if let Some(r) = self.replanner.as_mut()
             && r.request(request)
         {
-            self.last_replan_wall = wall;
+            self.last_replan_ask_t = self.vehicle_t;
         }
     }
 }
@@ -314,6 +347,7 @@ mod tests {
             world: Some(parse_toml("forest.toml", include_str!("../../config/worlds/forest.toml")).unwrap()),
             record: None,
             track_with_autopilot: false,
+            lockstep: false,
         };
         let mut rt = Runtime::new(opts).unwrap();
         let route = rt.route.clone().unwrap();
@@ -429,9 +463,21 @@ mod tests {
             v: V3::new(1.5, 0.0, 0.0),
             a: V3::zeros(),
         };
-        let s = carried_to_switch(&measured, &at(0.0), &at(1.0));
-        // 2 m further north, still 1 m east and 0.5 m/s slow: where the vehicle is then, not
-        // the 2 m behind it that starting from now's measurement made the reference jump.
-        assert!((s.p - V3::new(2.0, 1.0, -2.0)).norm() < 1e-12 && (s.v - V3::new(1.5, 0.0, 0.0)).norm() < 1e-12);
+        let gains = crate::control::position::ControlGains::default();
+        let s = carried_to_switch(&measured, &at(0.0), &at(1.0), &gains, 1.0);
+        // 2 m further north, with what is left of the offset after 1 s of the controller
+        // closing it (default gains: e(1) = exp(-1.5) (cos 1.5 + sin 1.5) of a still offset,
+        // 22 %): where the vehicle is then. Not 2 m behind it (starting from now's measurement),
+        // nor the whole 1 m east (the offset kept, which stepped the reference by what the
+        // vehicle had meanwhile flown out of).
+        let (e, de) =
+            crate::control::position::error_after(&gains, V3::new(0.0, 1.0, 0.0), V3::new(-0.5, 0.0, 0.0), 1.0);
+        assert!((s.p - (V3::new(2.0, 0.0, -2.0) + e)).norm() < 1e-12);
+        assert!((s.v - (V3::new(2.0, 0.0, 0.0) + de)).norm() < 1e-12);
+        assert!((0.2..0.25).contains(&e.y), "east offset left {}", e.y);
+        assert!(
+            e.x.abs() < 0.2 && de.x.abs() < 0.5,
+            "the slow 0.5 m/s closes too: {e} {de}"
+        );
     }
 }

@@ -202,47 +202,69 @@ pub struct ReplanResult {
     pub current_cost: f64,
 }
 
-/// The replanner: a thread of its own owning a `Planner`, fed one request at a time.
+/// The replanner: a thread of its own owning a `Planner`, fed one request at a time; or, on a
+/// lockstep flight, the planner itself, answering in the control loop (no simulated time passes).
 pub struct Replanner {
-    tx: mpsc::Sender<ReplanRequest>,
-    rx: mpsc::Receiver<ReplanResult>,
+    how: Planning,
     pub busy: bool,
 }
 
+enum Planning {
+    Thread {
+        tx: mpsc::Sender<ReplanRequest>,
+        rx: mpsc::Receiver<ReplanResult>,
+    },
+    Inline {
+        planner: Box<Planner>,
+        answer: Option<Box<ReplanResult>>,
+    },
+}
+
+/// Plan `r` on `planner`, with its costs and the wall time it took.
+fn answer(planner: &mut Planner, r: ReplanRequest) -> ReplanResult {
+    let t0 = Instant::now();
+    let planned = planner
+        .set_tube(r.tube_m, &r.start.p)
+        .and_then(|()| planner.set_thrust_limit(r.thrust_limit_weights))
+        .and_then(|()| planner.plan_from_speed(r.start, r.goal, r.wind, r.speed_hint));
+    let cost = |planner: &mut Planner, pts: &[V3]| planner.trajectory_cost(pts, r.wind).unwrap_or(f64::INFINITY);
+    let candidate_cost = match &planned {
+        Ok(p) => cost(planner, &samples_path(p)),
+        Err(_) => f64::INFINITY,
+    };
+    let current_cost = cost(planner, &r.current);
+    ReplanResult {
+        took_ms: t0.elapsed().as_secs_f64() * 1e3,
+        request: r,
+        planned,
+        candidate_cost,
+        current_cost,
+    }
+}
+
 impl Replanner {
-    pub fn start(mut planner: Planner) -> Self {
+    /// A replanner on a thread of its own, or (`inline`) one that plans when asked.
+    pub fn start(mut planner: Planner, inline: bool) -> Self {
+        if inline {
+            let how = Planning::Inline {
+                planner: Box::new(planner),
+                answer: None,
+            };
+            return Replanner { how, busy: false };
+        }
         let (tx, requests) = mpsc::channel::<ReplanRequest>();
         let (answers, rx) = mpsc::channel();
         std::thread::spawn(move || {
             for r in requests {
-                let t0 = Instant::now();
-                let planned = planner
-                    .set_tube(r.tube_m, &r.start.p)
-                    .and_then(|()| planner.set_thrust_limit(r.thrust_limit_weights))
-                    .and_then(|()| planner.plan_from_speed(r.start, r.goal, r.wind, r.speed_hint));
-                let cost =
-                    |planner: &mut Planner, pts: &[V3]| planner.trajectory_cost(pts, r.wind).unwrap_or(f64::INFINITY);
-                let candidate_cost = match &planned {
-                    Ok(p) => cost(&mut planner, &samples_path(p)),
-                    Err(_) => f64::INFINITY,
-                };
-                let current_cost = cost(&mut planner, &r.current);
-                let took_ms = t0.elapsed().as_secs_f64() * 1e3;
-                if answers
-                    .send(ReplanResult {
-                        request: r,
-                        planned,
-                        took_ms,
-                        candidate_cost,
-                        current_cost,
-                    })
-                    .is_err()
-                {
+                if answers.send(answer(&mut planner, r)).is_err() {
                     break;
                 }
             }
         });
-        Replanner { tx, rx, busy: false }
+        Replanner {
+            how: Planning::Thread { tx, rx },
+            busy: false,
+        }
     }
 
     /// Queue a request unless one is in flight.
@@ -250,13 +272,22 @@ impl Replanner {
         if self.busy {
             return false;
         }
-        self.busy = self.tx.send(r).is_ok();
+        self.busy = match &mut self.how {
+            Planning::Thread { tx, .. } => tx.send(r).is_ok(),
+            Planning::Inline { planner, answer: a } => {
+                *a = Some(Box::new(answer(planner, r)));
+                true
+            }
+        };
         self.busy
     }
 
     /// A finished replan, if any (never blocks).
     pub fn poll(&mut self) -> Option<ReplanResult> {
-        let r = self.rx.try_recv().ok();
+        let r = match &mut self.how {
+            Planning::Thread { rx, .. } => rx.try_recv().ok(),
+            Planning::Inline { answer, .. } => answer.take().map(|b| *b),
+        };
         if r.is_some() {
             self.busy = false;
         }

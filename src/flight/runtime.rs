@@ -61,17 +61,17 @@ pub(super) struct Runtime {
     pub leg_starts: Vec<f64>,
     /// The slow wind product (NED, m/s): what plans and replan triggers take.
     pub wind_estimate: V3,
-    /// Since when (vehicle s) the wind has stood `replan_wind_change_m_s` off the plan's: a
-    /// replan for wind waits until it has for `WIND_HOLD_S`.
+    /// Since when (vehicle s) the wind has stood off the plan's (a replan waits `WIND_HOLD_S`).
     pub wind_moved_since: Option<f64>,
-    /// The last tracking error (m), and the measured distance to the nearest obstacle (m).
+    /// The last tracking error (m), whether it counts toward the RMSE, the measured distance to
+    /// the nearest obstacle (m), and the recent errors the planner's tube is sized from.
     pub tracking_error: f64,
-    /// The recent horizontal tracking errors the planner's tube is sized from.
-    pub tube: super::tube::TrackingTube,
-    /// This step's error counts toward the RMSE.
     pub judged: bool,
     pub clearance: f64,
-    pub last_replan_wall: f64,
+    pub tube: super::tube::TrackingTube,
+    /// When (vehicle s) the last replan was asked, and the switch (mission s) of the last taken.
+    pub last_replan_ask_t: f64,
+    pub last_switch_t: f64,
     /// Vehicle seconds between a replan request and its switch time; grows when answers come late.
     pub replan_lead_s: f64,
     pub replan_ms: Vec<f64>,
@@ -85,8 +85,7 @@ pub(super) struct Runtime {
     /// Since when (vehicle s) the touchdown evidence and the stillness at zero thrust hold.
     touch_since: Option<f64>,
     still_since: Option<f64>,
-    /// The telemetry asked for and what arrives.
-    pub streams: StreamWatch,
+    pub streams: StreamWatch, // the telemetry asked for and what arrives
     /// Whether two senders answer as the autopilot.
     pub(super) sources: SourceCheck,
     /// Refusals already reported (command, result): each is said once.
@@ -99,7 +98,7 @@ impl Runtime {
         let (route, replanner) = match &opts.world {
             Some(w) => {
                 let (route, planner) = Route::plan(w, &opts.mission, &opts.config)?;
-                (Some(route), Some(Replanner::start(planner)))
+                (Some(route), Some(Replanner::start(planner, opts.lockstep)))
             }
             None => (None, None),
         };
@@ -121,7 +120,8 @@ impl Runtime {
             tube: super::tube::TrackingTube::new(opts.config.planner.tube_window_s),
             judged: false,
             clearance: f64::INFINITY,
-            last_replan_wall: f64::NEG_INFINITY,
+            last_replan_ask_t: f64::NEG_INFINITY,
+            last_switch_t: f64::NEG_INFINITY,
             replan_lead_s: super::replan::LEAD_FLOOR_S,
             replan_ms: Vec::new(),
             origin: V3::zeros(),
@@ -154,7 +154,7 @@ impl Runtime {
                 .px4_only(opts.track_with_autopilot)
                 .thrust_max(c.control.thrust_max_weights),
             obs: Observed::default(),
-            t0_wall: Instant::now(),
+            t0_wall: crate::link::now(),
             last_hb_rx: None,
             last_hb_tx: f64::NEG_INFINITY,
             start: None,
@@ -206,12 +206,12 @@ impl Runtime {
 
     /// Start the local wall clock now (when the link is open).
     pub fn restart_clock(&mut self) {
-        self.t0_wall = Instant::now();
+        self.t0_wall = crate::link::now();
     }
 
     /// Local wall clock since start (s).
     pub fn wall(&self) -> f64 {
-        self.t0_wall.elapsed().as_secs_f64()
+        crate::link::now().duration_since(self.t0_wall).as_secs_f64()
     }
 
     pub fn on_message(&mut self, h: &MavHeader, m: &MavMessage, at: Instant, link: &link::Link) {

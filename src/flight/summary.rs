@@ -34,6 +34,9 @@ pub struct FlyOptions {
     /// PX4 only) instead of the companion's: the baseline to compare the companion with, on the
     /// same reference and the same error metric.
     pub track_with_autopilot: bool,
+    /// The flight runs on a paused virtual clock (`sweep`): replans are planned in the control
+    /// loop, taking no simulated time, so that a seed gives the same flight every time.
+    pub lockstep: bool,
 }
 
 /// One logged control step.

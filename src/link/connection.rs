@@ -192,6 +192,8 @@ impl LinkTask {
         let (mut seq, mut log_seq): (u8, u8) = (0, 0);
         loop {
             tokio::select! {
+                // Ready branches in a fixed order: the same inputs take the same path (lockstep flights).
+                biased;
                 m = self.out_rx.recv() => match m {
                     Some((m, true)) => {
                         self.send_on_wire(conn, seq, &m).await;
@@ -265,7 +267,7 @@ async fn read_frames(
     loop {
         match conn.recv_raw(signing.as_deref()).await {
             Ok(raw) => {
-                let at = Instant::now();
+                let at = super::now();
                 if let Some(r) = &record {
                     r.record(raw_bytes(&raw));
                 }

@@ -19,3 +19,10 @@ pub mod udpin;
 pub mod url;
 
 pub use connection::{Link, LinkEvent, check_url, open};
+
+/// Now, on the async runtime's clock: the wall clock, except on a lockstep flight (`sweep`,
+/// `demo --lockstep`), whose paused clock moves only when every task waits. Every time the
+/// companion stamps or compares comes from here, so that such a flight is the same every time.
+pub fn now() -> std::time::Instant {
+    tokio::time::Instant::now().into_std()
+}

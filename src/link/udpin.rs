@@ -93,7 +93,7 @@ impl UdpIn {
     fn admit(&self, src: SocketAddr, got: &VecDeque<MAVLinkMessageRaw>) -> bool {
         let mut p = self.peer.lock().unwrap_or_else(|e| e.into_inner());
         let heartbeat = got.iter().any(|r| self.is_target_heartbeat(r));
-        let now = Instant::now();
+        let now = super::now();
         if p.locked && p.addr != Some(src) {
             let silent = p.last_heard.is_none_or(|t| now - t >= RELOCK_AFTER);
             if !(silent && heartbeat) {

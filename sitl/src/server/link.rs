@@ -199,6 +199,8 @@ async fn udp_link(
     let mut buf = vec![0u8; 65_536];
     loop {
         tokio::select! {
+            // Ready branches in a fixed order: the same inputs take the same path (lockstep flights).
+            biased;
             r = sock.recv_from(&mut buf) => {
                 let Ok((n, from)) = r else { continue };
                 peer = Some(from);
@@ -251,6 +253,8 @@ async fn stream_link<R, W>(
     });
     loop {
         tokio::select! {
+            // Ready branches in a fixed order: the same inputs take the same path (lockstep flights).
+            biased;
             f = out.recv() => match f {
                 // A failed write loses that frame only (as a serial line would): a pty can refuse
                 // writes for a moment while its other end is opened or reconfigured. The link ends

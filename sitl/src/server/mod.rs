@@ -207,7 +207,7 @@ async fn vehicle_loop(
     recorder: Option<TlogWriter>,
     mut shutdown: watch::Receiver<bool>,
 ) -> RunSummary {
-    let start = Instant::now();
+    let start = tokio::time::Instant::now();
     let mut s = Served::new(&mut v, &cfg, out, recorder);
     let t0 = s.t0;
     let dt = v.dt();
@@ -250,6 +250,8 @@ async fn vehicle_loop(
         }
         if steps == 0 {
             tokio::select! {
+                // Ready branches in a fixed order: the same inputs take the same path (lockstep flights).
+                biased;
                 _ = tokio::time::sleep(Duration::from_millis(1)) => {}
                 _ = shutdown.changed() => {}
             }

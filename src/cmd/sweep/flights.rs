@@ -1,0 +1,221 @@
+//! A sweep's flights: each cell of the grid flown once, in lockstep (`demo::fly_lockstep`: the
+//! same code as `demo`, deterministic per seed), on worker threads, its row kept as soon as it
+//! lands so that a killed run loses only the flights in the air.
+
+use super::spec::{Cell, Shard, Spec};
+use crate::cmd::demo::{SimFlight, fly_lockstep, wind_truth};
+use crate::planning::back_end::energy::EnergyConfig;
+use crate::plots::TrackingTruth;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::mpsc;
+
+/// The table's columns: the flight's index, the axes, then what it measured.
+pub const AXES: [&str; 6] = ["config", "world", "wind", "autopilot", "telemetry", "seed"];
+pub const METRICS: [&str; 13] = [
+    "completed",
+    "crashed",
+    "rmse_m",
+    "rmse_truth_m",
+    "estimator_rmse_m",
+    "max_error_m",
+    "true_surface_clearance_m",
+    "flight_time_s",
+    "energy_j",
+    "replans",
+    "plan_failures",
+    "wind_rmse_ne_m_s",
+    "reason",
+];
+
+/// The header of `runs.csv`.
+pub fn header() -> Vec<&'static str> {
+    std::iter::once("index").chain(AXES).chain(METRICS).collect()
+}
+
+/// One flight's row, as written (every float in Rust's shortest exact form: rereading it gives
+/// the same bits, and two runs of the same flight give the same text).
+pub type Row = Vec<String>;
+
+fn num(x: Option<f64>) -> String {
+    x.filter(|v| v.is_finite()).map_or(String::new(), |v| format!("{v}"))
+}
+
+/// The propulsion energy of the thrust the companion commanded (J): the planner's momentum-theory
+/// power (4 rotors of 0.12 m, figure of merit 0.6) over the flight's log, by trapezoids.
+fn energy_j(log: &[crate::flight::summary::LogRow]) -> Option<f64> {
+    let cfg = EnergyConfig::default();
+    let e: f64 = log
+        .windows(2)
+        .map(|w| 0.5 * (w[1].t - w[0].t).max(0.0) * (cfg.power(w[0].thrust_n) + cfg.power(w[1].thrust_n)))
+        .sum();
+    (log.len() >= 2).then_some(e)
+}
+
+/// Fly cell `c` and give its row; a flight that could not start is a row too, with its reason.
+pub fn fly(spec: &Spec, c: &Cell) -> Row {
+    let mut f = SimFlight::new(spec.autopilots[c.autopilot], &spec.winds[c.wind]);
+    f.config = spec.configs[c.config].1.clone();
+    let w = &spec.worlds[c.world];
+    f.world = w.world.clone();
+    f.mission = w.mission.clone();
+    f.telemetry = spec.telemetry[c.telemetry].1;
+    f.seed = spec.seeds[c.seed];
+    let names = spec.names(c);
+    let mut row: Row = std::iter::once(c.index.to_string()).chain(names).collect();
+    // A loopback port taken between being chosen and bound (flights run side by side) fails
+    // the start, not the flight: try again.
+    let mut flown = fly_lockstep(&f);
+    for _ in 0..2 {
+        if flown.is_ok() {
+            break;
+        }
+        flown = fly_lockstep(&f);
+    }
+    match flown {
+        Ok((flight, sim)) => {
+            let s = &flight.summary;
+            let truth = wind_truth(&sim);
+            let t = TrackingTruth::of(&flight.log, &truth);
+            let wind = crate::plots::WindErrors::of(&flight.log, &truth)
+                .map(|w| w.wind_rmse_m_s.iter().fold(0.0f64, |a, b| a.max(*b)));
+            let crashed = s.crashed || sim.crash.is_some();
+            let reason = s
+                .reason
+                .clone()
+                .or(sim.crash.clone())
+                .unwrap_or_default()
+                .replace(['\n', '\r'], " ");
+            row.extend([
+                s.completed.to_string(),
+                crashed.to_string(),
+                num(s.rmse_m),
+                num(t.as_ref().map(|t| t.rmse_truth_m)),
+                num(t.as_ref().map(|t| t.estimator_rmse_m)),
+                num(s.max_error_m),
+                num(sim.min_clearance_m),
+                num(s.flight_time_s),
+                num(energy_j(&flight.log)),
+                s.replans.to_string(),
+                s.plan_failures.to_string(),
+                num(wind),
+                reason,
+            ]);
+        }
+        Err(e) => {
+            row.extend(["false".into(), "false".into()]);
+            row.extend((0..METRICS.len() - 3).map(|_| String::new()));
+            row.push(format!("not flown: {e}"));
+        }
+    }
+    row
+}
+
+/// The rows already in `path` (a table this spec wrote), by flight index: a rerun skips them.
+/// A last line cut short by a kill is dropped, to be flown again.
+pub fn read_rows(path: &Path) -> Result<BTreeMap<usize, Row>, String> {
+    let mut out = BTreeMap::new();
+    if !path.exists() {
+        return Ok(out);
+    }
+    let mut r = csv::ReaderBuilder::new()
+        .flexible(true)
+        .from_path(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let want = header();
+    let got: Vec<String> = r
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(str::to_string)
+        .collect();
+    if got != want {
+        return Err(format!(
+            "{}: not a sweep table of this version (columns {})",
+            path.display(),
+            got.join(",")
+        ));
+    }
+    for rec in r.records() {
+        let Ok(rec) = rec else { continue };
+        if rec.len() != want.len() {
+            continue;
+        }
+        let row: Row = rec.iter().map(str::to_string).collect();
+        if let Ok(i) = row[0].parse::<usize>() {
+            out.insert(i, row);
+        }
+    }
+    Ok(out)
+}
+
+/// Write `rows` (sorted by index) to `path` whole, through a temporary file: a reader never sees
+/// half a table.
+pub fn write_rows(path: &Path, rows: &BTreeMap<usize, Row>) -> Result<(), String> {
+    let tmp = path.with_extension("csv.tmp");
+    let mut w = csv::Writer::from_path(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
+    w.write_record(header()).map_err(|e| e.to_string())?;
+    for r in rows.values() {
+        w.write_record(r).map_err(|e| e.to_string())?;
+    }
+    w.flush().map_err(|e| format!("{}: {e}", tmp.display()))?;
+    drop(w);
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Fly the shard's flights not yet in `done` on `jobs` threads, appending each row to `path` as
+/// it lands; `tick` is called after each. Returns every row, old and new.
+pub fn fly_all(
+    spec: &Spec,
+    shard: Shard,
+    jobs: usize,
+    path: &Path,
+    mut done: BTreeMap<usize, Row>,
+    tick: impl Fn(&Row),
+) -> Result<BTreeMap<usize, Row>, String> {
+    let todo: Vec<usize> = (0..spec.flights())
+        .filter(|i| shard.holds(*i) && !done.contains_key(i))
+        .collect();
+    // The table as it stands, then each new row appended: a kill keeps what has landed.
+    write_rows(path, &done)?;
+    let mut file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    let next = AtomicUsize::new(0);
+    let (tx, rx) = mpsc::channel::<Row>();
+    std::thread::scope(|s| -> Result<(), String> {
+        for _ in 0..jobs.max(1).min(todo.len().max(1)) {
+            let tx = tx.clone();
+            let (next, todo) = (&next, &todo);
+            s.spawn(move || {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&i) = todo.get(k) else { break };
+                    if tx.send(fly(spec, &spec.cell(i))).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        for row in rx {
+            let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+            w.write_record(&row).map_err(|e| e.to_string())?;
+            let bytes = w.into_inner().map_err(|e| e.to_string())?;
+            file.write_all(&bytes)
+                .and_then(|()| file.flush())
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            tick(&row);
+            if let Ok(i) = row[0].parse::<usize>() {
+                done.insert(i, row);
+            }
+        }
+        Ok(())
+    })?;
+    // Sorted by index: the same table whatever order the workers finished in.
+    write_rows(path, &done)?;
+    Ok(done)
+}
