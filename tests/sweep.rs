@@ -129,3 +129,35 @@ fn shards_merge_into_the_single_process_table_and_a_killed_run_resumes() {
     assert!(err.contains("use another --out"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_kubernetes_job_passes_its_own_shard_count() {
+    // Kubernetes gives a pod its index but not the count: the manifest must set JOB_COMPLETIONS
+    // to its completions, or shards would overlap or leave flights out.
+    let text = std::fs::read_to_string(root().join("deploy/k8s/sweep-job.yaml")).unwrap();
+    let value_after = |key: &str| -> String {
+        let at = text.find(key).unwrap_or_else(|| panic!("{key} not in the manifest"));
+        text[at + key.len()..]
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .trim_matches('"')
+            .to_string()
+    };
+    let completions = value_after("completions:");
+    let at = text.find("name: JOB_COMPLETIONS").expect("JOB_COMPLETIONS is set");
+    let count = text[at..]
+        .split("value:")
+        .nth(1)
+        .unwrap()
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .trim_matches('"');
+    assert_eq!(completions, count);
+    assert_eq!(value_after("completionMode:"), "Indexed");
+    assert!(
+        text.contains("\"sweep\", \"config/sweeps/"),
+        "the pods run a bundled spec"
+    );
+}

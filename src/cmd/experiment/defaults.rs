@@ -2,7 +2,7 @@
 //! default before it), in every bundled scenario. Two kinds of rows:
 //! - flights: the default mission (take-off, hover, 4 m square, landing) against the bundled
 //!   simulator over loopback UDP, both personalities, the median and the worst of seeded
-//!   repeats, as `demo` flies it;
+//!   repeats: the grid of `config/sweeps/defaults.toml`, flown as `sweep` flies it (lockstep);
 //! - headless hovers in gusts with a command delay (deterministic): how much loop delay each
 //!   setting stands, since a faster observer leaves less margin for it.
 //!
@@ -11,10 +11,9 @@
 
 use super::bar;
 use super::observer::{HoverSetup, hover};
-use crate::cmd::demo::{SimFlight, fly_simulated};
+use crate::cmd::sweep::flights::{fly_grid, header};
+use crate::cmd::sweep::spec::Spec;
 use crate::config::CompanionConfig;
-use crate::flight::engage::AutopilotKind;
-use crate::flight::summary::LogRow;
 use serde_json::{Value, json};
 use wind_sitl::vehicle::estimator::Telemetry;
 
@@ -38,51 +37,9 @@ fn telemetries() -> [(&'static str, Telemetry); 2] {
 const HOVER_WIND: &str = "const:0,5,0+ou:0,0,0,2,1";
 const HOVER_DELAYS_S: [f64; 4] = [0.0, 0.02, 0.05, 0.08];
 
-/// What one flight gave.
-#[derive(Debug, Clone, Copy)]
-struct Flown {
-    completed: bool,
-    rmse_m: f64,
-    max_error_m: f64,
-    land_rmse_m: f64,
-    touchdown_m: f64,
-}
-
-/// The landing's figures from the log: RMSE against the reference while landing (m), and the
-/// horizontal distance from the landing point at the last landing sample (m).
-fn landing(log: &[LogRow]) -> (f64, f64) {
-    let land: Vec<&LogRow> = log.iter().filter(|r| r.phase == "land").collect();
-    let Some(last) = land.last() else {
-        return (f64::NAN, f64::NAN);
-    };
-    let sq = |r: &&LogRow| (r.n - r.ref_n).powi(2) + (r.e - r.ref_e).powi(2) + (r.d - r.ref_d).powi(2);
-    let rmse = (land.iter().map(sq).sum::<f64>() / land.len() as f64).sqrt();
-    ((rmse), (last.n - last.ref_n).hypot(last.e - last.ref_e))
-}
-
-fn fly_once(
-    rt: &tokio::runtime::Runtime,
-    autopilot: AutopilotKind,
-    wind: &str,
-    config: &CompanionConfig,
-    seed: u64,
-    telemetry: Telemetry,
-) -> Result<Flown, String> {
-    let mut f = SimFlight::new(autopilot, wind);
-    f.config = config.clone();
-    f.seed = seed;
-    f.telemetry = telemetry;
-    let (flight, sim) = rt.block_on(fly_simulated(&f))?;
-    let s = &flight.summary;
-    let (land_rmse_m, touchdown_m) = landing(&flight.log);
-    Ok(Flown {
-        completed: s.completed && sim.crash.is_none(),
-        rmse_m: s.rmse_m.unwrap_or(f64::NAN),
-        max_error_m: s.max_error_m.unwrap_or(f64::NAN),
-        land_rmse_m,
-        touchdown_m,
-    })
-}
+/// The flights' spec: `config/sweeps/defaults.toml`, built in (its configurations are the built-in
+/// ones), so that the experiment and `sweep` fly the same grid.
+const SPEC: &str = include_str!("../../../config/sweeps/defaults.toml");
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -98,40 +55,59 @@ fn round(x: f64) -> Value {
 }
 
 /// The rows: every scenario, both personalities, each named configuration, `repeats` seeds a
-/// flight (seeds 1..=repeats); then the headless hovers.
+/// flight (seeds 1..=repeats), flown as `sweep` flies `config/sweeps/defaults.toml` (lockstep,
+/// on the machine's cores); then the headless hovers.
 pub fn defaults(configs: &[(&str, CompanionConfig)], repeats: usize) -> Result<Vec<Value>, String> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .map_err(|e| e.to_string())?;
-    let autopilots = [AutopilotKind::Px4, AutopilotKind::ArduPilot];
+    let mut spec = Spec::parse(
+        "config/sweeps/defaults.toml",
+        SPEC,
+        std::path::Path::new("config/sweeps"),
+    )?;
+    spec.seeds = (1..=repeats as u64).collect();
+    spec.configs = configs.iter().map(|(n, c)| (n.to_string(), c.clone())).collect();
     let columns = telemetries();
-    let n = SCENARIOS.len() * autopilots.len() * configs.len() * repeats * columns.len();
-    let b = bar(n + configs.len() * HOVER_DELAYS_S.len() * columns.len(), "defaults");
+    let b = bar(
+        spec.flights() + configs.len() * HOVER_DELAYS_S.len() * columns.len(),
+        "defaults",
+    );
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let flown = fly_grid(&spec, jobs, || b.inc(1))?;
+    let cols = header();
+    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap_or(0);
     let mut rows = Vec::new();
     for (scenario, wind) in SCENARIOS {
-        for autopilot in autopilots {
-            for (tel_name, telemetry) in columns {
-                for (name, config) in configs {
-                    let mut runs = Vec::new();
-                    for seed in 1..=repeats as u64 {
-                        runs.push(fly_once(&rt, autopilot, wind, config, seed, telemetry)?);
-                        b.inc(1);
-                    }
-                    let col = |f: fn(&Flown) -> f64| runs.iter().map(f).collect::<Vec<_>>();
-                    let rmse = col(|r| r.rmse_m);
+        for autopilot in ["px4", "ardupilot"] {
+            for (tel_name, _) in columns {
+                for (name, _) in configs {
+                    let runs: Vec<&Vec<String>> = flown
+                        .values()
+                        .filter(|r| {
+                            [
+                                &r[col("wind")],
+                                &r[col("autopilot")],
+                                &r[col("telemetry")],
+                                &r[col("config")],
+                            ] == [wind, autopilot, tel_name, name]
+                        })
+                        .collect();
+                    let figure =
+                        |k: &str| -> Vec<f64> { runs.iter().map(|r| r[col(k)].parse().unwrap_or(f64::NAN)).collect() };
+                    let completed = runs
+                        .iter()
+                        .filter(|r| r[col("completed")] == "true" && r[col("crashed")] == "false")
+                        .count();
+                    let rmse = figure("rmse_m");
                     rows.push(json!({
                         "scenario": scenario,
-                        "autopilot": crate::cmd::autopilot_name(autopilot),
+                        "autopilot": autopilot,
                         "telemetry": tel_name,
                         "config": name,
-                        "completed": format!("{}/{}", runs.iter().filter(|r| r.completed).count(), runs.len()),
+                        "completed": format!("{completed}/{}", runs.len()),
                         "rmse_m": round(median(rmse.clone())),
                         "rmse_worst_m": round(rmse.iter().cloned().fold(f64::NAN, f64::max)),
-                        "max_error_m": round(median(col(|r| r.max_error_m))),
-                        "land_rmse_m": round(median(col(|r| r.land_rmse_m))),
-                        "touchdown_m": round(median(col(|r| r.touchdown_m))),
+                        "max_error_m": round(median(figure("max_error_m"))),
+                        "land_rmse_m": round(median(figure("land_rmse_m"))),
+                        "touchdown_m": round(median(figure("touchdown_m"))),
                     }));
                 }
             }

@@ -9,12 +9,14 @@
 //!
 //! Each case is flown twice: the r10 hover (IWSO feed-forward, R15 wind at 4 and 8 m/s, ideal
 //! and estimator telemetry, headless and seeded) and the default mission in R15 wind at 6 m/s
-//! against both personalities over loopback UDP (the e2e flight, median of seeds 1..=repeats).
+//! against both personalities over loopback UDP (the e2e flight, median of seeds 1..=repeats,
+//! flown as `sweep` flies a grid: lockstep, on the machine's cores).
 //! Every figure is also given as a ratio to the matched case.
 
 use super::bar;
 use super::observer::{HoverSetup, hover};
-use crate::cmd::demo::{SimFlight, fly_simulated};
+use crate::cmd::sweep::flights::{fly_grid, header};
+use crate::cmd::sweep::spec::Spec;
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use serde_json::{Value, json};
@@ -110,28 +112,45 @@ pub fn hover_rmse(config: &CompanionConfig, vmax: f64, telemetry: Telemetry, see
     Ok(hover(&s)?.position_rmse())
 }
 
+/// The median RMSE of the default mission in R15 wind at 6 m/s on `autopilot`, per configuration,
+/// seeds 1..=repeats: a grid flown as `sweep` flies one (lockstep, on the machine's cores).
 fn flight_rmse(
-    rt: &tokio::runtime::Runtime,
     autopilot: AutopilotKind,
-    config: &CompanionConfig,
+    configs: Vec<(String, CompanionConfig)>,
     repeats: usize,
-) -> Result<f64, String> {
-    let mut rmse = Vec::new();
-    for seed in 1..=repeats as u64 {
-        let mut f = SimFlight::new(autopilot, "r15:6");
-        f.config = config.clone();
-        f.seed = seed;
-        let (flight, sim) = rt.block_on(fly_simulated(&f))?;
-        if !flight.summary.completed || sim.crash.is_some() {
-            return Err(format!(
-                "mismatch: the R15 flight on {} (seed {seed}) did not complete",
-                crate::cmd::autopilot_name(autopilot)
-            ));
-        }
-        rmse.push(flight.summary.rmse_m.unwrap_or(f64::NAN));
-    }
-    rmse.sort_by(f64::total_cmp);
-    Ok(rmse[rmse.len() / 2])
+) -> Result<Vec<f64>, String> {
+    let n = configs.len();
+    let spec = Spec::in_code(
+        configs,
+        &["r15:6"],
+        &[autopilot],
+        &[("ideal", Telemetry::Ideal)],
+        (1..=repeats as u64).collect(),
+    );
+    let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let rows = fly_grid(&spec, jobs, || {})?;
+    let cols = header();
+    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap_or(0);
+    (0..n)
+        .map(|k| {
+            let mut rmse = Vec::new();
+            for seed in 0..repeats {
+                let r = &rows[&(k * repeats + seed)];
+                if r[col("completed")] != "true" || r[col("crashed")] != "false" {
+                    return Err(format!(
+                        "mismatch: the R15 flight of case `{}` on {} (seed {}) did not complete: {}",
+                        r[col("config")],
+                        crate::cmd::autopilot_name(autopilot),
+                        seed + 1,
+                        r[col("reason")]
+                    ));
+                }
+                rmse.push(r[col("rmse_m")].parse().unwrap_or(f64::NAN));
+            }
+            rmse.sort_by(f64::total_cmp);
+            Ok(rmse[rmse.len() / 2])
+        })
+        .collect()
 }
 
 fn round(x: f64) -> Value {
@@ -153,12 +172,7 @@ const HOVERS: [(&str, f64, bool); 4] = [
 /// One row a case: every figure and its ratio to the matched case (`*_x`); `worst_ratio` the
 /// largest of them.
 pub fn mismatch(base: &CompanionConfig, repeats: usize, seed: u64) -> Result<Vec<Value>, String> {
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .map_err(|e| e.to_string())?;
-    let b = bar(CASES.len() * (HOVERS.len() + 2), "mismatch");
+    let b = bar(CASES.len() * HOVERS.len() + 2, "mismatch");
     let mut figures: Vec<Vec<(String, f64)>> = Vec::new();
     for case in &CASES {
         let px4 = mismatched(base, case, Personality::Px4);
@@ -172,18 +186,20 @@ pub fn mismatch(base: &CompanionConfig, repeats: usize, seed: u64) -> Result<Vec
             row.push((key.to_string(), hover_rmse(&px4, vmax, t, seed)?));
             b.inc(1);
         }
-        row.push((
-            "flight_px4_m".into(),
-            flight_rmse(&rt, AutopilotKind::Px4, &px4, repeats)?,
-        ));
-        b.inc(1);
-        let apm = mismatched(base, case, Personality::ArduPilot);
-        row.push((
-            "flight_ardupilot_m".into(),
-            flight_rmse(&rt, AutopilotKind::ArduPilot, &apm, repeats)?,
-        ));
-        b.inc(1);
         figures.push(row);
+    }
+    for (p, kind, key) in [
+        (Personality::Px4, AutopilotKind::Px4, "flight_px4_m"),
+        (Personality::ArduPilot, AutopilotKind::ArduPilot, "flight_ardupilot_m"),
+    ] {
+        let configs = CASES
+            .iter()
+            .map(|c| (c.name.to_string(), mismatched(base, c, p)))
+            .collect();
+        for (row, rmse) in figures.iter_mut().zip(flight_rmse(kind, configs, repeats)?) {
+            row.push((key.into(), rmse));
+        }
+        b.inc(1);
     }
     b.finish_and_clear();
     let matched = figures[0].clone();

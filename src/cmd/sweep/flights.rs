@@ -14,7 +14,7 @@ use std::sync::mpsc;
 
 /// The table's columns: the flight's index, the axes, then what it measured.
 pub const AXES: [&str; 6] = ["config", "world", "wind", "autopilot", "telemetry", "seed"];
-pub const METRICS: [&str; 13] = [
+pub const METRICS: [&str; 16] = [
     "completed",
     "crashed",
     "rmse_m",
@@ -23,6 +23,9 @@ pub const METRICS: [&str; 13] = [
     "max_error_m",
     "true_surface_clearance_m",
     "flight_time_s",
+    "path_length_m",
+    "land_rmse_m",
+    "touchdown_m",
     "energy_j",
     "replans",
     "plan_failures",
@@ -54,6 +57,18 @@ fn energy_j(log: &[crate::flight::summary::LogRow]) -> Option<f64> {
     (log.len() >= 2).then_some(e)
 }
 
+/// The landing's figures from the log: RMSE against the reference while landing (m), and the
+/// horizontal distance from the landing point at the last landing sample (m).
+fn landing(log: &[crate::flight::summary::LogRow]) -> Option<(f64, f64)> {
+    let land: Vec<_> = log.iter().filter(|r| r.phase == "land").collect();
+    let last = land.last()?;
+    let sq = |r: &&crate::flight::summary::LogRow| {
+        (r.n - r.ref_n).powi(2) + (r.e - r.ref_e).powi(2) + (r.d - r.ref_d).powi(2)
+    };
+    let rmse = (land.iter().map(sq).sum::<f64>() / land.len() as f64).sqrt();
+    Some((rmse, (last.n - last.ref_n).hypot(last.e - last.ref_e)))
+}
+
 /// Fly cell `c` and give its row; a flight that could not start is a row too, with its reason.
 pub fn fly(spec: &Spec, c: &Cell) -> Row {
     let mut f = SimFlight::new(spec.autopilots[c.autopilot], &spec.winds[c.wind]);
@@ -82,6 +97,7 @@ pub fn fly(spec: &Spec, c: &Cell) -> Row {
             let wind = crate::plots::WindErrors::of(&flight.log, &truth)
                 .map(|w| w.wind_rmse_m_s.iter().fold(0.0f64, |a, b| a.max(*b)));
             let crashed = s.crashed || sim.crash.is_some();
+            let land = landing(&flight.log);
             let reason = s
                 .reason
                 .clone()
@@ -97,6 +113,9 @@ pub fn fly(spec: &Spec, c: &Cell) -> Row {
                 num(s.max_error_m),
                 num(sim.min_clearance_m),
                 num(s.flight_time_s),
+                num(Some(s.path_length_m)),
+                num(land.map(|l| l.0)),
+                num(land.map(|l| l.1)),
                 num(energy_j(&flight.log)),
                 s.replans.to_string(),
                 s.plan_failures.to_string(),
@@ -184,12 +203,49 @@ pub fn fly_all(
         .append(true)
         .open(path)
         .map_err(|e| format!("{}: {e}", path.display()))?;
+    fly_each(spec, &todo, jobs, |row| {
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
+        w.write_record(&row).map_err(|e| e.to_string())?;
+        let bytes = w.into_inner().map_err(|e| e.to_string())?;
+        file.write_all(&bytes)
+            .and_then(|()| file.flush())
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        tick(&row);
+        if let Ok(i) = row[0].parse::<usize>() {
+            done.insert(i, row);
+        }
+        Ok(())
+    })?;
+    // Sorted by index: the same table whatever order the workers finished in.
+    write_rows(path, &done)?;
+    Ok(done)
+}
+
+/// Fly the whole grid in memory (an experiment built on a spec): the rows by index.
+pub fn fly_grid(spec: &Spec, jobs: usize, tick: impl Fn()) -> Result<BTreeMap<usize, Row>, String> {
+    let todo: Vec<usize> = (0..spec.flights()).collect();
+    let mut rows = BTreeMap::new();
+    fly_each(spec, &todo, jobs, |row| {
+        tick();
+        rows.insert(row[0].parse::<usize>().unwrap_or(usize::MAX), row);
+        Ok(())
+    })?;
+    Ok(rows)
+}
+
+/// Fly the flights `todo` on `jobs` threads; `landed` takes each row, in the order they land.
+fn fly_each(
+    spec: &Spec,
+    todo: &[usize],
+    jobs: usize,
+    mut landed: impl FnMut(Row) -> Result<(), String>,
+) -> Result<(), String> {
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel::<Row>();
     std::thread::scope(|s| -> Result<(), String> {
         for _ in 0..jobs.max(1).min(todo.len().max(1)) {
             let tx = tx.clone();
-            let (next, todo) = (&next, &todo);
+            let next = &next;
             s.spawn(move || {
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
@@ -202,20 +258,8 @@ pub fn fly_all(
         }
         drop(tx);
         for row in rx {
-            let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(Vec::new());
-            w.write_record(&row).map_err(|e| e.to_string())?;
-            let bytes = w.into_inner().map_err(|e| e.to_string())?;
-            file.write_all(&bytes)
-                .and_then(|()| file.flush())
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            tick(&row);
-            if let Ok(i) = row[0].parse::<usize>() {
-                done.insert(i, row);
-            }
+            landed(row)?;
         }
         Ok(())
-    })?;
-    // Sorted by index: the same table whatever order the workers finished in.
-    write_rows(path, &done)?;
-    Ok(done)
+    })
 }

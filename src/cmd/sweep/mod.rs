@@ -7,7 +7,7 @@
 //! fingerprint, the grid's size and the shard), and once the grid is whole, `DIR/summary.csv`
 //! and `DIR/summary.png`. A shard K of N writes `DIR/shard-K-of-N/` instead.
 
-mod flights;
+pub mod flights;
 pub mod spec;
 mod summary;
 
@@ -210,16 +210,19 @@ fn fly_shard(
     Ok(outcome(&rows))
 }
 
-/// Exit 0 when every flight completed; 1 when one did not (the table says which and why).
+/// Exit 0 once the table is whole, whatever the flights did: a flight that crashed or did not
+/// complete is a result of the sweep (its row says why), not a failure of the job, which would
+/// keep a batch scheduler's dependent merge from running. A warning counts them.
 fn outcome(rows: &BTreeMap<usize, Row>) -> ExitCode {
     let col = flights::header().iter().position(|c| *c == "completed").unwrap_or(0);
     let failed = rows.values().filter(|r| r[col] != "true").count();
-    if failed == 0 {
-        ExitCode::SUCCESS
-    } else {
-        tracing::warn!("sweep: {failed} of {} flights did not complete", rows.len());
-        ExitCode::from(1)
+    if failed > 0 {
+        tracing::warn!(
+            "sweep: {failed} of {} flights did not complete (see the reason column)",
+            rows.len()
+        );
     }
+    ExitCode::SUCCESS
 }
 
 fn write_summary(rows: &BTreeMap<usize, Row>, dir: &Path, spec: &str) -> Result<(), String> {

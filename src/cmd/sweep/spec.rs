@@ -118,8 +118,13 @@ impl Spec {
     pub fn load(path: &Path) -> Result<Spec, String> {
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| format!("{file}: {e}"))?;
-        let raw: SpecFile = parse_toml(&file, &text).map_err(|e| e.to_string())?;
-        let dir = path.parent().unwrap_or(Path::new("."));
+        Spec::parse(&file, &text, path.parent().unwrap_or(Path::new(".")))
+    }
+
+    /// A spec's `text` (named `file` in errors), its paths relative to `dir`.
+    pub fn parse(file: &str, text: &str, dir: &Path) -> Result<Spec, String> {
+        let file = file.to_string();
+        let raw: SpecFile = parse_toml(&file, text).map_err(|e| e.to_string())?;
         let mut hash = fnv1a(text.as_bytes(), 0xcbf2_9ce4_8422_2325);
         let mut read = |p: &Path, field: &str| -> Result<PathBuf, String> {
             let full = dir.join(p);
@@ -235,6 +240,41 @@ impl Spec {
             }
         }
         Ok(())
+    }
+
+    /// A spec built in code (an experiment's grid over configurations made on the fly), in open
+    /// air on the default mission.
+    pub fn in_code(
+        configs: Vec<(String, CompanionConfig)>,
+        winds: &[&str],
+        autopilots: &[AutopilotKind],
+        telemetry: &[(&str, Telemetry)],
+        seeds: Vec<u64>,
+    ) -> Spec {
+        Spec {
+            configs,
+            winds: winds.iter().map(|w| w.to_string()).collect(),
+            worlds: vec![WorldCase {
+                name: "open".into(),
+                world: None,
+                mission: Mission::default_mission(),
+            }],
+            autopilots: autopilots.to_vec(),
+            telemetry: telemetry.iter().map(|(n, t)| (n.to_string(), *t)).collect(),
+            seeds,
+            fingerprint: "in code".into(),
+        }
+    }
+
+    /// Fly configuration `name` as `config` (an experiment's `--config`); false if no such name.
+    pub fn replace_config(&mut self, name: &str, config: CompanionConfig) -> bool {
+        match self.configs.iter_mut().find(|(n, _)| n == name) {
+            Some(c) => {
+                c.1 = config;
+                true
+            }
+            None => false,
+        }
     }
 
     /// The number of flights in the grid.

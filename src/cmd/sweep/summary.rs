@@ -6,12 +6,13 @@ use crate::plots::figure::{Curve, Figure, Mark, Plot};
 use std::collections::BTreeMap;
 
 /// The figures summarised (the worst of a clearance is its smallest).
-const SUMMARISED: [(&str, bool); 5] = [
+const SUMMARISED: [(&str, bool); 6] = [
     ("rmse_truth_m", false),
     ("rmse_m", false),
     ("max_error_m", false),
     ("true_surface_clearance_m", true),
     ("flight_time_s", false),
+    ("path_length_m", false),
 ];
 
 /// One summary row: the cell's axes, then counts and figures, by column name.
