@@ -39,6 +39,12 @@ impl Runtime {
                 );
             }
             (Ok(()), None) => {}
+            // On the ground an estimator that has no position yet is waited for (see
+            // `before_engaging`), not a fault: said at info, and at warn once armed.
+            (Err(why), None) if !self.obs.armed => {
+                tracing::info!("the autopilot's estimator is not ready yet: {why}");
+                self.obs.estimator_unhealthy = Some((why, now));
+            }
             (Err(why), None) => {
                 tracing::warn!("the autopilot's estimator reports itself unhealthy: {why}");
                 self.obs.estimator_unhealthy = Some((why, now));
