@@ -105,3 +105,25 @@ fn forest_replans_from_the_measured_state_do_not_cascade() {
         );
     }
 }
+
+#[test]
+fn an_ardupilot_landing_on_an_ekf_estimate_is_seen_and_completes() {
+    // On the estimate the velocity on the ground wanders by 0.1-0.2 m/s for seconds, and the
+    // stillness the touchdown waited for never came on these seeds: ArduCopter, which declares
+    // itself landed only at minimum thrust, never did, and the flights ended after the 60 s
+    // landing timeout. The touchdown is now also seen when the vehicle has stopped following
+    // the descent by 1 m.
+    for seed in [4, 6] {
+        let mut f = forest("calm", seed);
+        f.autopilot = AutopilotKind::ArduPilot;
+        let (flight, sim) = fly_lockstep(&f).unwrap();
+        let s = &flight.summary;
+        println!(
+            "seed {seed}: {:?}, flight {:.1} s",
+            s.reason,
+            s.flight_time_s.unwrap_or(f64::NAN)
+        );
+        assert!(s.completed && sim.crash.is_none(), "{:?} {:?}", s.reason, sim.crash);
+        assert!(s.flight_time_s.is_some_and(|t| t < 45.0), "{:?}", s.flight_time_s);
+    }
+}

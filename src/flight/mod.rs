@@ -25,6 +25,7 @@ mod runtime;
 mod runtime_health;
 pub(crate) mod streams;
 pub mod summary;
+mod touchdown;
 mod tube;
 
 pub use fly::{fly, preflight};

@@ -83,8 +83,8 @@ pub(super) struct Runtime {
     /// The takeoff has climbed past the fence's floor (the floor counts from then on).
     cleared_floor: bool,
     /// Since when (vehicle s) the touchdown evidence and the stillness at zero thrust hold.
-    touch_since: Option<f64>,
-    still_since: Option<f64>,
+    pub(super) touch_since: Option<f64>,
+    pub(super) still_since: Option<f64>,
     pub streams: StreamWatch, // the telemetry asked for and what arrives
     /// Whether two senders answer as the autopilot.
     pub(super) sources: SourceCheck,
@@ -356,28 +356,6 @@ impl Runtime {
             },
             Streaming::ZeroThrust | Streaming::Nothing => (hold, false),
         }
-    }
-
-    /// The companion's own view of the touchdown (see `Observed::touchdown` and
-    /// `still_at_min_thrust_s`): judged on the vehicle clock from the measured velocity.
-    fn touchdown_evidence(&mut self, s: &VehicleState, r: &Reference, streaming: Streaming) {
-        let still = s.velocity.norm() < 0.1;
-        let pushing_down = r.position.z - s.position.z > 0.15;
-        let (touch, zero) = match streaming {
-            Streaming::Land => (still && pushing_down, false),
-            Streaming::ZeroThrust => (false, still),
-            _ => (false, false),
-        };
-        let since = |flag: bool, at: &mut Option<f64>| {
-            if flag {
-                s.t - *at.get_or_insert(s.t)
-            } else {
-                *at = None;
-                0.0
-            }
-        };
-        self.obs.touchdown = since(touch, &mut self.touch_since) >= 0.5;
-        self.obs.still_at_min_thrust_s = since(zero, &mut self.still_since);
     }
 
     /// The observer runs once airborne: from the end of the takeoff until the vehicle touches down.

@@ -1,0 +1,105 @@
+//! The companion's own view of the touchdown while landing: the evidence that the vehicle is on
+//! the ground, which sends the thrust to its minimum (ArduCopter declares itself landed only
+//! then), and the stillness at zero thrust that a forced disarm waits for.
+
+use super::engage::Streaming;
+use super::runtime::Runtime;
+use crate::control::Reference;
+use crate::estimation::state::VehicleState;
+
+/// Still: the measured speed under this (m/s), with the reference below the vehicle by
+/// `PUSHING_DOWN_M`: exact or cm-level telemetry sees the stop at once.
+const STILL_M_S: f64 = 0.1;
+const PUSHING_DOWN_M: f64 = 0.15;
+
+/// On an EKF's estimate the velocity on the ground wanders by 0.1-0.2 m/s for seconds, so the
+/// stop may never look still. The other evidence: the vehicle has stopped following the landing
+/// descent, the reference `LEFT_BEHIND_M` below it (4 s of a 0.26 m/s descent), and its vertical
+/// speed is under `SLOW_DESCENT_M_S`. A flying vehicle this far above a reference it is asked to
+/// descend to, and not descending, is held up by something: the ground.
+const LEFT_BEHIND_M: f64 = 1.0;
+const SLOW_DESCENT_M_S: f64 = 0.3;
+
+/// The evidence must hold this long without a break (s).
+const HOLD_S: f64 = 0.5;
+
+/// Whether sample `s` against reference `r` is evidence of ground contact.
+pub fn on_the_ground(s: &VehicleState, r: &Reference) -> bool {
+    let below = r.position.z - s.position.z;
+    (s.velocity.norm() < STILL_M_S && below > PUSHING_DOWN_M)
+        || (below > LEFT_BEHIND_M && s.velocity.z.abs() < SLOW_DESCENT_M_S)
+}
+
+impl Runtime {
+    /// The companion's own view of the touchdown (see `Observed::touchdown` and
+    /// `still_at_min_thrust_s`): judged on the vehicle clock from the measured state.
+    pub(super) fn touchdown_evidence(&mut self, s: &VehicleState, r: &Reference, streaming: Streaming) {
+        let (touch, zero) = match streaming {
+            Streaming::Land => (on_the_ground(s, r), false),
+            Streaming::ZeroThrust => (false, s.velocity.norm() < STILL_M_S),
+            _ => (false, false),
+        };
+        let since = |flag: bool, at: &mut Option<f64>| {
+            if flag {
+                s.t - *at.get_or_insert(s.t)
+            } else {
+                *at = None;
+                0.0
+            }
+        };
+        self.obs.touchdown = since(touch, &mut self.touch_since) >= HOLD_S;
+        self.obs.still_at_min_thrust_s = since(zero, &mut self.still_since);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn sample(z: f64, v: Vector3<f64>) -> VehicleState {
+        VehicleState {
+            t: 0.0,
+            position_t: 0.0,
+            position: Vector3::new(0.0, 0.0, z),
+            velocity: v,
+            attitude: nalgebra::UnitQuaternion::identity(),
+            body_rates: Vector3::zeros(),
+        }
+    }
+
+    fn reference(z: f64) -> Reference {
+        Reference {
+            position: Vector3::new(0.0, 0.0, z),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_ground_is_seen_on_an_exact_and_on_a_wandering_estimate_and_flight_is_not_it() {
+        // Exact state: stopped, the reference 0.2 m below.
+        assert!(on_the_ground(&sample(0.0, Vector3::zeros()), &reference(0.2)));
+        // An EKF's estimate on the ground: 0.15 m/s of wandering velocity, the reference left
+        // 1.5 m below (NED: down is +z).
+        let wandering = Vector3::new(0.08, -0.1, 0.15);
+        assert!(
+            !on_the_ground(&sample(0.0, wandering), &reference(0.4)),
+            "too soon to tell"
+        );
+        assert!(on_the_ground(&sample(0.0, wandering), &reference(1.5)));
+        // Flying the descent (0.26 m/s down, a normal lag) or falling behind while descending fast.
+        assert!(!on_the_ground(
+            &sample(0.0, Vector3::new(0.0, 0.0, 0.26)),
+            &reference(0.2)
+        ));
+        assert!(!on_the_ground(
+            &sample(0.0, Vector3::new(0.0, 0.0, 0.5)),
+            &reference(1.5)
+        ));
+        // Held above the reference in level flight is not the ground unless far behind it.
+        assert!(!on_the_ground(
+            &sample(0.0, Vector3::new(1.0, 0.0, 0.0)),
+            &reference(0.5)
+        ));
+    }
+}
