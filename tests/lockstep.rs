@@ -127,3 +127,17 @@ fn an_ardupilot_landing_on_an_ekf_estimate_is_seen_and_completes() {
         assert!(s.flight_time_s.is_some_and(|t| t < 45.0), "{:?}", s.flight_time_s);
     }
 }
+
+#[test]
+fn a_lockstep_recording_keeps_every_frame() {
+    // 200x real time outruns the tlog writer; a lockstep flight's sender waits for it instead
+    // of dropping (24 033 of about 24 500 frames were lost before).
+    let dir = std::env::temp_dir().join(format!("wind-lockstep-rec-{}", std::process::id()));
+    let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
+    f.record = Some(dir.join("flight.tlog"));
+    let (flight, _) = fly_lockstep(&f).unwrap();
+    let r = flight.recording.expect("a recording");
+    println!("{} frames, {} dropped", r.frames, r.dropped);
+    assert!(r.frames > 20_000 && r.dropped == 0 && r.write_errors == 0, "{r:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -110,7 +110,7 @@ fn open_recorder(rt: &Runtime) -> Result<(Option<link::recorder::Recorder>, Vec<
         .collect();
     let opened = dir
         .map_or(Ok(()), std::fs::create_dir_all)
-        .and_then(|()| link::recorder::Recorder::create(p));
+        .and_then(|()| link::recorder::Recorder::create_with(p, rt.opts.lockstep));
     match opened {
         Ok(r) => Ok((Some(r), made)),
         Err(e) => {

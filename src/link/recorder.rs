@@ -101,6 +101,8 @@ fn unix_us(t: SystemTime) -> u64 {
 #[derive(Clone)]
 pub struct RecordTx {
     tx: SyncSender<Option<Vec<u8>>>,
+    /// Wait for room instead of dropping (a lockstep flight, whose clock waits too).
+    lossless: bool,
     stats: Arc<RecorderStats>,
     clock: Arc<RecordClock>,
 }
@@ -113,7 +115,12 @@ impl RecordTx {
         // The low two bits carry the link number for pymavlink; ours is link 0.
         rec.extend_from_slice(&(us & !3).to_be_bytes());
         rec.extend_from_slice(frame);
-        if self.tx.try_send(Some(rec)).is_err() {
+        let sent = if self.lossless {
+            self.tx.send(Some(rec)).is_ok()
+        } else {
+            self.tx.try_send(Some(rec)).is_ok()
+        };
+        if !sent {
             self.stats.dropped.fetch_add(1, Ordering::Relaxed);
         }
     }
@@ -128,6 +135,13 @@ pub struct Recorder {
 impl Recorder {
     /// Create the file (an error here is the user's: a bad `--out`) and start the writer.
     pub fn create(path: &Path) -> std::io::Result<Recorder> {
+        Recorder::create_with(path, false)
+    }
+
+    /// `create`; `lossless`: a full queue makes the sender wait instead of dropping the frame.
+    /// Only for a lockstep flight: on a real link the control loop must never wait for a disk,
+    /// but a lockstep flight's clock stops while it waits, and 200x real time outruns the writer.
+    pub fn create_with(path: &Path, lossless: bool) -> std::io::Result<Recorder> {
         let file = File::create(path)?;
         let (tx, rx) = sync_channel(QUEUE_FRAMES);
         let stats = Arc::new(RecorderStats::default());
@@ -139,6 +153,7 @@ impl Recorder {
             path: path.to_path_buf(),
             tx: RecordTx {
                 tx,
+                lossless,
                 stats,
                 clock: Arc::new(RecordClock::new(Instant::now(), SystemTime::now())),
             },
