@@ -127,6 +127,20 @@ fn shards_merge_into_the_single_process_table_and_a_killed_run_resumes() {
     let (code, _, err) = sweep(&[&other.display().to_string(), "--out", &s("whole")], &[]);
     assert_ne!(code, 0);
     assert!(err.contains("use another --out"), "{err}");
+
+    // The metrics a spec keeps are the table's columns (what became of the flight always).
+    std::fs::write(
+        &other,
+        "winds = [\"calm\"]\nseeds = [1]\nmetrics = [\"rmse_truth_m\", \"energy_j\"]\n[[configs]]\nname = \"default\"\n",
+    )
+    .unwrap();
+    let (code, _, err) = sweep(&[&other.display().to_string(), "--out", &s("few")], &[]);
+    assert_eq!(code, 0, "{err}");
+    let table = String::from_utf8_lossy(&bytes(&dir.join("few/runs.csv"))).to_string();
+    assert_eq!(
+        table.lines().next(),
+        Some("index,config,world,wind,autopilot,telemetry,seed,completed,crashed,rmse_truth_m,energy_j,reason")
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

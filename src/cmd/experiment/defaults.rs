@@ -72,8 +72,8 @@ pub fn defaults(configs: &[(&str, CompanionConfig)], repeats: usize) -> Result<V
     );
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let flown = fly_grid(&spec, jobs, || b.inc(1))?;
-    let cols = header();
-    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap_or(0);
+    let cols = header(&spec.metrics);
+    let col = |name: &str| cols.iter().position(|c| c == name).unwrap_or(0);
     let mut rows = Vec::new();
     for (scenario, wind) in SCENARIOS {
         for autopilot in ["px4", "ardupilot"] {

@@ -129,8 +129,8 @@ fn flight_rmse(
     );
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let rows = fly_grid(&spec, jobs, || {})?;
-    let cols = header();
-    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap_or(0);
+    let cols = header(&spec.metrics);
+    let col = |name: &str| cols.iter().position(|c| c == name).unwrap_or(0);
     (0..n)
         .map(|k| {
             let mut rmse = Vec::new();

@@ -33,9 +33,33 @@ pub const METRICS: [&str; 16] = [
     "reason",
 ];
 
-/// The header of `runs.csv`.
-pub fn header() -> Vec<&'static str> {
-    std::iter::once("index").chain(AXES).chain(METRICS).collect()
+/// The metrics a table always keeps, whatever the spec's `metrics` say: what became of the flight.
+pub const ALWAYS: [&str; 3] = ["completed", "crashed", "reason"];
+
+/// The header of a `runs.csv` that keeps `metrics`.
+pub fn header(metrics: &[&str]) -> Vec<String> {
+    std::iter::once("index")
+        .chain(AXES)
+        .chain(metrics.iter().copied())
+        .map(String::from)
+        .collect()
+}
+
+/// Whether `h` is the header of a sweep table: the index, the axes, then metrics in `METRICS`'s
+/// order (a subset of them), the `ALWAYS` ones among them.
+fn is_header(h: &[String]) -> bool {
+    let fixed = 1 + AXES.len();
+    if h.len() < fixed || h[..fixed] != header(&[])[..] {
+        return false;
+    }
+    let kept: Vec<&str> = METRICS
+        .iter()
+        .copied()
+        .filter(|m| h[fixed..].iter().any(|x| x == m))
+        .collect();
+    kept.len() == h.len() - fixed
+        && kept.iter().zip(&h[fixed..]).all(|(a, b)| a == b)
+        && ALWAYS.iter().all(|a| kept.contains(a))
 }
 
 /// One flight's row, as written (every float in Rust's shortest exact form: rereading it gives
@@ -104,7 +128,7 @@ pub fn fly(spec: &Spec, c: &Cell) -> Row {
                 .or(sim.crash.clone())
                 .unwrap_or_default()
                 .replace(['\n', '\r'], " ");
-            row.extend([
+            let all = [
                 s.completed.to_string(),
                 crashed.to_string(),
                 num(s.rmse_m),
@@ -121,45 +145,59 @@ pub fn fly(spec: &Spec, c: &Cell) -> Row {
                 s.plan_failures.to_string(),
                 num(wind),
                 reason,
-            ]);
+            ];
+            keep(&mut row, &spec.metrics, all);
         }
         Err(e) => {
-            row.extend(["false".into(), "false".into()]);
-            row.extend((0..METRICS.len() - 3).map(|_| String::new()));
-            row.push(format!("not flown: {e}"));
+            let mut all: [String; METRICS.len()] = Default::default();
+            all[0] = "false".into();
+            all[1] = "false".into();
+            all[METRICS.len() - 1] = format!("not flown: {e}");
+            keep(&mut row, &spec.metrics, all);
         }
     }
     row
 }
 
-/// The rows already in `path` (a table this spec wrote), by flight index: a rerun skips them.
-/// A last line cut short by a kill is dropped, to be flown again.
-pub fn read_rows(path: &Path) -> Result<BTreeMap<usize, Row>, String> {
+/// Append to `row` the values of `all` (in `METRICS`'s order) that the spec keeps.
+fn keep(row: &mut Row, metrics: &[&str], all: [String; METRICS.len()]) {
+    row.extend(
+        METRICS
+            .iter()
+            .zip(all)
+            .filter(|(m, _)| metrics.contains(m))
+            .map(|(_, v)| v),
+    );
+}
+
+/// The header and the rows of the table at `path`, by flight index (none if there is no file);
+/// `want`: the header it must have (a rerun of this spec). A last line cut short by a kill is
+/// dropped, to be flown again.
+pub fn read_rows(path: &Path, want: Option<&[String]>) -> Result<(Vec<String>, BTreeMap<usize, Row>), String> {
     let mut out = BTreeMap::new();
     if !path.exists() {
-        return Ok(out);
+        return Ok((want.map(<[String]>::to_vec).unwrap_or_default(), out));
     }
     let mut r = csv::ReaderBuilder::new()
         .flexible(true)
         .from_path(path)
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    let want = header();
     let got: Vec<String> = r
         .headers()
         .map_err(|e| format!("{}: {e}", path.display()))?
         .iter()
         .map(str::to_string)
         .collect();
-    if got != want {
+    if want.is_some_and(|w| w != got) || !is_header(&got) {
         return Err(format!(
-            "{}: not a sweep table of this version (columns {})",
+            "{}: not a table of this sweep (its columns: {})",
             path.display(),
             got.join(",")
         ));
     }
     for rec in r.records() {
         let Ok(rec) = rec else { continue };
-        if rec.len() != want.len() {
+        if rec.len() != got.len() {
             continue;
         }
         let row: Row = rec.iter().map(str::to_string).collect();
@@ -167,15 +205,15 @@ pub fn read_rows(path: &Path) -> Result<BTreeMap<usize, Row>, String> {
             out.insert(i, row);
         }
     }
-    Ok(out)
+    Ok((got, out))
 }
 
 /// Write `rows` (sorted by index) to `path` whole, through a temporary file: a reader never sees
 /// half a table.
-pub fn write_rows(path: &Path, rows: &BTreeMap<usize, Row>) -> Result<(), String> {
+pub fn write_rows(path: &Path, header: &[String], rows: &BTreeMap<usize, Row>) -> Result<(), String> {
     let tmp = path.with_extension("csv.tmp");
     let mut w = csv::Writer::from_path(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    w.write_record(header()).map_err(|e| e.to_string())?;
+    w.write_record(header).map_err(|e| e.to_string())?;
     for r in rows.values() {
         w.write_record(r).map_err(|e| e.to_string())?;
     }
@@ -198,7 +236,8 @@ pub fn fly_all(
         .filter(|i| shard.holds(*i) && !done.contains_key(i))
         .collect();
     // The table as it stands, then each new row appended: a kill keeps what has landed.
-    write_rows(path, &done)?;
+    let cols = header(&spec.metrics);
+    write_rows(path, &cols, &done)?;
     let mut file = std::fs::OpenOptions::new()
         .append(true)
         .open(path)
@@ -217,7 +256,7 @@ pub fn fly_all(
         Ok(())
     })?;
     // Sorted by index: the same table whatever order the workers finished in.
-    write_rows(path, &done)?;
+    write_rows(path, &cols, &done)?;
     Ok(done)
 }
 

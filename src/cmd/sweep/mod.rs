@@ -175,7 +175,8 @@ fn fly_shard(
     let text = serde_json::to_string_pretty(&meta).map_err(|e| e.to_string())?;
     std::fs::write(dir.join("sweep.json"), text + "\n").map_err(|e| format!("{}: {e}", dir.display()))?;
     let runs = dir.join("runs.csv");
-    let done = flights::read_rows(&runs)?;
+    let cols = flights::header(&spec.metrics);
+    let (_, done) = flights::read_rows(&runs, Some(&cols))?;
     let skipped = done.keys().filter(|i| shard.holds(**i)).count();
     tracing::info!(
         "sweep: {} flights in the grid, {mine} in shard {}/{}, {skipped} already flown, {jobs} at a time",
@@ -196,7 +197,7 @@ fn fly_shard(
         runs.display()
     );
     if shard == Shard::WHOLE {
-        write_summary(&rows, dir, &meta.spec)?;
+        write_summary(&cols, &rows, dir, &meta.spec)?;
     } else {
         println!(
             "shard {}/{}: {} rows in {}; join the shards with `wind-driver sweep merge {}`",
@@ -207,14 +208,14 @@ fn fly_shard(
             dir.parent().unwrap_or(dir).display()
         );
     }
-    Ok(outcome(&rows))
+    Ok(outcome(&cols, &rows))
 }
 
 /// Exit 0 once the table is whole, whatever the flights did: a flight that crashed or did not
 /// complete is a result of the sweep (its row says why), not a failure of the job, which would
 /// keep a batch scheduler's dependent merge from running. A warning counts them.
-fn outcome(rows: &BTreeMap<usize, Row>) -> ExitCode {
-    let col = flights::header().iter().position(|c| *c == "completed").unwrap_or(0);
+fn outcome(cols: &[String], rows: &BTreeMap<usize, Row>) -> ExitCode {
+    let col = cols.iter().position(|c| c == "completed").unwrap_or(0);
     let failed = rows.values().filter(|r| r[col] != "true").count();
     if failed > 0 {
         tracing::warn!(
@@ -225,8 +226,8 @@ fn outcome(rows: &BTreeMap<usize, Row>) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn write_summary(rows: &BTreeMap<usize, Row>, dir: &Path, spec: &str) -> Result<(), String> {
-    let s = summary::summarise(rows);
+fn write_summary(cols: &[String], rows: &BTreeMap<usize, Row>, dir: &Path, spec: &str) -> Result<(), String> {
+    let s = summary::summarise(cols, rows);
     std::fs::write(dir.join("summary.csv"), summary::csv_text(&s)?).map_err(|e| format!("{}: {e}", dir.display()))?;
     let png = dir.join("summary.png");
     crate::plots::write_figure(&summary::figure(&s, &format!("sweep {spec}")), &png)
@@ -274,6 +275,7 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<ExitCode, String> {
     let shards = shard_dirs(dirs)?;
     let mut rows: BTreeMap<usize, Row> = BTreeMap::new();
     let mut first: Option<Meta> = None;
+    let mut cols: Option<Vec<String>> = None;
     for d in &shards {
         let meta = read_meta(d)?.ok_or_else(|| format!("{}: no sweep.json", d.display()))?;
         if let Some(f) = &first
@@ -288,7 +290,9 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<ExitCode, String> {
                 f.fingerprint
             ));
         }
-        for (i, r) in flights::read_rows(&d.join("runs.csv"))? {
+        let (h, shard_rows) = flights::read_rows(&d.join("runs.csv"), cols.as_deref())?;
+        cols.get_or_insert(h);
+        for (i, r) in shard_rows {
             if let Some(old) = rows.get(&i)
                 && *old != r
             {
@@ -311,7 +315,8 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<ExitCode, String> {
         ));
     }
     std::fs::create_dir_all(out).map_err(|e| format!("--out {}: {e}", out.display()))?;
-    flights::write_rows(&out.join("runs.csv"), &rows)?;
+    let cols = cols.unwrap_or_default();
+    flights::write_rows(&out.join("runs.csv"), &cols, &rows)?;
     let whole = Meta {
         shard: "0/1".into(),
         ..meta
@@ -319,6 +324,6 @@ fn merge(dirs: &[PathBuf], out: &Path) -> Result<ExitCode, String> {
     let text = serde_json::to_string_pretty(&whole).map_err(|e| e.to_string())?;
     std::fs::write(out.join("sweep.json"), text + "\n").map_err(|e| format!("{}: {e}", out.display()))?;
     println!("merged {} shards: {} flights", shards.len(), rows.len());
-    write_summary(&rows, out, &whole.spec)?;
-    Ok(outcome(&rows))
+    write_summary(&cols, &rows, out, &whole.spec)?;
+    Ok(outcome(&cols, &rows))
 }

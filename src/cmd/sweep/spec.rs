@@ -2,6 +2,7 @@
 //! the grid they span, in one fixed order, so that a flight's index names the same flight in
 //! every process, every shard and every rerun.
 
+use super::flights::{ALWAYS, METRICS};
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use crate::flight::mission::Mission;
@@ -33,6 +34,8 @@ struct SpecFile {
     telemetry: Vec<String>,
     /// Seeds of the simulator's random parts (telemetry errors, turbulence), each one flight.
     seeds: Vec<u64>,
+    /// The metric columns to keep (default: all); completed, crashed and reason are always kept.
+    metrics: Option<Vec<String>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -83,6 +86,8 @@ pub struct Spec {
     pub autopilots: Vec<AutopilotKind>,
     pub telemetry: Vec<(String, Telemetry)>,
     pub seeds: Vec<u64>,
+    /// The metric columns kept, in `flights::METRICS`'s order.
+    pub metrics: Vec<&'static str>,
     /// A hash of the spec's text and of every file it names: shards of another spec (or of
     /// this one after an edit) are refused by `merge` and by a resumed run.
     pub fingerprint: String,
@@ -198,8 +203,28 @@ impl Spec {
                     .map_err(|e| bad(&file, &format!("telemetry[{i}]"), e))
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let metrics = match &raw.metrics {
+            None => METRICS.to_vec(),
+            Some(v) => {
+                for (i, m) in v.iter().enumerate() {
+                    if !METRICS.contains(&m.as_str()) {
+                        return Err(bad(
+                            &file,
+                            &format!("metrics[{i}]"),
+                            format!("`{m}`: one of {}", METRICS.join(", ")),
+                        ));
+                    }
+                }
+                METRICS
+                    .iter()
+                    .copied()
+                    .filter(|m| ALWAYS.contains(m) || v.iter().any(|x| x == m))
+                    .collect()
+            }
+        };
         let spec = Spec {
             configs,
+            metrics,
             winds: raw.winds.clone(),
             worlds,
             autopilots,
@@ -262,6 +287,7 @@ impl Spec {
             autopilots: autopilots.to_vec(),
             telemetry: telemetry.iter().map(|(n, t)| (n.to_string(), *t)).collect(),
             seeds,
+            metrics: METRICS.to_vec(),
             fingerprint: "in code".into(),
         }
     }
@@ -501,6 +527,10 @@ mod tests {
             (
                 "winds = [\"calm\"]\nseed = [1]\n[[configs]]\nname = \"default\"\n",
                 "seed",
+            ),
+            (
+                "winds = [\"calm\"]\nseeds = [1]\nmetrics = [\"rmse\"]\n[[configs]]\nname = \"default\"\n",
+                "metrics[0]",
             ),
         ] {
             let e = spec_in(&dir, text).unwrap_err();

@@ -1,7 +1,7 @@
 //! A sweep's summary: per cell (every axis but the seed), how many flights completed and the
 //! median, p90 and worst of what they measured; as a table, a CSV and a figure.
 
-use super::flights::{AXES, Row, header};
+use super::flights::{AXES, Row};
 use crate::plots::figure::{Curve, Figure, Mark, Plot};
 use std::collections::BTreeMap;
 
@@ -32,9 +32,8 @@ fn fmt(x: Option<f64>) -> String {
 }
 
 /// The cells in the grid's order (the order their first flight has), each with its rows.
-pub fn summarise(rows: &BTreeMap<usize, Row>) -> Vec<SummaryRow> {
-    let cols = header();
-    let col = |name: &str| cols.iter().position(|c| *c == name).unwrap_or(0);
+pub fn summarise(cols: &[String], rows: &BTreeMap<usize, Row>) -> Vec<SummaryRow> {
+    let col = |name: &str| cols.iter().position(|c| c == name).unwrap_or(0);
     let seed = col("seed");
     let mut cells: Vec<(Vec<String>, Vec<&Row>)> = Vec::new();
     for r in rows.values() {
@@ -53,7 +52,7 @@ pub fn summarise(rows: &BTreeMap<usize, Row>) -> Vec<SummaryRow> {
             out.push(("flights".into(), rs.len().to_string()));
             out.push(("completed".into(), count("completed").to_string()));
             out.push(("crashed".into(), count("crashed").to_string()));
-            for (name, smaller_is_worse) in SUMMARISED {
+            for (name, smaller_is_worse) in SUMMARISED.into_iter().filter(|(n, _)| cols.iter().any(|c| c == n)) {
                 let mut v: Vec<f64> = rs.iter().filter_map(|r| r[col(name)].parse().ok()).collect();
                 v.sort_by(f64::total_cmp);
                 let base = name.trim_end_matches("_m").trim_end_matches("_s");
