@@ -65,6 +65,7 @@ pub fn defaults(configs: &[(&str, CompanionConfig)], repeats: usize) -> Result<V
     )?;
     spec.seeds = (1..=repeats as u64).collect();
     spec.configs = configs.iter().map(|(n, c)| (n.to_string(), c.clone())).collect();
+    spec.models = vec![None; spec.configs.len()];
     let columns = telemetries();
     let b = bar(
         spec.flights() + configs.len() * HOVER_DELAYS_S.len() * columns.len(),

@@ -18,7 +18,6 @@ use super::observer::{HoverSetup, hover};
 use crate::cmd::sweep::flights::{fly_grid, header};
 use crate::cmd::sweep::spec::Spec;
 use crate::config::CompanionConfig;
-use crate::flight::engage::AutopilotKind;
 use serde_json::{Value, json};
 use wind_sitl::autopilot::Personality;
 use wind_sitl::vehicle::estimator::Telemetry;
@@ -112,45 +111,54 @@ pub fn hover_rmse(config: &CompanionConfig, vmax: f64, telemetry: Telemetry, see
     Ok(hover(&s)?.position_rmse())
 }
 
-/// The median RMSE of the default mission in R15 wind at 6 m/s on `autopilot`, per configuration,
-/// seeds 1..=repeats: a grid flown as `sweep` flies one (lockstep, on the machine's cores).
-fn flight_rmse(
-    autopilot: AutopilotKind,
-    configs: Vec<(String, CompanionConfig)>,
-    repeats: usize,
-) -> Result<Vec<f64>, String> {
-    let n = configs.len();
-    let spec = Spec::in_code(
-        configs,
-        &["r15:6"],
-        &[autopilot],
-        &[("ideal", Telemetry::Ideal)],
-        (1..=repeats as u64).collect(),
-    );
+/// The flights' spec: `config/sweeps/mismatch.toml`, built in, its cases `CASES`.
+const SPEC: &str = include_str!("../../../config/sweeps/mismatch.toml");
+
+/// The median RMSE of the default mission in R15 wind at 6 m/s, per case of `CASES` and per
+/// personality (PX4, ArduPilot), seeds 1..=repeats: the spec's grid on `base`, flown as `sweep`
+/// flies it (lockstep, on the machine's cores).
+fn flight_rmse(base: &CompanionConfig, repeats: usize) -> Result<Vec<[f64; 2]>, String> {
+    let mut spec = Spec::parse(
+        "config/sweeps/mismatch.toml",
+        SPEC,
+        std::path::Path::new("config/sweeps"),
+    )?;
+    spec.rebase(base);
+    spec.seeds = (1..=repeats as u64).collect();
+    let names: Vec<&str> = spec.configs.iter().map(|(n, _)| n.as_str()).collect();
+    if names != CASES.map(|c| c.name) {
+        return Err(format!(
+            "config/sweeps/mismatch.toml: its cases {names:?} are not the table's"
+        ));
+    }
     let jobs = std::thread::available_parallelism().map_or(1, |n| n.get());
     let rows = fly_grid(&spec, jobs, || {})?;
     let cols = header(&spec.metrics);
     let col = |name: &str| cols.iter().position(|c| c == name).unwrap_or(0);
-    (0..n)
-        .map(|k| {
+    let mut out = vec![[f64::NAN; 2]; CASES.len()];
+    for (k, case) in out.iter_mut().enumerate() {
+        for (a, median) in case.iter_mut().enumerate() {
             let mut rmse = Vec::new();
-            for seed in 0..repeats {
-                let r = &rows[&(k * repeats + seed)];
+            for r in rows.values().filter(|r| {
+                let c = spec.cell(r[0].parse().unwrap_or(usize::MAX));
+                (c.config, c.autopilot) == (k, a)
+            }) {
                 if r[col("completed")] != "true" || r[col("crashed")] != "false" {
                     return Err(format!(
                         "mismatch: the R15 flight of case `{}` on {} (seed {}) did not complete: {}",
                         r[col("config")],
-                        crate::cmd::autopilot_name(autopilot),
-                        seed + 1,
+                        r[col("autopilot")],
+                        r[col("seed")],
                         r[col("reason")]
                     ));
                 }
                 rmse.push(r[col("rmse_m")].parse().unwrap_or(f64::NAN));
             }
             rmse.sort_by(f64::total_cmp);
-            Ok(rmse[rmse.len() / 2])
-        })
-        .collect()
+            *median = rmse.get(rmse.len() / 2).copied().unwrap_or(f64::NAN);
+        }
+    }
+    Ok(out)
 }
 
 fn round(x: f64) -> Value {
@@ -188,19 +196,11 @@ pub fn mismatch(base: &CompanionConfig, repeats: usize, seed: u64) -> Result<Vec
         }
         figures.push(row);
     }
-    for (p, kind, key) in [
-        (Personality::Px4, AutopilotKind::Px4, "flight_px4_m"),
-        (Personality::ArduPilot, AutopilotKind::ArduPilot, "flight_ardupilot_m"),
-    ] {
-        let configs = CASES
-            .iter()
-            .map(|c| (c.name.to_string(), mismatched(base, c, p)))
-            .collect();
-        for (row, rmse) in figures.iter_mut().zip(flight_rmse(kind, configs, repeats)?) {
-            row.push((key.into(), rmse));
-        }
-        b.inc(1);
+    for (row, [px4, apm]) in figures.iter_mut().zip(flight_rmse(base, repeats)?) {
+        row.push(("flight_px4_m".into(), px4));
+        row.push(("flight_ardupilot_m".into(), apm));
     }
+    b.inc(2);
     b.finish_and_clear();
     let matched = figures[0].clone();
     Ok(CASES

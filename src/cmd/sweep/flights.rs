@@ -96,7 +96,7 @@ fn landing(log: &[crate::flight::summary::LogRow]) -> Option<(f64, f64)> {
 /// Fly cell `c` and give its row; a flight that could not start is a row too, with its reason.
 pub fn fly(spec: &Spec, c: &Cell) -> Row {
     let mut f = SimFlight::new(spec.autopilots[c.autopilot], &spec.winds[c.wind]);
-    f.config = spec.configs[c.config].1.clone();
+    f.config = spec.config_for(c);
     let w = &spec.worlds[c.world];
     f.world = w.world.clone();
     f.mission = w.mission.clone();

@@ -3,6 +3,7 @@
 //! every process, every shard and every rerun.
 
 use super::flights::{ALWAYS, METRICS};
+use crate::cmd::experiment::{Mismatch, mismatched};
 use crate::config::CompanionConfig;
 use crate::flight::engage::AutopilotKind;
 use crate::flight::mission::Mission;
@@ -43,6 +44,24 @@ struct SpecFile {
 struct ConfigEntry {
     name: String,
     path: Option<PathBuf>,
+    /// The companion's model of the vehicle put wrong against the simulator's truth
+    /// (`experiment mismatch`): scale factors on its mass and drag, and a hover throttle set to
+    /// this fraction of the simulated autopilot's true one instead of read from it.
+    model: Option<ModelScale>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ModelScale {
+    #[serde(default = "one")]
+    mass: f64,
+    #[serde(default = "one")]
+    drag: f64,
+    hover_throttle: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -81,6 +100,8 @@ pub struct WorldCase {
 #[derive(Debug, Clone)]
 pub struct Spec {
     pub configs: Vec<(String, CompanionConfig)>,
+    /// Per configuration, its model put wrong for each flight's personality (`mismatched`).
+    pub models: Vec<Option<Mismatch>>,
     pub winds: Vec<String>,
     pub worlds: Vec<WorldCase>,
     pub autopilots: Vec<AutopilotKind>,
@@ -137,7 +158,7 @@ impl Spec {
             hash = fnv1a(&bytes, hash);
             Ok(full)
         };
-        let mut configs = Vec::new();
+        let (mut configs, mut models) = (Vec::new(), Vec::new());
         for (i, c) in raw.configs.iter().enumerate() {
             let field = format!("configs[{i}].path");
             let config = match (&c.path, c.name.as_str()) {
@@ -145,17 +166,36 @@ impl Spec {
                     let full = read(p, &field)?;
                     CompanionConfig::load(&full).map_err(|e| bad(&file, &field, e.to_string()))?
                 }
-                (None, "default") => CompanionConfig::bundled(),
                 (None, "paper") => CompanionConfig::paper(),
+                (None, "default") => CompanionConfig::bundled(),
+                (None, _) if c.model.is_some() => CompanionConfig::bundled(),
                 (None, other) => {
                     return Err(bad(
                         &file,
                         &field,
-                        format!("config `{other}` has no path (only `default` and `paper` are built in)"),
+                        format!(
+                            "config `{other}` has no path (built in: `default`, `paper`, or any name with a `model`)"
+                        ),
                     ));
                 }
             };
             configs.push((c.name.clone(), config));
+            let field = format!("configs[{i}].model");
+            models.push(match c.model {
+                None => None,
+                Some(m) => {
+                    let ok = |v: f64| v.is_finite() && (0.2..=5.0).contains(&v);
+                    if !(ok(m.mass) && ok(m.drag) && m.hover_throttle.is_none_or(ok)) {
+                        return Err(bad(&file, &field, "scale factors must be in 0.2..=5"));
+                    }
+                    Some(Mismatch {
+                        name: "spec",
+                        mass: m.mass,
+                        drag: m.drag,
+                        hover: m.hover_throttle,
+                    })
+                }
+            });
         }
         for (i, w) in raw.winds.iter().enumerate() {
             parse_wind_spec(w, 1).map_err(|e| bad(&file, &format!("winds[{i}]"), e.to_string()))?;
@@ -224,6 +264,7 @@ impl Spec {
         };
         let spec = Spec {
             configs,
+            models,
             metrics,
             winds: raw.winds.clone(),
             worlds,
@@ -255,12 +296,8 @@ impl Spec {
                 if v[..i].contains(n) {
                     return Err(bad(file, &format!("{axis}[{i}]"), format!("`{n}` is given twice")));
                 }
-                if n.contains([',', '"', '\n']) && axis != "winds" {
-                    return Err(bad(
-                        file,
-                        &format!("{axis}[{i}]"),
-                        "a name may not hold a comma or a quote",
-                    ));
+                if n.contains(['\n', '\r']) {
+                    return Err(bad(file, &format!("{axis}[{i}]"), "a name may not hold a line break"));
                 }
             }
         }
@@ -277,6 +314,7 @@ impl Spec {
         seeds: Vec<u64>,
     ) -> Spec {
         Spec {
+            models: vec![None; configs.len()],
             configs,
             winds: winds.iter().map(|w| w.to_string()).collect(),
             worlds: vec![WorldCase {
@@ -292,14 +330,27 @@ impl Spec {
         }
     }
 
-    /// Fly configuration `name` as `config` (an experiment's `--config`); false if no such name.
-    pub fn replace_config(&mut self, name: &str, config: CompanionConfig) -> bool {
-        match self.configs.iter_mut().find(|(n, _)| n == name) {
-            Some(c) => {
-                c.1 = config;
-                true
+    /// Every configuration based on `config` instead (an experiment's `--config`), each with its
+    /// own model error, if any.
+    pub fn rebase(&mut self, config: &CompanionConfig) {
+        for c in &mut self.configs {
+            c.1 = config.clone();
+        }
+    }
+
+    /// The configuration cell `c` flies, for its personality: its model put wrong if the spec
+    /// says so.
+    pub fn config_for(&self, c: &Cell) -> CompanionConfig {
+        let base = &self.configs[c.config].1;
+        match self.models.get(c.config).copied().flatten() {
+            Some(m) => {
+                let p = match self.autopilots[c.autopilot] {
+                    AutopilotKind::Px4 => wind_sitl::autopilot::Personality::Px4,
+                    AutopilotKind::ArduPilot => wind_sitl::autopilot::Personality::ArduPilot,
+                };
+                mismatched(base, &m, p)
             }
-            None => false,
+            None => base.clone(),
         }
     }
 
@@ -531,6 +582,10 @@ mod tests {
             (
                 "winds = [\"calm\"]\nseeds = [1]\nmetrics = [\"rmse\"]\n[[configs]]\nname = \"default\"\n",
                 "metrics[0]",
+            ),
+            (
+                "winds = [\"calm\"]\nseeds = [1]\n[[configs]]\nname = \"m\"\nmodel = { mass = 0 }\n",
+                "configs[0].model",
             ),
         ] {
             let e = spec_in(&dir, text).unwrap_err();
