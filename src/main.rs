@@ -1,46 +1,8 @@
 //! `wind-driver`: parse the command line and hand it to the subcommand (`cmd/`).
 
-use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use wind_driver::cmd;
-
-#[derive(Parser)]
-#[command(
-    name = "wind-driver",
-    version,
-    about = "Wind-aware MAVLink offboard companion for quadrotors"
-)]
-struct Cli {
-    /// More log: -v debug, -vv trace (RUST_LOG, when set, wins: RUST_LOG=wind_driver=debug).
-    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
-    verbose: u8,
-    /// Less log: -q warnings and errors only, -qq errors only, -qqq none.
-    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
-    quiet: u8,
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    /// Fly a mission on a real (or simulated) autopilot.
-    Fly(cmd::fly::Args),
-    /// Measure speed: a control cycle, the telemetry-to-command latency over loopback, the tlog
-    /// decoder and the planner (JSON with --json).
-    Bench(cmd::bench::Args),
-    /// Run one of the paper's experiments headless: observer (r4, r10, r7, delay) or planner
-    /// (r3, r6, r1, r2, r5).
-    Experiment(cmd::experiment::Args),
-    /// Fly the default windy mission against the bundled simulator, in-process, faster than real time.
-    Demo(cmd::demo::Args),
-    /// Replay a recorded .tlog through the companion's state and observer, or re-emit it to a link.
-    Replay(cmd::replay::Args),
-    /// Fit the companion's vehicle model (hover throttle, drag) to a recorded flight.
-    Identify(cmd::identify::Args),
-    /// Fly many seeded lockstep flights from one spec (config/sweeps/), on the local cores or as
-    /// one shard of a Slurm array or Kubernetes Indexed Job; `sweep merge` joins the shards.
-    Sweep(cmd::sweep::Args),
-}
+use wind_driver::cmd::cli::{Cli, Command};
 
 fn main() -> ExitCode {
     let cli = match wind_common::cli::parse::<Cli>() {

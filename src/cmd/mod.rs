@@ -8,6 +8,7 @@
 
 pub mod bench;
 pub mod bench_planner;
+pub mod cli;
 pub mod demo;
 pub mod experiment;
 pub mod fly;
