@@ -108,3 +108,49 @@ fn through_the_forest_in_6_m_s_wind_toward_west_passes_every_tree_on_its_west_le
     let flight = fly_forest("const:0,-6,0", 1);
     check(&flight, -1.0);
 }
+
+#[test]
+fn twenty_lockstep_seeds_each_way_complete_on_the_lee_side_with_true_clearance_and_steady_routes() {
+    // Issue 26's forest criteria on the default `gps` telemetry, 20 seeds each way, flown in
+    // lockstep (deterministic, ~0.2 s a flight): every flight completes, passes every tree on its
+    // lee side, keeps 0.3 m between the vehicle's surface and every tree on the simulator's
+    // truth, and the flight times and path lengths spread by at most 1.2 (max/min).
+    for (wind, lee_sign) in [("const:0,6,0", 1.0), ("const:0,-6,0", -1.0)] {
+        let (mut times, mut paths, mut worst) = (Vec::new(), Vec::new(), f64::INFINITY);
+        for seed in 1..=20 {
+            let mut f = SimFlight::new(AutopilotKind::Px4, wind);
+            f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
+            f.seed = seed;
+            f.world = Some(load_world(&root().join("config/worlds/forest.toml")).unwrap());
+            f.mission = Mission::load(&root().join("config/missions/forest.toml")).unwrap();
+            let (flight, sim) = wind_driver::cmd::demo::fly_lockstep(&f).unwrap();
+            let s = &flight.summary;
+            assert!(
+                s.completed && !s.crashed && sim.crash.is_none(),
+                "{wind} seed {seed}: {s:?}"
+            );
+            for (i, d) in east_offsets(&flight).iter().enumerate() {
+                assert!(
+                    d * lee_sign > 0.0,
+                    "{wind} seed {seed}: tree {i} on its windward side ({d:.2} m east)"
+                );
+            }
+            let gap = sim.min_clearance_m.expect("the route passes the trees");
+            worst = worst.min(gap);
+            times.push(s.flight_time_s.unwrap_or(f64::NAN));
+            paths.push(s.path_length_m);
+        }
+        let spread =
+            |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) / v.iter().cloned().fold(f64::MAX, f64::min);
+        println!(
+            "{wind}: worst true surface clearance {worst:.3} m, flight time max/min {:.3}, path max/min {:.3}",
+            spread(&times),
+            spread(&paths)
+        );
+        assert!(worst >= 0.3, "{wind}: true surface clearance {worst:.3} m");
+        assert!(
+            spread(&times) <= 1.2 && spread(&paths) <= 1.2,
+            "{wind}: {times:?} {paths:?}"
+        );
+    }
+}
