@@ -14,6 +14,7 @@ use super::observer::{HoverSetup, hover};
 use crate::cmd::sweep::flights::{fly_grid, header};
 use crate::cmd::sweep::spec::Spec;
 use crate::config::CompanionConfig;
+use crate::flight::engage::AutopilotKind;
 use serde_json::{Value, json};
 use wind_sitl::vehicle::estimator::Telemetry;
 
@@ -67,6 +68,15 @@ pub fn defaults(configs: &[(&str, CompanionConfig)], repeats: usize) -> Result<V
     spec.configs = configs.iter().map(|(n, c)| (n.to_string(), c.clone())).collect();
     spec.models = vec![None; spec.configs.len()];
     let columns = telemetries();
+    // The table's loops below name the spec's axes: the two must not drift apart.
+    let winds: Vec<&str> = SCENARIOS.iter().map(|(_, w)| *w).collect();
+    let tels: Vec<&str> = columns.iter().map(|(n, _)| *n).collect();
+    if spec.winds != winds
+        || spec.autopilots != [AutopilotKind::Px4, AutopilotKind::ArduPilot]
+        || spec.telemetry.iter().map(|(n, _)| n.as_str()).ne(tels)
+    {
+        return Err("config/sweeps/defaults.toml: its winds, autopilots or telemetry are not the table's".into());
+    }
     let b = bar(
         spec.flights() + configs.len() * HOVER_DELAYS_S.len() * columns.len(),
         "defaults",

@@ -126,7 +126,13 @@ fn flight_rmse(base: &CompanionConfig, repeats: usize) -> Result<Vec<[f64; 2]>, 
     spec.rebase(base);
     spec.seeds = (1..=repeats as u64).collect();
     let names: Vec<&str> = spec.configs.iter().map(|(n, _)| n.as_str()).collect();
-    if names != CASES.map(|c| c.name) {
+    // The hovers fly `CASES`, the missions the spec's models: the two must be the same cases.
+    let same = spec
+        .models
+        .iter()
+        .zip(&CASES)
+        .all(|(m, c)| m.is_some_and(|m| (m.mass, m.drag, m.hover) == (c.mass, c.drag, c.hover)));
+    if names != CASES.map(|c| c.name) || !same {
         return Err(format!(
             "config/sweeps/mismatch.toml: its cases {names:?} are not the table's"
         ));

@@ -4,7 +4,6 @@
 
 use super::spec::{Cell, Shard, Spec};
 use crate::cmd::demo::{SimFlight, fly_lockstep, wind_truth};
-use crate::planning::back_end::energy::EnergyConfig;
 use crate::plots::TrackingTruth;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -70,17 +69,6 @@ fn num(x: Option<f64>) -> String {
     x.filter(|v| v.is_finite()).map_or(String::new(), |v| format!("{v}"))
 }
 
-/// The propulsion energy of the thrust the companion commanded (J): the planner's momentum-theory
-/// power (4 rotors of 0.12 m, figure of merit 0.6) over the flight's log, by trapezoids.
-fn energy_j(log: &[crate::flight::summary::LogRow]) -> Option<f64> {
-    let cfg = EnergyConfig::default();
-    let e: f64 = log
-        .windows(2)
-        .map(|w| 0.5 * (w[1].t - w[0].t).max(0.0) * (cfg.power(w[0].thrust_n) + cfg.power(w[1].thrust_n)))
-        .sum();
-    (log.len() >= 2).then_some(e)
-}
-
 /// The landing's figures from the log: RMSE against the reference while landing (m), and the
 /// horizontal distance from the landing point at the last landing sample (m).
 fn landing(log: &[crate::flight::summary::LogRow]) -> Option<(f64, f64)> {
@@ -140,7 +128,8 @@ pub fn fly(spec: &Spec, c: &Cell) -> Row {
                 num(Some(s.path_length_m)),
                 num(land.map(|l| l.0)),
                 num(land.map(|l| l.1)),
-                num(energy_j(&flight.log)),
+                // The flight log's own total: the commanded thrust's power while airborne.
+                num(Some(s.energy_j)),
                 s.replans.to_string(),
                 s.plan_failures.to_string(),
                 num(wind),
