@@ -356,3 +356,44 @@ fn an_airborne_start_is_refused_before_anything_is_commanded() {
     });
     assert_eq!(e.phase, Phase::Prestream);
 }
+
+#[test]
+fn parameter_reads_are_retried_twelve_times_a_second_apart_then_abort() {
+    let read = |answer_at: Option<u32>| {
+        let mut e = Engagement::new(true, true);
+        let mut o = Observed {
+            autopilot: Some(AutopilotKind::Px4),
+            link_alive: true,
+            state_fresh: true,
+            ..Default::default()
+        };
+        e.tick(&o);
+        e.tick(&o);
+        assert_eq!(e.phase, Phase::ReadParams);
+        let mut reads = 0;
+        for i in 0..200 {
+            if e.phase != Phase::ReadParams {
+                break;
+            }
+            o.now = f64::from(i) * 0.1;
+            if answer_at == Some(reads) {
+                o.hover_throttle = Some(0.5);
+            }
+            reads += e
+                .tick(&o)
+                .iter()
+                .filter(|a| **a == Action::ReadParam("MPC_THR_HOVER"))
+                .count() as u32;
+        }
+        (e.phase, reads)
+    };
+    // The 11th answer in a row lost (a lossy radio): it still engages.
+    let (phase, reads) = read(Some(11));
+    assert_eq!((phase, reads), (Phase::Prestream, 11));
+    let (phase, reads) = read(None);
+    assert_eq!(reads, 12);
+    assert!(
+        matches!(&phase, Phase::Aborted(why) if why.contains("parameter reads")),
+        "{phase:?}"
+    );
+}
