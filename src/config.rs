@@ -20,6 +20,12 @@ pub struct VehicleModel {
     /// Rotor-drag model A = diag(xy, xy, z), body frame (N s/m): the drag force is −R A Rᵀ v_air.
     pub drag_xy_n_s_per_m: f64,
     pub drag_z_n_s_per_m: f64,
+    /// Quadratic (parasitic) drag C = diag(xy, xy, z), body frame (N s²/m²): the drag force is
+    /// −R (A + C ‖v_b‖) v_b, v_b = Rᵀ v_air. Absent = 0 (linear). The wind estimate uses it.
+    #[serde(default)]
+    pub drag_quadratic_xy_n_s2_per_m2: f64,
+    #[serde(default)]
+    pub drag_quadratic_z_n_s2_per_m2: f64,
 }
 
 impl VehicleModel {
@@ -29,6 +35,8 @@ impl VehicleModel {
         ObserverConfig {
             drag_xy_n_s_per_m: self.drag_xy_n_s_per_m,
             drag_z_n_s_per_m: self.drag_z_n_s_per_m,
+            drag_quadratic_xy_n_s2_per_m2: self.drag_quadratic_xy_n_s2_per_m2,
+            drag_quadratic_z_n_s2_per_m2: self.drag_quadratic_z_n_s2_per_m2,
             ..obs.clone()
         }
     }
@@ -225,7 +233,10 @@ fn check_vehicle(file: &str, v: &VehicleModel) -> Result<(), ConfigError> {
         check_range(file, "vehicle.hover_throttle", &[h], 0.05, 0.95)?;
     }
     check_range(file, "vehicle.drag_xy_n_s_per_m", &[v.drag_xy_n_s_per_m], 0.001, 100.0)?;
-    check_range(file, "vehicle.drag_z_n_s_per_m", &[v.drag_z_n_s_per_m], 0.001, 100.0)
+    check_range(file, "vehicle.drag_z_n_s_per_m", &[v.drag_z_n_s_per_m], 0.001, 100.0)?;
+    let (qxy, qz) = (v.drag_quadratic_xy_n_s2_per_m2, v.drag_quadratic_z_n_s2_per_m2);
+    check_range(file, "vehicle.drag_quadratic_xy_n_s2_per_m2", &[qxy], 0.0, 10.0)?;
+    check_range(file, "vehicle.drag_quadratic_z_n_s2_per_m2", &[qz], 0.0, 10.0)
 }
 
 /// The `[link]` table's ranges: state ages, stream rates, heartbeat timeout, link budget.

@@ -44,6 +44,8 @@ pub struct VehicleFit {
     pub drag_z_n_s_per_m: f64,
     /// The vertical drag was not pinned: the base configuration's is kept.
     pub drag_z_kept_from_config: bool,
+    /// The horizontal quadratic drag (N s²/m²) where the held-out data kept one, else 0.
+    pub drag_quadratic_xy_n_s2_per_m2: f64,
 }
 
 pub fn run(a: Args) -> ExitCode {
@@ -135,6 +137,11 @@ pub fn vehicle_fit(fit: &Fit, base: &CompanionConfig) -> VehicleFit {
             fit.drag_z_per_s.value * m
         },
         drag_z_kept_from_config: z_kept,
+        drag_quadratic_xy_n_s2_per_m2: if fit.quadratic.kept {
+            fit.quadratic.xy_per_m.value * m
+        } else {
+            0.0
+        },
     }
 }
 
@@ -205,7 +212,10 @@ pub fn report(file: &str, log: &FlightLog, fit: &Fit, m: &VehicleFit) -> String 
         }
     );
     if q.kept {
-        s += "  note: the companion's model is linear; the quadratic term is reported, not written (the linear drag above is fitted with it)\n";
+        s += &format!(
+            "  quadratic drag         drag_quadratic_xy_n_s2_per_m2 {:.4} (written with the linear drag, which was fitted with it)\n",
+            m.drag_quadratic_xy_n_s2_per_m2
+        );
     }
     s += &format!(
         "  cannot be told apart: a steady wind from a constant tilt error of the attitude estimate (1 degree reads as {:.2} m/s of wind); a vertical wind from the thrust scale\n",
@@ -234,6 +244,16 @@ pub fn with_vehicle(base: &str, m: &VehicleFit, fit: &Fit, source: &str) -> Resu
     } else {
         format!("±{:.1} %", pct(&fit.drag_z_per_s))
     };
+    let quadratic = if fit.quadratic.kept {
+        format!(
+            "drag_quadratic_xy_n_s2_per_m2 = {:.5} # quadratic drag/mass {:.4} 1/m, ±{:.1} %; the linear drag above is fitted with it\n",
+            m.drag_quadratic_xy_n_s2_per_m2,
+            fit.quadratic.xy_per_m.value,
+            pct(&fit.quadratic.xy_per_m)
+        )
+    } else {
+        String::new()
+    };
     let section = format!(
         "[vehicle]\n\
          # Fitted by `wind-driver identify {source}` ({:.0} s of free flight; 2σ confidence).\n\
@@ -241,7 +261,8 @@ pub fn with_vehicle(base: &str, m: &VehicleFit, fit: &Fit, source: &str) -> Resu
          mass_kg = {}\n\
          hover_throttle = {:.4}          # ±{:.1} %\n\
          drag_xy_n_s_per_m = {:.4}       # A/m = {:.4} /s, ±{:.1} %\n\
-         drag_z_n_s_per_m = {:.4}        # {z_note}\n",
+         drag_z_n_s_per_m = {:.4}        # {z_note}\n\
+         {quadratic}",
         fit.excitation.usable_s,
         m.mass_kg,
         m.hover_throttle,

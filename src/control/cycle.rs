@@ -110,7 +110,7 @@ impl ControlCycle {
         match self.observer.as_mut() {
             Some(o) => {
                 o.predict_with_thrust(&s.velocity, &s.attitude, thrust_n, if dt > 0.0 { dt } else { nominal });
-                o.wind(&s.attitude)
+                o.wind(&s.attitude, &s.velocity)
             }
             None => V3::zeros(),
         }

@@ -76,6 +76,13 @@ pub struct ObserverConfig {
     pub drag_xy_n_s_per_m: f64,
     #[serde(skip)]
     pub drag_z_n_s_per_m: f64,
+    /// The quadratic (parasitic) drag C = diag(c_xy, c_xy, c_z) (N s²/m²) of the drag
+    /// −R (A + C ‖v_b‖) v_b, v_b the body airspeed; from `[vehicle]`, 0 = linear. Only the wind
+    /// product uses it: the force estimate and the feed-forward take the whole unknown force.
+    #[serde(skip)]
+    pub drag_quadratic_xy_n_s2_per_m2: f64,
+    #[serde(skip)]
+    pub drag_quadratic_z_n_s2_per_m2: f64,
     /// What the integrals are kept in: "wind" (default) or "force".
     #[serde(default)]
     pub coordinates: Coordinates,
@@ -99,6 +106,8 @@ impl ObserverConfig {
             window_s: Some(3.0),
             drag_xy_n_s_per_m: 0.615,
             drag_z_n_s_per_m: 1.23,
+            drag_quadratic_xy_n_s2_per_m2: 0.0,
+            drag_quadratic_z_n_s2_per_m2: 0.0,
             coordinates: Coordinates::Wind,
         }
     }
@@ -121,6 +130,15 @@ impl ObserverConfig {
             self.drag_xy_n_s_per_m,
             self.drag_z_n_s_per_m,
         ))
+    }
+
+    /// The quadratic drag C (body frame, N s²/m²).
+    pub fn quadratic_drag(&self) -> V3 {
+        V3::new(
+            self.drag_quadratic_xy_n_s2_per_m2,
+            self.drag_quadratic_xy_n_s2_per_m2,
+            self.drag_quadratic_z_n_s2_per_m2,
+        )
     }
 
     /// The gains c_1..c_n.
@@ -163,6 +181,9 @@ impl ObserverConfig {
         if !(self.drag_xy_n_s_per_m > 0.0 && self.drag_z_n_s_per_m > 0.0) {
             return Err("vehicle.drag_xy_n_s_per_m / drag_z_n_s_per_m: must be > 0".into());
         }
+        if !self.quadratic_drag().iter().all(|c| c.is_finite() && *c >= 0.0) {
+            return Err("vehicle.drag_quadratic_xy_n_s2_per_m2 / drag_quadratic_z_n_s2_per_m2: must be >= 0".into());
+        }
         Ok(())
     }
 }
@@ -183,6 +204,7 @@ pub struct WindObserver {
     window: Option<usize>,
     mass: f64,
     drag: Matrix3<f64>,
+    quadratic: V3,
     coordinates: Coordinates,
     /// The integrals J_1..J_n (force or wind units, see `Coordinates`).
     ints: Vec<V3>,
@@ -216,6 +238,7 @@ impl WindObserver {
             gains,
             mass: mass_kg,
             drag: cfg.drag_matrix(),
+            quadratic: cfg.quadratic_drag(),
             coordinates: cfg.coordinates,
             ints: vec![V3::zeros(); n],
             i1_prev: V3::zeros(),
@@ -232,9 +255,28 @@ impl WindObserver {
         self.f_hat
     }
 
-    /// Wind estimate v̂_w = R A⁻¹ Rᵀ F̂ at attitude `q` (NED, m/s).
-    pub fn wind(&self, q: &UnitQuaternion<f64>) -> V3 {
-        self.world_drag(q).try_inverse().unwrap_or_else(Matrix3::zeros) * self.f_hat
+    /// Wind estimate (NED, m/s) at attitude `q` and velocity `v`: with a linear drag
+    /// v̂_w = R A⁻¹ Rᵀ F̂. F̂ is the whole drag less the modelled linear self-drag, so with a
+    /// quadratic part the body airspeed a solves (A + C ‖a‖) a = A Rᵀv − Rᵀ F̂; then
+    /// v̂_w = v − R a. Fixed-point iteration: C ‖a‖ is small beside A (0.005 · 5 against 0.6
+    /// N s/m on the default vehicle), so it contracts fast.
+    pub fn wind(&self, q: &UnitQuaternion<f64>, v: &V3) -> V3 {
+        let linear = self.world_drag(q).try_inverse().unwrap_or_else(Matrix3::zeros) * self.f_hat;
+        if self.quadratic == V3::zeros() {
+            return linear;
+        }
+        let a_diag = self.drag.diagonal();
+        let r = a_diag.component_mul(&(q.inverse() * (v - linear)));
+        let mut a = r.component_div(&a_diag);
+        for _ in 0..8 {
+            let k = a.norm();
+            a = r.component_div(&(a_diag + self.quadratic * k));
+        }
+        if a.iter().all(|x| x.is_finite()) {
+            v - q * a
+        } else {
+            linear
+        }
     }
 
     /// R A Rᵀ: the world-frame drag of a unit airspeed at attitude `q` (N s/m).
@@ -350,5 +392,33 @@ mod tests {
             wind < 0.02 && force > 0.15,
             "wind coordinates {wind} N, force coordinates {force} N"
         );
+    }
+
+    #[test]
+    fn a_quadratic_drag_is_inverted_to_the_wind_that_caused_it() {
+        // The default vehicle's parasitic drag, tilted into 6 m/s of wind while drifting.
+        let cfg = ObserverConfig {
+            drag_quadratic_xy_n_s2_per_m2: 0.005,
+            drag_quadratic_z_n_s2_per_m2: 0.01,
+            ..ObserverConfig::paper_iwso()
+        };
+        let (q, v, w) = (
+            UnitQuaternion::from_euler_angles(0.05, -0.2, 0.7),
+            V3::new(0.4, -0.3, 0.1),
+            V3::new(1.0, 6.0, 0.0),
+        );
+        let a = q.inverse() * (v - w);
+        let drag = -(q * (cfg.drag_matrix() * a + cfg.quadratic_drag().component_mul(&a) * a.norm()));
+        let f = drag - self_drag(&cfg.drag_matrix(), &q, &v);
+        let quadratic = WindObserver::new(&cfg, 1.5, 0.01).with_prior(f);
+        assert!((quadratic.wind(&q, &v) - w).norm() < 1e-6, "{}", quadratic.wind(&q, &v));
+        // The linear model reads the same force as a stronger wind: 0.3 m/s too much here.
+        let linear = ObserverConfig {
+            drag_quadratic_xy_n_s2_per_m2: 0.0,
+            drag_quadratic_z_n_s2_per_m2: 0.0,
+            ..cfg
+        };
+        let over = WindObserver::new(&linear, 1.5, 0.01).with_prior(f).wind(&q, &v).norm() - w.norm();
+        assert!(over > 0.2, "{over}");
     }
 }

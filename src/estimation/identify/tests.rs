@@ -171,3 +171,25 @@ fn too_little_flight_is_an_error() {
     s.iter_mut().for_each(|x| x.usable = false);
     assert!(fit(&s, &FitOptions::default()).is_err());
 }
+
+#[test]
+fn a_kept_quadratic_drag_is_written_for_the_companion_and_one_not_kept_is_not() {
+    use crate::cmd::identify::{vehicle_fit, with_vehicle};
+    use crate::config::CompanionConfig;
+    let base = CompanionConfig::bundled();
+    let written = |t: &Truth| {
+        let f = fit(&flight(t, &course(), 6.0, 0.02), &FitOptions::default()).expect("fit");
+        let text =
+            with_vehicle(CompanionConfig::bundled_text(), &vehicle_fit(&f, &base), &f, "t.tlog").expect("section");
+        let c = CompanionConfig::from_toml("fitted.toml", &text).expect("the companion takes it");
+        (f, c.vehicle.drag_quadratic_xy_n_s2_per_m2)
+    };
+    let (f, q) = written(&Truth { q_xy: 0.08, ..DEFAULT });
+    assert!(
+        (q - f.quadratic.xy_per_m.value * base.vehicle.mass_kg).abs() < 1e-4,
+        "{q}"
+    );
+    assert!(q > 0.1, "{q}");
+    let (_, q) = written(&DEFAULT);
+    assert_eq!(q, 0.0);
+}
