@@ -79,7 +79,7 @@ fn ardupilot_in_gusts_the_default_tracks_within_18_cm() {
 
 /// Through an EKF's telemetry (`Telemetry::Estimator`, the PX4 SIH figures) the companion
 /// tracks its measured position at 0.15 m in 5 m/s (0.21 m against real PX4 SITL in calm air,
-/// README), against 0.009 m with the exact state: the bound proves the estimator is on.
+/// docs/companion.md), against 0.009 m with the exact state: the bound proves the estimator is on.
 #[test]
 fn px4_through_an_estimators_telemetry_tracks_within_30_cm() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");

@@ -318,7 +318,7 @@ async fn real_px4_identified_model_against_px4s_own_position_control() {
         );
     }
     // At most 0.4 of PX4's own tracking of the same reference, calm and in wind. With the
-    // shipped model (nothing fitted) three runs measured 0.12-0.17 (README).
+    // shipped model (nothing fitted) three runs measured 0.12-0.17 (docs/real-px4.md).
     assert!(
         rmse(&calm) < 0.4 * rmse(&px4_calm),
         "calm: {} against {}",

@@ -59,7 +59,7 @@ pub struct Args {
     #[arg(long, default_value_t = 60.0)]
     minutes: f64,
     /// `soak`: simulated seconds per wall second (10: at 20 a host stall once tripped the
-    /// altitude geofence, see the README).
+    /// altitude geofence, see docs/companion.md).
     #[arg(long, default_value_t = 10.0)]
     speed: f64,
 }
