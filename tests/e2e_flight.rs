@@ -85,8 +85,11 @@ fn px4_through_an_estimators_telemetry_tracks_within_30_cm() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
     f.telemetry =
         wind_sitl::vehicle::estimator::Telemetry::Estimator(wind_sitl::vehicle::estimator::EstimatorModel::px4_sih());
-    let rmse = run(f).rmse_m.unwrap();
+    let s = run(f);
+    let rmse = s.rmse_m.unwrap();
     assert!((0.08..=0.30).contains(&rmse), "rmse {rmse}");
+    // A clean loopback link rejects nothing.
+    assert_eq!(s.rejected.out_of_order, 0, "{:?}", s.rejected);
 }
 
 #[test]

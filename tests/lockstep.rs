@@ -48,6 +48,11 @@ fn a_seed_gives_the_same_flight_bit_for_bit() {
         stop.store(true, std::sync::atomic::Ordering::Relaxed);
         hog.join().unwrap();
         assert!(a.summary.completed, "{:?}", a.summary.reason);
+        // The simulator answers SET_MESSAGE_INTERVAL with the sample it has just sent, within
+        // the same simulated millisecond here: a repeat, ignored, not an out-of-order rejection
+        // (every demo printed "rejected: out of order 1" before).
+        assert_eq!(a.summary.rejected.out_of_order, 0, "{:?}", a.summary.rejected);
+        assert!(a.summary.rejected.repeated >= 1, "{:?}", a.summary.rejected);
         assert!(a.log.len() > 3000, "{} rows", a.log.len());
         assert_eq!(a.log.len(), b.log.len());
         for (k, (x, y)) in a.log.iter().zip(&b.log).enumerate() {

@@ -221,8 +221,8 @@ fn print_text(r: &crate::replay::ReplayReport) {
     println!("systems:        {} (system/component: messages)", systems.join(", "));
     let j = &r.rejected;
     println!(
-        "state samples:  {} (rejected: {} not finite, {} out of order, {} not a unit quaternion, {} stale)",
-        r.state_samples, j.non_finite, j.out_of_order, j.not_unit_quaternion, j.stale
+        "state samples:  {} (rejected: {} not finite, {} out of order, {} not a unit quaternion, {} stale; {} repeats of the last sample ignored)",
+        r.state_samples, j.non_finite, j.out_of_order, j.not_unit_quaternion, j.stale, j.repeated
     );
     match (&r.observer_not_run, r.wind_mean_ne_m_s) {
         (Some(why), _) => println!("observer:       not run: {why}"),

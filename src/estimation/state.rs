@@ -33,6 +33,8 @@ pub enum Rejection {
     NonFinite,
     OutOfOrder,
     NotUnitQuaternion,
+    /// The last sample again, same stamp and same values: not new, and not a fault.
+    Repeat,
 }
 
 /// Counts of rejected samples, by reason.
@@ -45,6 +47,9 @@ pub struct RejectionCounts {
     /// Restarts of the vehicle's clock (reboots); the samples that showed one, before it was
     /// confirmed, count as out of order.
     pub clock_restart: u64,
+    /// Not rejections: the last sample sent again, same stamp and same values, as an autopilot
+    /// answering SET_MESSAGE_INTERVAL at once may do (the bundled simulator does). Ignored.
+    pub repeated: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -68,6 +73,9 @@ pub struct StateAssembler {
     /// LOCAL_POSITION_NED does.
     seen_quaternion: bool,
     seen_local_position: bool,
+    /// The last attitude and position messages' stamps and values as sent, to know a repeat.
+    last_attitude_sent: Option<(u32, [f32; 7])>,
+    last_position_sent: Option<(u32, [f32; 6])>,
     /// Samples far behind the clock, in a row: the latest of each stream (attitude, position)
     /// on that clock (s), and how many.
     restart_candidate: Option<([Option<f64>; 2], u32)>,
@@ -116,6 +124,8 @@ impl StateAssembler {
             rejected: RejectionCounts::default(),
             seen_quaternion: false,
             seen_local_position: false,
+            last_attitude_sent: None,
+            last_position_sent: None,
             restart_candidate: None,
             restart: None,
             frame_offset: V3::zeros(),
@@ -185,6 +195,7 @@ impl StateAssembler {
             Rejection::NonFinite => self.rejected.non_finite += 1,
             Rejection::OutOfOrder => self.rejected.out_of_order += 1,
             Rejection::NotUnitQuaternion => self.rejected.not_unit_quaternion += 1,
+            Rejection::Repeat => self.rejected.repeated += 1,
         }
         Err(r)
     }
@@ -199,6 +210,10 @@ impl StateAssembler {
     ) -> Result<(), Rejection> {
         if !finite(&q) || !finite(&rates) {
             return self.count(Rejection::NonFinite);
+        }
+        let sent = (time_boot_ms, [q[0], q[1], q[2], q[3], rates[0], rates[1], rates[2]]);
+        if self.last_attitude_sent.replace(sent) == Some(sent) {
+            return self.count(Rejection::Repeat);
         }
         let q = Quaternion::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
         if (q.norm() - 1.0).abs() > 1e-2 {
@@ -222,6 +237,14 @@ impl StateAssembler {
     ) -> Result<(), Rejection> {
         if !finite(&rpy) || !finite(&rates) {
             return self.count(Rejection::NonFinite);
+        }
+        // (A repeat decides only which count a same-stamp sample goes to: it is refused either way.)
+        let sent = (
+            time_boot_ms,
+            [rpy[0], rpy[1], rpy[2], 0.0, rates[0], rates[1], rates[2]],
+        );
+        if self.last_attitude_sent.replace(sent) == Some(sent) {
+            return self.count(Rejection::Repeat);
         }
         let q = UnitQuaternion::from_euler_angles(f64::from(rpy[0]), f64::from(rpy[1]), f64::from(rpy[2]));
         self.set_attitude(time_boot_ms, q, v3(rates[0], rates[1], rates[2]), now)
@@ -297,6 +320,10 @@ impl StateAssembler {
     ) -> Result<(), Rejection> {
         if !finite(&p) || !finite(&v) {
             return self.count(Rejection::NonFinite);
+        }
+        let sent = (time_boot_ms, [p[0], p[1], p[2], v[0], v[1], v[2]]);
+        if self.last_position_sent.replace(sent) == Some(sent) {
+            return self.count(Rejection::Repeat);
         }
         let t = f64::from(time_boot_ms) * 1e-3;
         self.in_order(t, self.position.map(|p| p.t), 1)?;
@@ -422,6 +449,7 @@ mod tests {
                 not_unit_quaternion: 1,
                 stale: 1,
                 clock_restart: 0,
+                repeated: 0,
             }
         );
     }
@@ -449,11 +477,20 @@ mod tests {
         assert_eq!(s.on_message(&quaternion(1000), 0.0), None);
         assert_eq!(s.rejected, RejectionCounts::default());
         assert_eq!(s.attitude.map(|a| a.value.0), Some(UnitQuaternion::identity()));
-        // From then on ATTITUDE is ignored and a repeated quaternion is out of order.
+        // From then on ATTITUDE is ignored. The same quaternion again is a repeat, not a
+        // rejection; another value at the same instant is out of order.
         assert_eq!(s.on_message(&euler(1010), 0.01), None);
         assert_eq!(s.on_message(&quaternion(1010), 0.01), Some(1010));
         assert_eq!(s.on_message(&quaternion(1010), 0.01), None);
-        assert_eq!(s.rejected.out_of_order, 1);
+        assert_eq!((s.rejected.out_of_order, s.rejected.repeated), (0, 1));
+        let other = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+            time_boot_ms: 1010,
+            q1: 0.0,
+            q2: 1.0,
+            ..Default::default()
+        });
+        assert_eq!(s.on_message(&other, 0.01), None);
+        assert_eq!((s.rejected.out_of_order, s.rejected.repeated), (1, 1));
     }
 
     #[test]
