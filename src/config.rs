@@ -489,7 +489,7 @@ mod tests {
         );
         assert_eq!(
             (dp.margin_m, dp.position_uncertainty_m, dp.tube_initial_m, dp.a_max_m_s2),
-            (0.3, 0.2, 0.2, 4.0)
+            (0.3, 0.3, 0.2, 4.0)
         );
         same.planner = default.planner.clone();
         assert_eq!(

@@ -312,12 +312,12 @@ mod tests {
 
     #[test]
     fn the_tube_widens_the_grid_and_a_start_inside_it_still_plans_out() {
-        // The default's tube before any measurement: 0.2 m tracking + 0.2 m position, on top of
-        // 0.35 m radius + 0.3 m margin: 1.05 m from every tree's surface.
+        // The default's tube before any measurement: 0.2 m tracking + 0.3 m position, on top of
+        // 0.35 m radius + 0.3 m margin: 1.15 m from every tree's surface.
         let (w, m, _) = forest();
         let c = CompanionConfig::bundled();
         let mut planner = planner_for(&w, &m, &c).unwrap();
-        assert!((planner.tube_m() - 0.4).abs() < 1e-12);
+        assert!((planner.tube_m() - 0.5).abs() < 1e-12);
         let z = -m.takeoff_altitude_m;
         let start = V3::new(0.0, 0.0, z);
         let goal = V3::new(12.0, 0.0, z);
@@ -332,17 +332,17 @@ mod tests {
         let wide_clear = near(&planner, &wide);
         // A measured 0.05 m of tracking narrows it: the plan may come nearer.
         planner.set_tube(c.planner.tube_for(0.05), &start).unwrap();
-        assert!((planner.tube_m() - 0.25).abs() < 1e-12);
+        assert!((planner.tube_m() - 0.35).abs() < 1e-12);
         let narrow = planner.plan(EndState::rest(start), goal, V3::zeros()).unwrap();
         let narrow_clear = near(&planner, &narrow);
-        println!("nearest tree surface: tube 0.4 m {wide_clear:.2} m, tube 0.25 m {narrow_clear:.2} m");
+        println!("nearest tree surface: tube 0.5 m {wide_clear:.2} m, tube 0.35 m {narrow_clear:.2} m");
         assert!(wide_clear >= 0.35 + 0.3, "{wide_clear}");
         assert!(narrow_clear >= 0.35 + 0.3, "{narrow_clear}");
-        // Pushed to 0.8 m from the first tree's surface (inside radius + margin + tube = 1.05 m):
+        // Pushed to 0.8 m from the first tree's surface (inside radius + margin + tube = 1.15 m):
         // the grid shrinks to let it out rather than refusing the start.
         let pushed = V3::new(4.0 - 0.3 - 0.8, 0.0, z);
-        planner.set_tube(0.4, &pushed).unwrap();
-        assert!(planner.tube_m() < 0.4, "{}", planner.tube_m());
+        planner.set_tube(0.5, &pushed).unwrap();
+        assert!(planner.tube_m() < 0.5, "{}", planner.tube_m());
         assert!(planner.plan(EndState::rest(pushed), goal, V3::zeros()).is_ok());
     }
 

@@ -73,7 +73,7 @@ impl Default for PlannerConfig {
             resolution_m: 0.1,
             vehicle_radius_m: 0.35,
             margin_m: 0.3,
-            position_uncertainty_m: 0.2,
+            position_uncertainty_m: 0.3,
             tube_initial_m: 0.2,
             tube_window_s: 10.0,
             world_margin_m: 1.0,
