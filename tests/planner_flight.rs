@@ -30,8 +30,8 @@ fn fly_forest(wind: &str, seed: u64) -> Flight {
     let rt = tokio::runtime::Runtime::new().unwrap();
     let (flight, sim) = rt.block_on(fly_simulated(&f)).unwrap();
     assert!(sim.crash.is_none(), "{:?}", sim.crash);
-    // The truth, from the vehicle's 0.35 m collision sphere (20 + 20 seeds of `demo` measured
-    // 0.317 m at the worst).
+    // The truth, from the vehicle's 0.35 m collision sphere (the 40 lockstep seeds below:
+    // 0.417 m at the worst since position_uncertainty_m is 0.3; 0.318 at 0.2).
     let gap = sim.min_clearance_m.expect("the route passes within 5 m of a tree");
     println!("{wind} seed {seed}: true surface clearance {gap:.3} m");
     assert!(gap >= 0.3, "true surface clearance {gap:.3} m");
