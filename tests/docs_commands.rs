@@ -1,10 +1,35 @@
-//! Every `wind-driver` command the README and `docs/` show in a shell block parses: a renamed or
-//! removed flag breaks this test, not a user following the docs. Parsing only (nothing runs):
-//! `cargo run --release -- ARGS` and `wind-driver ARGS` lines, with their `\` continuations,
-//! leading `VAR=value` settings and trailing `# comments` taken off.
+//! Every `wind-driver` and `wind-sitl` command the README and `docs/` show in a shell block
+//! parses: a renamed or removed flag breaks this test, not a user following the docs. Parsing
+//! only (nothing runs): `cargo run --release -- ARGS` and `wind-driver ARGS` lines, `cargo run
+//! --release -p wind-driver-sitl -- ARGS` and `wind-sitl ARGS` ones, with their `\`
+//! continuations, leading `VAR=value` settings and trailing `# comments` taken off.
 
 use clap::Parser;
 use wind_driver::cmd::cli::Cli;
+
+/// Which program a documented command runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Program {
+    Companion,
+    Simulator,
+}
+
+impl Program {
+    fn name(self) -> &'static str {
+        match self {
+            Program::Companion => "wind-driver",
+            Program::Simulator => "wind-sitl",
+        }
+    }
+
+    fn parse(self, args: &[String]) -> Result<(), clap::Error> {
+        let argv = std::iter::once(self.name().to_string()).chain(args.iter().cloned());
+        match self {
+            Program::Companion => Cli::try_parse_from(argv).map(|_| ()),
+            Program::Simulator => wind_sitl::cli::Cli::try_parse_from(argv).map(|_| ()),
+        }
+    }
+}
 
 fn root() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -40,18 +65,22 @@ fn words(line: &str) -> Vec<String> {
     out
 }
 
-/// The `wind-driver` argument lists of the shell blocks of `text`: (line number, arguments).
-fn commands(text: &str) -> Vec<(usize, Vec<String>)> {
+/// The commands of the shell blocks of `text`: (line number, program, arguments).
+fn commands(text: &str) -> Vec<(usize, Program, Vec<String>)> {
     let mut out = Vec::new();
-    let mut in_block = false;
+    // Inside a fence: whether it is a shell block (a bare fence counts as one).
+    let mut fence: Option<bool> = None;
     let mut pending: Option<(usize, String)> = None;
     for (i, line) in text.lines().enumerate() {
         let t = line.trim_start();
         if t.starts_with("```") {
-            in_block = !in_block && (t == "```" || t.starts_with("```sh") || t.starts_with("```bash"));
+            fence = match fence {
+                Some(_) => None,
+                None => Some(t == "```" || t.starts_with("```sh") || t.starts_with("```bash")),
+            };
             continue;
         }
-        if !in_block {
+        if fence != Some(true) {
             continue;
         }
         let (n, joined) = match pending.take() {
@@ -71,14 +100,21 @@ fn commands(text: &str) -> Vec<(usize, Vec<String>)> {
         while w.first().is_some_and(|x| x.contains('=') && !x.starts_with('-')) {
             w.remove(0);
         }
-        let args = if w.starts_with(&["cargo".into(), "run".into(), "--release".into(), "--".into()]) {
-            w[4..].to_vec()
+        let sitl: Vec<String> = ["cargo", "run", "--release", "-p", "wind-driver-sitl", "--"]
+            .map(String::from)
+            .to_vec();
+        let (program, args) = if w.starts_with(&["cargo".into(), "run".into(), "--release".into(), "--".into()]) {
+            (Program::Companion, w[4..].to_vec())
         } else if w.first().is_some_and(|x| x == "wind-driver") {
-            w[1..].to_vec()
+            (Program::Companion, w[1..].to_vec())
+        } else if w.starts_with(&sitl) {
+            (Program::Simulator, w[sitl.len()..].to_vec())
+        } else if w.first().is_some_and(|x| x == "wind-sitl") {
+            (Program::Simulator, w[1..].to_vec())
         } else {
             continue;
         };
-        out.push((n, args));
+        out.push((n, program, args));
     }
     out
 }
@@ -93,24 +129,28 @@ fn every_documented_command_parses() {
         .collect();
     docs.sort();
     files.extend(docs);
-    let (mut checked, mut failed) = (0, Vec::new());
+    let (mut checked, mut simulator, mut failed) = (0, 0, Vec::new());
     for f in &files {
         let text = std::fs::read_to_string(f).unwrap();
-        for (line, args) in commands(&text) {
+        for (line, program, args) in commands(&text) {
             checked += 1;
-            let argv = std::iter::once("wind-driver".to_string()).chain(args.iter().cloned());
-            if let Err(e) = Cli::try_parse_from(argv) {
+            simulator += usize::from(program == Program::Simulator);
+            if let Err(e) = program.parse(&args) {
                 use clap::error::ErrorKind::*;
                 if !matches!(e.kind(), DisplayHelp | DisplayVersion) {
                     let name = f.strip_prefix(root()).unwrap_or(f).display().to_string();
                     let first = e.to_string().lines().next().unwrap_or_default().to_string();
-                    failed.push(format!("{name}:{line}: wind-driver {}: {first}", args.join(" ")));
+                    failed.push(format!("{name}:{line}: {} {}: {first}", program.name(), args.join(" ")));
                 }
             }
         }
     }
-    println!("{checked} documented commands parsed");
+    println!("{checked} documented commands parsed, {simulator} of them the simulator's");
     assert!(checked >= 30, "only {checked} commands found: the extraction broke");
+    assert!(
+        simulator >= 5,
+        "only {simulator} simulator commands found: the extraction broke"
+    );
     assert!(
         failed.is_empty(),
         "{} of {checked} do not parse:\n{}",
@@ -129,9 +169,26 @@ fn the_shell_splitter_keeps_quotes_and_drops_comments() {
         words("fly --connect udpin:0.0.0.0:14540#x"),
         ["fly", "--connect", "udpin:0.0.0.0:14540#x"]
     );
-    let block = "```sh\nRUST_LOG=debug cargo run --release -- demo \\\n    --seed 3\nls\n```\n";
+    let block = "```sh\nRUST_LOG=debug cargo run --release -- demo \\\n    --seed 3\nls\n\
+                 cargo run --release -p wind-driver-sitl -- --speed 10\n```\n";
     assert_eq!(
         commands(block),
-        [(2, vec!["demo".to_string(), "--seed".into(), "3".into()])]
+        [
+            (
+                2,
+                Program::Companion,
+                vec!["demo".to_string(), "--seed".into(), "3".into()]
+            ),
+            (5, Program::Simulator, vec!["--speed".to_string(), "10".into()])
+        ]
     );
+    // A command after a non-shell block is still found.
+    let after_toml = "```toml\na = 1\n```\n\n```sh\ncargo run --release -- demo\n```\n";
+    assert_eq!(
+        commands(after_toml),
+        [(6, Program::Companion, vec!["demo".to_string()])]
+    );
+    // A simulator flag the companion does not have is refused by the companion's parser.
+    assert!(Program::Companion.parse(&["--sysid".into(), "2".into()]).is_err());
+    assert!(Program::Simulator.parse(&["--sysid".into(), "2".into()]).is_ok());
 }

@@ -32,6 +32,7 @@ const SIMULATOR: &[(&str, u32)] = &[
     ("vehicle", 3),
     ("server", 4),
     ("bench", 5),
+    ("cli", 5),
     ("main", 6),
     ("lib", 6),
 ];

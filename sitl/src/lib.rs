@@ -4,7 +4,7 @@
 //! `frames` (ENU/FLU inside, NED/FRD on the wire; home) <- `physics` (truth: rigid body, rotors,
 //! airframe, wind, world) <- `autopilot` (emulated PX4 / ArduPilot) <- `vehicle` (physics +
 //! autopilot + telemetry, no I/O) <- `server` (links, pacing, tlog) <- `main`.
-//! `bench` drives `vehicle` without sockets.
+//! `bench` drives `vehicle` without sockets; `cli` is the command line `main` parses.
 //! `frames`, `config_file` and `physics::world` are the crate `wind_common`, shared with the
 //! companion.
 
@@ -13,6 +13,7 @@ pub use wind_common::{config_file, frames};
 
 pub mod autopilot;
 pub mod bench;
+pub mod cli;
 pub mod physics;
 pub mod server;
 pub mod vehicle;

@@ -45,6 +45,8 @@ pub const LEAD_MAX_S: f64 = 8.0;
 /// Plans kept for the plots (the first of each leg and the latest replans): a long flight
 /// with many replans must not grow the route without bound.
 pub const HISTORY_MAX: usize = 64;
+/// A replan's start this near its leg's goal (m) has nothing left to plan.
+const ARRIVED_M: f64 = 0.05;
 
 /// What became of a replan's answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -291,6 +293,11 @@ impl Runtime {
                 },
             )
         };
+        if (start.p - leg.goal).norm() < ARRIVED_M {
+            // The switch falls where the leg ends: nothing is left to plan (the planner would
+            // refuse a start at its goal, and warn).
+            return;
+        }
         // The rest of the flown plan from the switch, takeoff-relative, every 5 cm or so.
         let end = start_t + leg.planned.plan.duration;
         let steps = ((end - t_switch) / 0.02).ceil().max(1.0) as usize;
