@@ -106,3 +106,38 @@ async fn px4_lands_on_a_ground_its_estimate_moved_lower_during_the_flight() {
     );
     assert!(sitl.stop().await.crash.is_none());
 }
+
+/// In an updraft (air rising at 3 m/s, with gusts) the touchdown rule must not fire in the air:
+/// the companion cuts the thrust to its minimum only where the simulator's truth has the
+/// vehicle on the ground, and nothing crashes. Lockstep, both personalities, gps telemetry.
+#[test]
+fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
+    use wind_driver::cmd::demo::fly_lockstep;
+    for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
+        let mut f = SimFlight::new(kind, "const:2,0,-3+ou:0,0,0,1,2");
+        f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
+        f.seed = 4;
+        let (flight, sim) = fly_lockstep(&f).unwrap();
+        assert!(flight.summary.completed, "{kind:?}: {:?}", flight.summary.reason);
+        assert!(sim.crash.is_none(), "{kind:?}: {:?}", sim.crash);
+        let cut = flight
+            .log
+            .iter()
+            .find(|r| r.phase == "idle")
+            .unwrap_or_else(|| panic!("{kind:?}: no touchdown"));
+        let truth = sim
+            .truth
+            .iter()
+            .min_by(|a, b| (a.t_s - cut.t).abs().total_cmp(&(b.t_s - cut.t).abs()))
+            .expect("truth samples");
+        let height = -truth.position_ned[2];
+        println!(
+            "{kind:?}: thrust cut at vehicle t {:.2} s, {height:.3} m above the ground (truth)",
+            cut.t
+        );
+        assert!(
+            height < 0.05,
+            "{kind:?}: the thrust was cut {height:.3} m above the ground"
+        );
+    }
+}
