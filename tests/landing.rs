@@ -139,5 +139,23 @@ fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
             height < 0.05,
             "{kind:?}: the thrust was cut {height:.3} m above the ground"
         );
+        // On the ground the reference held is where the vehicle sat down, not the takeoff point
+        // (the plots drew a leg back to it, and a 12 m error spike).
+        let worst = flight
+            .log
+            .iter()
+            .filter(|r| r.phase == "idle" || r.phase == "disarm")
+            .map(|r| (r.n - r.ref_n).hypot(r.e - r.ref_e))
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst < 0.3,
+            "{kind:?}: the held reference is {worst:.2} m from the vehicle on the ground"
+        );
+        let starts = wind_driver::plots::phase_starts(&flight.log);
+        assert_eq!(
+            starts.iter().map(|s| s.0).collect::<Vec<_>>(),
+            ["mission", "landing", "touchdown"]
+        );
+        assert!(starts.windows(2).all(|w| w[0].1 < w[1].1), "{starts:?}");
     }
 }

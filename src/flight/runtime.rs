@@ -47,6 +47,9 @@ pub(super) struct Runtime {
     pub last_hb_rx: Option<f64>,
     pub last_hb_tx: f64,
     start: Option<(V3, f64)>,
+    /// Where the vehicle sat at its first zero-thrust sample: the reference held on the ground
+    /// after touchdown (logged and plotted; zero thrust flies only its heading).
+    landed_at: Option<V3>,
     /// The mission reference, the vehicle time it started and the takeoff's duration (s).
     pub mission: Option<(Trajectory, f64, f64)>,
     landing: Option<(Trajectory, f64)>,
@@ -158,6 +161,7 @@ impl Runtime {
             last_hb_rx: None,
             last_hb_tx: f64::NEG_INFINITY,
             start: None,
+            landed_at: None,
             mission: None,
             landing: None,
             armed_at: None,
@@ -385,8 +389,12 @@ impl Runtime {
             return;
         }
         let (start, yaw) = *self.start.get_or_insert_with(|| (s.position, heading(&s.attitude)));
+        let position = match streaming {
+            Streaming::ZeroThrust => *self.landed_at.get_or_insert(s.position),
+            _ => start,
+        };
         let hold = Reference {
-            position: start,
+            position,
             yaw,
             ..Default::default()
         };

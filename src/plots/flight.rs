@@ -1,7 +1,7 @@
 //! A flight's own figures: `position.png` (north, east, up against the reference, and the
 //! position error in a panel of its own) and `track.png` (the horizontal track from above).
 
-use super::figure::{Curve, FOURTH, Figure, Mark, Plot, SECOND, THIRD, TRUTH, segments};
+use super::figure::{Curve, FOURTH, Figure, Mark, PAPER, Plot, SECOND, THIRD, TRUTH, segments};
 use super::{err, register_font};
 use crate::flight::LogRow;
 use plotters::coord::Shift;
@@ -27,6 +27,33 @@ pub fn position_errors(rows: &[LogRow]) -> [Vec<(f64, f64)>; 4] {
         out[3].push((r.t, v.iter().map(|x| x * x).sum::<f64>().sqrt()));
     }
     out
+}
+
+/// The vehicle times the mission and the landing begin and the thrust is cut (the first row of
+/// each phase), in order.
+pub fn phase_starts(rows: &[LogRow]) -> Vec<(&'static str, f64)> {
+    let mut out = Vec::new();
+    for (phase, name) in [("mission", "mission"), ("land", "landing"), ("idle", "touchdown")] {
+        if let Some(r) = rows.iter().find(|r| r.phase == phase) {
+            out.push((name, r.t));
+        }
+    }
+    out
+}
+
+/// Dashed vertical lines over `(lo, hi)` at the phases' starts, one legend entry; None when
+/// the flight reached none of them.
+fn phase_marks(rows: &[LogRow], (lo, hi): (f64, f64)) -> Option<Curve> {
+    let starts = phase_starts(rows);
+    if starts.is_empty() || lo > hi {
+        return None;
+    }
+    let mut points = Vec::new();
+    for (_, t) in &starts {
+        points.extend([(*t, lo), (*t, hi), (f64::NAN, f64::NAN)]);
+    }
+    let names: Vec<&str> = starts.iter().map(|(n, _)| *n).collect();
+    Some(Curve::new(format!("starts: {}", names.join(", ")), points, PAPER, Mark::Dashed).width(1))
 }
 
 /// `position.png`: north, east and up against the reference, then the error.
@@ -61,6 +88,13 @@ pub fn position_figure(rows: &[LogRow], title: &str) -> Figure {
                 ],
             );
             p.min_span = 0.5;
+            let span = rows
+                .iter()
+                .flat_map(|r| [get(r).0, get(r).1])
+                .fold((f64::MAX, f64::MIN), |(lo, hi), y| (lo.min(y), hi.max(y)));
+            if let Some(marks) = phase_marks(rows, span) {
+                p.curves.push(marks);
+            }
             p
         })
         .collect();
@@ -184,6 +218,19 @@ where
             .map_err(err)?
             .label("takeoff")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, TRUTH.filled()));
+    }
+    // Where the thrust was cut on the ground, else where the log ends.
+    let down = rows.iter().find(|r| r.phase == "idle").or(rows.last());
+    if let Some(r) = down {
+        chart
+            .draw_series([Cross::new((r.e, r.n), 7, TRUTH.stroke_width(3))])
+            .map_err(err)?
+            .label(if r.phase == "idle" {
+                "touchdown"
+            } else {
+                "end of the log"
+            })
+            .legend(|(x, y)| Cross::new((x + 10, y), 5, TRUTH.stroke_width(3)));
     }
     chart
         .configure_series_labels()

@@ -11,8 +11,8 @@ pub mod wind;
 
 pub use figure::{Curve, Figure, Legend, Mark, Plot, write_figure};
 pub use flight::{
-    REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track, position_errors, position_figure,
-    position_figure_with_truth,
+    REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track, phase_starts, position_errors,
+    position_figure, position_figure_with_truth,
 };
 pub use top_view::{TopView, write_top_view};
 pub use tracking_truth::TrackingTruth;
