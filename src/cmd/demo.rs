@@ -459,6 +459,14 @@ fn top_view(flight: &Flight, world: &WorldFile, f: &SimFlight, png: &std::path::
             .filter(|r| r.phase == "mission")
             .map(|r| nalgebra::Vector3::new(r.n - o.x, r.e - o.y, r.d - o.z))
             .collect(),
+        waypoints: flight.route.as_ref().map_or(Vec::new(), |r| {
+            r.legs
+                .first()
+                .map(|l| l.from)
+                .into_iter()
+                .chain(r.legs.iter().map(|l| l.goal))
+                .collect()
+        }),
     };
     let title = format!("top view, wind estimate ({:.1}, {:.1}) m/s N, E", wind.x, wind.y);
     plots::write_top_view(&view, png, &title)

@@ -21,6 +21,8 @@ pub struct TopView {
     pub plans: Vec<(String, Vec<Vector3<f64>>)>,
     /// The measured positions.
     pub track: Vec<Vector3<f64>>,
+    /// The route's start and its goals in order (NED, m): marked and numbered.
+    pub waypoints: Vec<Vector3<f64>>,
 }
 
 const PLAN_COLOURS: [RGBColor; 4] = [BLUE, GREEN, MAGENTA, CYAN];
@@ -32,8 +34,10 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
     if !(lo.iter().chain(hi.iter()).all(|v| v.is_finite()) && hi.x > lo.x && hi.y > lo.y) {
         return Err(format!("top view: bounds {lo:?} .. {hi:?} are empty"));
     }
-    // Keep metres square: the longer side gets 1000 px.
-    let (w, h) = (hi.y - lo.y, hi.x - lo.x);
+    // Keep metres square: the longer side gets 1000 px. A strip on the right (east) holds the
+    // legend, so that it hides no path.
+    let strip = 0.45 * (hi.y - lo.y).max(4.0);
+    let (w, h) = (hi.y - lo.y + strip, hi.x - lo.x);
     let scale = 1000.0 / w.max(h);
     let size = (((w * scale) as u32).max(300) + 80, ((h * scale) as u32).max(300) + 80);
     let root = BitMapBackend::new(path, size).into_drawing_area();
@@ -43,7 +47,7 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(45)
-        .build_cartesian_2d(lo.y..hi.y, lo.x..hi.x)
+        .build_cartesian_2d(lo.y..hi.y + strip, lo.x..hi.x)
         .map_err(err)?;
     chart
         .configure_mesh()
@@ -112,9 +116,22 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
             .label("flown")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
     }
+    for (k, p) in view.waypoints.iter().enumerate() {
+        let (label, style) = if k == 0 {
+            ("start".to_string(), BLACK.filled())
+        } else {
+            (format!("goal {k}"), BLACK.stroke_width(2))
+        };
+        chart
+            .draw_series([EmptyElement::at((p.y, p.x))
+                + Circle::new((0, 0), 6, style)
+                + Text::new(label, (8, -16), ("sans-serif", 15).into_font())])
+            .map_err(err)?;
+    }
     if !view.plans.is_empty() || !view.track.is_empty() {
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()

@@ -183,6 +183,7 @@ pub fn r3_top_view(png: &std::path::Path) -> Result<(), String> {
         cell_m: grid.res(),
         plans,
         track: Vec::new(),
+        waypoints: Vec::new(),
     };
     crate::plots::write_top_view(
         &view,
