@@ -86,13 +86,8 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         let csv = dir.join("replay.csv");
         let png = dir.join("wind.png");
         if !rows.is_empty() {
-            let wind: Vec<serde_json::Value> = r
-                .rows
-                .iter()
-                .map(|x| serde_json::json!({"t_s": x.t, "wind_n_m_s": x.wind_n_est, "wind_e_m_s": x.wind_e_est}))
-                .collect();
             if let Err(e) = crate::plots::write_rows_csv(&rows, &csv)
-                .and_then(|()| crate::plots::write_rows_plot(&wind, "t_s", &png, "wind estimate in replay"))
+                .and_then(|()| crate::plots::write_figure(&crate::plots::replay_wind_figure(&r.rows), &png))
             {
                 return fail(e, 1);
             }
@@ -106,15 +101,10 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
                 .iter()
                 .filter_map(|x| serde_json::to_value(x).ok())
                 .collect();
-            let thrust: Vec<serde_json::Value> = r
-                .controller
-                .iter()
-                .map(|x| serde_json::json!({"t_s": x.t, "recorded": x.thrust_recorded, "replayed": x.thrust_shadow}))
-                .collect();
             let (csv, png) = (dir.join("controller.csv"), dir.join("controller.png"));
-            if let Err(e) = crate::plots::write_rows_csv(&rows, &csv).and_then(|()| {
-                crate::plots::write_rows_plot(&thrust, "t_s", &png, "normalised thrust: recorded and replayed")
-            }) {
+            if let Err(e) = crate::plots::write_rows_csv(&rows, &csv)
+                .and_then(|()| crate::plots::write_figure(&crate::plots::replay_controller_figure(&r.controller), &png))
+            {
                 return fail(e, 1);
             }
             report["controller_csv"] = csv.display().to_string().into();

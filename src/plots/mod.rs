@@ -5,6 +5,7 @@
 
 pub mod figure;
 mod flight;
+mod replay;
 mod top_view;
 mod tracking_truth;
 pub mod wind;
@@ -14,6 +15,7 @@ pub use flight::{
     REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track, phase_starts, position_errors,
     position_figure, position_figure_with_truth,
 };
+pub use replay::{replay_controller_figure, replay_wind_figure};
 pub use top_view::{TopView, write_top_view};
 pub use tracking_truth::TrackingTruth;
 pub use wind::{TruthColumns, WindErrors, WindTruth, truth_at, wind_figure, wind_series, write_csv_with_truth};
