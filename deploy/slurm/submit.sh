@@ -15,9 +15,10 @@ spec=$1 out=$2 shards=${3:-4}
 here=$(cd "$(dirname "$0")" && pwd)
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
-array=$(sbatch --parsable --array=0-$((shards - 1)) --chdir="$PWD" \
+# The jobs' own logs go beside the results, not into the submitting directory.
+array=$(sbatch --parsable --array=0-$((shards - 1)) --chdir="$PWD" --output="$out/slurm-%A_%a.out" \
     --export=ALL,SPEC="$spec",OUT="$out" "$here/sweep.sbatch")
 array=${array%%;*} # "ID;CLUSTER" on a federated site
-merge=$(sbatch --parsable --dependency=afterok:"$array" --chdir="$PWD" \
+merge=$(sbatch --parsable --dependency=afterok:"$array" --chdir="$PWD" --output="$out/slurm-%j-merge.out" \
     --export=ALL,OUT="$out" "$here/merge.sbatch")
 echo "$array ${merge%%;*}"
