@@ -351,3 +351,39 @@ fn with_the_truth_the_position_figure_tells_the_three_errors_apart() {
     // Without the truth's span the figure is the plain one.
     assert_eq!(plots::position_figure_with_truth(&rows, &[], "t").plots.len(), 4);
 }
+
+#[test]
+fn the_track_is_drawn_over_the_worlds_obstacles_in_the_logs_frame() {
+    use wind_driver::planning::obstacles::Shape;
+    // A flight from (0, 0) north to (4, 0), a tree at 2 m north, 1.5 m east of a route whose
+    // takeoff was at (10, 20) of the log's frame.
+    let mut rows = Vec::new();
+    for k in 0..400 {
+        let n = 10.0 + 4.0 * k as f64 / 400.0;
+        let mut r = row(k as f64 * 0.01, 0.0, 0.0, [0.0; 3], -2.0);
+        (r.n, r.e, r.ref_n, r.ref_e) = (n, 20.0, n, 20.0);
+        rows.push(r);
+    }
+    let tree = Shape::Cylinder {
+        center_xy: [2.0, 1.5],
+        radius: 0.3,
+        z_min: -5.0,
+        z_max: 0.0,
+    };
+    let shapes = plots::shifted(&[tree], nalgebra::Vector3::new(10.0, 20.0, 0.0));
+    let (w, h) = (800u32, 820u32);
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    let coords = {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        let c = plots::draw_track_over(&root, &rows, &shapes, "t").unwrap();
+        root.present().unwrap();
+        c
+    };
+    let at = |east: f64, north: f64| {
+        let (x, y) = coords.translate(&(east, north));
+        let i = ((y as u32 * w + x as u32) * 3) as usize;
+        (buf[i], buf[i + 1], buf[i + 2])
+    };
+    assert_eq!(at(21.5, 12.0), (90, 90, 90), "the tree's centre is grey");
+    assert_ne!(at(22.5, 12.0), (90, 90, 90), "1 m east of it is not");
+}

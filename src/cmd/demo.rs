@@ -350,7 +350,13 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
             return fail(e, 1);
         }
         let title = format!("{}, wind {wind}", super::autopilot_name(kind));
-        let pngs = match plots::write_flight_plots_with_truth(&flight.log, &truth, &out, &title) {
+        let pngs = match plots::write_flight_plots_with_truth(
+            &flight.log,
+            &truth,
+            &plots::flight_obstacles(&flight),
+            &out,
+            &title,
+        ) {
             Ok(p) => p,
             Err(e) => return fail(format!("plots: {e}"), 1),
         };

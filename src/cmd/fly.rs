@@ -136,7 +136,7 @@ fn write_outputs(f: &Flight, dir: &std::path::Path) -> serde_json::Value {
         .autopilot
         .map_or("unknown autopilot", super::autopilot_name)
         .to_string();
-    match crate::plots::write_flight_plots(&f.log, dir, &title) {
+    match crate::plots::write_flight_plots(&f.log, &crate::plots::flight_obstacles(f), dir, &title) {
         Ok(p) => v["plots"] = p.into(),
         Err(e) => tracing::error!("plots: {e}"),
     }

@@ -4,6 +4,7 @@
 use super::figure::{Curve, FOURTH, Figure, Mark, PAPER, Plot, SECOND, THIRD, TRUTH, segments};
 use super::{err, register_font};
 use crate::flight::LogRow;
+use crate::planning::obstacles::Shape;
 use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
@@ -152,11 +153,12 @@ pub fn position_figure_with_truth(rows: &[LogRow], truth: &[super::WindTruth], t
     fig
 }
 
-/// `track.png`: the horizontal track from above, east to the right and north up.
-pub fn write_track_plot(rows: &[LogRow], path: &Path, title: &str) -> Result<(), String> {
+/// `track.png`: the horizontal track from above, east to the right and north up, over the
+/// obstacles (in the log's frame) when the flight had a world.
+pub fn write_track_plot(rows: &[LogRow], obstacles: &[Shape], path: &Path, title: &str) -> Result<(), String> {
     register_font();
     let root = BitMapBackend::new(path, (800, 820)).into_drawing_area();
-    draw_track(&root, rows, title)?;
+    draw_track_over(&root, rows, obstacles, title)?;
     root.present().map_err(err)
 }
 
@@ -167,6 +169,19 @@ pub type TrackCoords = Cartesian2d<RangedCoordf64, RangedCoordf64>;
 pub fn draw_track<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[LogRow],
+    title: &str,
+) -> Result<TrackCoords, String>
+where
+    DB::ErrorType: 'static,
+{
+    draw_track_over(root, rows, &[], title)
+}
+
+/// As `draw_track`, over `obstacles` (drawn in grey, under the paths).
+pub fn draw_track_over<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    rows: &[LogRow],
+    obstacles: &[Shape],
     title: &str,
 ) -> Result<TrackCoords, String>
 where
@@ -200,6 +215,7 @@ where
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
+    super::top_view::draw_shapes(&mut chart, obstacles)?;
     let reference: Vec<(f64, f64)> = rows.iter().map(|r| (r.ref_e, r.ref_n)).collect();
     let vehicle: Vec<(f64, f64)> = rows.iter().map(|r| (r.e, r.n)).collect();
     chart

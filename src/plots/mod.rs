@@ -12,15 +12,16 @@ pub mod wind;
 
 pub use figure::{Curve, Figure, Legend, Mark, Plot, write_figure};
 pub use flight::{
-    REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track, phase_starts, position_errors,
-    position_figure, position_figure_with_truth,
+    REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track, draw_track_over, phase_starts,
+    position_errors, position_figure, position_figure_with_truth,
 };
 pub use replay::{replay_controller_figure, replay_wind_figure};
-pub use top_view::{TopView, write_top_view};
+pub use top_view::{TopView, shifted, write_top_view};
 pub use tracking_truth::TrackingTruth;
 pub use wind::{TruthColumns, WindErrors, WindTruth, truth_at, wind_figure, wind_series, write_csv_with_truth};
 
 use crate::flight::LogRow;
+use crate::planning::obstacles::Shape;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -39,14 +40,28 @@ pub(crate) fn err(e: impl std::fmt::Display) -> String {
 
 /// `position.png`, `track.png` and `wind.png` of a flight whose truth is not known (a real
 /// vehicle): the wind figure shows the estimate alone.
-pub fn write_flight_plots(rows: &[LogRow], dir: &Path, title: &str) -> Result<Vec<String>, String> {
-    write_flight_plots_with_truth(rows, &[], dir, title)
+pub fn write_flight_plots(
+    rows: &[LogRow],
+    obstacles: &[Shape],
+    dir: &Path,
+    title: &str,
+) -> Result<Vec<String>, String> {
+    write_flight_plots_with_truth(rows, &[], obstacles, dir, title)
+}
+
+/// The obstacles of a flight's route in its log's frame (none without a world).
+pub fn flight_obstacles(flight: &crate::flight::Flight) -> Vec<Shape> {
+    flight
+        .route
+        .as_ref()
+        .map_or(Vec::new(), |r| top_view::shifted(r.map.shapes(), flight.origin))
 }
 
 /// As `write_flight_plots`, with the simulator's truth (empty: unknown) in `wind.png`.
 pub fn write_flight_plots_with_truth(
     rows: &[LogRow],
     truth: &[WindTruth],
+    obstacles: &[Shape],
     dir: &Path,
     title: &str,
 ) -> Result<Vec<String>, String> {
@@ -58,7 +73,7 @@ pub fn write_flight_plots_with_truth(
     write_figure(&flight::position_figure_with_truth(rows, truth, title), &path)?;
     written.push(path.display().to_string());
     let path = dir.join("track.png");
-    flight::write_track_plot(rows, &path, title)?;
+    flight::write_track_plot(rows, obstacles, &path, title)?;
     written.push(path.display().to_string());
     let path = dir.join("wind.png");
     wind::write_wind_plot(rows, truth, &path, title)?;

@@ -5,6 +5,7 @@ use super::figure::segments;
 use super::{err, register_font};
 use crate::planning::obstacles::Shape;
 use nalgebra::Vector3;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -69,32 +70,7 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
             .label("wind risk cells")
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], risk));
     }
-    for s in &view.shapes {
-        match s {
-            Shape::Box { center, half } => {
-                chart
-                    .draw_series([Rectangle::new(
-                        [
-                            (center.y - half.y, center.x - half.x),
-                            (center.y + half.y, center.x + half.x),
-                        ],
-                        RGBColor(90, 90, 90).filled(),
-                    )])
-                    .map_err(err)?;
-            }
-            Shape::Cylinder { center_xy, radius, .. } => {
-                let ring: Vec<(f64, f64)> = (0..=48)
-                    .map(|k| {
-                        let a = std::f64::consts::TAU * f64::from(k) / 48.0;
-                        (center_xy[1] + radius * a.sin(), center_xy[0] + radius * a.cos())
-                    })
-                    .collect();
-                chart
-                    .draw_series([Polygon::new(ring, RGBColor(90, 90, 90).filled())])
-                    .map_err(err)?;
-            }
-        }
-    }
+    draw_shapes(&mut chart, &view.shapes)?;
     for (i, (name, pts)) in view.plans.iter().enumerate() {
         let colour = PLAN_COLOURS[i % PLAN_COLOURS.len()];
         chart
@@ -138,4 +114,64 @@ pub fn write_top_view(view: &TopView, path: &Path, title: &str) -> Result<(), St
             .map_err(err)?;
     }
     root.present().map_err(err)
+}
+
+/// The obstacles from above (x east, y north), filled grey.
+pub(super) fn draw_shapes<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    shapes: &[Shape],
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let grey = RGBColor(90, 90, 90).filled();
+    for s in shapes {
+        match s {
+            Shape::Box { center, half } => {
+                chart
+                    .draw_series([Rectangle::new(
+                        [
+                            (center.y - half.y, center.x - half.x),
+                            (center.y + half.y, center.x + half.x),
+                        ],
+                        grey,
+                    )])
+                    .map_err(err)?;
+            }
+            Shape::Cylinder { center_xy, radius, .. } => {
+                let ring: Vec<(f64, f64)> = (0..=48)
+                    .map(|k| {
+                        let a = std::f64::consts::TAU * f64::from(k) / 48.0;
+                        (center_xy[1] + radius * a.sin(), center_xy[0] + radius * a.cos())
+                    })
+                    .collect();
+                chart.draw_series([Polygon::new(ring, grey)]).map_err(err)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `shapes` moved by `by` (NED, m): a route's obstacles, takeoff-relative, in the log's frame.
+pub fn shifted(shapes: &[Shape], by: Vector3<f64>) -> Vec<Shape> {
+    shapes
+        .iter()
+        .map(|s| match s {
+            Shape::Box { center, half } => Shape::Box {
+                center: center + by,
+                half: *half,
+            },
+            Shape::Cylinder {
+                center_xy,
+                radius,
+                z_min,
+                z_max,
+            } => Shape::Cylinder {
+                center_xy: [center_xy[0] + by.x, center_xy[1] + by.y],
+                radius: *radius,
+                z_min: z_min + by.z,
+                z_max: z_max + by.z,
+            },
+        })
+        .collect()
 }
