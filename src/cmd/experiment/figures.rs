@@ -75,36 +75,47 @@ const VMAX: &str = "peak wind speed v_w^max of the R15 profile (m/s)";
 
 /// `r4.png`: IWSO's force-estimate RMSE over the peak wind, against Table R4.
 fn r4_figure(rows: &[Value], obs: &ObserverConfig, seed: u64) -> Figure {
+    let mut p = panel(
+        rows,
+        "v_w_max",
+        "east (paper x) disturbance force",
+        "force-estimate RMSE (N)",
+        &[
+            (
+                "rmse_force_n",
+                "this run: against the simulator's force",
+                OURS,
+                Mark::LineDots,
+            ),
+            (
+                "rmse_noise_free_n",
+                "this run: against the noise-free force",
+                THIRD,
+                Mark::LineDots,
+            ),
+            (
+                "rmse_force_estimator_n",
+                "this run on an EKF's telemetry (gps): against the simulator's force",
+                FOURTH,
+                Mark::LineDots,
+            ),
+            (
+                "noise_floor_n",
+                "floor: the 0.05 m/s white noise's share",
+                SECOND,
+                Mark::Dashed,
+            ),
+            ("paper_rmse_n", "paper, Table R4", PAPER, Mark::Paper),
+        ],
+    );
+    // The two exact-state curves lie within a few mN of each other: the first is drawn wide
+    // underneath, the second thin on top, so both show.
+    p.curves[0].width = 6;
+    p.curves[1].width = 2;
     Figure::new(
         "Table R4: IWSO force-estimate RMSE hovering in R15 wind, this run against the paper",
         VMAX,
-        vec![panel(
-            rows,
-            "v_w_max",
-            "east (paper x) disturbance force",
-            "force-estimate RMSE (N)",
-            &[
-                (
-                    "rmse_force_n",
-                    "this run: against the simulator's force",
-                    OURS,
-                    Mark::LineDots,
-                ),
-                (
-                    "rmse_noise_free_n",
-                    "this run: against the noise-free force",
-                    THIRD,
-                    Mark::LineDots,
-                ),
-                (
-                    "noise_floor_n",
-                    "floor: the 0.05 m/s white noise's share",
-                    SECOND,
-                    Mark::Dashed,
-                ),
-                ("paper_rmse_n", "paper, Table R4", PAPER, Mark::Paper),
-            ],
-        )],
+        vec![p],
     )
     .note(format!(
         "25 s hover per point, seed {seed}, feed-forward on; observer: {}. The noise is new every 10 ms, \
