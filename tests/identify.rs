@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use wind_driver::cmd::demo::{SimFlight, fly_simulated};
+use wind_driver::cmd::demo::{SimFlight, fly_lockstep};
 use wind_driver::cmd::identify::{vehicle_fit, with_vehicle};
 use wind_driver::config::CompanionConfig;
 use wind_driver::estimation::identify::{Fit, FitOptions, fit_with_delay};
@@ -25,14 +25,6 @@ fn drag_truth(v: &VehicleParams) -> (f64, f64) {
     )
 }
 
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .expect("runtime")
-}
-
 fn out_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("wd-identify-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).expect("temp dir");
@@ -47,9 +39,8 @@ fn fly(vehicle: VehicleParams, config: CompanionConfig, mission: Mission, tlog: 
     f.vehicle = vehicle;
     f.config = config;
     f.mission = mission;
-    f.speed = 10.0;
     f.record = Some(tlog.to_path_buf());
-    let (_, sim) = runtime().block_on(fly_simulated(&f)).expect("flight");
+    let (_, sim) = fly_lockstep(&f).expect("flight");
     assert!(sim.crash.is_none(), "{:?}", sim.crash);
 }
 
@@ -182,8 +173,7 @@ fn mean_wind_error(config: &CompanionConfig, seed: u64) -> [f64; 2] {
     f.telemetry = Telemetry::parse("gps").expect("preset");
     f.config = config.clone();
     f.seed = seed;
-    f.speed = 10.0;
-    let (flight, sim) = runtime().block_on(fly_simulated(&f)).expect("flight");
+    let (flight, sim) = fly_lockstep(&f).expect("flight");
     let truth = wind_driver::cmd::demo::wind_truth(&sim);
     let w = wind_driver::plots::WindErrors::of(&flight.log, &truth).expect("wind compared with the truth");
     w.wind_mean_error_m_s
@@ -199,9 +189,8 @@ fn in_steady_wind_the_fit_separates_wind_and_drag() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
     f.telemetry = Telemetry::parse("gps").expect("preset");
     f.mission = identification_mission();
-    f.speed = 10.0;
     f.record = Some(tlog.clone());
-    runtime().block_on(fly_simulated(&f)).expect("flight");
+    fly_lockstep(&f).expect("flight");
     let fit = fit_of(&tlog);
     let (xy, _) = drag_truth(&v);
     println!("in 5 m/s east: {fit:?}");
