@@ -160,9 +160,10 @@ pub fn planner_benches() -> Result<Value, String> {
 }
 
 /// A plan's figures for the bench: waypoints, solves, whether it is soft-feasible, its duration
-/// against the time-optimal rest-to-rest flight along the straight line (a lower bound: the
-/// wind's component along that line helps, its cross component is ignored). A soft-infeasible
-/// plan is a bench failure.
+/// against the time-optimal rest-to-rest flight along the straight line (a lower bound: it
+/// ignores the detour round the obstacles). The wind's component along the line pushes or
+/// brakes; its cross component takes k·w_cross of the control acceleration to hold the line,
+/// which leaves sqrt(a_max² − (k·w_cross)²) along it. A soft-infeasible plan is a bench failure.
 fn plan_figures(
     p: &crate::planning::planner::Planned,
     from: V3,
@@ -178,8 +179,13 @@ fn plan_figures(
         ));
     }
     let line = to - from;
-    let along = wind.dot(&line) / line.norm();
-    let bound = crate::planning::back_end::rest_to_rest_min_time(line.norm(), a_max, k, along);
+    let dir = line / line.norm();
+    let along = wind.dot(&dir);
+    let cross = (wind - dir * along).xy().norm();
+    let budget = a_max * a_max - (k * cross).powi(2);
+    let bound = (budget > 0.0)
+        .then(|| crate::planning::back_end::rest_to_rest_min_time(line.norm(), budget.sqrt(), k, along))
+        .flatten();
     let st = &p.plan.stats;
     Ok(json!({
         "waypoints": p.waypoints.len(),
@@ -189,6 +195,7 @@ fn plan_figures(
         "iteration_limited": st.iteration_limited,
         "duration_s": p.plan.duration,
         "bound_duration_s": bound,
+        "bound_cross_wind_m_s": cross,
         "duration_over_bound": bound.map(|b| p.plan.duration / b),
         "soft_feasible": p.plan.soft_feasible,
         "v_nom": st.v_nom,
