@@ -237,7 +237,7 @@ fn the_tracks_westward_leg_is_drawn_solid() {
     let mut buf = vec![0u8; (w * h * 3) as usize];
     let coords = {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        let c = plots::draw_track(&root, &rows, "t").unwrap();
+        let c = plots::draw_track_over(&root, &rows, &[], "t").unwrap();
         root.present().unwrap();
         c
     };

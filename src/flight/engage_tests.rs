@@ -62,10 +62,10 @@ fn walks_through_a_px4_engagement_and_aborts_on_stale_state() {
     assert_eq!(e.streaming(), Streaming::Nothing);
 }
 
-#[test]
-fn an_autopilot_hover_throttle_that_leaves_no_thrust_margin_is_refused() {
+/// A PX4 engagement that needs the hover throttle, walked to its parameter reads.
+fn px4_reading_params() -> (Engagement, Observed) {
     let mut e = Engagement::new(true, true).thrust_max(1.8);
-    let mut o = Observed {
+    let o = Observed {
         autopilot: Some(AutopilotKind::Px4),
         link_alive: true,
         state_fresh: true,
@@ -74,6 +74,12 @@ fn an_autopilot_hover_throttle_that_leaves_no_thrust_margin_is_refused() {
     e.tick(&o);
     e.tick(&o);
     assert_eq!(e.phase, Phase::ReadParams);
+    (e, o)
+}
+
+#[test]
+fn an_autopilot_hover_throttle_that_leaves_no_thrust_margin_is_refused() {
+    let (mut e, mut o) = px4_reading_params();
     o.hover_throttle = Some(0.9);
     e.tick(&o);
     assert!(
@@ -360,16 +366,7 @@ fn an_airborne_start_is_refused_before_anything_is_commanded() {
 #[test]
 fn parameter_reads_are_retried_twelve_times_a_second_apart_then_abort() {
     let read = |answer_at: Option<u32>| {
-        let mut e = Engagement::new(true, true);
-        let mut o = Observed {
-            autopilot: Some(AutopilotKind::Px4),
-            link_alive: true,
-            state_fresh: true,
-            ..Default::default()
-        };
-        e.tick(&o);
-        e.tick(&o);
-        assert_eq!(e.phase, Phase::ReadParams);
+        let (mut e, mut o) = px4_reading_params();
         let mut reads = 0;
         for i in 0..200 {
             if e.phase != Phase::ReadParams {

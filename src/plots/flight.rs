@@ -165,19 +165,8 @@ pub fn write_track_plot(rows: &[LogRow], obstacles: &[Shape], path: &Path, title
 /// The track's coordinates: (east, north) in metres to pixels.
 pub type TrackCoords = Cartesian2d<RangedCoordf64, RangedCoordf64>;
 
-/// Draw the track on `root`; returns the chart's coordinates (the tests read pixels with them).
-pub fn draw_track<DB: DrawingBackend>(
-    root: &DrawingArea<DB, Shift>,
-    rows: &[LogRow],
-    title: &str,
-) -> Result<TrackCoords, String>
-where
-    DB::ErrorType: 'static,
-{
-    draw_track_over(root, rows, &[], title)
-}
-
-/// As `draw_track`, over `obstacles` (drawn in grey, under the paths).
+/// Draw the track on `root` over `obstacles` (grey, under the paths); returns the chart's
+/// coordinates (the tests read pixels with them).
 pub fn draw_track_over<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rows: &[LogRow],

@@ -12,8 +12,8 @@ pub mod wind;
 
 pub use figure::{Curve, Figure, Legend, Mark, Plot, write_figure};
 pub use flight::{
-    REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track, draw_track_over, phase_starts,
-    position_errors, position_figure, position_figure_with_truth,
+    REFERENCE as REFERENCE_COLOUR, VEHICLE as VEHICLE_COLOUR, draw_track_over, phase_starts, position_errors,
+    position_figure, position_figure_with_truth,
 };
 pub use replay::{replay_controller_figure, replay_wind_figure};
 pub use top_view::{TopView, shifted, write_top_view};
@@ -112,8 +112,6 @@ pub fn write_rows_csv(rows: &[serde_json::Value], path: &Path) -> Result<(), Str
     w.flush().map_err(|e| e.to_string())
 }
 
-/// Rows as a line chart: `x_key` against every other numeric column, in one panel. Axis names
-/// and units come from the keys' suffixes (`t_s` -> "t (s)", `wind_n_m_s` -> "wind n", m/s).
 /// The colours of successive curves in a generic plot.
 const PALETTE: [plotters::style::RGBColor; 5] = [
     figure::OURS,
@@ -122,42 +120,6 @@ const PALETTE: [plotters::style::RGBColor; 5] = [
     figure::FOURTH,
     figure::TRUTH,
 ];
-
-pub fn write_rows_plot(rows: &[serde_json::Value], x_key: &str, path: &Path, title: &str) -> Result<(), String> {
-    let Some(first) = rows.first().and_then(|r| r.as_object()) else {
-        return Ok(());
-    };
-    let colours = PALETTE;
-    let keys: Vec<&String> = first
-        .keys()
-        .filter(|k| k.as_str() != x_key && first[*k].is_f64())
-        .collect();
-    let units: std::collections::BTreeSet<&str> = keys.iter().map(|k| figure::label_and_unit(k).1).collect();
-    let curves = keys
-        .iter()
-        .enumerate()
-        .map(|(i, k)| {
-            let pts = rows
-                .iter()
-                .filter_map(|r| Some((r[x_key].as_f64()?, r[k.as_str()].as_f64()?)))
-                .collect();
-            Curve::new(figure::label_and_unit(k).0, pts, colours[i % colours.len()], Mark::Line)
-        })
-        .collect();
-    let with_unit = |(label, unit): (String, &str)| {
-        if unit.is_empty() {
-            label
-        } else {
-            format!("{label} ({unit})")
-        }
-    };
-    let y_desc = match units.iter().next() {
-        Some(u) if units.len() == 1 && !u.is_empty() => format!("value ({u})"),
-        _ => String::new(),
-    };
-    let x_desc = with_unit(figure::label_and_unit(x_key));
-    write_figure(&Figure::new(title, x_desc, vec![Plot::new("", y_desc, curves)]), path)
-}
 
 /// Named curves (x, y) drawn in one panel: the panel's caption and its curves.
 pub type Panel = (String, Vec<(String, Vec<(f64, f64)>)>);
