@@ -285,3 +285,31 @@ fn flying_into_an_obstacle_is_a_reported_crash() {
     run(&mut v, 1.0);
     assert_eq!(v.state.position, p, "a crashed vehicle stops");
 }
+
+/// Wind drags on a vehicle standing on the ground, and the drag grows with the rotor speed
+/// while the weight on the legs falls: near hover thrust it skids, at low thrust the ground
+/// holds it where it stood. Offboard in 8 m/s from the west, level attitude, ground friction 0.5.
+#[test]
+fn on_the_ground_in_wind_low_thrust_holds_and_near_hover_thrust_skids() {
+    let skid = |thrust: f32| {
+        let mut cfg = SimConfig::new(Personality::Px4);
+        cfg.wind = Box::new(ConstantWind(Vector3::new(8.0, 0.0, 0.0)));
+        let mut v = SimVehicle::new(cfg);
+        v.handle(&GCS, &MavMessage::HEARTBEAT(Default::default()));
+        run(&mut v, 3.5);
+        let level = attitude_target([1.0, 0.0, 0.0, 0.0], thrust);
+        run_streaming(&mut v, 0.2, 50.0, &level);
+        assert_eq!(set_mode(&mut v, 6.0, 0.0), Some(MavResult::MAV_RESULT_ACCEPTED));
+        assert_eq!(arm(&mut v), Some(MavResult::MAV_RESULT_ACCEPTED));
+        let start = v.state.position;
+        run_streaming(&mut v, 1.0, 50.0, &level);
+        assert!(v.on_ground(), "thrust {thrust} lifted off");
+        (v.state.position - start).norm()
+    };
+    // MPC_THR_HOVER 0.5: 0.4 of the weight on the rotors, 0.48 of it.
+    let held = skid(0.2);
+    let skidded = skid(0.48);
+    println!("1 s on the ground: {held:.4} m at 0.4 weights, {skidded:.3} m at 0.96");
+    assert_eq!(held, 0.0, "the ground holds it at low thrust");
+    assert!(skidded > 0.3, "near hover thrust it skids: {skidded} m");
+}

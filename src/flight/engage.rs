@@ -99,6 +99,13 @@ pub const AIRBORNE_START: &str = "the vehicle is already flying (armed, and the 
 /// The thrust on the ground before and at the start of the spool-up (weights): enough to keep
 /// the motors turning, far from lifting a vehicle or sliding it on a slope.
 pub const IDLE_THRUST_WEIGHTS: f64 = 0.1;
+/// Where the spool-up's ramp ends (weights); the mission's controller takes the thrust on from
+/// there. In wind the rotors' drag grows as they spin up while the weight on the legs falls, so
+/// between about half the weight and liftoff the ground no longer holds the vehicle: this is
+/// crossed at once, not ramped through. In 8 m/s on the simulator's ground (friction 0.5) a ramp
+/// to the full weight skidded the vehicle 0.10 m (PX4, 0.5 s) and 0.38 m (ArduPilot, 2.5 s)
+/// before it lifted off; this one 0.012 and 0.019 m (`tests/takeoff.rs`).
+pub const SPOOL_TO_WEIGHTS: f64 = 0.5;
 
 const RETRY_S: f64 = 1.0;
 /// Vehicle seconds of descent after which a landing the autopilot never confirms ends the flight:
@@ -142,8 +149,8 @@ impl Engagement {
     }
 
     /// The most thrust (weights) the phase allows on the ground: idle until armed, then a ramp
-    /// from idle to the weight over the spool-up, as autopilots spool their motors, so a vehicle
-    /// on a slope or in wind does not skid or hop. `None`: no limit (in flight, or a start in the
+    /// from idle to `SPOOL_TO_WEIGHTS` over the spool-up, as autopilots spool their motors, so a
+    /// vehicle on a slope or in wind does not skid or hop. `None`: no limit (in flight, or a start in the
     /// air, or an autopilot that does not say it is on the ground).
     pub fn thrust_ramp(&self, o: &Observed) -> Option<f64> {
         match self.phase {
@@ -152,7 +159,7 @@ impl Engagement {
             }
             Phase::SpoolUp if self.spool_from_ground => {
                 let k = ((o.now - self.since) / self.spool_wait_s).clamp(0.0, 1.0);
-                Some(IDLE_THRUST_WEIGHTS + (1.0 - IDLE_THRUST_WEIGHTS) * k)
+                Some(IDLE_THRUST_WEIGHTS + (SPOOL_TO_WEIGHTS - IDLE_THRUST_WEIGHTS) * k)
             }
             _ => None,
         }

@@ -290,11 +290,11 @@ fn the_thrust_ramps_from_idle_over_the_spool_up_only_from_the_ground() {
         })
         .collect();
     assert!(
-        (ramp[0] - 0.1).abs() < 1e-12 && (ramp[1] - 0.55).abs() < 1e-9,
+        (ramp[0] - 0.1).abs() < 1e-12 && (ramp[1] - 0.3).abs() < 1e-9,
         "{ramp:?}"
     );
-    assert_eq!(ramp[2], 1.0);
-    assert_eq!(ramp[3], 1.0);
+    assert_eq!(ramp[2], SPOOL_TO_WEIGHTS);
+    assert_eq!(ramp[3], SPOOL_TO_WEIGHTS);
     o.now = 10.6;
     e.tick(&o);
     assert_eq!(e.phase, Phase::Mission);

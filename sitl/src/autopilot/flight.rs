@@ -41,13 +41,22 @@ impl Autopilot {
         } else {
             sp
         };
-        // On the ground with no intent to climb: sit at idle, controllers reset (no wind-up).
-        let sp = if on_ground && sp.thrust_n < self.mass * GRAVITY * 0.95 {
+        // On the ground with no intent to climb: level, controllers reset (no wind-up), and only
+        // the demand's vertical part: the legs keep the vehicle level, and autopilots zero the
+        // horizontal thrust on ground contact. Its horizontal part, pushed into the thrust, made
+        // a vehicle sliding in wind speed up as its position loop chased it. Landing: idle.
+        let resting = on_ground && (landing || sp.thrust_n < self.mass * GRAVITY * 0.95);
+        if resting {
             self.att.reset();
             self.pos.reset();
             self.climb_integral = 0.0;
+        }
+        let sp = if resting && landing {
+            idle
+        } else if resting {
+            let vertical = (sp.attitude * V3::z()).z.max(0.0);
             AttitudeSetpoint {
-                thrust_n: sp.thrust_n.min(idle.thrust_n.max(sp.thrust_n)),
+                thrust_n: sp.thrust_n * vertical,
                 ..idle
             }
         } else {

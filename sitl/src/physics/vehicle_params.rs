@@ -36,6 +36,17 @@ pub struct VehicleParams {
     pub rotor_speed_max_rad_s: f64,
     pub motor_time_constant_s: f64,
     pub collision_radius_m: f64,
+    /// Coulomb friction coefficient between the legs and the ground (dimensionless): the
+    /// ground holds the vehicle while the horizontal force is below this times the weight the
+    /// rotors do not carry. Spinning up in wind, the rotors' drag grows as the normal force
+    /// falls, so near hover thrust a vehicle on the ground skids.
+    #[serde(default = "default_ground_friction")]
+    pub ground_friction_coeff: f64,
+}
+
+/// Rubber-tipped legs on short grass or concrete.
+fn default_ground_friction() -> f64 {
+    0.5
 }
 
 const DEFAULT_TOML: &str = include_str!("../../../config/vehicles/default.toml");
@@ -124,6 +135,7 @@ impl VehicleParams {
         }
         check_range(file, "motor_time_constant_s", &[self.motor_time_constant_s], 1e-4, 1.0)?;
         check_range(file, "collision_radius_m", &[self.collision_radius_m], 0.0, 10.0)?;
+        check_range(file, "ground_friction_coeff", &[self.ground_friction_coeff], 0.0, 10.0)?;
         let weight = self.mass_kg * 9.81;
         if self.max_total_thrust_n() <= weight {
             return Err(ConfigError::invalid(

@@ -13,7 +13,7 @@ pub mod telemetry_health;
 
 use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
 use crate::frames::flu_to_frd;
-use crate::physics::dynamics::{Airframe, RigidState};
+use crate::physics::dynamics::{Airframe, RigidState, ground_friction};
 use crate::physics::vehicle_params::VehicleParams;
 use crate::physics::wind::{Calm, WindField};
 use crate::physics::world::World;
@@ -218,11 +218,11 @@ impl SimVehicle {
             self.wind_now = self.wind.velocity(self.t, &self.state.position);
             let est = self.estimator.latest(&self.state);
             let cmd = self.autopilot.control(self.t, &self.state, &est, self.on_ground, dt);
-            let impact_speed = -self.state.velocity.z;
+            let before = (self.state.position, self.state.velocity);
             self.push_now = self.push.map_or(V3::zeros(), |f| f(self.t));
             self.airframe
                 .step_rk4_pushed(&mut self.state, &self.wind_now, &self.push_now, &cmd, dt);
-            self.contact(impact_speed);
+            self.contact(before);
             self.battery.drain(dt, &self.state.rotor_speeds, self.airframe.k_m);
             self.estimator.step(self.t + dt, &self.state, dt);
             let est = self.estimator.latest(&self.state);
@@ -235,8 +235,9 @@ impl SimVehicle {
         }
     }
 
-    /// Ground and obstacle contact after a step.
-    fn contact(&mut self, impact_speed: f64) {
+    /// Ground and obstacle contact after a step from `before` (position, velocity).
+    fn contact(&mut self, before: (V3, V3)) {
+        let impact_speed = -before.1.z;
         let s = &mut self.state;
         if s.position.z <= 0.0 {
             if !self.on_ground && impact_speed > CRASH_IMPACT_SPEED {
@@ -246,8 +247,14 @@ impl SimVehicle {
             let s = &mut self.state;
             s.position.z = 0.0;
             if s.velocity.z <= 0.0 {
-                // Resting on the ground: friction holds it, the legs keep it level.
-                s.velocity = V3::zeros();
+                // On the ground the legs keep it level; friction acts on the horizontal motion.
+                let v = ground_friction(s.velocity, self.params.ground_friction_coeff);
+                if v == V3::zeros() && before.1 == V3::zeros() {
+                    // Held: it did not move during the step either.
+                    s.position.x = before.0.x;
+                    s.position.y = before.0.y;
+                }
+                s.velocity = v;
                 s.body_rates = V3::zeros();
                 s.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_of(&s.attitude));
             }
