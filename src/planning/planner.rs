@@ -98,6 +98,13 @@ impl Default for PlannerConfig {
 /// The time allocation's tolerance in flight: a plan up to 2 % slower than the fastest, for
 /// about two solves fewer a replan (the paper's experiments keep the back end's 0.5 %).
 pub const FLIGHT_SPEED_REL_TOL: f64 = 0.02;
+/// The soft acceleration excess a flight's plan may keep (m/s², 0.25 % of the shipped a_max of
+/// 4). The knots' soft cones trade a little slack against jerk, so near the fastest speed the
+/// excess grows slowly and smoothly with it (forest replan: 0.0006 m/s² at 2.35 m/s, 0.0017 at
+/// 2.44, 0.0075 at 2.51, 0.026 at 2.54). At the back end's 1e-3 the search spent half its solves
+/// on that slope and stopped at 2.35; at this it stops at 2.51, in four solves instead of nine.
+/// The hard thrust and tilt limits are separate and exact. The paper's experiments keep 1e-3.
+pub const FLIGHT_SLACK_TOL: f64 = 0.01;
 
 impl PlannerConfig {
     /// The tube before any tracking error is measured (m).
@@ -125,6 +132,7 @@ impl PlannerConfig {
             v_nom_max: self.nominal_speed_max_m_s,
             solver_max_iter: self.solver_max_iterations,
             speed_rel_tol: FLIGHT_SPEED_REL_TOL,
+            slack_tol: FLIGHT_SLACK_TOL,
             ..BackendConfig::default()
         }
     }

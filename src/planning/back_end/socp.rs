@@ -331,9 +331,19 @@ fn run_clarabel(
     let m = rows.b.len();
     let p_mat = CscMatrix::new_from_triplets(nx, nx, pi, pj, pv);
     let a_mat = CscMatrix::new_from_triplets(m, nx, rows.i, rows.j, rows.v);
+    // Tolerances for a trajectory, not a certificate: 1e-6 on the gap and residuals (Clarabel's
+    // default 1e-8), and the KKT refinement stopped at 1e-8 (1e-13), are far inside what the
+    // plan is judged on (slack_tol on the soft excess, recomputed from the solution; the hard
+    // limits' own margin). On the bench's replan: the same plan (duration within 1e-5 s) in 147
+    // interior-point iterations instead of 176, 18 ms instead of 22-24 (2-core, 2026-12-24).
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .max_iter(cfg.solver_max_iter)
+        .tol_gap_abs(1e-6)
+        .tol_gap_rel(1e-6)
+        .tol_feas(1e-6)
+        .iterative_refinement_reltol(1e-8)
+        .iterative_refinement_abstol(1e-9)
         .build()
         .map_err(|e| PlanError::InvalidInput(format!("solver settings: {e}")))?;
     let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
