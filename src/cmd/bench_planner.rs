@@ -186,6 +186,9 @@ fn plan_figures(
     let bound = (budget > 0.0)
         .then(|| crate::planning::back_end::rest_to_rest_min_time(line.norm(), budget.sqrt(), k, along))
         .flatten();
+    // The same kind of bound on the plan's own path (round the obstacle, its turns included):
+    // what the time allocation costs on the geometry it chose.
+    let path_bound = crate::planning::back_end::timed_path_min_time(&p.plan.samples, a_max, k, &wind);
     let st = &p.plan.stats;
     Ok(json!({
         "waypoints": p.waypoints.len(),
@@ -197,6 +200,8 @@ fn plan_figures(
         "bound_duration_s": bound,
         "bound_cross_wind_m_s": cross,
         "duration_over_bound": bound.map(|b| p.plan.duration / b),
+        "path_bound_duration_s": path_bound,
+        "duration_over_path_bound": path_bound.map(|b| p.plan.duration / b),
         "soft_feasible": p.plan.soft_feasible,
         "v_nom": st.v_nom,
     }))

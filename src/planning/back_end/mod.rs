@@ -34,4 +34,4 @@ pub(crate) use common::{finite3, invalid};
 pub use config::BackendConfig;
 pub use energy::{EnergyConfig, EnergyReport, propulsion_energy};
 pub use optimise::{Plan, PlanRequest, SolveStats, TerminalCondition, TimeAllocation, plan};
-pub use receding::{RecedingConfig, plan_receding, rest_to_rest_min_time, stopping_speed};
+pub use receding::{RecedingConfig, plan_receding, rest_to_rest_min_time, stopping_speed, timed_path_min_time};

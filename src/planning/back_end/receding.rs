@@ -188,10 +188,138 @@ pub fn rest_to_rest_min_time(length: f64, a_max: f64, k: f64, v_w: f64) -> Optio
     Some(-(-k * v / push).ln_1p() / k + (k * v / brake).ln_1p() / k)
 }
 
+/// The fastest timing of a plan's own path (`samples`, its horizontal part) from rest to rest
+/// in the wind `wind` (m/s), with the wind's push `k·(w − v)` and the thrust-produced
+/// acceleration at most `a_max` at every sample: the same geometry flown on a time-optimal
+/// speed profile (forward pass at full thrust, backward pass at full braking, the speed at each
+/// sample capped where the turn's centripetal demand and the cross wind use up `a_max`). On a
+/// straight line it is [`rest_to_rest_min_time`]. A plan's duration over it is what its time
+/// allocation (one knot span for the whole spline) costs on the path it chose. None if some
+/// sample cannot be passed at any speed, or the vehicle cannot stop at the end.
+pub fn timed_path_min_time(samples: &[Sample], a_max: f64, k: f64, wind: &Vector3<f64>) -> Option<f64> {
+    if !(a_max > 0.0 && k > 0.0 && a_max.is_finite() && k.is_finite()) || samples.len() < 2 {
+        return None;
+    }
+    let w = wind.xy();
+    // Per step between samples: length h, unit tangent, and the curvature vector (1/m) of the
+    // plan at its start (zero where the plan barely moves: no direction to curve from).
+    let mut steps = vec![];
+    for pair in samples.windows(2) {
+        let d = (pair[1].p - pair[0].p).xy();
+        let h = d.norm();
+        if !h.is_finite() {
+            return None;
+        }
+        if h < 1e-9 {
+            continue;
+        }
+        let t = d / h;
+        let (v, acc) = (pair[0].v.xy(), pair[0].a.xy());
+        let speed = v.norm();
+        let curv = if speed > 0.05 {
+            (acc - t * acc.dot(&t)) / (speed * speed)
+        } else {
+            t * 0.0
+        };
+        steps.push((h, t, curv));
+    }
+    if steps.is_empty() {
+        return None;
+    }
+    // Thrust left along the tangent at speed u on step i (None: the lateral demand alone is over).
+    let along = |i: usize, u: f64| {
+        let (_, t, curv) = steps[i];
+        let w_t = w.dot(&t);
+        let lateral = curv * (u * u) - (w - t * w_t) * k;
+        let r2 = a_max * a_max - lateral.norm_squared();
+        (r2 >= 0.0).then(|| (r2.sqrt(), w_t))
+    };
+    // The highest speed passable on each step, on a 1 cm/s scan down from 30 m/s.
+    let caps: Vec<f64> = (0..steps.len())
+        .map(|i| {
+            (0..=3000)
+                .rev()
+                .map(|j| j as f64 * 0.01)
+                .find(|&u| along(i, u).is_some())
+                .unwrap_or(-1.0)
+        })
+        .collect();
+    if caps.iter().any(|&c| c < 0.0) {
+        return None;
+    }
+    let m = steps.len();
+    let mut fwd = vec![0.0f64; m + 1];
+    for i in 0..m {
+        let v = fwd[i].min(caps[i]);
+        let (r, w_t) = along(i, v)?;
+        let next = (v * v + 2.0 * (r + k * (w_t - v)) * steps[i].0).max(0.0).sqrt();
+        fwd[i + 1] = next.min(caps.get(i + 1).copied().unwrap_or(f64::INFINITY));
+    }
+    let mut bwd = vec![0.0f64; m + 1];
+    for i in (0..m).rev() {
+        let v = bwd[i + 1].min(caps[i]);
+        let (r, w_t) = along(i, v)?;
+        bwd[i] = (v * v + 2.0 * (r - k * (w_t - v)) * steps[i].0)
+            .max(0.0)
+            .sqrt()
+            .min(caps[i]);
+    }
+    let v: Vec<f64> = fwd.iter().zip(&bwd).map(|(a, b)| a.min(*b)).collect();
+    if v[1..m].iter().any(|&x| x <= 0.0) {
+        return None; // it cannot stop at the end, or not keep moving on the way
+    }
+    Some((0..m).map(|i| 2.0 * steps[i].0 / (v[i] + v[i + 1])).sum())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::planning::back_end::{BoxObstacles, EndState, TerminalCondition, TimeAllocation};
+
+    /// Samples of a path at 1 cm, with the direction and curvature a plan would give them
+    /// (speed 1 m/s, so the acceleration's normal part is the curvature).
+    fn path_samples(points: impl Fn(f64) -> Vector3<f64>, length: f64) -> Vec<Sample> {
+        let n = (length / 0.01) as usize;
+        (0..=n)
+            .map(|i| {
+                let s = i as f64 * 0.01;
+                let (p, ahead, behind) = (points(s), points(s + 1e-3), points(s - 1e-3));
+                let v = (ahead - behind) / 2e-3;
+                let a = (ahead - 2.0 * p + behind) / 1e-6;
+                Sample {
+                    t: s,
+                    p,
+                    v,
+                    a,
+                    yaw: 0.0,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_timed_path_bound_is_the_line_bound_on_a_line_and_slower_round_a_bend() {
+        let (a, k) = (4.0, 0.41);
+        let line = path_samples(|s| v3(s, 0.0), 6.0);
+        for w in [v3(0.0, 0.0), v3(3.0, 0.0), v3(-3.0, 0.0), v3(2.0, 5.0)] {
+            let r = (a * a - (k * w.y).powi(2)).sqrt();
+            let exact = rest_to_rest_min_time(6.0, r, k, w.x).unwrap();
+            let got = timed_path_min_time(&line, a, k, &w).unwrap();
+            assert!((got / exact - 1.0).abs() < 5e-3, "wind {w}: {got} against {exact}");
+        }
+        // Three quarters of a circle of radius 1 m in still air: at most sqrt(a·R) = 2 m/s on the bend,
+        // so slower than the same length straight.
+        let arc = path_samples(|s| v3(s.sin(), 1.0 - s.cos()), std::f64::consts::FRAC_PI_2 * 3.0);
+        let straight = path_samples(|s| v3(s, 0.0), std::f64::consts::FRAC_PI_2 * 3.0);
+        let (bend, flat) = (
+            timed_path_min_time(&arc, a, k, &v3(0.0, 0.0)).unwrap(),
+            timed_path_min_time(&straight, a, k, &v3(0.0, 0.0)).unwrap(),
+        );
+        assert!(bend > flat * 1.05, "{bend} {flat}");
+        // A cross wind that takes the whole of a_max, and a head wind faster than a_max/k.
+        assert_eq!(timed_path_min_time(&line, a, k, &v3(0.0, 10.0)), None);
+        assert_eq!(timed_path_min_time(&line, a, k, &v3(-10.0, 0.0)), None);
+    }
 
     fn v3(x: f64, y: f64) -> Vector3<f64> {
         Vector3::new(x, y, 0.0)
