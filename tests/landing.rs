@@ -159,3 +159,28 @@ fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
         assert!(starts.windows(2).all(|w| w[0].1 < w[1].1), "{starts:?}");
     }
 }
+
+/// On an EKF's estimate the velocity on the ground wanders, so the stop is seen late, and until
+/// it is the landing's reference goes on down below a vehicle that is already down: the error
+/// plot ramped to 2.5 m, then 1.27 m. The vertical velocity wanders less, so stopping vertically
+/// with the reference 0.3 m below is evidence too: in the default mission on `gps` telemetry the
+/// reference stays within 0.6 m of the vehicle (0.40 m measured on both personalities, seed 1;
+/// 0.50 m in `demo --autopilot ardupilot`, seed 3; 1.27 m there before).
+#[test]
+fn on_an_estimate_the_landing_reference_does_not_run_away_below_the_vehicle() {
+    use wind_driver::cmd::demo::fly_lockstep;
+    for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
+        let f = SimFlight::new(kind, "const:0,5,0");
+        let (flight, sim) = fly_lockstep(&f).unwrap();
+        assert!(flight.summary.completed, "{kind:?}: {:?}", flight.summary.reason);
+        assert!(sim.crash.is_none(), "{kind:?}: {:?}", sim.crash);
+        let below = flight
+            .log
+            .iter()
+            .filter(|r| r.phase == "land")
+            .map(|r| r.ref_d - r.d)
+            .fold(f64::MIN, f64::max);
+        println!("{kind:?}: the landing reference at most {below:.3} m below the vehicle");
+        assert!(below < 0.6, "{kind:?}: {below:.3} m");
+    }
+}

@@ -87,6 +87,8 @@ pub(super) struct Runtime {
     cleared_floor: bool,
     /// Since when (vehicle s) the touchdown evidence and the stillness at zero thrust hold.
     pub(super) touch_since: Option<f64>,
+    /// Touchdown evidence has been seen in this landing (it may come and go before it holds).
+    pub(super) touch_seen: bool,
     pub(super) still_since: Option<f64>,
     pub streams: StreamWatch, // the telemetry asked for and what arrives
     /// Whether two senders answer as the autopilot.
@@ -132,6 +134,7 @@ impl Runtime {
             fence,
             cleared_floor: false,
             touch_since: None,
+            touch_seen: false,
             still_since: None,
             target: (c.link.target_system, c.link.target_component),
             asm: StateAssembler::new(c.link.state_max_age_s),
@@ -368,8 +371,10 @@ impl Runtime {
     fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming, link: &link::Link) {
         let airborne = match (&self.mission, streaming) {
             (Some((_, t0, takeoff)), Streaming::Mission) => s.t - t0 >= *takeoff,
-            // Off at the first sign of touchdown: a fast observer takes the ground's push for wind.
-            (_, Streaming::Land) => self.touch_since.is_none(),
+            // Off at the first sign of touchdown, and not back on in this landing: a fast observer
+            // takes the ground's push for wind, and evidence that comes and goes on the ground
+            // had restarted it there (5 m/s of wind error on one seed).
+            (_, Streaming::Land) => !self.touch_seen,
             _ => false,
         };
         match self.step.set_airborne(airborne) {

@@ -20,6 +20,15 @@ const PUSHING_DOWN_M: f64 = 0.15;
 const LEFT_BEHIND_M: f64 = 1.0;
 const SLOW_DESCENT_M_S: f64 = 0.3;
 
+/// The EKF's vertical velocity on the ground wanders far less than its horizontal one (PX4-like
+/// `gps` telemetry on ArduPilot's ground: ±0.06 m/s against 0.1-0.25), so a vehicle that has
+/// stopped descending, `PRESSED_M` above the reference, and is not moving across the ground
+/// either, is on it. This sees the touchdown 2 s sooner than `LEFT_BEHIND_M`, which took the
+/// reference 1.27 m below the vehicle on the ground before the thrust went to its minimum.
+const PRESSED_M: f64 = 0.3;
+const STILL_VERTICAL_M_S: f64 = 0.1;
+const STILL_ACROSS_M_S: f64 = 0.5;
+
 /// The evidence must hold this long without a break (s).
 const HOLD_S: f64 = 0.5;
 
@@ -27,6 +36,7 @@ const HOLD_S: f64 = 0.5;
 pub fn on_the_ground(s: &VehicleState, r: &Reference) -> bool {
     let below = r.position.z - s.position.z;
     (s.velocity.norm() < STILL_M_S && below > PUSHING_DOWN_M)
+        || (below > PRESSED_M && s.velocity.z.abs() < STILL_VERTICAL_M_S && s.velocity.xy().norm() < STILL_ACROSS_M_S)
         || (below > LEFT_BEHIND_M && s.velocity.z.abs() < SLOW_DESCENT_M_S)
 }
 
@@ -47,6 +57,7 @@ impl Runtime {
                 0.0
             }
         };
+        self.touch_seen |= touch;
         self.obs.touchdown = since(touch, &mut self.touch_since) >= HOLD_S;
         self.obs.still_at_min_thrust_s = since(zero, &mut self.still_since);
     }
@@ -87,6 +98,10 @@ mod tests {
             "too soon to tell"
         );
         assert!(on_the_ground(&sample(0.0, wandering), &reference(1.5)));
+        // Its vertical velocity wanders less: stopped descending 0.35 m above the reference.
+        let settled = Vector3::new(0.2, -0.15, 0.05);
+        assert!(on_the_ground(&sample(0.0, settled), &reference(0.35)));
+        assert!(!on_the_ground(&sample(0.0, settled), &reference(0.25)));
         // Flying the descent (0.26 m/s down, a normal lag) or falling behind while descending fast.
         assert!(!on_the_ground(
             &sample(0.0, Vector3::new(0.0, 0.0, 0.26)),
