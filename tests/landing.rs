@@ -164,13 +164,15 @@ fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
 /// it is the landing's reference goes on down below a vehicle that is already down: the error
 /// plot ramped to 2.5 m, then 1.27 m. The vertical velocity wanders less, so stopping vertically
 /// with the reference 0.3 m below is evidence too: in the default mission on `gps` telemetry the
-/// reference stays within 0.6 m of the vehicle (0.40 m measured on both personalities, seed 1;
-/// 0.50 m in `demo --autopilot ardupilot`, seed 3; 1.27 m there before).
+/// reference stays within 0.6 m of the vehicle (seed 3: 0.566 m PX4, 0.526 m ArduPilot; 0.845 m
+/// on PX4 without this rule; 1.27 m in `demo --autopilot ardupilot` before it).
 #[test]
 fn on_an_estimate_the_landing_reference_does_not_run_away_below_the_vehicle() {
     use wind_driver::cmd::demo::fly_lockstep;
     for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
-        let f = SimFlight::new(kind, "const:0,5,0");
+        let mut f = SimFlight::new(kind, "const:0,5,0");
+        f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
+        f.seed = 3;
         let (flight, sim) = fly_lockstep(&f).unwrap();
         assert!(flight.summary.completed, "{kind:?}: {:?}", flight.summary.reason);
         assert!(sim.crash.is_none(), "{kind:?}: {:?}", sim.crash);

@@ -160,8 +160,8 @@ pub fn planner_benches() -> Result<Value, String> {
 }
 
 /// A plan's figures for the bench: waypoints, solves, whether it is soft-feasible, its duration
-/// against the time-optimal rest-to-rest flight along the straight line (a lower bound: it
-/// ignores the detour round the obstacles). The wind's component along the line pushes or
+/// against the fastest timing of its own path and against the time-optimal rest-to-rest flight
+/// along the straight line (a lower bound: it ignores the detour round the obstacles). The wind's component along the line pushes or
 /// brakes; its cross component takes k·w_cross of the control acceleration to hold the line,
 /// which leaves sqrt(a_max² − (k·w_cross)²) along it. A soft-infeasible plan is a bench failure.
 fn plan_figures(

@@ -104,7 +104,8 @@ pub const IDLE_THRUST_WEIGHTS: f64 = 0.1;
 /// between about half the weight and liftoff the ground no longer holds the vehicle: this is
 /// crossed at once, not ramped through. In 8 m/s on the simulator's ground (friction 0.5) a ramp
 /// to the full weight skidded the vehicle 0.10 m (PX4, 0.5 s) and 0.38 m (ArduPilot, 2.5 s)
-/// before it lifted off; this one 0.012 and 0.019 m (`tests/takeoff.rs`).
+/// before it lifted off; this one 0.012 and 0.019 m (`tests/takeoff.rs`, exact telemetry; on
+/// `gps` telemetry 0.012-0.695 m over seeds 1-3, not yet explained).
 pub const SPOOL_TO_WEIGHTS: f64 = 0.5;
 
 const RETRY_S: f64 = 1.0;
