@@ -162,27 +162,108 @@ fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
 
 /// On an EKF's estimate the velocity on the ground wanders, so the stop is seen late, and until
 /// it is the landing's reference goes on down below a vehicle that is already down: the error
-/// plot ramped to 2.5 m, then 1.27 m. The vertical velocity wanders less, so stopping vertically
-/// with the reference 0.3 m below is evidence too: in the default mission on `gps` telemetry the
-/// reference stays within 0.6 m of the vehicle (seed 3: 0.566 m PX4, 0.526 m ArduPilot; 0.845 m
-/// on PX4 without this rule; 1.27 m in `demo --autopilot ardupilot` before it).
+/// plot ramped to 2.5 m, then 1.27 m. The evidence now includes stopping vertically with the
+/// reference 0.3 m below, and not falling at the minimum thrust; and the observer's estimate
+/// goes back to the integrator when the first evidence stops it, so the thrust does not rise on
+/// the ground. Over seeds 1-12, both personalities, `gps` telemetry, default mission in 5 m/s:
+/// the reference at most 0.665 m below the vehicle (1.365 m before, median 0.49 against 0.6)
+/// and the thrust cut at most 1.40 s after the truth's ground contact (3.22 s before). A user
+/// needs the cut within 1.5 s (ArduCopter's own detector takes 1 s) and no reference running
+/// off: bounds 1.5 s and 0.75 m.
 #[test]
-fn on_an_estimate_the_landing_reference_does_not_run_away_below_the_vehicle() {
+fn on_an_estimate_the_touchdown_is_seen_soon_and_the_reference_does_not_run_away() {
     use wind_driver::cmd::demo::fly_lockstep;
-    for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
-        let mut f = SimFlight::new(kind, "const:0,5,0");
-        f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
-        f.seed = 3;
-        let (flight, sim) = fly_lockstep(&f).unwrap();
-        assert!(flight.summary.completed, "{kind:?}: {:?}", flight.summary.reason);
-        assert!(sim.crash.is_none(), "{kind:?}: {:?}", sim.crash);
-        let below = flight
-            .log
-            .iter()
-            .filter(|r| r.phase == "land")
-            .map(|r| r.ref_d - r.d)
-            .fold(f64::MIN, f64::max);
-        println!("{kind:?}: the landing reference at most {below:.3} m below the vehicle");
-        assert!(below < 0.6, "{kind:?}: {below:.3} m");
+    for seed in 1..=12 {
+        for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
+            let mut f = SimFlight::new(kind, "const:0,5,0");
+            f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
+            f.seed = seed;
+            let (flight, sim) = fly_lockstep(&f).unwrap();
+            assert!(
+                flight.summary.completed,
+                "{kind:?} seed {seed}: {:?}",
+                flight.summary.reason
+            );
+            assert!(sim.crash.is_none(), "{kind:?} seed {seed}: {:?}", sim.crash);
+            let below = flight
+                .log
+                .iter()
+                .filter(|r| r.phase == "land")
+                .map(|r| r.ref_d - r.d)
+                .fold(f64::MIN, f64::max);
+            let (ground_t, cut_t, _) = touchdown_by_truth(&flight, &sim);
+            println!(
+                "{kind:?} seed {seed}: reference at most {below:.3} m below; thrust cut {:.2} s after ground contact",
+                cut_t - ground_t
+            );
+            assert!(below < 0.75, "{kind:?} seed {seed}: {below:.3} m");
+            assert!(
+                cut_t - ground_t < 1.5,
+                "{kind:?} seed {seed}: {:.2} s",
+                cut_t - ground_t
+            );
+        }
     }
+}
+
+/// At a telemetry radio's rates (57600 baud: the companion asks 43 Hz attitude and 21.5 Hz
+/// position) the touchdown's 0.5 s of evidence is half as many samples. The thrust must still be
+/// cut on the ground by the truth, and soon. Lockstep at the radio's rates (the bandwidth itself
+/// is `slow_link.rs`'s, in real time), `gps` telemetry, seeds 1-4, both personalities, 5 m/s.
+#[test]
+fn at_a_radio_s_rates_the_touchdown_is_seen_on_the_ground_and_soon() {
+    use wind_driver::cmd::demo::fly_lockstep;
+    for seed in 1..=4 {
+        for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
+            let mut f = SimFlight::new(kind, "const:0,5,0");
+            f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
+            f.seed = seed;
+            f.config.link.link_bytes_per_s = Some(5760.0);
+            let (flight, sim) = fly_lockstep(&f).unwrap();
+            let s = &flight.summary;
+            assert!(s.completed, "{kind:?} seed {seed}: {:?}", s.reason);
+            assert!(sim.crash.is_none(), "{kind:?} seed {seed}: {:?}", sim.crash);
+            let pos_hz = s.telemetry_hz.get("LOCAL_POSITION_NED").copied().unwrap_or(0.0);
+            assert!(
+                s.position_rate_requested_hz < 25.0 && pos_hz < 25.0,
+                "{kind:?}: position at {pos_hz} Hz"
+            );
+            let (ground_t, cut_t, height) = touchdown_by_truth(&flight, &sim);
+            println!(
+                "{kind:?} seed {seed}: position at {pos_hz:.1} Hz; thrust cut {:.2} s after ground contact, {height:.3} m up (truth)",
+                cut_t - ground_t
+            );
+            assert!(
+                height < 0.05,
+                "{kind:?} seed {seed}: cut {height:.3} m above the ground"
+            );
+            assert!(
+                cut_t - ground_t < 2.0,
+                "{kind:?} seed {seed}: {:.2} s",
+                cut_t - ground_t
+            );
+        }
+    }
+}
+
+/// When the landing met the ground by the simulator's truth (first under 1 cm, vehicle s), when
+/// the companion cut the thrust (its first zero-thrust step), and how high it was then (m).
+fn touchdown_by_truth(
+    flight: &wind_driver::flight::summary::Flight,
+    sim: &wind_sitl::server::RunSummary,
+) -> (f64, f64, f64) {
+    let land_t = flight.log.iter().find(|r| r.phase == "land").expect("a landing").t;
+    let ground_t = sim
+        .truth
+        .iter()
+        .find(|x| x.t_s > land_t && -x.position_ned[2] < 0.01)
+        .expect("on the ground by the truth")
+        .t_s;
+    let cut_t = flight.log.iter().find(|r| r.phase == "idle").expect("a touchdown").t;
+    let at_cut = sim
+        .truth
+        .iter()
+        .min_by(|a, b| (a.t_s - cut_t).abs().total_cmp(&(b.t_s - cut_t).abs()))
+        .expect("truth samples");
+    (ground_t, cut_t, -at_cut.position_ned[2])
 }

@@ -3,19 +3,29 @@
 //! weight on the legs falls: a vehicle given hover thrust at once skids downwind before it
 //! lifts off (1.3 m in 1 s at 0.96 of the weight, in 8 m/s: sitl's `autopilot_flows`). The
 //! companion ramps its thrust from idle to half the weight over the spool-up, as autopilots
-//! spool their motors, and the mission's controller takes it through liftoff at once. Asserted
-//! on the simulator's truth, lockstep, both personalities, on exact telemetry: on the default
-//! `gps` telemetry the same flight skids 0.012-0.695 m (seeds 1-3, both personalities) before
-//! it lifts off, which is not yet explained or fixed.
+//! spool their motors, and a floor takes it from half the weight to 1.15 weights in 0.1 s at the
+//! mission's start, so the position loop does not decide when the vehicle leaves the ground. On
+//! the default `gps` telemetry the estimate's altitude drifts on the ground (0.3 m while an
+//! ArduPilot arms), and without the floor the loop held the thrust at 0.6-1.0 of the weight for
+//! up to 0.6 s: 0.49-0.70 m of skid. Asserted on the simulator's truth, lockstep, both
+//! personalities, exact telemetry and `gps` seeds 1-4.
 
 use wind_driver::cmd::demo::{SimFlight, fly_lockstep};
 use wind_driver::flight::engage::AutopilotKind;
 
 #[test]
 fn in_8_m_s_of_wind_the_vehicle_leaves_the_ground_where_it_stood() {
-    for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
+    use wind_sitl::vehicle::estimator::Telemetry;
+    let cases = std::iter::once(("exact", 1)).chain((1..=4).map(|seed| ("gps", seed)));
+    for ((telemetry, seed), kind) in cases.flat_map(|c| [AutopilotKind::Px4, AutopilotKind::ArduPilot].map(|k| (c, k)))
+    {
         let mut f = SimFlight::new(kind, "const:0,8,0");
-        f.telemetry = wind_sitl::vehicle::estimator::Telemetry::Ideal;
+        f.telemetry = if telemetry == "exact" {
+            Telemetry::Ideal
+        } else {
+            Telemetry::parse(telemetry).unwrap()
+        };
+        f.seed = seed;
         f.mission.hover_s = 0.5;
         let (flight, sim) = fly_lockstep(&f).unwrap();
         assert!(flight.summary.completed, "{kind:?}: {:?}", flight.summary.reason);
@@ -37,9 +47,12 @@ fn in_8_m_s_of_wind_the_vehicle_leaves_the_ground_where_it_stood() {
             .find(|s| -s.position_ned[2] >= 0.001)
             .expect("it lifted off");
         println!(
-            "{kind:?}: lifted off at {:.2} s after skidding {on_ground:.3} m; {climb:.3} m off by 0.5 m up (truth)",
+            "{kind:?} {telemetry} seed {seed}: lifted off at {:.2} s after skidding {on_ground:.3} m; {climb:.3} m off by 0.5 m up (truth)",
             airborne.t_s
         );
-        assert!(on_ground < 0.05, "{kind:?}: skidded {on_ground:.3} m on the ground");
+        assert!(
+            on_ground < 0.05,
+            "{kind:?} {telemetry} seed {seed}: skidded {on_ground:.3} m on the ground"
+        );
     }
 }

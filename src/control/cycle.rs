@@ -76,8 +76,17 @@ impl ControlCycle {
         };
     }
 
+    /// Stop the observer. With feed-forward the vertical part of its force estimate goes back to
+    /// the controller's integrator, so the thrust does not step: it stops at a touchdown, where
+    /// it had taken the ground's support for an upward force, and dropping that at once raised
+    /// the thrust from 0.3 to 0.8 of the weight on the ground. The horizontal part is dropped: on
+    /// the ground it would tilt a vehicle at low thrust to the tilt limit (35 degrees).
     pub fn stop_observer(&mut self) {
-        self.observer = None;
+        if let Some(o) = self.observer.take()
+            && self.feedforward
+        {
+            self.ctrl.give_integral_force(V3::new(0.0, 0.0, o.force().z));
+        }
     }
 
     pub fn observing(&self) -> bool {

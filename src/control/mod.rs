@@ -12,4 +12,4 @@ pub mod position;
 pub mod step;
 pub mod trajectory;
 
-pub use position::{AttitudeThrust, ControlGains, PositionController, Reference, normalised_thrust};
+pub use position::{AttitudeThrust, ControlGains, PositionController, Reference, ThrustBound, normalised_thrust};

@@ -19,6 +19,39 @@ pub struct Reference {
     pub yaw: f64,
 }
 
+/// A bound on the collective thrust for a while (weights), set by the flight's phase.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ThrustBound {
+    /// At most this: the spool-up's ramp on the ground.
+    Ceiling(f64),
+    /// At least this (under the thrust limit): the liftoff, crossed at once.
+    Floor(f64),
+}
+
+impl ThrustBound {
+    /// On the wire (the controller marker's one number): a ceiling positive, a floor negative,
+    /// 0 for none, so that a recording made before floors existed reads the same.
+    pub fn encode(bound: Option<ThrustBound>) -> f32 {
+        match bound {
+            Some(ThrustBound::Ceiling(w)) => w as f32,
+            Some(ThrustBound::Floor(w)) => -(w as f32),
+            None => 0.0,
+        }
+    }
+
+    /// The inverse of `encode`; anything not finite is no bound.
+    pub fn decode(z: f32) -> Option<ThrustBound> {
+        let w = f64::from(z);
+        if !w.is_finite() || w == 0.0 {
+            None
+        } else if w > 0.0 {
+            Some(ThrustBound::Ceiling(w))
+        } else {
+            Some(ThrustBound::Floor(-w))
+        }
+    }
+}
+
 /// Gains and limits, from the `[control]` table of the companion config.
 #[derive(Debug, Clone, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -98,8 +131,9 @@ pub struct PositionController {
     /// `thrust_limit_weights` of it, so what is commanded is what is sent, and the observer is
     /// told the thrust that was. `None` until the step sets it (then only `thrust_max_weights`).
     hover_throttle: Option<f64>,
-    /// A lower limit for a while (weights): the spool-up's ramp on the ground.
-    thrust_ramp_weights: f64,
+    /// Bounds for a while (weights): the spool-up's ramp and the liftoff (`ThrustBound`).
+    thrust_ceiling_weights: f64,
+    thrust_floor_weights: f64,
     integral: V3,
     last_vel_err: Option<V3>,
 }
@@ -131,7 +165,8 @@ impl PositionController {
             gains,
             mass_kg,
             hover_throttle: None,
-            thrust_ramp_weights: f64::INFINITY,
+            thrust_ceiling_weights: f64::INFINITY,
+            thrust_floor_weights: 0.0,
             integral: V3::zeros(),
             last_vel_err: None,
         }
@@ -145,9 +180,15 @@ impl PositionController {
         }
     }
 
-    /// Limit the thrust further (weights) while `Some`: the spool-up's ramp.
-    pub fn set_thrust_ramp(&mut self, weights: Option<f64>) {
-        self.thrust_ramp_weights = weights.filter(|w| w.is_finite() && *w >= 0.0).unwrap_or(f64::INFINITY);
+    /// Bound the thrust further while `Some` (the spool-up's ramp, the liftoff); a bound that is
+    /// not a finite, positive number of weights is none.
+    pub fn set_thrust_bound(&mut self, bound: Option<ThrustBound>) {
+        let ok = |w: f64| w.is_finite() && w >= 0.0;
+        (self.thrust_ceiling_weights, self.thrust_floor_weights) = match bound {
+            Some(ThrustBound::Ceiling(w)) if ok(w) => (w, 0.0),
+            Some(ThrustBound::Floor(w)) if ok(w) => (f64::INFINITY, w),
+            _ => (f64::INFINITY, 0.0),
+        };
     }
 
     /// Hand the integrator's force over (N, NED: the disturbance it was cancelling) and clear it,
@@ -156,6 +197,15 @@ impl PositionController {
         let f = -self.mass_kg * self.integral;
         self.integral = V3::zeros();
         f
+    }
+
+    /// Take a disturbance force (N, NED) into the integrator, within its clamp: the inverse of
+    /// `take_integral_force`, when an observer that cancelled it stops.
+    pub fn give_integral_force(&mut self, f: V3) {
+        let lim = self.gains.integral_max_m_s2;
+        if f.iter().all(|x| x.is_finite()) {
+            self.integral = (-f / self.mass_kg).map(|x| x.clamp(-lim, lim));
+        }
     }
 
     /// Forget the integrator (before takeoff, after a failsafe).
@@ -194,8 +244,11 @@ impl PositionController {
         let a_cmd = r.acceleration + kv.component_mul(&err) + self.integral + kd.component_mul(&d);
         // Force the thrust must supply: m (a - g e3) - F_ff (NED, so gravity is +z).
         let mut t = self.mass_kg * (a_cmd - V3::new(0.0, 0.0, GRAVITY)) - force_ff;
-        // Never ask for less than a tenth of the weight upward, and keep the tilt limited.
-        let up = (-t.z).max(0.1 * self.mass_kg * GRAVITY);
+        // Never ask for less than a tenth of the weight upward (nor under a floor, which bounds
+        // the vertical part: a liftoff must not tilt harder), and keep the tilt limited.
+        let up = (-t.z)
+            .max(0.1 * self.mass_kg * GRAVITY)
+            .max(self.thrust_floor_weights * self.mass_kg * GRAVITY);
         t.z = -up;
         let horiz = (t.x * t.x + t.y * t.y).sqrt();
         let max_h = up * g.tilt_max_deg.to_radians().tan();
@@ -206,7 +259,7 @@ impl PositionController {
         let weights = self
             .hover_throttle
             .map_or(g.thrust_max_weights, |h| thrust_limit_weights(g.thrust_max_weights, h))
-            .min(self.thrust_ramp_weights);
+            .min(self.thrust_ceiling_weights);
         let thrust_max = weights * self.mass_kg * GRAVITY;
         let b3 = -t.normalize();
         let b1c = V3::new(r.yaw.cos(), r.yaw.sin(), 0.0);

@@ -19,7 +19,7 @@
 
 use super::command;
 use super::cycle::{ControlCycle, CycleOutput};
-use super::{AttitudeThrust, PositionController, Reference};
+use super::{AttitudeThrust, PositionController, Reference, ThrustBound};
 use crate::estimation::conditioning::VelocityConditioner;
 use crate::estimation::observer::ObserverConfig;
 use crate::estimation::state::VehicleState;
@@ -183,9 +183,9 @@ impl ControlStep {
         self.cycle.ctrl.reset();
     }
 
-    /// Limit the thrust to `weights` while `Some` (the spool-up's ramp on the ground).
-    pub fn set_thrust_ramp(&mut self, weights: Option<f64>) {
-        self.cycle.ctrl.set_thrust_ramp(weights);
+    /// Bound the thrust while `Some` (the spool-up's ramp on the ground, the liftoff).
+    pub fn set_thrust_bound(&mut self, bound: Option<ThrustBound>) {
+        self.cycle.ctrl.set_thrust_bound(bound);
     }
 
     /// The hover throttle the autopilot reported (MPC_THR_HOVER, MOT_THST_HOVER); the latest

@@ -8,6 +8,7 @@
 //! with actions; time is the vehicle's clock.
 
 use super::estimator_health;
+use crate::control::ThrustBound;
 use mavlink::dialects::ardupilotmega::MavCmd;
 
 pub use super::autopilot::{APM_GUIDED_NOGPS, AutopilotKind, GUID_OPTIONS_THRUST, PX4_OFFBOARD, mode_name};
@@ -107,6 +108,15 @@ pub const IDLE_THRUST_WEIGHTS: f64 = 0.1;
 /// before it lifted off; this one 0.012 and 0.019 m (`tests/takeoff.rs`, exact telemetry; on
 /// `gps` telemetry 0.012-0.695 m over seeds 1-3, not yet explained).
 pub const SPOOL_TO_WEIGHTS: f64 = 0.5;
+/// The liftoff: from the mission's start, after a spool-up on the ground, the thrust is at least
+/// a floor that rises from `SPOOL_TO_WEIGHTS` to `LIFTOFF_WEIGHTS` over `LIFTOFF_RAMP_S` and holds
+/// it until `LIFTOFF_S`. Without it the position loop decided when the vehicle left the ground,
+/// and on an estimate whose altitude drifts (±0.1 m/s on the ground) it held the thrust at 0.6-1.0
+/// of the weight for up to 0.6 s: 0.49 m of skid in 8 m/s. 15 % over the weight lifts a vehicle
+/// whose hover throttle is known that well; the floor is over before the climb is 5 cm high.
+pub const LIFTOFF_WEIGHTS: f64 = 1.15;
+pub const LIFTOFF_RAMP_S: f64 = 0.1;
+pub const LIFTOFF_S: f64 = 0.3;
 
 const RETRY_S: f64 = 1.0;
 /// Vehicle seconds of descent after which a landing the autopilot never confirms ends the flight:
@@ -149,18 +159,28 @@ impl Engagement {
         }
     }
 
-    /// The most thrust (weights) the phase allows on the ground: idle until armed, then a ramp
-    /// from idle to `SPOOL_TO_WEIGHTS` over the spool-up, as autopilots spool their motors, so a
-    /// vehicle on a slope or in wind does not skid or hop. `None`: no limit (in flight, or a start in the
-    /// air, or an autopilot that does not say it is on the ground).
-    pub fn thrust_ramp(&self, o: &Observed) -> Option<f64> {
+    /// The thrust bound (weights) the phase sets on the ground: at most idle until armed, then a
+    /// ramp from idle to `SPOOL_TO_WEIGHTS` over the spool-up, as autopilots spool their motors, so
+    /// a vehicle on a slope or in wind does not skid or hop; then at least the liftoff's floor
+    /// (`LIFTOFF_WEIGHTS`). `None`: no bound (in flight, or a start in the air, or an autopilot that
+    /// does not say it is on the ground).
+    pub fn thrust_bound(&self, o: &Observed) -> Option<ThrustBound> {
+        let dt = o.now - self.since;
         match self.phase {
             Phase::Prestream | Phase::SwitchMode | Phase::Arm => {
-                (o.on_ground == Some(true)).then_some(IDLE_THRUST_WEIGHTS)
+                (o.on_ground == Some(true)).then_some(ThrustBound::Ceiling(IDLE_THRUST_WEIGHTS))
             }
             Phase::SpoolUp if self.spool_from_ground => {
-                let k = ((o.now - self.since) / self.spool_wait_s).clamp(0.0, 1.0);
-                Some(IDLE_THRUST_WEIGHTS + (SPOOL_TO_WEIGHTS - IDLE_THRUST_WEIGHTS) * k)
+                let k = (dt / self.spool_wait_s).clamp(0.0, 1.0);
+                Some(ThrustBound::Ceiling(
+                    IDLE_THRUST_WEIGHTS + (SPOOL_TO_WEIGHTS - IDLE_THRUST_WEIGHTS) * k,
+                ))
+            }
+            Phase::Mission if self.spool_from_ground && dt < LIFTOFF_S => {
+                let k = (dt / LIFTOFF_RAMP_S).clamp(0.0, 1.0);
+                Some(ThrustBound::Floor(
+                    SPOOL_TO_WEIGHTS + (LIFTOFF_WEIGHTS - SPOOL_TO_WEIGHTS) * k,
+                ))
             }
             _ => None,
         }

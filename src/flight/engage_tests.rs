@@ -266,7 +266,7 @@ fn a_px4_baseline_is_refused_on_another_autopilot_before_anything_is_commanded()
 }
 
 #[test]
-fn the_thrust_ramps_from_idle_over_the_spool_up_only_from_the_ground() {
+fn the_thrust_ramps_from_idle_over_the_spool_up_then_crosses_liftoff_only_from_the_ground() {
     let mut e = Engagement::new(true, false);
     let mut o = Observed {
         now: 10.0,
@@ -278,40 +278,71 @@ fn the_thrust_ramps_from_idle_over_the_spool_up_only_from_the_ground() {
         ..Default::default()
     };
     e.go(Phase::Arm, 10.0);
-    assert_eq!(e.thrust_ramp(&o), Some(IDLE_THRUST_WEIGHTS), "idle until armed");
+    assert_eq!(
+        e.thrust_bound(&o),
+        Some(ThrustBound::Ceiling(IDLE_THRUST_WEIGHTS)),
+        "idle until armed"
+    );
     o.armed = true;
     e.tick(&o);
     assert_eq!(e.phase, Phase::SpoolUp);
-    let ramp: Vec<f64> = [10.0, 10.25, 10.5, 11.0]
-        .iter()
-        .map(|&t| {
-            o.now = t;
-            e.thrust_ramp(&o).expect("ramping")
-        })
-        .collect();
-    assert!(
-        (ramp[0] - 0.1).abs() < 1e-12 && (ramp[1] - 0.3).abs() < 1e-9,
-        "{ramp:?}"
-    );
-    assert_eq!(ramp[2], SPOOL_TO_WEIGHTS);
-    assert_eq!(ramp[3], SPOOL_TO_WEIGHTS);
+    let mut at = |e: &Engagement, t: f64| {
+        o.now = t;
+        e.thrust_bound(&o)
+    };
+    let ceiling = |b: Option<ThrustBound>| match b {
+        Some(ThrustBound::Ceiling(w)) => w,
+        other => panic!("expected a ceiling, got {other:?}"),
+    };
+    assert!((ceiling(at(&e, 10.0)) - 0.1).abs() < 1e-12);
+    assert!((ceiling(at(&e, 10.25)) - 0.3).abs() < 1e-9);
+    assert_eq!(ceiling(at(&e, 10.5)), SPOOL_TO_WEIGHTS);
+    assert_eq!(ceiling(at(&e, 11.0)), SPOOL_TO_WEIGHTS);
     o.now = 10.6;
     e.tick(&o);
     assert_eq!(e.phase, Phase::Mission);
-    assert_eq!(e.thrust_ramp(&o), None, "no limit in flight");
-    // Already flying when engaged (a pilot took off first): never cut to idle.
+    // The liftoff: a floor from where the ramp ended to LIFTOFF_WEIGHTS, then none.
+    let mut at = |e: &Engagement, t: f64| {
+        o.now = t;
+        e.thrust_bound(&o)
+    };
+    assert_eq!(at(&e, 10.6), Some(ThrustBound::Floor(SPOOL_TO_WEIGHTS)));
+    match at(&e, 10.6 + LIFTOFF_RAMP_S / 2.0) {
+        Some(ThrustBound::Floor(w)) => assert!((w - (SPOOL_TO_WEIGHTS + LIFTOFF_WEIGHTS) / 2.0).abs() < 1e-9, "{w}"),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        at(&e, 10.6 + LIFTOFF_S - 0.01),
+        Some(ThrustBound::Floor(LIFTOFF_WEIGHTS))
+    );
+    assert_eq!(at(&e, 10.6 + LIFTOFF_S), None, "no bound in flight");
+    // Already flying when engaged (a pilot took off first): never cut to idle, no liftoff push.
     let mut e = Engagement::new(true, false);
     o.on_ground = Some(false);
     e.go(Phase::SwitchMode, 20.0);
-    assert_eq!(e.thrust_ramp(&o), None);
+    assert_eq!(e.thrust_bound(&o), None);
     o.now = 20.1;
     e.tick(&o);
     assert_eq!(e.phase, Phase::SpoolUp);
-    assert_eq!(e.thrust_ramp(&o), None);
+    assert_eq!(e.thrust_bound(&o), None);
     // An autopilot that does not say whether it is on the ground: no ramp either.
     o.on_ground = None;
     e.go(Phase::Arm, 30.0);
-    assert_eq!(e.thrust_ramp(&o), None);
+    assert_eq!(e.thrust_bound(&o), None);
+}
+
+#[test]
+fn a_thrust_bound_survives_its_marker_and_an_old_marker_reads_as_a_ceiling() {
+    for b in [None, Some(ThrustBound::Ceiling(0.3)), Some(ThrustBound::Floor(1.15))] {
+        let back = ThrustBound::decode(ThrustBound::encode(b));
+        match (b, back) {
+            (None, None) => {}
+            (Some(ThrustBound::Ceiling(a)), Some(ThrustBound::Ceiling(c)))
+            | (Some(ThrustBound::Floor(a)), Some(ThrustBound::Floor(c))) => assert!((a - c).abs() < 1e-6),
+            other => panic!("{other:?}"),
+        }
+    }
+    assert_eq!(ThrustBound::decode(f32::NAN), None);
 }
 
 #[test]

@@ -10,6 +10,7 @@
 //! May use every earlier stage (`link`, `estimation`, `planning`, `control`) and `config`;
 //! only `cmd` and `plots` use it.
 
+mod airborne;
 pub mod autopilot;
 pub mod engage;
 pub mod estimator_health;

@@ -9,9 +9,9 @@ use super::route::{Replanner, Route};
 use super::streams::{self, StreamWatch};
 use super::summary::{FlightSummary, FlyOptions, LogRow, explain_ack, phase_name};
 use crate::control::command;
-use crate::control::step::{ControlStep, Demand, ObserverChange, StepOutput};
+use crate::control::step::{ControlStep, Demand, StepOutput};
 use crate::control::trajectory::Trajectory;
-use crate::control::{PositionController, Reference};
+use crate::control::{PositionController, Reference, ThrustBound};
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::frames::{GRAVITY, heading};
 use crate::link::budget;
@@ -34,7 +34,7 @@ pub(super) struct Runtime {
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
     last_wind_msg: Option<MavMessage>,
     /// The controller's integrate flag last written to the recording, and a reset to write.
-    controller_logged: Option<(bool, Option<f32>)>,
+    controller_logged: Option<(bool, f32)>,
     controller_reset: bool,
     /// The autopilot's position controller flew the last step (`--track-with autopilot`).
     autopilot_tracked: bool,
@@ -89,6 +89,8 @@ pub(super) struct Runtime {
     pub(super) touch_since: Option<f64>,
     /// Touchdown evidence has been seen in this landing (it may come and go before it holds).
     pub(super) touch_seen: bool,
+    /// The thrust of the last command (weights): the touchdown's evidence at low thrust.
+    pub(super) last_thrust_weights: Option<f64>,
     pub(super) still_since: Option<f64>,
     pub streams: StreamWatch, // the telemetry asked for and what arrives
     /// Whether two senders answer as the autopilot.
@@ -135,6 +137,7 @@ impl Runtime {
             cleared_floor: false,
             touch_since: None,
             touch_seen: false,
+            last_thrust_weights: None,
             still_since: None,
             target: (c.link.target_system, c.link.target_component),
             asm: StateAssembler::new(c.link.state_max_age_s),
@@ -365,25 +368,6 @@ impl Runtime {
         }
     }
 
-    /// The observer runs once airborne: from the end of the takeoff until the vehicle touches down.
-    /// Each start (with its prior) and stop goes on the wire as a DEBUG_VECT, so that a replay
-    /// of the recording runs the observer over exactly the same samples.
-    fn gate_observer(&mut self, s: &VehicleState, streaming: Streaming, link: &link::Link) {
-        let airborne = match (&self.mission, streaming) {
-            (Some((_, t0, takeoff)), Streaming::Mission) => s.t - t0 >= *takeoff,
-            // Off at the first sign of touchdown, and not back on in this landing: a fast observer
-            // takes the ground's push for wind, and evidence that comes and goes on the ground
-            // had restarted it there (5 m/s of wind error on one seed).
-            (_, Streaming::Land) => !self.touch_seen,
-            _ => false,
-        };
-        match self.step.set_airborne(airborne) {
-            Some(ObserverChange::Started(prior)) => link.send(messages::observer_marker(s.t, Some(&prior))),
-            Some(ObserverChange::Stopped) => link.send(messages::observer_marker(s.t, None)),
-            None => {}
-        }
-    }
-
     fn control_step(&mut self, link: &link::Link) {
         let wall = self.wall();
         let Some(s) = self.asm.current(wall) else { return };
@@ -421,18 +405,19 @@ impl Runtime {
         } else {
             // The recording gets what a replay needs to re-run this step: the controller's
             // state changes and the reference as tracked (never sent: too much for a radio).
-            let ramp = self.eng.thrust_ramp(&self.obs).map(|w| w as f32);
+            let ramp = ThrustBound::encode(self.eng.thrust_bound(&self.obs));
             if self.controller_logged != Some((integrate, ramp)) || self.controller_reset {
                 link.record_only(messages::controller_marker(s.t, integrate, self.controller_reset, ramp));
                 self.controller_logged = Some((integrate, ramp));
                 self.controller_reset = false;
             }
-            self.step.set_thrust_ramp(ramp.map(f64::from));
+            self.step.set_thrust_bound(ThrustBound::decode(ramp));
             let out = self.step.step(&sample, Demand::Track { reference, integrate });
             link.record_only(command::reference_target(time_ms, &out.reference));
             out
         };
         let (cmd, reference) = (out.command, out.reference);
+        self.last_thrust_weights = Some(cmd.thrust_n / (self.opts.config.vehicle.mass_kg * GRAVITY));
         self.wind_estimate = out.wind.mean;
         if let Some(route) = self.route.as_ref().filter(|_| streaming != Streaming::HoldStart) {
             let d = route.map.distance(&(s.position - self.origin));
@@ -522,6 +507,13 @@ impl Runtime {
             Action::ReadParam(name) => link.send(messages::param_read(self.target, name)),
             Action::Command(cmd, p) => link.send(messages::command_long(self.target, cmd, p)),
             Action::StartMission => {
+                // The ground is where the estimate says it is now, not where it said at the
+                // first sample: a barometer's drift moved it 0.3 m in the 10 s an arming can take,
+                // and a takeoff that starts below the estimate holds the thrust under the weight,
+                // where a vehicle in wind skids (0.7 m in 8 m/s).
+                if let (Some((start, _)), Some((p, _))) = (self.start.as_mut(), self.last_pv) {
+                    start.z = p.z;
+                }
                 let (start, yaw) = self.start.unwrap_or((V3::zeros(), 0.0));
                 self.origin = start;
                 let (tr, takeoff) = match &self.route {

@@ -29,6 +29,19 @@ const PRESSED_M: f64 = 0.3;
 const STILL_VERTICAL_M_S: f64 = 0.1;
 const STILL_ACROSS_M_S: f64 = 0.5;
 
+/// Physics, whatever the estimate's velocity does: a vehicle given at most `HELD_UP_WEIGHTS` of
+/// thrust falls at 0.8 g, 4 m/s within `HOLD_S`, unless something holds it up. Not descending at
+/// `SLOW_DESCENT_M_S` while the landing asks that little is the ground (an updraft that held up
+/// 0.8 of the weight would be a 9 m/s vertical wind on the default vehicle). The EKF's vertical
+/// velocity on PX4-like `gps` telemetry was biased 0.1-0.17 m/s on the ground, which kept the
+/// other rules from firing while the reference went 1.3 m below a vehicle already at minimum thrust.
+pub const HELD_UP_WEIGHTS: f64 = 0.2;
+
+/// Whether sample `s`, its previous command `thrust_weights` of thrust (weights), is held up.
+pub fn held_up_at_low_thrust(s: &VehicleState, thrust_weights: f64) -> bool {
+    thrust_weights <= HELD_UP_WEIGHTS && s.velocity.z.abs() < SLOW_DESCENT_M_S
+}
+
 /// The evidence must hold this long without a break (s).
 const HOLD_S: f64 = 0.5;
 
@@ -45,7 +58,10 @@ impl Runtime {
     /// `still_at_min_thrust_s`): judged on the vehicle clock from the measured state.
     pub(super) fn touchdown_evidence(&mut self, s: &VehicleState, r: &Reference, streaming: Streaming) {
         let (touch, zero) = match streaming {
-            Streaming::Land => (on_the_ground(s, r), false),
+            Streaming::Land => (
+                on_the_ground(s, r) || self.last_thrust_weights.is_some_and(|w| held_up_at_low_thrust(s, w)),
+                false,
+            ),
             Streaming::ZeroThrust => (false, s.velocity.norm() < STILL_M_S),
             _ => (false, false),
         };
@@ -111,6 +127,11 @@ mod tests {
             &sample(0.0, Vector3::new(0.0, 0.0, 0.5)),
             &reference(1.5)
         ));
+        // At minimum thrust a flying vehicle falls: not falling is the ground, whatever the
+        // estimate's velocity wanders (0.15 m/s), and more thrust than that is no evidence.
+        assert!(held_up_at_low_thrust(&sample(0.0, wandering), 0.1));
+        assert!(!held_up_at_low_thrust(&sample(0.0, wandering), 0.3));
+        assert!(!held_up_at_low_thrust(&sample(0.0, Vector3::new(0.0, 0.0, 0.5)), 0.1));
         // Held above the reference in level flight is not the ground unless far behind it.
         assert!(!on_the_ground(
             &sample(0.0, Vector3::new(1.0, 0.0, 0.0)),

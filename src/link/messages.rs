@@ -128,19 +128,20 @@ pub fn observer_marker(vehicle_t: f64, prior: Option<&nalgebra::Vector3<f64>>) -
 }
 
 /// DEBUG_VECT name of the controller's state changes: x = 1 while it integrates, y = 1 when its
-/// integral and memory were reset at that sample, z = the thrust limit of the spool-up's ramp
-/// (weights; 0 = none) (recorded, not sent).
+/// integral and memory were reset at that sample, z = the thrust bound (weights: the spool-up's
+/// ceiling positive, the liftoff's floor negative, 0 = none; `ThrustBound::encode`) (recorded,
+/// not sent).
 pub const CONTROLLER: &str = "wd_ctl";
 
-/// The controller's integrate flag, a reset and the spool-up's thrust ramp (weights; as f32, which
-/// the controller then uses too, so a replay limits the thrust exactly as the flight did), at the
-/// sample of vehicle time `vehicle_t`.
-pub fn controller_marker(vehicle_t: f64, integrate: bool, reset: bool, ramp: Option<f32>) -> MavMessage {
+/// The controller's integrate flag, a reset and the thrust bound (encoded as
+/// `ThrustBound::encode` puts it, as f32, which the controller then uses too, so a replay bounds
+/// the thrust exactly as the flight did), at the sample of vehicle time `vehicle_t`.
+pub fn controller_marker(vehicle_t: f64, integrate: bool, reset: bool, bound: f32) -> MavMessage {
     MavMessage::DEBUG_VECT(apm::DEBUG_VECT_DATA {
         time_usec: (vehicle_t.max(0.0) * 1e6).round() as u64,
         x: f32::from(u8::from(integrate)),
         y: f32::from(u8::from(reset)),
-        z: ramp.unwrap_or(0.0),
+        z: bound,
         name: CONTROLLER.into(),
     })
 }

@@ -9,9 +9,9 @@
 
 use crate::config::CompanionConfig;
 use crate::control::PositionController;
-use crate::control::Reference;
 use crate::control::command::reference_of;
 use crate::control::step::{ControlStep, Demand, Sample};
+use crate::control::{Reference, ThrustBound};
 use crate::estimation::state::{StateAssembler, VehicleState};
 use crate::link::messages::{CONTROLLER, OBSERVER_OFF, OBSERVER_ON};
 use mavlink::dialects::ardupilotmega::{MavCmd, MavLandedState, MavMessage};
@@ -206,8 +206,7 @@ impl Shadow {
                     if d.y > 0.5 {
                         self.step.reset_controller();
                     }
-                    let ramp = (d.z.is_finite() && d.z > 0.0).then(|| f64::from(d.z));
-                    self.step.set_thrust_ramp(ramp);
+                    self.step.set_thrust_bound(ThrustBound::decode(d.z));
                 } else if name == OBSERVER_ON {
                     self.markers = true;
                     let prior = V3::new(f64::from(d.x), f64::from(d.y), f64::from(d.z));
