@@ -109,4 +109,45 @@ pub struct RunArgs {
     /// the estimate drifts, then resets onto the GNSS).
     #[arg(long = "fault", value_name = "SPEC")]
     pub faults: Vec<String>,
+    /// The ground the vehicle stands on: `DEG` of slope, falling toward `TOWARD` (deg from north,
+    /// clockwise; default 0 = north), as `DEG[:TOWARD]`, at most 30. Level by default.
+    #[arg(long, value_name = "DEG[:TOWARD]")]
+    pub ground_slope: Option<String>,
+}
+
+/// `--ground-slope DEG[:TOWARD]` as (slope, downhill direction) in degrees, checked.
+pub fn parse_ground_slope(spec: &str) -> Result<[f64; 2], String> {
+    let bad = |why: &str| format!("--ground-slope {spec}: {why} (DEG[:TOWARD], e.g. 10:90 falls 10 deg toward east)");
+    let mut parts = spec.split(':');
+    let num = |p: Option<&str>| p.map(|x| x.trim().parse::<f64>());
+    let slope = match num(parts.next()) {
+        Some(Ok(v)) => v,
+        _ => return Err(bad("the slope is not a number")),
+    };
+    let toward = match num(parts.next()) {
+        None => 0.0,
+        Some(Ok(v)) if v.is_finite() => v,
+        Some(_) => return Err(bad("the direction is not a number")),
+    };
+    if parts.next().is_some() {
+        return Err(bad("too many parts"));
+    }
+    crate::physics::ground::Ground::sloped(nalgebra::Vector3::zeros(), slope, toward)
+        .map(|_| [slope, toward])
+        .map_err(|e| bad(&e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_ground_slope_is_degrees_and_a_direction_checked() {
+        assert_eq!(parse_ground_slope("10:90"), Ok([10.0, 90.0]));
+        assert_eq!(parse_ground_slope("5"), Ok([5.0, 0.0]));
+        for bad in ["45", "x", "10:y", "10:90:1", "-3", "nan"] {
+            let e = parse_ground_slope(bad).expect_err(bad);
+            assert!(e.starts_with("--ground-slope ") && !e.contains('\n'), "{e}");
+        }
+    }
 }

@@ -47,6 +47,9 @@ fn build(args: &RunArgs) -> Result<(SimVehicle, ServerConfig), String> {
     if let Some(w) = &args.world {
         cfg.world = World::load(w).map_err(|e| e.to_string())?;
     }
+    if let Some(g) = &args.ground_slope {
+        cfg.ground_slope_deg = wind_sitl::cli::parse_ground_slope(g)?;
+    }
     if !(args.speed.is_finite() && args.speed > 0.0 && args.speed <= 1000.0) {
         return Err(format!("--speed {}: must be in (0, 1000]", args.speed));
     }

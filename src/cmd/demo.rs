@@ -57,6 +57,8 @@ pub struct SimFlight {
     pub faults: wind_sitl::vehicle::estimator_faults::EstimatorFaults,
     /// Fly on a paused virtual clock (see `fly_lockstep`): set by that function.
     pub lockstep: bool,
+    /// The simulator's ground: slope and the direction it falls toward (deg; `--ground-slope`).
+    pub ground_slope_deg: [f64; 2],
 }
 
 impl SimFlight {
@@ -79,6 +81,7 @@ impl SimFlight {
             sim_params: Vec::new(),
             faults: EstimatorFaults::default(),
             lockstep: false,
+            ground_slope_deg: [0.0, 0.0],
         }
     }
 }
@@ -105,6 +108,7 @@ pub async fn start_sim_on(f: &SimFlight, link: LinkSpec) -> Result<server::Runni
     cfg.seed = f.seed;
     cfg.telemetry = f.telemetry;
     cfg.faults = f.faults.clone();
+    cfg.ground_slope_deg = f.ground_slope_deg;
     if let Some(w) = &f.world {
         cfg.world = World::from_file("world", w).map_err(|e| e.to_string())?;
     }
@@ -275,6 +279,10 @@ pub struct Args {
     /// `gps-glitch@T:D` (the GNSS is rejected for D s from T s, then the estimate resets).
     #[arg(long = "fault", value_name = "SPEC")]
     faults: Vec<String>,
+    /// The simulator's ground, as `wind-sitl --ground-slope` takes it: `DEG[:TOWARD]`, a slope
+    /// falling toward TOWARD (deg from north, clockwise). Level by default.
+    #[arg(long, value_name = "DEG[:TOWARD]")]
+    ground_slope: Option<String>,
     /// Fly on a virtual clock instead of the wall clock: the simulator and the companion take
     /// turns, the companion's computing takes no simulated time, and the same command gives the
     /// same flight bit for bit, as fast as the machine goes (`--speed` is then unused).
@@ -297,6 +305,7 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         telemetry,
         vehicle,
         faults,
+        ground_slope,
         lockstep,
     } = a;
     if !(speed.is_finite() && speed > 0.0 && speed <= 100.0) {
@@ -319,6 +328,12 @@ pub fn run(a: Args, rt: &tokio::runtime::Runtime) -> ExitCode {
         Ok(v) => EstimatorFaults(v),
         Err(e) => return fail(e, 2),
     };
+    if let Some(g) = &ground_slope {
+        f.ground_slope_deg = match wind_sitl::cli::parse_ground_slope(g) {
+            Ok(v) => v,
+            Err(e) => return fail(e, 2),
+        };
+    }
     f.vehicle = match VehicleParams::load(&vehicle) {
         Ok(v) => v,
         Err(e) => return fail(format!("--vehicle {vehicle}: {e}"), 2),

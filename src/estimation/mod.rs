@@ -6,6 +6,7 @@
 //! Pure: values in, values out; no I/O and no clock (time comes in as numbers). May use `frames`
 //! and `link::messages` types only; must not use `planning`, `control`, `flight` or `cmd`.
 
+pub mod clock_restart;
 pub mod conditioning;
 pub mod identify;
 pub mod observer;

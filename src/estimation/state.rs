@@ -5,6 +5,7 @@
 //! Samples that are non-finite, not newer than the last one, or older than `max_age_s` when used
 //! are rejected and counted.
 
+use super::clock_restart::{ClockWatch, Verdict, fingerprint};
 use mavlink::dialects::ardupilotmega::MavMessage;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
@@ -76,9 +77,8 @@ pub struct StateAssembler {
     /// The last attitude and position messages' stamps and values as sent, to know a repeat.
     last_attitude_sent: Option<(u32, [f32; 7])>,
     last_position_sent: Option<(u32, [f32; 6])>,
-    /// Samples far behind the clock, in a row: the latest of each stream (attitude, position)
-    /// on that clock (s), and how many.
-    restart_candidate: Option<([Option<f64>; 2], u32)>,
+    /// Samples far behind the clock: a reboot's, or a lagging path's copies (`clock_restart`).
+    clock: ClockWatch,
     /// A restart of the vehicle's clock confirmed and not yet taken: (from s, to s).
     restart: Option<(f64, f64)>,
     /// The position estimate's steps (NED, m), taken out of every position and given back at
@@ -101,12 +101,6 @@ const STEP_MAX_GAP_S: f64 = 0.5;
 /// autopilot's better one, and the map and fence are in its frame.
 pub const STEP_GIVE_BACK_M_S: f64 = 0.25;
 
-/// A sample this far (s) behind the latest accepted one is no reordered datagram but a clock
-/// that started again (an autopilot reboot); `RESTART_CONFIRM` of them in a row, in order among
-/// themselves, confirm it: the state then starts again from them.
-pub const CLOCK_RESTART_BACK_S: f64 = 2.0;
-const RESTART_CONFIRM: u32 = 5;
-
 fn finite(xs: &[f32]) -> bool {
     xs.iter().all(|x| x.is_finite())
 }
@@ -126,7 +120,7 @@ impl StateAssembler {
             seen_local_position: false,
             last_attitude_sent: None,
             last_position_sent: None,
-            restart_candidate: None,
+            clock: ClockWatch::default(),
             restart: None,
             frame_offset: V3::zeros(),
             position_steps: 0,
@@ -215,12 +209,14 @@ impl StateAssembler {
         if self.last_attitude_sent.replace(sent) == Some(sent) {
             return self.count(Rejection::Repeat);
         }
+        let fp = fingerprint(0, time_boot_ms, &sent.1);
         let q = Quaternion::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
         if (q.norm() - 1.0).abs() > 1e-2 {
             return self.count(Rejection::NotUnitQuaternion);
         }
         self.set_attitude(
             time_boot_ms,
+            fp,
             UnitQuaternion::from_quaternion(q),
             v3(rates[0], rates[1], rates[2]),
             now,
@@ -246,8 +242,9 @@ impl StateAssembler {
         if self.last_attitude_sent.replace(sent) == Some(sent) {
             return self.count(Rejection::Repeat);
         }
+        let fp = fingerprint(0, time_boot_ms, &sent.1);
         let q = UnitQuaternion::from_euler_angles(f64::from(rpy[0]), f64::from(rpy[1]), f64::from(rpy[2]));
-        self.set_attitude(time_boot_ms, q, v3(rates[0], rates[1], rates[2]), now)
+        self.set_attitude(time_boot_ms, fp, q, v3(rates[0], rates[1], rates[2]), now)
     }
 
     /// The latest vehicle time accepted on either stream (s).
@@ -258,33 +255,27 @@ impl StateAssembler {
         }
     }
 
-    /// Whether a sample at `t` (s) of `stream` may be taken, after `last` on that stream: newer,
-    /// or the confirmation of a restarted clock (the state then starts again).
-    fn in_order(&mut self, t: f64, last: Option<f64>, stream: usize) -> Result<(), Rejection> {
+    /// Whether a sample at `t` (s) of `stream`, identified by `fp`, may be taken after `last` on
+    /// that stream: newer, or the confirmation of a restarted clock (the state then starts
+    /// again). A copy of a sample already taken, far behind, is a repeat (`clock_restart`).
+    fn in_order(&mut self, t: f64, last: Option<f64>, stream: usize, fp: u64) -> Result<(), Rejection> {
         let latest = self.latest();
-        if latest.is_some_and(|l| t < l - CLOCK_RESTART_BACK_S) {
-            // A new clock runs on: each stream's samples on it newer than its last one there.
-            let (mut lasts, k) = self.restart_candidate.unwrap_or(([None, None], 0));
-            if lasts[stream].is_some_and(|c| t <= c) {
-                return self.count(Rejection::OutOfOrder);
+        match self.clock.judge(t, latest, stream, fp) {
+            Verdict::Copy => return self.count(Rejection::Repeat),
+            Verdict::Behind => return self.count(Rejection::OutOfOrder),
+            Verdict::Restart => {
+                self.rejected.clock_restart += 1;
+                self.restart = Some((latest.unwrap_or(0.0), t));
+                self.attitude = None;
+                self.position = None;
             }
-            lasts[stream] = Some(t);
-            if k + 1 < RESTART_CONFIRM {
-                self.restart_candidate = Some((lasts, k + 1));
-                return self.count(Rejection::OutOfOrder);
+            Verdict::OnClock => {
+                if last.is_some_and(|l| t <= l) {
+                    return self.count(Rejection::OutOfOrder);
+                }
             }
-            self.rejected.clock_restart += 1;
-            self.restart = Some((latest.unwrap_or(0.0), t));
-            self.restart_candidate = None;
-            self.attitude = None;
-            self.position = None;
-            return Ok(());
         }
-        if last.is_some_and(|l| t <= l) {
-            return self.count(Rejection::OutOfOrder);
-        }
-        // A sample on the running clock: whatever lagged far behind was stray, not a restart.
-        self.restart_candidate = None;
+        self.clock.taken(t, fp);
         Ok(())
     }
 
@@ -296,12 +287,13 @@ impl StateAssembler {
     fn set_attitude(
         &mut self,
         time_boot_ms: u32,
+        fp: u64,
         q: UnitQuaternion<f64>,
         rates: V3,
         now: f64,
     ) -> Result<(), Rejection> {
         let t = f64::from(time_boot_ms) * 1e-3;
-        self.in_order(t, self.attitude.map(|a| a.t), 0)?;
+        self.in_order(t, self.attitude.map(|a| a.t), 0, fp)?;
         self.attitude = Some(Stamped {
             t,
             arrived: now,
@@ -326,7 +318,7 @@ impl StateAssembler {
             return self.count(Rejection::Repeat);
         }
         let t = f64::from(time_boot_ms) * 1e-3;
-        self.in_order(t, self.position.map(|p| p.t), 1)?;
+        self.in_order(t, self.position.map(|p| p.t), 1, fingerprint(1, time_boot_ms, &sent.1))?;
         if let Some(last) = self.position {
             // The step taken out is given back slowly: the vehicle moves to where the
             // autopilot's new estimate says it should be, at a walking pace, not in one jump.
@@ -410,7 +402,7 @@ impl StateAssembler {
     pub fn reset(&mut self) {
         self.attitude = None;
         self.position = None;
-        self.restart_candidate = None;
+        self.clock.reset();
     }
 }
 

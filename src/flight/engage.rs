@@ -100,14 +100,15 @@ pub const AIRBORNE_START: &str = "the vehicle is already flying (armed, and the 
 /// The thrust on the ground before and at the start of the spool-up (weights): enough to keep
 /// the motors turning, far from lifting a vehicle or sliding it on a slope.
 pub const IDLE_THRUST_WEIGHTS: f64 = 0.1;
-/// Where the spool-up's ramp ends (weights); the mission's controller takes the thrust on from
-/// there. In wind the rotors' drag grows as they spin up while the weight on the legs falls, so
-/// between about half the weight and liftoff the ground no longer holds the vehicle: this is
-/// crossed at once, not ramped through. In 8 m/s on the simulator's ground (friction 0.5) a ramp
-/// to the full weight skidded the vehicle 0.10 m (PX4, 0.5 s) and 0.38 m (ArduPilot, 2.5 s)
-/// before it lifted off; this one 0.012 and 0.019 m (`tests/takeoff.rs`, exact telemetry; on
-/// `gps` telemetry 0.012-0.695 m over seeds 1-3, not yet explained).
-pub const SPOOL_TO_WEIGHTS: f64 = 0.5;
+/// Where the spool-up's ramp ends (weights); the liftoff's floor takes the thrust on from there.
+/// In wind the rotors' drag grows as they spin up while the weight on the legs falls, and on a
+/// slope gravity pulls along it, so above a fraction of the weight the ground no longer holds
+/// the vehicle: about half in 8 m/s on level ground, 0.64 on a 10 degree slope in calm air, less
+/// with both (friction 0.5). That range is crossed at once, not ramped through. A ramp to the
+/// full weight skidded the vehicle 0.10 m (PX4, 0.5 s) and 0.38 m (ArduPilot, 2.5 s) in 8 m/s;
+/// ending at 0.5 it still slid 0.14 m on a 10 degree slope in 5 m/s down it (ArduPilot, whose
+/// spool-up is long), at 0.3 0.016 m (`tests/takeoff.rs`).
+pub const SPOOL_TO_WEIGHTS: f64 = 0.3;
 /// The liftoff: from the mission's start, after a spool-up on the ground, the thrust is at least
 /// a floor that rises from `SPOOL_TO_WEIGHTS` to `LIFTOFF_WEIGHTS` over `LIFTOFF_RAMP_S` and holds
 /// it until `LIFTOFF_S`. Without it the position loop decided when the vehicle left the ground,

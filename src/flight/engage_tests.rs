@@ -295,7 +295,7 @@ fn the_thrust_ramps_from_idle_over_the_spool_up_then_crosses_liftoff_only_from_t
         other => panic!("expected a ceiling, got {other:?}"),
     };
     assert!((ceiling(at(&e, 10.0)) - 0.1).abs() < 1e-12);
-    assert!((ceiling(at(&e, 10.25)) - 0.3).abs() < 1e-9);
+    assert!((ceiling(at(&e, 10.25)) - (IDLE_THRUST_WEIGHTS + SPOOL_TO_WEIGHTS) / 2.0).abs() < 1e-9);
     assert_eq!(ceiling(at(&e, 10.5)), SPOOL_TO_WEIGHTS);
     assert_eq!(ceiling(at(&e, 11.0)), SPOOL_TO_WEIGHTS);
     o.now = 10.6;

@@ -218,36 +218,9 @@ impl Airframe {
     }
 }
 
-/// The velocity after a step that ended pressed on the ground (ENU, `v.z` <= 0): the ground
-/// stops the vertical motion with a normal impulse of -v.z per unit mass, and Coulomb friction
-/// takes up to `mu` times that from the horizontal motion. Held (zero) while the horizontal
-/// force stays under `mu` times the weight the rotors do not carry; sliding, slowed, above.
-pub fn ground_friction(v: V3, mu: f64) -> V3 {
-    let normal = (-v.z).max(0.0);
-    let horizontal = V3::new(v.x, v.y, 0.0);
-    let speed = horizontal.norm();
-    if speed <= mu * normal {
-        V3::zeros()
-    } else {
-        horizontal * (1.0 - mu * normal / speed)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn friction_holds_under_mu_times_the_normal_impulse_and_slows_above_it() {
-        // 1 m/s^2 sideways and 9 m/s^2 into the ground over 1 ms, mu 0.5: held.
-        assert_eq!(ground_friction(V3::new(1e-3, 0.0, -9e-3), 0.5), V3::zeros());
-        // Nearly the whole weight carried by the rotors: 0.5 m/s^2 into the ground, sliding.
-        let v = ground_friction(V3::new(0.3, 0.4, -5e-4), 0.5);
-        assert!((v.norm() - (0.5 - 2.5e-4)).abs() < 1e-12, "{v}");
-        assert!((v.x / v.y - 0.75).abs() < 1e-12 && v.z == 0.0, "{v}");
-        // No friction: only the vertical motion stops.
-        assert_eq!(ground_friction(V3::new(0.2, 0.0, -1.0), 0.0), V3::new(0.2, 0.0, 0.0));
-    }
 
     #[test]
     fn hover_is_an_equilibrium() {

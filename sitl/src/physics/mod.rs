@@ -5,6 +5,7 @@
 //! knows nothing of MAVLink or of who commands it).
 
 pub mod dynamics;
+pub mod ground;
 pub mod vehicle_params;
 pub mod wind;
 /// The obstacle world's file format and geometry, shared with the companion.

@@ -6,20 +6,22 @@
 //! `autopilot`, `frames`; used by `server`, `bench` and library users, never by `autopilot`.
 
 pub mod battery;
+mod contact;
 pub mod estimator;
 pub mod estimator_faults;
 pub mod telemetry;
 pub mod telemetry_health;
 
-use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext, yaw_of};
+use crate::autopilot::{Autopilot, AutopilotConfig, Personality, statustext};
 use crate::frames::flu_to_frd;
-use crate::physics::dynamics::{Airframe, RigidState, ground_friction};
+use crate::physics::dynamics::{Airframe, RigidState};
+use crate::physics::ground::Ground;
 use crate::physics::vehicle_params::VehicleParams;
 use crate::physics::wind::{Calm, WindField};
 use crate::physics::world::World;
 use mavlink::MavHeader;
 use mavlink::dialects::ardupilotmega::{self as apm, MavCmd, MavMessage, MavParamType, MavResult, MavSeverity};
-use nalgebra::{UnitQuaternion, Vector3};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
@@ -54,6 +56,9 @@ pub struct SimConfig {
     pub telemetry: estimator::Telemetry,
     /// Estimator faults injected at given times (`--fault`).
     pub faults: estimator_faults::EstimatorFaults,
+    /// The ground's slope (deg) and the compass direction it falls toward (deg from north,
+    /// clockwise); level when 0. Checked where it is given (`Ground::sloped`).
+    pub ground_slope_deg: [f64; 2],
 }
 
 impl SimConfig {
@@ -71,6 +76,7 @@ impl SimConfig {
             push: None,
             telemetry: estimator::Telemetry::Ideal,
             faults: Default::default(),
+            ground_slope_deg: [0.0, 0.0],
         }
     }
 }
@@ -102,6 +108,8 @@ pub struct SimVehicle {
     pub autopilot: Autopilot,
     wind: Box<dyn WindField>,
     world: World,
+    /// The plane the vehicle stands on (`contact`).
+    ground: Ground,
     streams: StreamTable,
     t: f64,
     dt: f64,
@@ -132,10 +140,21 @@ impl SimVehicle {
         let streams = StreamTable::new(cfg.autopilot.personality, StreamProfile::Onboard);
         let mut state = RigidState::at_rest(cfg.start_position, cfg.start_yaw);
         state.position.z = state.position.z.max(0.0);
+        let pad = V3::new(state.position.x, state.position.y, 0.0);
+        let [slope, downhill] = cfg.ground_slope_deg;
+        let ground = Ground::sloped(pad, slope, downhill).unwrap_or_else(|e| {
+            tracing::warn!("{e}: the ground is level");
+            Ground::level(pad)
+        });
+        if ground.height(&state.position) <= 0.0 {
+            state.position = ground.project(&state.position);
+            state.attitude = ground.resting_attitude(cfg.start_yaw);
+        }
         SimVehicle {
+            ground,
             params: cfg.vehicle,
             airframe,
-            on_ground: state.position.z <= 0.0,
+            on_ground: ground.height(&state.position) <= 0.0,
             state,
             autopilot,
             wind: cfg.wind,
@@ -235,49 +254,7 @@ impl SimVehicle {
         }
     }
 
-    /// Ground and obstacle contact after a step from `before` (position, velocity).
-    fn contact(&mut self, before: (V3, V3)) {
-        let impact_speed = -before.1.z;
-        let s = &mut self.state;
-        if s.position.z <= 0.0 {
-            if !self.on_ground && impact_speed > CRASH_IMPACT_SPEED {
-                self.crashed(format!("hit the ground at {impact_speed:.1} m/s"));
-                return;
-            }
-            let s = &mut self.state;
-            s.position.z = 0.0;
-            if s.velocity.z <= 0.0 {
-                // On the ground the legs keep it level; friction acts on the horizontal motion.
-                let v = ground_friction(s.velocity, self.params.ground_friction_coeff);
-                if v == V3::zeros() && before.1 == V3::zeros() {
-                    // Held: it did not move during the step either.
-                    s.position.x = before.0.x;
-                    s.position.y = before.0.y;
-                }
-                s.velocity = v;
-                s.body_rates = V3::zeros();
-                s.attitude = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw_of(&s.attitude));
-            }
-            self.on_ground = true;
-        } else {
-            self.on_ground = false;
-        }
-        if let Some(c) = self
-            .world
-            .clearance(&self.state.position, self.params.collision_radius_m, CLEARANCE_WITHIN_M)
-        {
-            self.min_clearance_m = Some(self.min_clearance_m.map_or(c, |m| m.min(c)));
-        }
-        let hit = self
-            .world
-            .collision(&self.state.position, self.params.collision_radius_m)
-            .map(str::to_string);
-        if let Some(label) = hit {
-            self.crashed(format!("collided with {label}"));
-        }
-    }
-
-    fn crashed(&mut self, why: String) {
+    pub(crate) fn crashed(&mut self, why: String) {
         tracing::warn!("vehicle crashed at t={:.3}s: {why}", self.t);
         self.outbox.extend(statustext(
             MavSeverity::MAV_SEVERITY_EMERGENCY,
