@@ -112,14 +112,8 @@ async fn px4_lands_on_a_ground_its_estimate_moved_lower_during_the_flight() {
 /// vehicle on the ground, and nothing crashes. Lockstep, both personalities, gps telemetry.
 #[test]
 fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
-    use wind_driver::cmd::demo::fly_lockstep;
     for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
-        let mut f = SimFlight::new(kind, "const:2,0,-3+ou:0,0,0,1,2");
-        f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
-        f.seed = 4;
-        let (flight, sim) = fly_lockstep(&f).unwrap();
-        assert!(flight.summary.completed, "{kind:?}: {:?}", flight.summary.reason);
-        assert!(sim.crash.is_none(), "{kind:?}: {:?}", sim.crash);
+        let (flight, sim) = fly_to_the_ground(&on_gps(kind, "const:2,0,-3+ou:0,0,0,1,2", 4));
         let cut = flight
             .log
             .iter()
@@ -172,19 +166,9 @@ fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
 /// off: bounds 1.5 s and 0.75 m.
 #[test]
 fn on_an_estimate_the_touchdown_is_seen_soon_and_the_reference_does_not_run_away() {
-    use wind_driver::cmd::demo::fly_lockstep;
     for seed in 1..=12 {
         for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
-            let mut f = SimFlight::new(kind, "const:0,5,0");
-            f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
-            f.seed = seed;
-            let (flight, sim) = fly_lockstep(&f).unwrap();
-            assert!(
-                flight.summary.completed,
-                "{kind:?} seed {seed}: {:?}",
-                flight.summary.reason
-            );
-            assert!(sim.crash.is_none(), "{kind:?} seed {seed}: {:?}", sim.crash);
+            let (flight, sim) = fly_to_the_ground(&on_gps(kind, "const:0,5,0", seed));
             let below = flight
                 .log
                 .iter()
@@ -212,17 +196,12 @@ fn on_an_estimate_the_touchdown_is_seen_soon_and_the_reference_does_not_run_away
 /// is `slow_link.rs`'s, in real time), `gps` telemetry, seeds 1-4, both personalities, 5 m/s.
 #[test]
 fn at_a_radio_s_rates_the_touchdown_is_seen_on_the_ground_and_soon() {
-    use wind_driver::cmd::demo::fly_lockstep;
     for seed in 1..=4 {
         for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
-            let mut f = SimFlight::new(kind, "const:0,5,0");
-            f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
-            f.seed = seed;
+            let mut f = on_gps(kind, "const:0,5,0", seed);
             f.config.link.link_bytes_per_s = Some(5760.0);
-            let (flight, sim) = fly_lockstep(&f).unwrap();
+            let (flight, sim) = fly_to_the_ground(&f);
             let s = &flight.summary;
-            assert!(s.completed, "{kind:?} seed {seed}: {:?}", s.reason);
-            assert!(sim.crash.is_none(), "{kind:?} seed {seed}: {:?}", sim.crash);
             let pos_hz = s.telemetry_hz.get("LOCAL_POSITION_NED").copied().unwrap_or(0.0);
             assert!(
                 s.position_rate_requested_hz < 25.0 && pos_hz < 25.0,
@@ -266,4 +245,25 @@ fn touchdown_by_truth(
         .min_by(|a, b| (a.t_s - cut_t).abs().total_cmp(&(b.t_s - cut_t).abs()))
         .expect("truth samples");
     (ground_t, cut_t, -at_cut.position_ned[2])
+}
+
+/// The default mission in `wind` on the simulator's `gps` telemetry, seed `seed`.
+fn on_gps(kind: AutopilotKind, wind: &str, seed: u64) -> SimFlight {
+    let mut f = SimFlight::new(kind, wind);
+    f.telemetry = wind_sitl::vehicle::estimator::Telemetry::parse("gps").unwrap();
+    f.seed = seed;
+    f
+}
+
+/// Fly `f` in lockstep; it must complete (landed, disarmed) without a crash.
+fn fly_to_the_ground(f: &SimFlight) -> (wind_driver::flight::summary::Flight, wind_sitl::server::RunSummary) {
+    let (flight, sim) = wind_driver::cmd::demo::fly_lockstep(f).unwrap();
+    let (kind, seed) = (f.autopilot, f.seed);
+    assert!(
+        flight.summary.completed,
+        "{kind:?} seed {seed}: {:?}",
+        flight.summary.reason
+    );
+    assert!(sim.crash.is_none(), "{kind:?} seed {seed}: {:?}", sim.crash);
+    (flight, sim)
 }

@@ -33,7 +33,8 @@ pub(super) struct Runtime {
     last_wind_cov: f64,
     /// The last WIND_COV sent, for a ground station's MAV_CMD_REQUEST_MESSAGE.
     last_wind_msg: Option<MavMessage>,
-    /// The controller's integrate flag last written to the recording, and a reset to write.
+    /// The controller's integrate flag and thrust bound (encoded) last written to the
+    /// recording, and a reset to write.
     controller_logged: Option<(bool, f32)>,
     controller_reset: bool,
     /// The autopilot's position controller flew the last step (`--track-with autopilot`).
@@ -405,13 +406,18 @@ impl Runtime {
         } else {
             // The recording gets what a replay needs to re-run this step: the controller's
             // state changes and the reference as tracked (never sent: too much for a radio).
-            let ramp = ThrustBound::encode(self.eng.thrust_bound(&self.obs));
-            if self.controller_logged != Some((integrate, ramp)) || self.controller_reset {
-                link.record_only(messages::controller_marker(s.t, integrate, self.controller_reset, ramp));
-                self.controller_logged = Some((integrate, ramp));
+            let bound = ThrustBound::encode(self.eng.thrust_bound(&self.obs));
+            if self.controller_logged != Some((integrate, bound)) || self.controller_reset {
+                link.record_only(messages::controller_marker(
+                    s.t,
+                    integrate,
+                    self.controller_reset,
+                    bound,
+                ));
+                self.controller_logged = Some((integrate, bound));
                 self.controller_reset = false;
             }
-            self.step.set_thrust_bound(ThrustBound::decode(ramp));
+            self.step.set_thrust_bound(ThrustBound::decode(bound));
             let out = self.step.step(&sample, Demand::Track { reference, integrate });
             link.record_only(command::reference_target(time_ms, &out.reference));
             out
