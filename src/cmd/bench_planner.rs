@@ -27,11 +27,23 @@ fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, St
     let mut ms = Vec::with_capacity(n);
     let mut last = None;
     for _ in 0..n.max(1) {
-        let t0 = Instant::now();
-        let r = black_box(f()?);
-        ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        let (r, t) = timed(&mut f)?;
+        ms.push(t);
         last = Some(r);
     }
+    Ok((summary(ms, target_ms), last.ok_or("no sample")?))
+}
+
+/// One call of `f`: its result and how long it took (ms).
+fn timed<T>(mut f: impl FnMut() -> Result<T, String>) -> Result<(T, f64), String> {
+    let t0 = Instant::now();
+    let r = black_box(f()?);
+    Ok((r, t0.elapsed().as_secs_f64() * 1e3))
+}
+
+/// `{"p50_ms", "p99_ms", "min_ms", "max_ms", "samples"}` of `ms` (not empty), with `target_ms`
+/// and `meets_target` if a target is given.
+fn summary(mut ms: Vec<f64>, target_ms: Option<f64>) -> Value {
     ms.sort_by(f64::total_cmp);
     let p99 = ms[((ms.len() as f64 * 0.99).ceil() as usize).clamp(1, ms.len()) - 1];
     let mut v = json!({
@@ -45,7 +57,7 @@ fn time<T>(n: usize, target_ms: Option<f64>, mut f: impl FnMut() -> Result<T, St
         let p50 = ms[(ms.len() - 1) / 2];
         v = with(v, json!({ "target_ms": t, "meets_target": p50 <= t }));
     }
-    Ok((v, last.ok_or("no sample")?))
+    v
 }
 
 /// Adds `extra`'s fields to the object `v`.
@@ -83,9 +95,23 @@ pub fn planner_benches() -> Result<Value, String> {
         heuristic_weight: 1.0,
         ..params
     });
-    let (ours, path3) = time(3, Some(60.0), || exact.plan(&grid3, &risk, s3, g3))?;
+    // Warmed up, then interleaved (two of ours, one of theirs, three times), so that the ratio
+    // compares runs made while the shared machine ran at the same speed.
     let graph = PathfindingGraph::new(&grid3, &risk);
-    let (theirs, cost3) = time(1, None, || graph.astar_cost(s3, g3))?;
+    let mut path3 = exact.plan(&grid3, &risk, s3, g3)?;
+    let mut cost3 = graph.astar_cost(s3, g3)?;
+    let (mut ours_ms, mut theirs_ms) = (vec![], vec![]);
+    for _ in 0..3 {
+        for _ in 0..2 {
+            let t;
+            (path3, t) = timed(|| exact.plan(&grid3, &risk, s3, g3))?;
+            ours_ms.push(t);
+        }
+        let t;
+        (cost3, t) = timed(|| graph.astar_cost(s3, g3))?;
+        theirs_ms.push(t);
+    }
+    let (ours, theirs) = (summary(ours_ms, Some(60.0)), summary(theirs_ms, None));
     if (path3.cost - cost3).abs() > 1e-6 * cost3.abs().max(1.0) {
         return Err(format!(
             "bench: W-A* cost {:.9} and pathfinding cost {cost3:.9} cells disagree",
@@ -195,6 +221,7 @@ fn plan_figures(
         "solves": st.solves,
         "candidates": st.candidates,
         "iterations": st.iterations,
+        "solver_ms": st.solver_ms,
         "iteration_limited": st.iteration_limited,
         "duration_s": p.plan.duration,
         "bound_duration_s": bound,

@@ -4,12 +4,10 @@
 //! the entered cell; h = heuristic_weight · octile/3D-diagonal distance. Keeping
 //! the step in cells (not metres) is what makes Table R3 come out right.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use nalgebra::Vector3;
 
 use super::grid::{Cell, Grid};
+use super::open_list::{Entry, OpenList};
 use crate::planning::obstacles::fmt_p;
 
 /// Risk and heuristic parameters (Eq. 17). Defaults are the paper's experiment values.
@@ -198,126 +196,23 @@ pub struct Path {
     pub expansions: usize,
 }
 
-#[derive(Clone, Copy, Debug)]
-struct Entry {
-    f: f64,
-    g: f64,
-    idx: u32,
-}
-
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.cmp(o) == Ordering::Equal
-    }
-}
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Entry {
-    // Reversed so the max-heap pops the smallest (f, g, idx), as the oracle does.
-    fn cmp(&self, o: &Self) -> Ordering {
-        o.f.total_cmp(&self.f)
-            .then(o.g.total_cmp(&self.g))
-            .then(o.idx.cmp(&self.idx))
-    }
-}
-
-/// Exact min-queue on (f, g, idx) built from buckets of width `1/INV_WIDTH`
-/// in f: only the lowest bucket is a binary heap, so heap operations touch a
-/// few thousand entries instead of the whole open list. Because the bucket
-/// number is monotone in f, the pop order is the same as one big heap's.
-#[derive(Clone, Debug, Default)]
-struct OpenList {
-    cur: BinaryHeap<Entry>,
-    cur_bucket: i64,
-    ring: Vec<Vec<Entry>>,
-    ring_len: usize,
-    /// Entries too far ahead for the ring (rare: huge risk costs).
-    far: BinaryHeap<Entry>,
-}
-
-const RING: usize = 4096;
-const INV_WIDTH: f64 = 16.0;
-
-fn bucket(f: f64) -> i64 {
-    (f * INV_WIDTH) as i64 // truncation is monotone (and saturating) too
-}
-
-impl OpenList {
-    fn clear(&mut self) {
-        self.cur.clear();
-        self.far.clear();
-        self.ring.resize_with(RING, Vec::new);
-        self.ring.iter_mut().for_each(Vec::clear);
-        self.ring_len = 0;
-        self.cur_bucket = i64::MIN;
-    }
-
-    fn push(&mut self, e: Entry) {
-        let b = bucket(e.f);
-        if b <= self.cur_bucket {
-            self.cur.push(e);
-        } else if b < self.cur_bucket.saturating_add(RING as i64) {
-            self.ring[(b as usize) & (RING - 1)].push(e);
-            self.ring_len += 1;
-        } else {
-            self.far.push(e);
-        }
-    }
-
-    /// `live` says whether an entry still holds its node's current g.
-    fn pop(&mut self, live: impl Fn(&Entry) -> bool) -> Option<Entry> {
-        loop {
-            if let Some(e) = self.cur.pop() {
-                return Some(e);
-            }
-            // Advance to the lowest non-empty bucket among the ring and `far`.
-            let mut next = self.far.peek().map(|e| bucket(e.f));
-            if self.ring_len > 0 {
-                let ring = (1..RING as i64)
-                    .map(|d| self.cur_bucket.saturating_add(d))
-                    .find(|&b| !self.ring[(b as usize) & (RING - 1)].is_empty());
-                next = next.into_iter().chain(ring).min();
-            }
-            self.cur_bucket = next?;
-            let end = self.cur_bucket.saturating_add(RING as i64);
-            while let Some(e) = self.far.peek().copied().filter(|e| bucket(e.f) < end) {
-                self.far.pop();
-                self.ring[(bucket(e.f) as usize) & (RING - 1)].push(e);
-                self.ring_len += 1;
-            }
-            let slot = (self.cur_bucket as usize) & (RING - 1);
-            let mut items = std::mem::take(&mut self.ring[slot]);
-            self.ring_len -= items.len();
-            // Most duplicates were superseded long before their bucket comes
-            // up; dropping them here keeps them out of the heap altogether.
-            items.retain(&live);
-            // Recycle the old heap's allocation as the slot's next vector.
-            let old = std::mem::replace(&mut self.cur, BinaryHeap::from(items));
-            self.ring[slot] = old.into_vec();
-        }
-    }
-}
-
-/// Per-cell search state, kept together so one cache line serves a visit.
-#[derive(Clone, Copy, Debug, Default)]
-struct Node {
-    g: f64,
-    parent: u32,
-    /// `generation` = open with valid g, `generation + 1` = closed, other = unseen.
-    stamp: u32,
-}
+/// A cell's place in the search, one byte a cell: the test that rejects a blocked or closed
+/// neighbour, most of the 26, reads a 2 MB array that stays in cache, not the g values.
+const UNSEEN: u8 = 0;
+const OPEN: u8 = 1;
+const CLOSED: u8 = 2;
+const BLOCKED: u8 = 3;
 
 /// Reusable W-A* search state: repeated queries on grids of the same size
 /// allocate nothing grid-sized.
 #[derive(Clone, Debug, Default)]
 pub struct WaStar {
     pub params: WaStarParams,
-    nodes: Vec<Node>,
-    generation: u32,
+    /// UNSEEN/OPEN/CLOSED/BLOCKED per cell, set from the occupancy at each query's start.
+    state: Vec<u8>,
+    /// g (cells of cost) and parent of every OPEN or CLOSED cell; stale elsewhere.
+    g: Vec<f64>,
+    parent: Vec<u32>,
     open_list: OpenList,
 }
 
@@ -346,43 +241,39 @@ impl WaStar {
     /// Plans from `start` to `goal` (metres; a 2D grid ignores z).
     pub fn plan(&mut self, grid: &Grid, risk: &Risk, start: Vector3<f64>, goal: Vector3<f64>) -> Result<Path, String> {
         let (s, t) = self.check_query(grid, risk, &start, &goal)?;
-        let n = grid.len();
-        let (open, closed) = self.next_generation(n);
+        self.start_search(grid);
 
         let [nx, ny, nz] = grid.dims();
         let nbrs = neighbours(grid.dims());
-        let (occ, cost, hw) = (grid.occupancy(), &risk.cost, self.params.heuristic_weight);
+        let (cost, hw) = (&risk.cost, self.params.heuristic_weight);
         let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
-        let nodes = &mut self.nodes;
-        nodes[si] = Node {
-            g: 0.0,
-            parent: NONE,
-            stamp: open,
-        };
+        let (state, g, parent) = (&mut self.state, &mut self.g, &mut self.parent);
+        (state[si], g[si], parent[si]) = (OPEN, 0.0, NONE);
         self.open_list.push(Entry {
             f: diagonal(s, t) * hw,
             g: 0.0,
             idx: si as u32,
         });
+        let cells = CellOf::new(grid.dims());
         let mut expansions = 0usize;
         let mut found = false;
-        // An entry is live while its node is open with exactly the g it was pushed with.
+        // An entry is live while its cell is open with exactly the g it was pushed with.
         while let Some(Entry { idx, .. }) = self
             .open_list
-            .pop(|e| nodes[e.idx as usize].stamp == open && nodes[e.idx as usize].g == e.g)
+            .pop(|e| state[e.idx as usize] == OPEN && g[e.idx as usize] == e.g)
         {
             let u = idx as usize;
-            if nodes[u].stamp == closed {
+            if state[u] == CLOSED {
                 continue; // duplicate pushed after the bucket was loaded
             }
             if u == ti {
                 found = true;
                 break;
             }
-            nodes[u].stamp = closed;
+            state[u] = CLOSED;
             expansions += 1;
-            let gu = nodes[u].g;
-            let c = grid.cell(u);
+            let gu = g[u];
+            let c = cells.of(idx);
             // Interior cells skip the per-neighbour bounds test (2D has no z step).
             let at = |a: usize, n: usize| c[a] == 0 || c[a] + 1 >= n;
             let edge = at(0, nx) || at(1, ny) || (nz > 1 && at(2, nz));
@@ -392,17 +283,13 @@ impl WaStar {
                     continue;
                 }
                 let v = (u as i64 + off) as usize;
-                let nd = &mut nodes[v];
-                if occ[v] || nd.stamp == closed {
-                    continue;
+                let sv = state[v];
+                if sv >= CLOSED {
+                    continue; // closed or blocked
                 }
                 let ng = gu + step + cost[v];
-                if nd.stamp != open || ng < nd.g {
-                    *nd = Node {
-                        g: ng,
-                        parent: idx,
-                        stamp: open,
-                    };
+                if sv == UNSEEN || ng < g[v] {
+                    (state[v], g[v], parent[v]) = (OPEN, ng, idx);
                     let h = diagonal([i as usize, j as usize, k as usize], t);
                     self.open_list.push(Entry {
                         f: ng + h * hw,
@@ -426,7 +313,7 @@ impl WaStar {
             positions,
             start,
             goal,
-            cost: self.nodes[ti].g,
+            cost: self.g[ti],
             expansions,
         })
     }
@@ -452,31 +339,63 @@ impl WaStar {
         Ok((s, t))
     }
 
-    /// Starts a search over `n` cells: a new (open, closed) stamp pair, so no node needs
-    /// clearing (all are, when the stamps would wrap), and an empty open list.
-    fn next_generation(&mut self, n: usize) -> (u32, u32) {
-        self.nodes.resize(n, Node::default());
-        if self.generation >= u32::MAX - 2 {
-            self.nodes.iter_mut().for_each(|nd| nd.stamp = 0);
-            self.generation = 0;
-        }
-        self.generation += 2;
+    /// Starts a search on `grid`: every cell unseen or blocked, an empty open list. The g and
+    /// parent buffers keep their (stale) values: a cell's are written when it is first opened.
+    fn start_search(&mut self, grid: &Grid) {
+        let n = grid.len();
+        self.state.clear();
+        self.state
+            .extend(grid.occupancy().iter().map(|&o| if o { BLOCKED } else { UNSEEN }));
+        self.g.resize(n, 0.0);
+        self.parent.resize(n, NONE);
         self.open_list.clear();
-        (self.generation, self.generation + 1)
     }
 
     /// The path's cells from the start to `t` (index `ti`), by its parents; at most one per
     /// grid cell.
     fn trace_back(&self, grid: &Grid, t: Cell, ti: usize) -> Vec<Cell> {
-        let (nodes, n) = (&self.nodes, grid.len());
+        let (parent, n) = (&self.parent, grid.len());
         let mut cells = vec![t];
         let mut cur = ti;
-        while nodes[cur].parent != NONE && cells.len() <= n {
-            cur = nodes[cur].parent as usize;
+        while parent[cur] != NONE && cells.len() <= n {
+            cur = parent[cur] as usize;
             cells.push(grid.cell(cur));
         }
         cells.reverse();
         cells
+    }
+}
+
+/// A linear index's cell by multiplication instead of division (exact for 32-bit indices and
+/// divisors: Lemire, Kaser and Kurz, "Faster remainder by direct computation", 2019); the
+/// search takes a cell's coordinates once per expansion.
+struct CellOf {
+    plane: (u32, u64),
+    row: (u32, u64),
+}
+
+impl CellOf {
+    fn new([_, ny, nz]: [usize; 3]) -> Self {
+        // Grids are at most MAX_CELLS < 2^32 cells, so both divisors fit in 32 bits.
+        let magic = |d: usize| (d as u32, (u64::MAX / d as u64).wrapping_add(1));
+        Self {
+            plane: magic(ny * nz),
+            row: magic(nz),
+        }
+    }
+
+    fn of(&self, idx: u32) -> Cell {
+        let div = |a: u32, (d, m): (u32, u64)| {
+            let q = if d == 1 {
+                a
+            } else {
+                ((m as u128 * a as u128) >> 64) as u32
+            };
+            (q, a - q * d)
+        };
+        let (i, rest) = div(idx, self.plane);
+        let (j, k) = div(rest, self.row);
+        [i as usize, j as usize, k as usize]
     }
 }
 

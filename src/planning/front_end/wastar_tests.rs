@@ -327,8 +327,7 @@ fn buffers_are_reused_and_results_repeat() {
     let mut w = WaStar::default();
     let (a, b) = (Vector3::new(2.0, 4.0, 0.0), Vector3::new(8.0, 5.0, 0.0));
     let first = w.plan(&grid, &risk, a, b).unwrap();
-    let ptr = w.nodes.as_ptr();
-    w.generation = u32::MAX - 3; // force the stamp wrap-around path
+    let ptrs = (w.state.as_ptr(), w.g.as_ptr(), w.parent.as_ptr());
     for _ in 0..3 {
         let again = w.plan(&grid, &risk, a, b).unwrap();
         assert_eq!(
@@ -336,7 +335,7 @@ fn buffers_are_reused_and_results_repeat() {
             (first.cells.clone(), first.cost, first.expansions)
         );
     }
-    assert_eq!(ptr, w.nodes.as_ptr());
+    assert_eq!(ptrs, (w.state.as_ptr(), w.g.as_ptr(), w.parent.as_ptr()));
     let same = w.plan(&grid, &risk, a, a).unwrap();
     assert_eq!((same.cells.len(), same.cost), (1, 0.0));
 }
