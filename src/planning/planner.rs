@@ -106,6 +106,13 @@ pub const FLIGHT_SPEED_REL_TOL: f64 = 0.02;
 /// The hard thrust and tilt limits are separate and exact. The paper's experiments keep 1e-3.
 pub const FLIGHT_SLACK_TOL: f64 = 0.01;
 
+/// Re-linearisations of the chosen speed's plan in flight: one solve on the planes of its own
+/// solution, not up to three until they stop moving (the paper's experiments keep the back
+/// end's 2). The hard clearance is post-checked on the sampled curve either way. Forest sweep
+/// (40 flights, 2026-12-25): the same completions and worst clearance (0.399 against 0.398 m),
+/// replans' p50 over 12 forest flights 27.1 -> 21.2 ms, the bench's replan 11 -> 9 solves.
+pub const FLIGHT_RELINEARISE: usize = 0;
+
 impl PlannerConfig {
     /// The tube before any tracking error is measured (m).
     pub fn initial_tube_m(&self) -> f64 {
@@ -133,6 +140,7 @@ impl PlannerConfig {
             solver_max_iter: self.solver_max_iterations,
             speed_rel_tol: FLIGHT_SPEED_REL_TOL,
             slack_tol: FLIGHT_SLACK_TOL,
+            relinearise: FLIGHT_RELINEARISE,
             ..BackendConfig::default()
         }
     }

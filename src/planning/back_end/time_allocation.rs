@@ -241,20 +241,39 @@ pub(crate) fn min_time(
     let rel = cfg.speed_rel_tol;
     let mut since_halved = 0;
     let mut halved_at = hi - lo.v;
+    let mut probe_armed = true;
     while hi.is_finite() && hi > lo.v * (1.0 + rel) && used < budget {
         over.sort_by(|a, b| a.0.total_cmp(&b.0));
-        // Two rejected speeds place a limit past which the excess grows linearly (a secant to
-        // half the tolerance); without them, or where the excess is not linear, bisection.
+        // Two rejected speeds place the limit by a secant to half the tolerance. How the excess
+        // grows past the limit shows below it. Where the accepted speed already has a fair part
+        // of the tolerance, the soft cones trade slack for jerk and the excess rises smoothly:
+        // its square root is close to linear in the speed (bench replan: √e 0.12, 0.13, 0.19,
+        // 0.41, 0.56, 1.47 at 1.52, 1.55, 1.61, 1.83, 2.00, 3.00 m/s, where e bends by 20x).
+        // Where it has none, the excess rises from a corner, about linearly (Table R5: 0 up to
+        // 3.21 m/s, then 0.25 at 3.32, 0.89 at 3.55, 2.58 at 4.12). Without two, bisection.
+        let smooth = lo.result.as_ref().is_ok_and(|p| p.max_excess > 0.1 * tol);
+        let shape = |e: f64| if smooth { e.max(0.0).sqrt() } else { e };
         let secant = match over.as_slice() {
-            [(v1, e1), (v2, e2), ..] if e2 > e1 => Some(v1 - (e1 - 0.5 * tol) * (v2 - v1) / (e2 - e1)),
+            [(v1, e1), (v2, e2), ..] if e2 > e1 => {
+                let (s1, s2) = (shape(*e1), shape(*e2));
+                Some(v1 - (s1 - shape(0.5 * tol)) * (v2 - v1) / (s2 - s1))
+            }
             _ => None,
         };
         let (lower, upper) = (lo.v * (1.0 + rel / 2.0), hi / (1.0 + rel / 2.0));
-        // Bisect when no guess falls inside the bracket, or when two guesses did not halve it.
-        let v = secant
-            .map(|g| g * (1.0 - rel / 3.0))
-            .filter(|&g| g > lower && g < upper && since_halved < 2)
-            .unwrap_or_else(|| (lo.v * hi).sqrt());
+        let guess = secant.map(|g| g * (1.0 - rel / 3.0)).filter(|_| since_halved < 2);
+        let v = match guess {
+            Some(g) if g > lower && g < upper => g,
+            // The smooth excess places the limit at the accepted speed: a probe just above it
+            // closes the bracket if it is rejected, and moves the accepted speed up if not.
+            // One probe per estimate: a second would creep up by the tolerance.
+            Some(g) if smooth && g <= lower && probe_armed => {
+                probe_armed = false;
+                (lo.v * (1.0 + 0.9 * rel)).min(upper)
+            }
+            // No guess, a guess past the bracket, or two guesses that did not halve it.
+            _ => (lo.v * hi).sqrt(),
+        };
         let t = attempt(v, stats);
         used += 1;
         if accepted(&t, tol) {
@@ -262,6 +281,7 @@ pub(crate) fn min_time(
         } else {
             if let Ok(p) = &t.result {
                 over.push((v, p.max_excess));
+                probe_armed = true;
             }
             hi = v;
         }
