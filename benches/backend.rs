@@ -62,10 +62,38 @@ fn replan(c: &mut Criterion) {
     let mut g = c.benchmark_group("planner");
     g.sample_size(20);
     g.bench_function(format!("replan R3 ({} solves)", p.plan.stats.solves), |b| {
-        b.iter(|| planner.plan(black_box(EndState::rest(start)), goal, wind).unwrap())
+        b.iter(|| {
+            planner.forget_search(); // a whole replan, its search included
+            planner.plan(black_box(EndState::rest(start)), goal, wind).unwrap()
+        })
     });
     g.bench_function(format!("replan R3 in flight ({} solves)", q.plan.stats.solves), |b| {
-        b.iter(|| planner.plan_from_speed(black_box(moving), goal, wind2, hint).unwrap())
+        b.iter(|| {
+            planner.forget_search();
+            planner.plan_from_speed(black_box(moving), goal, wind2, hint).unwrap()
+        })
+    });
+    // 0.5 s later, the estimate 0.07 m/s off within the same risk bands: the front end resumes
+    // the last search's tree (set up by the replan before it, which is not timed).
+    let at = q.plan.samples.iter().find(|s| s.t >= 0.5).copied().unwrap();
+    let later = EndState {
+        p: at.p,
+        v: at.v,
+        a: at.a,
+    };
+    let (wind3, hint3) = (wind2 - Vector3::new(0.05, 0.05, 0.0), Some(q.plan.stats.v_nom));
+    g.bench_function("replan R3 in flight in the same bands", |b| {
+        b.iter_custom(|iters| {
+            let mut total = std::time::Duration::ZERO;
+            for _ in 0..iters {
+                planner.forget_search();
+                planner.plan_from_speed(moving, goal, wind2, hint).unwrap();
+                let t0 = std::time::Instant::now();
+                black_box(planner.plan_from_speed(black_box(later), goal, wind3, hint3).unwrap());
+                total += t0.elapsed();
+            }
+            total
+        })
     });
     g.finish();
 }

@@ -7,7 +7,8 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use wind_driver::cmd::planner_scenarios::{PathfindingGraph, pillars_3d, r3_box_grid};
-use wind_driver::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
+use wind_driver::planning::front_end::risk::Risk;
+use wind_driver::planning::front_end::wastar::{WaStar, WaStarParams};
 
 fn bench_r3(c: &mut Criterion) {
     let grid = r3_box_grid(2.0, 3.0);

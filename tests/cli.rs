@@ -270,6 +270,18 @@ fn bench_prints_json_with_both_measurements() {
         let (p50, t) = (v[k]["p50_ms"].as_f64().unwrap(), v[k]["target_ms"].as_f64().unwrap());
         assert_eq!(v[k]["meets_target"].as_bool(), Some(p50 <= t), "{k}: {v}");
     }
+    // Every replan is soft-feasible, in a handful of solves (8, 6 and 6 measured), and the one
+    // whose wind estimate moved within the same risk bands resumes the last search's tree
+    // (7 cells expanded against 1780).
+    for k in ["replan", "replan_in_flight", "replan_same_bands"] {
+        assert_eq!(v[k]["soft_feasible"], true, "{k}: {v}");
+        assert!(
+            v[k]["solves"].as_u64().is_some_and(|n| (1..=12).contains(&n)),
+            "{k}: {v}"
+        );
+    }
+    let expanded = |k: &str| v[k]["search_expansions"].as_u64().unwrap();
+    assert!(expanded("replan_same_bands") * 20 < expanded("replan_in_flight"), "{v}");
     let (ours, theirs) = (
         v["wastar_3d"]["cost_cells"].as_f64(),
         v["wastar_3d"]["pathfinding_cost_cells"].as_f64(),

@@ -6,7 +6,8 @@
 use super::planner_scenarios::{LAYER_ALT_M, PathfindingGraph, TABLE_R3_WORLD, backend_r3, paper, pillars_3d};
 use crate::planning::back_end::{EndState, plan};
 use crate::planning::front_end::grid::Grid;
-use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
+use crate::planning::front_end::risk::Risk;
+use crate::planning::front_end::wastar::{WaStar, WaStarParams};
 use crate::planning::planner::Planner;
 use crate::planning::world::obstacle_map;
 use nalgebra::Vector3;
@@ -149,7 +150,11 @@ pub fn planner_benches() -> Result<Value, String> {
     let shipped = crate::config::CompanionConfig::bundled();
     let k = shipped.vehicle.drag_xy_n_s_per_m / shipped.vehicle.mass_kg;
     let mut planner = Planner::new(map, &shipped.planner, ALT_Z, k, 1.8, 35.0)?;
-    let (replan, planned) = time(21, Some(20.0), || planner.plan(EndState::rest(start), goal, wind))?;
+    // Each sample searches afresh: the same query would otherwise be answered by the tree.
+    let (replan, planned) = time(21, Some(20.0), || {
+        planner.forget_search();
+        planner.plan(EndState::rest(start), goal, wind)
+    })?;
     let replan = with(
         replan,
         plan_figures(&planned, start, goal, wind, k, shipped.planner.a_max_m_s2)?,
@@ -157,23 +162,34 @@ pub fn planner_benches() -> Result<Value, String> {
 
     // The replan a flight makes: 1 s into that plan, the wind estimate moved by 1 m/s, searched
     // from the flown plan's speed.
-    let at = planned
-        .plan
-        .samples
-        .iter()
-        .find(|s| s.t >= 1.0)
-        .ok_or("bench: the replan's plan is shorter than 1 s")?;
-    let moving = EndState {
-        p: at.p,
-        v: at.v,
-        a: at.a,
-    };
+    let moving = state_at(&planned, 1.0)?;
     let wind2 = wind + V3::new(0.6, 0.8, 0.0);
     let hint = Some(planned.plan.stats.v_nom);
-    let (warm, warm_plan) = time(21, None, || planner.plan_from_speed(moving, goal, wind2, hint))?;
+    let (warm, warm_plan) = time(21, None, || {
+        planner.forget_search();
+        planner.plan_from_speed(moving, goal, wind2, hint)
+    })?;
     let warm = with(
         warm,
-        plan_figures(&warm_plan, at.p, goal, wind2, k, shipped.planner.a_max_m_s2)?,
+        plan_figures(&warm_plan, moving.p, goal, wind2, k, shipped.planner.a_max_m_s2)?,
+    );
+    // The replan after that one, 0.5 s on, the estimate moved by 0.07 m/s within the same
+    // risk bands (14 and 2 cells windward): the front end reads the last search's tree.
+    let later_state = state_at(&warm_plan, 0.5)?;
+    let wind3 = wind2 - V3::new(0.05, 0.05, 0.0);
+    let hint = Some(warm_plan.plan.stats.v_nom);
+    let (mut ms, mut same_plan) = (vec![], None);
+    for _ in 0..21 {
+        planner.forget_search();
+        planner.plan_from_speed(moving, goal, wind2, hint)?;
+        let (p, t) = timed(|| planner.plan_from_speed(later_state, goal, wind3, hint))?;
+        ms.push(t);
+        same_plan = Some(p);
+    }
+    let same_plan = same_plan.ok_or("bench: no same-band replan")?;
+    let same = with(
+        summary(ms, None),
+        plan_figures(&same_plan, later_state.p, goal, wind3, k, shipped.planner.a_max_m_s2)?,
     );
     Ok(json!({
         "wastar_r3": wastar_r3,
@@ -182,7 +198,19 @@ pub fn planner_benches() -> Result<Value, String> {
         "backend": backend,
         "replan": replan,
         "replan_in_flight": warm,
+        "replan_same_bands": same,
     }))
+}
+
+/// Where a plan puts the vehicle `t` seconds in, as the start of a replan.
+fn state_at(p: &crate::planning::planner::Planned, t: f64) -> Result<EndState, String> {
+    let s = p
+        .plan
+        .samples
+        .iter()
+        .find(|s| s.t >= t)
+        .ok_or_else(|| format!("bench: a plan is shorter than {t} s"))?;
+    Ok(EndState { p: s.p, v: s.v, a: s.a })
 }
 
 /// A plan's figures for the bench: waypoints, solves, whether it is soft-feasible, its duration
@@ -218,6 +246,7 @@ fn plan_figures(
     let st = &p.plan.stats;
     Ok(json!({
         "waypoints": p.waypoints.len(),
+        "search_expansions": p.search_expansions,
         "solves": st.solves,
         "candidates": st.candidates,
         "iterations": st.iterations,

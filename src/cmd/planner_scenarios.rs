@@ -133,7 +133,7 @@ pub fn pillars_3d(seed: u64) -> Result<Scenario, String> {
 /// the entered cell's risk, scaled to integers (`pathfinding` needs `Ord` costs).
 pub struct PathfindingGraph<'a> {
     grid: &'a Grid,
-    risk: &'a crate::planning::front_end::wastar::Risk,
+    risk: &'a crate::planning::front_end::risk::Risk,
     steps: Vec<([i64; 3], f64)>,
 }
 
@@ -141,7 +141,7 @@ impl<'a> PathfindingGraph<'a> {
     /// Cost units per cell.
     pub const SCALE: f64 = 1e9;
 
-    pub fn new(grid: &'a Grid, risk: &'a crate::planning::front_end::wastar::Risk) -> Self {
+    pub fn new(grid: &'a Grid, risk: &'a crate::planning::front_end::risk::Risk) -> Self {
         let layers: &[i64] = if grid.dims()[2] == 1 { &[0] } else { &[-1, 0, 1] };
         let mut steps = Vec::with_capacity(26);
         for di in -1..=1i64 {
@@ -197,7 +197,8 @@ pub fn octile(a: [usize; 3], b: [usize; 3]) -> f64 {
 mod tests {
     use super::*;
     use crate::planning::back_end::plan;
-    use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams, prune};
+    use crate::planning::front_end::risk::Risk;
+    use crate::planning::front_end::wastar::{WaStar, WaStarParams, prune};
 
     #[test]
     fn the_backend_scenario_is_one_solve() {

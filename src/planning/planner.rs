@@ -7,7 +7,8 @@ use super::back_end::{
     self, BackendConfig, EndState, Plan, PlanRequest, RecedingConfig, TerminalCondition, TimeAllocation, Wind,
 };
 use super::front_end::grid::Grid;
-use super::front_end::wastar::{Risk, WaStar, WaStarParams, prune};
+use super::front_end::risk::{Bands, Risk, bands};
+use super::front_end::wastar::{WaStar, WaStarParams, prune};
 use super::obstacles::{ObstacleMap, fmt_p};
 use nalgebra::Vector3;
 use serde::Deserialize;
@@ -153,6 +154,9 @@ pub struct Planned {
     pub waypoints: Vec<V3>,
     /// The W-A* path's cost (cells, risk included).
     pub search_cost: f64,
+    /// Cells the W-A* expanded for it: 0 when the last search's tree held the path, a few when
+    /// that search was resumed toward the new start.
+    pub search_expansions: usize,
     /// The optimised trajectory (samples at the back end's rate, t from 0).
     pub plan: Plan,
     /// The wind it was planned for (NED, m/s).
@@ -164,8 +168,9 @@ pub struct Planner {
     map: ObstacleMap,
     grid: Grid,
     risk: Risk,
-    /// The wind `risk` was computed for: replans and costs in the same wind reuse it.
-    risk_wind: Option<[f64; 2]>,
+    /// The wind bands `risk` was computed for: replans and costs whose wind estimate moved
+    /// within them reuse it, and the search tree with it.
+    risk_bands: Option<Bands>,
     search: WaStar,
     params: WaStarParams,
     backend: BackendConfig,
@@ -216,7 +221,7 @@ impl Planner {
             map,
             grid,
             risk: Risk::new(),
-            risk_wind: None,
+            risk_bands: None,
             search: WaStar::new(params),
             params,
             backend: cfg.backend(thrust_max_weights, tilt_max_deg),
@@ -267,11 +272,18 @@ impl Planner {
             return Ok(());
         }
         self.grid.rebuild(&self.map, inflate)?;
-        self.risk_wind = None;
+        self.risk_bands = None;
+        self.search.forget_tree();
         self.tube_m = tube;
         self.backend.hard_clearance_m = (self.vehicle_radius_m + self.margin_m).min(inflate);
         self.backend.soft_clearance_m = inflate;
         Ok(())
+    }
+
+    /// Forgets the last search's tree, so the next plan searches afresh (benchmarks time a
+    /// whole replan with it).
+    pub fn forget_search(&mut self) {
+        self.search.forget_tree();
     }
 
     pub fn map(&self) -> &ObstacleMap {
@@ -282,13 +294,15 @@ impl Planner {
         &self.grid
     }
 
-    /// The risk layer for `wind`, computed only when the wind differs from the last one.
+    /// The risk layer for `wind`, computed only when its bands differ from the last one's
+    /// (the same bands give the same costs).
     fn risk_for(&mut self, wind: V3) -> Result<(), String> {
         let w = [wind.x, wind.y];
-        if self.risk_wind != Some(w) {
-            self.risk_wind = None;
+        if self.risk_bands != Some(bands(w)) {
+            self.risk_bands = None;
+            self.search.forget_tree();
             self.risk.compute(&self.grid, w, &self.params)?;
-            self.risk_wind = Some(w);
+            self.risk_bands = Some(bands(w));
         }
         Ok(())
     }
@@ -353,7 +367,13 @@ impl Planner {
             return Err(format!("goal {} m is outside the world's bounds", fmt_p(&goal)));
         }
         self.risk_for(wind)?;
-        let path = self.search.plan(&self.grid, &self.risk, from, to)?;
+        // When only the vehicle and the wind within its bands moved, the last search's tree
+        // answers (resumed toward the new start if it had not reached it); otherwise a search
+        // rooted at the goal, which the next replans can reuse.
+        let path = match self.search.reuse(&self.grid, &self.risk, from, to) {
+            Some(p) => p?,
+            None => self.search.plan_toward(&self.grid, &self.risk, from, to)?,
+        };
         let mut waypoints = prune(&self.grid, &path);
         if let Some(first) = waypoints.first_mut() {
             *first = from;
@@ -385,6 +405,7 @@ impl Planner {
         Ok(Planned {
             waypoints,
             search_cost: path.cost,
+            search_expansions: path.expansions,
             plan,
             wind,
         })

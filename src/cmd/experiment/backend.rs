@@ -13,7 +13,8 @@ use crate::planning::back_end::{
     BackendConfig, BoxObstacles, EndState, EnergyConfig, Plan, PlanRequest, RecedingConfig, TerminalCondition,
     TimeAllocation, Wind, plan, plan_receding, propulsion_energy, rest_to_rest_min_time,
 };
-use crate::planning::front_end::wastar::{Risk, WaStar, WaStarParams};
+use crate::planning::front_end::risk::Risk;
+use crate::planning::front_end::wastar::{WaStar, WaStarParams};
 use crate::planning::obstacles::ObstacleMap;
 use nalgebra::Vector3;
 use serde_json::json;

@@ -6,7 +6,8 @@
 //! paper point (x, y) is NED (y, x) and the paper's lateral wind v_w^y is the NED north component.
 
 use crate::cmd::planner_scenarios::{TABLE_R3_WORLD, TABLE_R6_WORLD, paper, paper_grid, unit};
-use crate::planning::front_end::wastar::{Path, Risk, WaStar, WaStarParams};
+use crate::planning::front_end::risk::Risk;
+use crate::planning::front_end::wastar::{Path, WaStar, WaStarParams};
 use crate::planning::obstacles::Shape;
 use nalgebra::Vector3;
 use rand::SeedableRng;

@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 
 use super::grid::{Cell, Grid};
 use super::open_list::{Entry, OpenList};
+use super::risk::Risk;
 use crate::planning::obstacles::fmt_p;
 
 /// Risk and heuristic parameters (Eq. 17). Defaults are the paper's experiment values.
@@ -32,7 +33,7 @@ impl Default for WaStarParams {
 }
 
 impl WaStarParams {
-    fn validate(&self) -> Result<(), String> {
+    pub(super) fn validate(&self) -> Result<(), String> {
         let ok = |v: f64| v.is_finite() && v >= 0.0;
         if ok(self.k5)
             && ok(self.k6)
@@ -46,138 +47,6 @@ impl WaStarParams {
                 "W-A* parameters must be finite with k5, k6, k7 >= 0 and heuristic_weight >= 1: {self:?}"
             ))
         }
-    }
-}
-
-/// Risk-band extents `(α₊, α₋)` in cells for a wind component `v` (m/s):
-/// α₊ = ⌈13|v|/8⌉ on the windward side, α₋ = −⌈3|v|/8⌉ on the lee side.
-/// The 1e-9 keeps exact multiples (e.g. 8 m/s → 13) from rounding up.
-pub fn alpha_extents(v: f64) -> (i64, i64) {
-    let a = v.abs();
-    if !a.is_finite() {
-        return (0, 0);
-    }
-    // `as` saturates, so absurd winds just give "the whole line".
-    (
-        (13.0 * a / 8.0 - 1e-9).ceil().max(0.0) as i64,
-        -((3.0 * a / 8.0 - 1e-9).ceil().max(0.0) as i64),
-    )
-}
-
-/// Per-cell risk G (cells of cost), computed from the grid and the wind.
-/// Buffers are kept between calls.
-#[derive(Clone, Debug, Default)]
-pub struct Risk {
-    cost: Vec<f64>,
-    dims: [usize; 3],
-    near: Vec<u32>,
-    last: Vec<u32>,
-}
-
-const NONE: u32 = u32::MAX;
-
-impl Risk {
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Arbitrary non-negative per-cell costs (e.g. another cost layer or tests).
-    pub fn from_costs(grid: &Grid, cost: Vec<f64>) -> Result<Self, String> {
-        if cost.len() != grid.len() || !cost.iter().all(|c| c.is_finite() && *c >= 0.0) {
-            return Err(format!(
-                "risk needs {} finite non-negative costs, got {}",
-                grid.len(),
-                cost.len()
-            ));
-        }
-        Ok(Self {
-            cost,
-            dims: grid.dims(),
-            ..Self::default()
-        })
-    }
-
-    /// Fills G for `wind_xy = [v_x, v_y]` (m/s along the grid's x and y).
-    /// For each horizontal axis a free cell gets k5·e^(−k6|α|)+k7, where |α| is
-    /// its distance in cells to the nearest occupied cell on the same grid line
-    /// that lies within the band: ≤ α₊ downwind of it (the cell is windward),
-    /// or ≤ |α₋| upwind of it (the cell is on the lee side).
-    pub fn compute(&mut self, grid: &Grid, wind_xy: [f64; 2], p: &WaStarParams) -> Result<(), String> {
-        p.validate()?;
-        if !wind_xy.iter().all(|v| v.is_finite()) {
-            return Err(format!("wind ({:.2}, {:.2}) m/s is not finite", wind_xy[0], wind_xy[1]));
-        }
-        let dims = grid.dims();
-        self.dims = dims;
-        self.cost.clear();
-        self.cost.resize(grid.len(), 0.0);
-        let occ = grid.occupancy();
-        for (axis, &v) in wind_xy.iter().enumerate() {
-            let (ap, am) = alpha_extents(v);
-            if v == 0.0 || (ap == 0 && am == 0) {
-                continue;
-            }
-            let n = dims[axis];
-            let clamp = |x: i64| x.unsigned_abs().min(n as u64) as u32;
-            // For v > 0 (toward +index) an obstacle at a lower index is upwind,
-            // so the cell is in its lee band; one at a higher index is downwind,
-            // so the cell is windward of it (α > 0). v < 0 mirrors this.
-            let (lim_prev, lim_next) = if v > 0.0 {
-                (clamp(am), clamp(ap))
-            } else {
-                (clamp(ap), clamp(am))
-            };
-            let lim = lim_prev.max(lim_next) as usize;
-            let table: Vec<f64> = (0..=lim).map(|d| p.k5 * (-p.k6 * d as f64).exp() + p.k7).collect();
-            let stride: usize = dims[axis + 1..].iter().product();
-            let outer: usize = dims[..axis].iter().product();
-            self.near.resize(grid.len(), NONE);
-            self.last.resize(stride, NONE);
-            for o in 0..outer {
-                let base = o * n * stride;
-                // Forward: distance to the nearest occupied cell at a lower index.
-                self.last.fill(NONE);
-                for t in 0..n {
-                    let row = base + t * stride;
-                    for r in 0..stride {
-                        if occ[row + r] {
-                            self.last[r] = t as u32;
-                        } else {
-                            let d = if self.last[r] == NONE {
-                                NONE
-                            } else {
-                                t as u32 - self.last[r]
-                            };
-                            self.near[row + r] = if d <= lim_prev { d } else { NONE };
-                        }
-                    }
-                }
-                // Backward: the same toward higher indices, then take the nearer.
-                self.last.fill(NONE);
-                for t in (0..n).rev() {
-                    let row = base + t * stride;
-                    for r in 0..stride {
-                        if occ[row + r] {
-                            self.last[r] = t as u32;
-                            continue;
-                        }
-                        let mut d = self.near[row + r];
-                        if self.last[r] != NONE && self.last[r] - t as u32 <= lim_next {
-                            d = d.min(self.last[r] - t as u32);
-                        }
-                        if d != NONE {
-                            self.cost[row + r] += table[d as usize];
-                        }
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-
-    /// G per cell in the grid's linear-index order.
-    pub fn costs(&self) -> &[f64] {
-        &self.cost
     }
 }
 
@@ -198,6 +67,8 @@ pub struct Path {
 
 /// A cell's place in the search, one byte a cell: the test that rejects a blocked or closed
 /// neighbour, most of the 26, reads a 2 MB array that stays in cache, not the g values.
+/// No parent (the search's root).
+const NONE: u32 = u32::MAX;
 const UNSEEN: u8 = 0;
 const OPEN: u8 = 1;
 const CLOSED: u8 = 2;
@@ -214,6 +85,8 @@ pub struct WaStar {
     g: Vec<f64>,
     parent: Vec<u32>,
     open_list: OpenList,
+    /// The goal index and grid size of the last `plan_toward`, whose g and parents `reuse` reads.
+    tree: Option<(usize, [usize; 3])>,
 }
 
 const SQRT2: f64 = std::f64::consts::SQRT_2;
@@ -241,22 +114,124 @@ impl WaStar {
     /// Plans from `start` to `goal` (metres; a 2D grid ignores z).
     pub fn plan(&mut self, grid: &Grid, risk: &Risk, start: Vector3<f64>, goal: Vector3<f64>) -> Result<Path, String> {
         let (s, t) = self.check_query(grid, risk, &start, &goal)?;
-        self.start_search(grid);
+        self.tree = None;
+        let expansions = self.search::<false>(grid, risk, s, t, (&start, &goal))?;
+        let ti = grid.index(t).unwrap_or(0);
+        let mut cells = self.parents_from(grid, ti);
+        cells.reverse();
+        Ok(self.path(grid, cells, start, goal, self.g[ti], expansions))
+    }
 
+    /// `plan` by a search rooted at the goal: it ends with the cost to the goal of every cell
+    /// it closed, so a later query to the same goal from one of them (the vehicle flew on) is
+    /// answered by `reuse` without searching, while the grid and the risk stay the same. The
+    /// path's cost is the same as `plan`'s (with a heuristic weight of 1 both are optimal;
+    /// above 1 both are within that factor of it); among equal-cost paths it may take another.
+    pub fn plan_toward(
+        &mut self,
+        grid: &Grid,
+        risk: &Risk,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+    ) -> Result<Path, String> {
+        let (s, t) = self.check_query(grid, risk, &start, &goal)?;
+        self.tree = None;
+        let expansions = self.search::<true>(grid, risk, t, s, (&start, &goal))?;
+        let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
+        self.tree = Some((ti, grid.dims()));
+        let cells = self.parents_from(grid, si);
+        Ok(self.path(grid, cells, start, goal, self.g[si], expansions))
+    }
+
+    /// The path to `goal` from `start` by the last `plan_toward` tree: read off it when the tree
+    /// closed `start`'s cell (0 expansions), else by resuming that search toward `start`. Its
+    /// closed cells keep their costs to the goal (any consistent heuristic leaves them so), and
+    /// its open cells are re-ordered for the new start. `None` if that tree was for another goal
+    /// cell or grid size. The caller keeps the grid and the risk the tree was searched on.
+    pub fn reuse(
+        &mut self,
+        grid: &Grid,
+        risk: &Risk,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+    ) -> Option<Result<Path, String>> {
+        let (ti, dims) = self.tree?;
+        if dims != grid.dims() || grid.cell_of(&goal).and_then(|c| grid.index(c)) != Some(ti) {
+            return None;
+        }
+        Some(self.resume(grid, risk, start, goal))
+    }
+
+    fn resume(&mut self, grid: &Grid, risk: &Risk, start: Vector3<f64>, goal: Vector3<f64>) -> Result<Path, String> {
+        let (s, _) = self.check_query(grid, risk, &start, &goal)?;
+        let si = grid.index(s).unwrap_or(0);
+        let expansions = if self.state[si] == CLOSED {
+            0
+        } else {
+            self.reorder_open(grid, s);
+            self.expand::<true>(grid, risk, s, (&start, &goal))?
+        };
+        let cells = self.parents_from(grid, si);
+        Ok(self.path(grid, cells, start, goal, self.g[si], expansions))
+    }
+
+    /// Rebuilds the open list from the open cells with f = g + w·h toward `target`.
+    fn reorder_open(&mut self, grid: &Grid, target: Cell) {
+        let hw = self.params.heuristic_weight;
+        self.open_list.clear();
+        for (i, _) in self.state.iter().enumerate().filter(|(_, s)| **s == OPEN) {
+            let g = self.g[i];
+            self.open_list.push(Entry {
+                f: g + diagonal(grid.cell(i), target) * hw,
+                g,
+                idx: i as u32,
+            });
+        }
+    }
+
+    /// Drops the `plan_toward` tree: its grid or risk changed.
+    pub fn forget_tree(&mut self) {
+        self.tree = None;
+    }
+
+    /// Searches from `root` until `target` is closed and returns the expansions. Forward
+    /// (`BACKWARD` false) g is the cost from the root and a step costs its length plus the
+    /// risk of the cell entered; backward, g is the cost to the root and a step into the
+    /// expanded cell pays that cell's risk, so both sum the same costs along a path.
+    fn search<const BACKWARD: bool>(
+        &mut self,
+        grid: &Grid,
+        risk: &Risk,
+        root: Cell,
+        target: Cell,
+        names: (&Vector3<f64>, &Vector3<f64>),
+    ) -> Result<usize, String> {
+        self.start_search(grid);
+        let ri = grid.index(root).unwrap_or(0);
+        (self.state[ri], self.g[ri], self.parent[ri]) = (OPEN, 0.0, NONE);
+        self.open_list.push(Entry {
+            f: diagonal(root, target) * self.params.heuristic_weight,
+            g: 0.0,
+            idx: ri as u32,
+        });
+        self.expand::<BACKWARD>(grid, risk, target, names)
+    }
+
+    /// Expands the open list in order until `target` is closed; returns the expansions.
+    fn expand<const BACKWARD: bool>(
+        &mut self,
+        grid: &Grid,
+        risk: &Risk,
+        target: Cell,
+        (start, goal): (&Vector3<f64>, &Vector3<f64>),
+    ) -> Result<usize, String> {
         let [nx, ny, nz] = grid.dims();
         let nbrs = neighbours(grid.dims());
         let (cost, hw) = (&risk.cost, self.params.heuristic_weight);
-        let (si, ti) = (grid.index(s).unwrap_or(0), grid.index(t).unwrap_or(0));
+        let ti = grid.index(target).unwrap_or(0);
         let (state, g, parent) = (&mut self.state, &mut self.g, &mut self.parent);
-        (state[si], g[si], parent[si]) = (OPEN, 0.0, NONE);
-        self.open_list.push(Entry {
-            f: diagonal(s, t) * hw,
-            g: 0.0,
-            idx: si as u32,
-        });
         let cells = CellOf::new(grid.dims());
         let mut expansions = 0usize;
-        let mut found = false;
         // An entry is live while its cell is open with exactly the g it was pushed with.
         while let Some(Entry { idx, .. }) = self
             .open_list
@@ -266,13 +241,12 @@ impl WaStar {
             if state[u] == CLOSED {
                 continue; // duplicate pushed after the bucket was loaded
             }
-            if u == ti {
-                found = true;
-                break;
-            }
             state[u] = CLOSED;
+            if u == ti {
+                return Ok(expansions);
+            }
             expansions += 1;
-            let gu = g[u];
+            let gu = g[u] + if BACKWARD { cost[u] } else { 0.0 };
             let c = cells.of(idx);
             // Interior cells skip the per-neighbour bounds test (2D has no z step).
             let at = |a: usize, n: usize| c[a] == 0 || c[a] + 1 >= n;
@@ -287,10 +261,10 @@ impl WaStar {
                 if sv >= CLOSED {
                     continue; // closed or blocked
                 }
-                let ng = gu + step + cost[v];
+                let ng = gu + step + if BACKWARD { 0.0 } else { cost[v] };
                 if sv == UNSEEN || ng < g[v] {
                     (state[v], g[v], parent[v]) = (OPEN, ng, idx);
-                    let h = diagonal([i as usize, j as usize, k as usize], t);
+                    let h = diagonal([i as usize, j as usize, k as usize], target);
                     self.open_list.push(Entry {
                         f: ng + h * hw,
                         g: ng,
@@ -299,23 +273,31 @@ impl WaStar {
                 }
             }
         }
-        if !found {
-            return Err(format!(
-                "goal {} m is unreachable from start {} m ({expansions} cells expanded)",
-                fmt_p(&goal),
-                fmt_p(&start)
-            ));
-        }
-        let cells = self.trace_back(grid, t, ti);
+        Err(format!(
+            "goal {} m is unreachable from start {} m ({expansions} cells expanded)",
+            fmt_p(goal),
+            fmt_p(start)
+        ))
+    }
+
+    fn path(
+        &self,
+        grid: &Grid,
+        cells: Vec<Cell>,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        cost: f64,
+        expansions: usize,
+    ) -> Path {
         let positions = cells.iter().map(|&c| grid.center(c)).collect();
-        Ok(Path {
+        Path {
             cells,
             positions,
             start,
             goal,
-            cost: self.g[ti],
+            cost,
             expansions,
-        })
+        }
     }
 
     /// Checks the parameters, that `risk` fits `grid`, and both endpoints: their free cells.
@@ -351,17 +333,16 @@ impl WaStar {
         self.open_list.clear();
     }
 
-    /// The path's cells from the start to `t` (index `ti`), by its parents; at most one per
+    /// The cells from index `from` along the parents to the search's root; at most one per
     /// grid cell.
-    fn trace_back(&self, grid: &Grid, t: Cell, ti: usize) -> Vec<Cell> {
+    fn parents_from(&self, grid: &Grid, from: usize) -> Vec<Cell> {
         let (parent, n) = (&self.parent, grid.len());
-        let mut cells = vec![t];
-        let mut cur = ti;
+        let mut cells = vec![grid.cell(from)];
+        let mut cur = from;
         while parent[cur] != NONE && cells.len() <= n {
             cur = parent[cur] as usize;
             cells.push(grid.cell(cur));
         }
-        cells.reverse();
         cells
     }
 }

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::cmd::planner_scenarios::{PathfindingGraph, r3_box_grid, unit};
+use crate::planning::front_end::risk::{alpha_extents, bands};
 use pathfinding::prelude::{astar, dijkstra};
 use rand::SeedableRng;
 use rand_xoshiro::SplitMix64;
@@ -221,6 +222,121 @@ fn optimal_like_pathfinding() {
         }
     }
     assert!(checked > 30, "only {checked} reachable pairs");
+}
+
+/// The sum of a path's step lengths and the risks of the cells it enters (cells of cost).
+fn path_cost(grid: &Grid, risk: &Risk, cells: &[Cell]) -> f64 {
+    cells
+        .windows(2)
+        .map(|p| {
+            let d = (0..3).map(|i| p[0][i].abs_diff(p[1][i]).pow(2)).sum::<usize>() as f64;
+            d.sqrt() + risk.costs()[grid.index(p[1]).unwrap()]
+        })
+        .sum()
+}
+
+#[test]
+fn a_tree_rooted_at_the_goal_answers_later_starts_optimally() {
+    let mut s = SplitMix64::seed_from_u64(11);
+    let mut toward = WaStar::new(WaStarParams {
+        heuristic_weight: 1.0,
+        ..Default::default()
+    });
+    let p = WaStarParams {
+        k5: 5.0,
+        k6: 0.2,
+        k7: 2.0,
+        ..Default::default()
+    };
+    let mut risk = Risk::new();
+    let (mut checked, mut read_off, mut resumed) = (0, 0, 0);
+    for trial in 0..40 {
+        let dims = if trial % 2 == 0 { [40, 35, 1] } else { [14, 12, 9] };
+        let grid = random_grid(dims, 0.2, &mut s);
+        risk.compute(&grid, [unit(&mut s) * 16.0 - 8.0, unit(&mut s) * 16.0 - 8.0], &p)
+            .unwrap();
+        let free: Vec<usize> = (0..grid.len()).filter(|&i| !grid.occupancy()[i]).collect();
+        let pick = |s: &mut SplitMix64| free[(unit(s) * free.len() as f64) as usize];
+        let (a, b) = (pick(&mut s), pick(&mut s));
+        let at = |i: usize| grid.center(grid.cell(i));
+        let graph = PathfindingGraph::new(&grid, &risk);
+        let optimum = |from: usize| {
+            dijkstra(&from, |&u| graph.successors(u), |&u| u == b).map(|(_, c)| c as f64 / PathfindingGraph::SCALE)
+        };
+        let Some(opt) = optimum(a) else {
+            assert!(toward.plan_toward(&grid, &risk, at(a), at(b)).is_err());
+            continue;
+        };
+        let first = toward.plan_toward(&grid, &risk, at(a), at(b)).unwrap();
+        assert!(
+            (first.cost - opt).abs() < 1e-6,
+            "trial {trial}: {} vs {opt}",
+            first.cost
+        );
+        assert!((path_cost(&grid, &risk, &first.cells) - first.cost).abs() < 1e-9);
+        assert_eq!(
+            (first.cells[0], *first.cells.last().unwrap()),
+            (grid.cell(a), grid.cell(b))
+        );
+        // The vehicle flew on along the path (a cell the tree closed: read off it), or was
+        // pushed off it (the search resumed toward the new start): the optimal path either way.
+        let along = first.cells[first.cells.len() / 2];
+        for (n, from) in [grid.index(along).unwrap(), pick(&mut s), pick(&mut s)]
+            .into_iter()
+            .enumerate()
+        {
+            match (toward.reuse(&grid, &risk, at(from), at(b)).unwrap(), optimum(from)) {
+                (Ok(r), Some(opt)) => {
+                    assert!((r.cost - opt).abs() < 1e-6, "trial {trial}: {} vs {opt}", r.cost);
+                    assert!((path_cost(&grid, &risk, &r.cells) - r.cost).abs() < 1e-9);
+                    assert_eq!((r.cells[0], *r.cells.last().unwrap()), (grid.cell(from), grid.cell(b)));
+                    if n == 0 {
+                        assert_eq!(r.expansions, 0, "trial {trial}: a cell on the path is closed");
+                    }
+                    if r.expansions == 0 {
+                        read_off += 1;
+                    } else {
+                        resumed += 1;
+                    }
+                }
+                (Err(e), None) => assert!(e.contains("unreachable"), "{e}"),
+                (r, opt) => panic!("trial {trial}: {:?} against the optimum {opt:?}", r.map(|p| p.cost)),
+            }
+        }
+        // Another goal is searched again.
+        if let Some(&other) = free.iter().find(|&&i| i != b) {
+            assert!(toward.reuse(&grid, &risk, at(a), at(other)).is_none());
+        }
+        checked += 1;
+    }
+    toward.forget_tree();
+    let grid = random_grid([40, 35, 1], 0.0, &mut s);
+    let flat = Risk::from_costs(&grid, vec![0.0; grid.len()]).unwrap();
+    let (p, q) = (Vector3::new(0.5, 0.5, 0.0), Vector3::new(1.5, 1.5, 0.0));
+    assert!(toward.reuse(&grid, &flat, p, q).is_none());
+    assert!(
+        checked > 25 && read_off > 25 && resumed > 10,
+        "{checked} {read_off} {resumed}"
+    );
+}
+
+#[test]
+fn winds_in_the_same_bands_give_the_same_risk() {
+    let grid = r3_box_grid(3.0, 2.0);
+    let p = WaStarParams::default();
+    let (mut a, mut b) = (Risk::new(), Risk::new());
+    // alpha+ = ceil(13|v|/8): 14 cells at 8.1 and 8.3 m/s, 13 at 8.0; 5 at 3.0 and 3.05.
+    // A wind turned round swaps the windward and lee bands (2 and 1 cells at 1 m/s).
+    for (w1, w2, same) in [
+        ([8.1, -3.0], [8.3, -3.05], true),
+        ([8.0, -3.0], [8.3, -3.0], false),
+        ([1.0, 0.0], [-1.0, 0.0], false),
+    ] {
+        a.compute(&grid, w1, &p).unwrap();
+        b.compute(&grid, w2, &p).unwrap();
+        assert_eq!(bands(w1) == bands(w2), same, "{w1:?} {w2:?}");
+        assert_eq!(a.costs() == b.costs(), same, "{w1:?} {w2:?}");
+    }
 }
 
 #[test]
