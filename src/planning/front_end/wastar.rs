@@ -280,6 +280,7 @@ impl WaStar {
         ))
     }
 
+    /// The `Path` of `cells` (start first), their centres, its cost and the expansions.
     fn path(
         &self,
         grid: &Grid,
