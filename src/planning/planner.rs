@@ -109,9 +109,10 @@ pub const FLIGHT_SLACK_TOL: f64 = 0.01;
 
 /// Re-linearisations of the chosen speed's plan in flight: one solve on the planes of its own
 /// solution, not up to three until they stop moving (the paper's experiments keep the back
-/// end's 2). The hard clearance is post-checked on the sampled curve either way. Forest sweep
-/// (40 flights, 2026-12-25): the same completions and worst clearance (0.399 against 0.398 m),
-/// replans' p50 over 12 forest flights 27.1 -> 21.2 ms, the bench's replan 11 -> 9 solves.
+/// end's 2). The hard clearance is post-checked on the sampled curve either way. Measured with
+/// this change alone (2026-12-25, before the time allocation's square-root secant): forest
+/// sweep of 40 flights, the same completions and worst clearance (0.399 against 0.398 m);
+/// replans' p50 over 12 forest flights 27.1 -> 21.2 ms; the bench's replan 11 -> 9 solves.
 pub const FLIGHT_RELINEARISE: usize = 0;
 
 impl PlannerConfig {
