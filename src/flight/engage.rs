@@ -442,7 +442,15 @@ impl Engagement {
         }
         match self.retry(now) {
             Some(true) => vec![Action::Command(MavCmd::MAV_CMD_DO_SET_MODE, cmd)],
-            Some(false) => self.abort(now, "the autopilot refused the offboard/guided mode".into()),
+            Some(false) => {
+                let why = o
+                    .answers
+                    .why_not(MavCmd::MAV_CMD_DO_SET_MODE, self.since, MAX_TRIES, o.autopilot);
+                self.abort(
+                    now,
+                    format!("the autopilot did not take the offboard/guided mode: {why}"),
+                )
+            }
             None => Vec::new(),
         }
     }
@@ -466,7 +474,12 @@ impl Engagement {
                 MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
                 [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             )],
-            Some(false) => self.abort(now, "the autopilot refused to arm".into()),
+            Some(false) => {
+                let why = o
+                    .answers
+                    .why_not(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, self.since, MAX_TRIES, o.autopilot);
+                self.abort(now, format!("the autopilot did not arm: {why}"))
+            }
             None => Vec::new(),
         }
     }

@@ -1,6 +1,8 @@
 //! The engagement's unit tests: each phase's transitions, the failsafes and the takeovers.
 
 use super::*;
+use crate::flight::observed::Answers;
+use mavlink::dialects::ardupilotmega::MavResult;
 
 #[test]
 fn a_landing_never_confirmed_ends_after_the_timeout() {
@@ -424,4 +426,60 @@ fn parameter_reads_are_retried_twelve_times_a_second_apart_then_abort() {
         matches!(&phase, Phase::Aborted(why) if why.contains("parameter reads")),
         "{phase:?}"
     );
+}
+
+/// An arm that never takes ends with its cause: no answer at all (lost on the link), a refusal
+/// with the autopilot's words, or an acceptance the HEARTBEAT never showed. Answers from before
+/// the phase began are not taken for it.
+#[test]
+fn an_arm_that_never_takes_names_its_cause() {
+    let give_up = |answers: Answers| {
+        let mut e = Engagement::new(true, true);
+        e.go(Phase::Arm, 10.0);
+        let mut o = Observed {
+            now: 10.0,
+            autopilot: Some(AutopilotKind::Px4),
+            custom_mode: PX4_OFFBOARD,
+            state_fresh: true,
+            link_alive: true,
+            on_ground: Some(true),
+            answers,
+            ..Default::default()
+        };
+        let mut arms = 0;
+        for i in 0..100 {
+            o.now = 10.0 + f64::from(i) * 0.1;
+            let said = e.tick(&o);
+            arms += said.iter().filter(|a| matches!(a, Action::Command(..))).count();
+            if let Phase::Aborted(why) = &e.phase {
+                return (arms, why.clone());
+            }
+        }
+        panic!("never gave up: {:?}", e.phase);
+    };
+    let (arms, why) = give_up(Answers::default());
+    assert_eq!(arms, 6);
+    assert!(why.contains("did not arm: no answer to 6 requests"), "{why}");
+    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
+    let refused = Answers {
+        ack: Some((arm, MavResult::MAV_RESULT_TEMPORARILY_REJECTED, 12.0)),
+        warning: Some(("Arming denied: Offboard has no setpoint stream".into(), 12.0)),
+    };
+    let (_, why) = give_up(refused);
+    assert!(
+        why.contains("refused: arm/disarm refused")
+            && why.contains("\"Arming denied: Offboard has no setpoint stream\""),
+        "{why}"
+    );
+    let accepted = Answers {
+        ack: Some((arm, MavResult::MAV_RESULT_ACCEPTED, 11.0)),
+        warning: None,
+    };
+    assert!(give_up(accepted).1.contains("accepted, but its HEARTBEAT never showed"));
+    let before = Answers {
+        ack: Some((arm, MavResult::MAV_RESULT_DENIED, 9.0)),
+        warning: Some(("PreArm: old".into(), 9.0)),
+    };
+    let (_, why) = give_up(before);
+    assert!(why.contains("no answer") && !why.contains("old"), "{why}");
 }

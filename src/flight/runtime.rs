@@ -282,18 +282,25 @@ impl Runtime {
                 self.obs.on_ground = Some(e.landed_state == apm::MavLandedState::MAV_LANDED_STATE_ON_GROUND);
             }
             MavMessage::PARAM_VALUE(p) => self.on_param(p),
-            MavMessage::COMMAND_ACK(a)
+            MavMessage::COMMAND_ACK(a) => {
+                if autopilot_component && a.result != MavResult::MAV_RESULT_IN_PROGRESS {
+                    self.obs.answers.ack = Some((a.command, a.result, self.vehicle_t));
+                }
                 if a.result != MavResult::MAV_RESULT_ACCEPTED
                     && a.result != MavResult::MAV_RESULT_IN_PROGRESS
-                    && self.refusals.insert((a.command as u32, a.result as u32)) =>
-            {
-                tracing::warn!(
-                    "{} (said once; the companion uses what the autopilot sends)",
-                    explain_ack(a.command, a.result, self.obs.autopilot)
-                );
+                    && self.refusals.insert((a.command as u32, a.result as u32))
+                {
+                    tracing::warn!(
+                        "{} (said once; the companion uses what the autopilot sends)",
+                        explain_ack(a.command, a.result, self.obs.autopilot)
+                    );
+                }
             }
             MavMessage::STATUSTEXT(s) => {
                 let Some(text) = self.texts.push(s) else { return };
+                if autopilot_component && (s.severity as u8) <= apm::MavSeverity::MAV_SEVERITY_WARNING as u8 {
+                    self.obs.answers.warning = Some((text.clone(), self.vehicle_t));
+                }
                 if text.starts_with("Crash") {
                     self.summary.crashed = true;
                 }

@@ -34,7 +34,7 @@ impl Runtime {
                     self.summary.estimator_unhealthy_s += now - since;
                 }
                 tracing::info!(
-                    "the autopilot's estimator is healthy again after {:.1} s ({why})",
+                    "the autopilot's estimator is healthy (for the {:.1} s before it said: {why})",
                     now - since
                 );
             }

@@ -69,7 +69,9 @@ fn round(x: Option<f64>) -> Value {
 }
 
 /// One flight a case, personality and seed (1..=repeats); RMSE ratios to the clean link's
-/// median for that personality.
+/// seed-1 flight for that personality. A seed's cases fly at once, each on its own relay and
+/// ports (real time leaves the cores mostly idle, as in `tests/lossy_link.rs`): 42 flights take
+/// six flights' time.
 pub fn lossy(config: &CompanionConfig, autopilots: &[AutopilotKind], repeats: usize) -> Result<Vec<Value>, String> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
@@ -81,34 +83,50 @@ pub fn lossy(config: &CompanionConfig, autopilots: &[AutopilotKind], repeats: us
     let mut rows = Vec::new();
     for &autopilot in autopilots {
         let mut clean = f64::NAN;
-        for (name, faults) in &cases {
-            for seed in 1..=repeats as u64 {
-                let mut f = SimFlight::new(autopilot, "r15:6");
-                f.config = config.clone();
-                f.speed = 1.0;
-                f.seed = seed;
-                let r = rt.block_on(fly_simulated_through(&f, *faults, seed))?;
-                b.inc(1);
-                let s = &r.flight.summary;
-                let rmse = s.rmse_m.filter(|_| s.completed);
-                if *name == "clean" && seed == 1 {
-                    clean = rmse.unwrap_or(f64::NAN);
-                }
-                rows.push(json!({
-                    "case": name,
-                    "autopilot": crate::cmd::autopilot_name(autopilot),
-                    "seed": seed,
-                    "completed": s.completed && r.sim.crash.is_none(),
-                    "reason": s.reason,
-                    "rmse_m": round(rmse),
-                    "rmse_x_clean": round(rmse.map(|v| v / clean)),
-                    "max_error_m": round(s.max_error_m),
-                    "relay_to_companion": counts(&r.to_companion),
-                    "relay_to_vehicle": counts(&r.to_vehicle),
-                    "companion_saw": serde_json::to_value(s.link_quality).unwrap_or(Value::Null),
-                    "rejected": serde_json::to_value(s.rejected).unwrap_or(Value::Null),
-                }));
+        let mut flown = Vec::new();
+        for seed in 1..=repeats as u64 {
+            let batch: Vec<_> = cases
+                .iter()
+                .map(|&(name, faults)| {
+                    let mut f = SimFlight::new(autopilot, "r15:6");
+                    f.config = config.clone();
+                    f.speed = 1.0;
+                    f.seed = seed;
+                    let b = b.clone();
+                    rt.spawn(async move {
+                        let r = fly_simulated_through(&f, faults, seed).await;
+                        b.inc(1);
+                        (name, seed, r)
+                    })
+                })
+                .collect();
+            for h in batch {
+                flown.push(rt.block_on(h).map_err(|e| format!("lossy flight: {e}"))?);
             }
+        }
+        // Rows in the table's order: case, then seed.
+        flown.sort_by_key(|(name, seed, _)| (cases.iter().position(|(n, _)| n == name), *seed));
+        for (name, seed, r) in flown {
+            let r = r?;
+            let s = &r.flight.summary;
+            let rmse = s.rmse_m.filter(|_| s.completed);
+            if name == "clean" && seed == 1 {
+                clean = rmse.unwrap_or(f64::NAN);
+            }
+            rows.push(json!({
+                "case": name,
+                "autopilot": crate::cmd::autopilot_name(autopilot),
+                "seed": seed,
+                "completed": s.completed && r.sim.crash.is_none(),
+                "reason": s.reason,
+                "rmse_m": round(rmse),
+                "rmse_x_clean": round(rmse.map(|v| v / clean)),
+                "max_error_m": round(s.max_error_m),
+                "relay_to_companion": counts(&r.to_companion),
+                "relay_to_vehicle": counts(&r.to_vehicle),
+                "companion_saw": serde_json::to_value(s.link_quality).unwrap_or(Value::Null),
+                "rejected": serde_json::to_value(s.rejected).unwrap_or(Value::Null),
+            }));
         }
     }
     b.finish_and_clear();
