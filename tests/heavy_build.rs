@@ -24,7 +24,7 @@ fn a_heavy_build_flies_the_identification_legs_with_an_honest_force_estimate() {
     assert!(flight.summary.completed, "{:?}", flight.summary.reason);
     let w = wind_driver::plots::WindErrors::of(&flight.log, &wind_truth(&sim)).expect("truth");
     println!("heavy build, calm: {w:?}, rmse {:?}", flight.summary.rmse_m);
-    // Measured at speed 10: 0.133 N down (0.089, 0.088 N north, east). At speed 20 it was 0.17-0.21
+    // Measured at speed 10: 0.11-0.133 N down (0.11 on 2026-12-25; 0.089, 0.088 N north, east). At speed 20 it was 0.17-0.21
     // N here and 1.44 N once on a loaded CI machine, where a stall of the runtime is a second of
     // simulated time without a command. With the thrust asked for above full throttle and the
     // observer told that, 0.327 N down (0.061, 0.064 N; measured at speed 20).

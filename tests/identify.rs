@@ -207,7 +207,7 @@ fn in_steady_wind_the_fit_separates_wind_and_drag() {
     let mut east: Vec<f64> = (1..=3).map(|s| mean_wind_error(&fitted, s)[1].abs()).collect();
     east.sort_by(f64::total_cmp);
     println!("mean east wind error, seeds 1-3, identified in the wind: {east:?}");
-    // Measured 0.05, 0.16, 0.24 here (`demo` seeds 1-5: median 0.07; the shipped model 0.16,
-    // one fitted in calm air 0.30: its drag is that of 1-3 m/s).
+    // Measured 0.05, 0.16, 0.24 here; docs/identify.md gives `demo` seeds 1-5 on 2026-12-25 (a
+    // model fitted in calm air reads +0.34: its drag is that of 1-3 m/s).
     assert!(east[1] <= 0.2, "{east:?}");
 }
