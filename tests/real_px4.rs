@@ -333,6 +333,38 @@ async fn real_px4_identified_model_against_px4s_own_position_control() {
     );
 }
 
+/// The default mission on the shipped configuration as it is (its 1.5 kg model, nothing fitted
+/// for SIH's 1 kg vehicle), calm and in 5 m/s, against PX4's own position control: at most half
+/// its RMSE. Not in `cargo test` (four PX4 instances for two minutes; the identified model's test
+/// above covers the same flights): run it with `-- --ignored`, once a measurement.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+#[ignore = "a measurement: four real PX4 instances for two minutes"]
+async fn real_px4_shipped_model_against_px4s_own_position_control() {
+    let Some(home) = px4_home() else { return };
+    let (calm, windy, px4_calm, px4_windy) = tokio::join!(
+        default_mission(home.clone(), 4, 0.0, "companion"),
+        default_mission(home.clone(), 5, 5.0, "companion"),
+        default_mission(home.clone(), 6, 0.0, "autopilot"),
+        default_mission(home.clone(), 7, 5.0, "autopilot"),
+    );
+    let rmse = |s: &serde_json::Value| s["rmse_m"].as_f64().unwrap();
+    println!("| wind | companion RMSE (shipped model) | PX4's own RMSE | ratio |");
+    for (wind, ours, theirs) in [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)] {
+        println!(
+            "| {wind} | {:.3} m | {:.3} m | {:.2} |",
+            rmse(ours),
+            rmse(theirs),
+            rmse(ours) / rmse(theirs)
+        );
+        assert!(
+            rmse(ours) <= 0.5 * rmse(theirs),
+            "{wind}: {} against {}",
+            rmse(ours),
+            rmse(theirs)
+        );
+    }
+}
+
 /// A pilot arms and takes off with a ground station (MAV_CMD_NAV_TAKEOFF), and only then starts
 /// the companion: it refuses, having commanded nothing, and PX4 goes on hovering in its own mode.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
