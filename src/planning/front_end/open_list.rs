@@ -38,11 +38,16 @@ impl Ord for Entry {
     }
 }
 
-/// Buckets of width `1/INV_WIDTH` in f: only the lowest bucket is a heap, so heap operations
-/// touch a few hundred entries instead of the whole open list. Because the bucket number is
-/// monotone in f, the pop order is the same as one big heap's.
+/// Buckets of width `1/INV_WIDTH` in f: only the lowest bucket is ordered, so the work touches a
+/// few hundred entries instead of the whole open list. A bucket is sorted once when it comes up
+/// (smallest last, popped off the end); what is pushed into it afterwards (a tenth of the pushes
+/// in the pillar world) goes to a small heap, and a pop takes the smaller of the two. Because
+/// the bucket number is monotone in f, the pop order is the same as one big heap's.
 #[derive(Clone, Debug, Default)]
 pub(super) struct OpenList {
+    /// The current bucket as loaded, sorted so that its smallest entry is last.
+    sorted: Vec<Entry>,
+    /// Entries pushed into the current bucket after it was loaded.
     cur: BinaryHeap<Entry>,
     cur_bucket: i64,
     ring: Vec<Vec<Entry>>,
@@ -60,6 +65,7 @@ fn bucket(f: f64) -> i64 {
 
 impl OpenList {
     pub fn clear(&mut self) {
+        self.sorted.clear();
         self.cur.clear();
         self.far.clear();
         self.ring.resize_with(RING, Vec::new);
@@ -84,8 +90,12 @@ impl OpenList {
     /// (stale ones are dropped when their bucket is loaded).
     pub fn pop(&mut self, live: impl Fn(&Entry) -> bool) -> Option<Entry> {
         loop {
-            if let Some(e) = self.cur.pop() {
-                return Some(e);
+            // `Entry`'s order is reversed (greater = smaller key).
+            match (self.sorted.last(), self.cur.peek()) {
+                (Some(a), Some(b)) if a > b => return self.sorted.pop(),
+                (_, Some(_)) => return self.cur.pop(),
+                (Some(_), None) => return self.sorted.pop(),
+                (None, None) => {}
             }
             // Advance to the lowest non-empty bucket among the ring and `far`.
             let mut next = self.far.peek().map(|e| bucket(e.f));
@@ -108,9 +118,11 @@ impl OpenList {
             // Most duplicates were superseded long before their bucket comes
             // up; dropping them here keeps them out of the heap altogether.
             items.retain(&live);
-            // Recycle the old heap's allocation as the slot's next vector.
-            let old = std::mem::replace(&mut self.cur, BinaryHeap::from(items));
-            self.ring[slot] = old.into_vec();
+            // Ascending in `Entry`'s reversed order: the smallest key last. Keys are unique
+            // (a cell is pushed again only with a lower g), so the unstable sort is exact.
+            items.sort_unstable();
+            // Recycle the emptied vector's allocation as the slot's next one.
+            self.ring[slot] = std::mem::replace(&mut self.sorted, items);
         }
     }
 }
