@@ -25,7 +25,8 @@ pub struct PlannerConfig {
     /// occupied.
     pub vehicle_radius_m: f64,
     /// The clearance to keep between the vehicle's surface and an obstacle (m), beyond the
-    /// tube: the plan's curve never comes closer than radius + margin (a hard constraint).
+    /// tube: the plan's curve never comes closer than radius + margin + the measured tracking
+    /// error (hard; the position uncertainty is held softly).
     pub margin_m: f64,
     /// What the autopilot's position estimate may be off by, which the companion cannot see (m):
     /// added to the measured tracking error to make the tube.
@@ -181,9 +182,14 @@ pub struct Planner {
     altitude_z: f64,
     vehicle_radius_m: f64,
     margin_m: f64,
+    /// The part of the tube that is the estimate's own error, not the tracking's (m).
+    position_uncertainty_m: f64,
     /// The tube the grid and the back end are inflated by now (m).
     tube_m: f64,
 }
+
+/// How far outside the world's bounds (m) a start is still searched from inside them.
+const BACK_INSIDE_M: f64 = 1.0;
 
 /// A tube change smaller than this (m) does not rebuild the grid.
 const TUBE_STEP_M: f64 = 0.02;
@@ -218,6 +224,8 @@ impl Planner {
             k7: cfg.k7,
             ..WaStarParams::default()
         };
+        let mut backend = cfg.backend(thrust_max_weights, tilt_max_deg);
+        backend.hard_clearance_m = cfg.vehicle_radius_m + cfg.margin_m + cfg.tube_initial_m.max(0.0);
         Ok(Planner {
             map,
             grid,
@@ -225,7 +233,7 @@ impl Planner {
             risk_bands: None,
             search: WaStar::new(params),
             params,
-            backend: cfg.backend(thrust_max_weights, tilt_max_deg),
+            backend,
             receding: RecedingConfig {
                 horizon_m: cfg.horizon_m,
                 ..RecedingConfig::default()
@@ -234,6 +242,7 @@ impl Planner {
             altitude_z,
             vehicle_radius_m: cfg.vehicle_radius_m,
             margin_m: cfg.margin_m,
+            position_uncertainty_m: cfg.position_uncertainty_m.max(0.0),
             tube_m,
         })
     }
@@ -276,7 +285,11 @@ impl Planner {
         self.risk_bands = None;
         self.search.forget_tree();
         self.tube_m = tube;
-        self.backend.hard_clearance_m = (self.vehicle_radius_m + self.margin_m).min(inflate);
+        // The tracking error the vehicle was seen to make is held hard, so that the surface keeps
+        // the margin on the truth when it strays as far toward an obstacle; the estimate's own
+        // uncertainty stays soft: a gap it makes doubtful is avoided, not closed outright.
+        let tracking = (tube - self.position_uncertainty_m).max(0.0);
+        self.backend.hard_clearance_m = (self.vehicle_radius_m + self.margin_m + tracking).min(inflate);
         self.backend.soft_clearance_m = inflate;
         Ok(())
     }
@@ -345,6 +358,27 @@ impl Planner {
         Ok(cost)
     }
 
+    /// `p`, or where it is outside the world's horizontal bounds by at most `BACK_INSIDE_M`,
+    /// the nearest point half a cell inside them.
+    fn back_inside(&self, p: V3) -> V3 {
+        let (lo, hi) = self.map.bounds();
+        let inset = 0.5 * self.grid.res();
+        let mut q = p;
+        for a in 0..2 {
+            let (l, h) = (lo[a] + inset, hi[a] - inset);
+            if l < h && p[a] >= lo[a] - BACK_INSIDE_M && p[a] <= hi[a] + BACK_INSIDE_M {
+                q[a] = if p[a] < lo[a] {
+                    l
+                } else if p[a] > hi[a] {
+                    h
+                } else {
+                    p[a]
+                };
+            }
+        }
+        q
+    }
+
     /// Plan from `start` to rest at `goal` (both at the planner's altitude) in the wind `wind`
     /// (NED, m/s). Errors say what was wrong in one line.
     pub fn plan(&mut self, start: EndState, goal: V3, wind: V3) -> Result<Planned, String> {
@@ -368,12 +402,16 @@ impl Planner {
             return Err(format!("goal {} m is outside the world's bounds", fmt_p(&goal)));
         }
         self.risk_for(wind)?;
+        // A vehicle a gust pushed just past the world's bounds is searched from the nearest
+        // point inside them (the curve still starts where it is): a replan that fails there
+        // leaves it on a plan it has already left.
+        let search_from = self.back_inside(from);
         // When only the vehicle and the wind within its bands moved, the last search's tree
         // answers (resumed toward the new start if it had not reached it); otherwise a search
         // rooted at the goal, which the next replans can reuse.
-        let path = match self.search.reuse(&self.grid, &self.risk, from, to) {
+        let path = match self.search.reuse(&self.grid, &self.risk, search_from, to) {
             Some(p) => p?,
-            None => self.search.plan_toward(&self.grid, &self.risk, from, to)?,
+            None => self.search.plan_toward(&self.grid, &self.risk, search_from, to)?,
         };
         let mut waypoints = prune(&self.grid, &path);
         if let Some(first) = waypoints.first_mut() {
@@ -410,5 +448,66 @@ impl Planner {
             plan,
             wind,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::obstacles::Shape;
+
+    fn planner() -> Planner {
+        let tree = Shape::Cylinder {
+            center_xy: [5.0, 0.0],
+            radius: 0.3,
+            z_min: -5.0,
+            z_max: 0.0,
+        };
+        let bounds = (V3::new(0.0, -3.0, -5.0), V3::new(10.0, 3.0, 0.0));
+        let map = ObstacleMap::new(vec![tree], Some(bounds), 0.0).unwrap();
+        Planner::new(map, &PlannerConfig::default(), -2.0, 0.4, 1.8, 35.0).unwrap()
+    }
+
+    /// A start a gust pushed just past the bounds plans back in, its curve starting where the
+    /// vehicle is; one far outside is still refused.
+    #[test]
+    fn a_start_just_outside_the_bounds_plans_back_in() {
+        let mut p = planner();
+        let at = |y: f64| EndState {
+            p: V3::new(1.0, y, -2.0),
+            v: V3::zeros(),
+            a: V3::zeros(),
+        };
+        let goal = V3::new(9.0, 0.0, -2.0);
+        let planned = p.plan(at(3.3), goal, V3::zeros()).expect("0.3 m outside");
+        assert_eq!(planned.waypoints[0], V3::new(1.0, 3.3, -2.0));
+        assert!(planned.waypoints[1].y < 3.0, "{:?}", planned.waypoints);
+        let e = p.plan(at(4.5), goal, V3::zeros()).unwrap_err();
+        assert!(e.contains("outside the grid"), "{e}");
+    }
+
+    /// The measured tracking error is held hard beyond radius + margin, the position
+    /// uncertainty only softly; the start's room caps both.
+    #[test]
+    fn the_tracking_error_is_held_hard_and_the_uncertainty_softly() {
+        let mut p = planner();
+        let cfg = PlannerConfig::default();
+        let (r, m, u) = (cfg.vehicle_radius_m, cfg.margin_m, cfg.position_uncertainty_m);
+        assert!((p.backend.hard_clearance_m - (r + m + cfg.tube_initial_m)).abs() < 1e-12);
+        p.set_tube(cfg.tube_for(0.4), &V3::new(1.0, 0.0, -2.0)).unwrap();
+        assert!(
+            (p.backend.hard_clearance_m - (r + m + 0.4)).abs() < 1e-9,
+            "{}",
+            p.backend.hard_clearance_m
+        );
+        assert!((p.backend.soft_clearance_m - (r + m + 0.4 + u)).abs() < 1e-9);
+        // 0.9 m from the tree's axis: the inflation shrinks to what lets the vehicle leave.
+        p.set_tube(cfg.tube_for(0.4), &V3::new(4.1, 0.0, -2.0)).unwrap();
+        assert!(p.backend.hard_clearance_m <= p.backend.soft_clearance_m);
+        assert!(
+            p.backend.soft_clearance_m < 0.6 + 1e-9,
+            "{}",
+            p.backend.soft_clearance_m
+        );
     }
 }
