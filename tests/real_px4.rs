@@ -268,6 +268,23 @@ async fn identified(home: PathBuf, instance: u16) -> (String, serde_json::Value)
     (std::fs::read_to_string(&out).unwrap(), fit)
 }
 
+/// Prints the companion's RMSE on `model` against PX4's own, a row a wind, as a markdown table;
+/// returns each row's (wind, companion RMSE, PX4's RMSE) in metres.
+fn ratio_table<'a>(
+    model: &str,
+    rows: [(&'a str, &serde_json::Value, &serde_json::Value); 2],
+) -> Vec<(&'a str, f64, f64)> {
+    let rmse = |s: &serde_json::Value| s["rmse_m"].as_f64().unwrap();
+    println!("| wind | companion RMSE ({model}) | PX4's own RMSE | ratio |");
+    rows.iter()
+        .map(|(wind, ours, theirs)| {
+            let (a, b) = (rmse(ours), rmse(theirs));
+            println!("| {wind} | {a:.3} m | {b:.3} m | {:.2} |", a / b);
+            (*wind, a, b)
+        })
+        .collect()
+}
+
 /// The default mission in calm air and in 5 m/s wind, flown by PX4's own position controller
 /// and by the companion on the model `identify` fitted from one identification flight on the same
 /// PX4 build, the same reference and error metric; PX4 runs in real time, so PX4's flights run
@@ -308,15 +325,10 @@ async fn real_px4_identified_model_against_px4s_own_position_control() {
     assert!((hover - 0.5).abs() <= 0.15 * 0.5, "hover throttle {hover}");
     assert!((drag - 1.0).abs() <= 0.15, "A/m {drag}");
     let rmse = |s: &serde_json::Value| s["rmse_m"].as_f64().unwrap();
-    println!("| wind | companion RMSE (identified model) | PX4's own RMSE | ratio |");
-    for (wind, ours, theirs) in [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)] {
-        println!(
-            "| {wind} | {:.3} m | {:.3} m | {:.2} |",
-            rmse(ours),
-            rmse(theirs),
-            rmse(ours) / rmse(theirs)
-        );
-    }
+    ratio_table(
+        "identified model",
+        [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)],
+    );
     // At most 0.4 of PX4's own tracking of the same reference, calm and in wind. With the
     // shipped model (nothing fitted) three runs measured 0.12-0.17 (docs/real-px4.md).
     assert!(
@@ -347,21 +359,9 @@ async fn real_px4_shipped_model_against_px4s_own_position_control() {
         default_mission(home.clone(), 6, 0.0, "autopilot"),
         default_mission(home.clone(), 7, 5.0, "autopilot"),
     );
-    let rmse = |s: &serde_json::Value| s["rmse_m"].as_f64().unwrap();
-    println!("| wind | companion RMSE (shipped model) | PX4's own RMSE | ratio |");
-    for (wind, ours, theirs) in [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)] {
-        println!(
-            "| {wind} | {:.3} m | {:.3} m | {:.2} |",
-            rmse(ours),
-            rmse(theirs),
-            rmse(ours) / rmse(theirs)
-        );
-        assert!(
-            rmse(ours) <= 0.5 * rmse(theirs),
-            "{wind}: {} against {}",
-            rmse(ours),
-            rmse(theirs)
-        );
+    let rows = [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)];
+    for (wind, ours, theirs) in ratio_table("shipped model", rows) {
+        assert!(ours <= 0.5 * theirs, "{wind}: {ours} against {theirs}");
     }
 }
 

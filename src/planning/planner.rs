@@ -135,7 +135,12 @@ impl PlannerConfig {
             k_c: self.k_c,
             a_max: self.a_max_m_s2,
             vehicle_radius_m: self.vehicle_radius_m,
-            hard_clearance_m: self.vehicle_radius_m + self.margin_m,
+            hard_clearance_m: hard_clearance_m(
+                self.vehicle_radius_m,
+                self.margin_m,
+                self.position_uncertainty_m,
+                self.initial_tube_m(),
+            ),
             soft_clearance_m: self.vehicle_radius_m + self.margin_m + self.initial_tube_m(),
             thrust_max_weights,
             tilt_max_deg,
@@ -188,6 +193,14 @@ pub struct Planner {
     tube_m: f64,
 }
 
+/// The back end's hard clearance (m, from the vehicle's centre) for a tube of `tube_m`: radius +
+/// margin + the tube's tracking part, so that the surface keeps the margin on the truth when the
+/// vehicle strays as far as it was seen to toward an obstacle. The position uncertainty, the rest
+/// of the tube, stays soft: a gap the estimate makes doubtful is avoided, not closed outright.
+fn hard_clearance_m(radius_m: f64, margin_m: f64, position_uncertainty_m: f64, tube_m: f64) -> f64 {
+    radius_m + margin_m + (tube_m - position_uncertainty_m.max(0.0)).max(0.0)
+}
+
 /// How far outside the world's bounds (m) a start is still searched from inside them.
 const BACK_INSIDE_M: f64 = 1.0;
 
@@ -224,8 +237,6 @@ impl Planner {
             k7: cfg.k7,
             ..WaStarParams::default()
         };
-        let mut backend = cfg.backend(thrust_max_weights, tilt_max_deg);
-        backend.hard_clearance_m = cfg.vehicle_radius_m + cfg.margin_m + cfg.tube_initial_m.max(0.0);
         Ok(Planner {
             map,
             grid,
@@ -233,7 +244,7 @@ impl Planner {
             risk_bands: None,
             search: WaStar::new(params),
             params,
-            backend,
+            backend: cfg.backend(thrust_max_weights, tilt_max_deg),
             receding: RecedingConfig {
                 horizon_m: cfg.horizon_m,
                 ..RecedingConfig::default()
@@ -285,11 +296,8 @@ impl Planner {
         self.risk_bands = None;
         self.search.forget_tree();
         self.tube_m = tube;
-        // The tracking error the vehicle was seen to make is held hard, so that the surface keeps
-        // the margin on the truth when it strays as far toward an obstacle; the estimate's own
-        // uncertainty stays soft: a gap it makes doubtful is avoided, not closed outright.
-        let tracking = (tube - self.position_uncertainty_m).max(0.0);
-        self.backend.hard_clearance_m = (self.vehicle_radius_m + self.margin_m + tracking).min(inflate);
+        let hard = hard_clearance_m(self.vehicle_radius_m, self.margin_m, self.position_uncertainty_m, tube);
+        self.backend.hard_clearance_m = hard.min(inflate);
         self.backend.soft_clearance_m = inflate;
         Ok(())
     }
@@ -366,14 +374,9 @@ impl Planner {
         let mut q = p;
         for a in 0..2 {
             let (l, h) = (lo[a] + inset, hi[a] - inset);
-            if l < h && p[a] >= lo[a] - BACK_INSIDE_M && p[a] <= hi[a] + BACK_INSIDE_M {
-                q[a] = if p[a] < lo[a] {
-                    l
-                } else if p[a] > hi[a] {
-                    h
-                } else {
-                    p[a]
-                };
+            let outside = p[a] < lo[a] || p[a] > hi[a];
+            if outside && l < h && p[a] >= lo[a] - BACK_INSIDE_M && p[a] <= hi[a] + BACK_INSIDE_M {
+                q[a] = p[a].clamp(l, h);
             }
         }
         q
