@@ -11,7 +11,7 @@ use wind_driver::flight::engage::AutopilotKind;
 use wind_driver::flight::mission::Mission;
 use wind_driver::replay::identify_log;
 use wind_sitl::physics::vehicle_params::VehicleParams;
-use wind_sitl::vehicle::estimator::Telemetry;
+use wind_sitl::vehicle::estimator::{EstimatorModel, Telemetry};
 
 // The simulator's gravity, the one its hover is computed with.
 use wind_sitl::physics::dynamics::GRAVITY;
@@ -166,11 +166,11 @@ fn a_hover_and_a_file_that_is_no_flight_are_refused_in_one_line() {
     }
 }
 
-/// Fly the default mission in 5 m/s from the west on `config` and return the mean wind-estimate
-/// error against the simulator's truth, as `demo` reports it (north, east, m/s).
-fn mean_wind_error(config: &CompanionConfig, seed: u64) -> [f64; 2] {
+/// Fly the default mission in 5 m/s from the west on `config` and `telemetry` and return the
+/// mean wind-estimate error against the simulator's truth, as `demo` reports it (north, east, m/s).
+fn mean_wind_error(config: &CompanionConfig, seed: u64, telemetry: Telemetry) -> [f64; 2] {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
-    f.telemetry = Telemetry::parse("gps").expect("preset");
+    f.telemetry = telemetry;
     f.config = config.clone();
     f.seed = seed;
     let (flight, sim) = fly_lockstep(&f).expect("flight");
@@ -204,10 +204,22 @@ fn in_steady_wind_the_fit_separates_wind_and_drag() {
     let m = vehicle_fit(&fit, &base);
     let text = with_vehicle(CompanionConfig::bundled_text(), &m, &fit, "flight.tlog").expect("section");
     let fitted = CompanionConfig::from_toml("fitted.toml", &text).expect("config");
-    let mut east: Vec<f64> = (1..=3).map(|s| mean_wind_error(&fitted, s)[1].abs()).collect();
+    let gps = Telemetry::parse("gps").expect("preset");
+    let mut east: Vec<f64> = (1..=3).map(|s| mean_wind_error(&fitted, s, gps)[1].abs()).collect();
     east.sort_by(f64::total_cmp);
     println!("mean east wind error, seeds 1-3, identified in the wind: {east:?}");
     // Measured 0.05, 0.16, 0.24 here; docs/identify.md gives `demo` seeds 1-5 on 2026-12-25 (a
     // model fitted in calm air reads +0.34: its drag is that of 1-3 m/s).
     assert!(east[1] <= 0.2, "{east:?}");
+    // The same seeds with the estimate's attitude error taken out (the rest of `gps` kept): what
+    // is left of the worst seed is the model's, and every seed meets 0.2 m/s; the rest is the
+    // estimate's tilt and yaw, which no model of the vehicle takes out.
+    let level = Telemetry::Estimator(EstimatorModel {
+        attitude_error_deg: [0.0, 0.0],
+        attitude_white_deg: 0.0,
+        ..EstimatorModel::px4_sih()
+    });
+    let level: Vec<[f64; 2]> = (1..=3).map(|s| mean_wind_error(&fitted, s, level)).collect();
+    println!("mean wind error (N, E), seeds 1-3, without the attitude error: {level:?}");
+    assert!(level.iter().flatten().all(|e| e.abs() <= 0.2), "{level:?}");
 }
