@@ -149,7 +149,7 @@ pub struct ObserverSettings {
 }
 
 fn default_velocity_from_position_tau_s() -> f64 {
-    0.5
+    0.25
 }
 fn default_wind_filter_tau_s() -> f64 {
     10.0

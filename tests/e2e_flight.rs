@@ -78,8 +78,9 @@ fn ardupilot_in_gusts_the_default_tracks_within_18_cm() {
 }
 
 /// Through an EKF's telemetry (`Telemetry::Estimator`, the PX4 SIH figures) the companion
-/// tracks its measured position at 0.15 m in 5 m/s (0.21 m against real PX4 SITL in calm air,
-/// docs/companion.md), against 0.009 m with the exact state: the bound proves the estimator is on.
+/// tracks its measured position at 0.057 m in 5 m/s (2026-12-25; 0.08 m against real PX4 SITL
+/// in calm air, docs/real-px4.md), against 0.009 m with the exact state: the lower bound proves
+/// the estimator is on.
 #[test]
 fn px4_through_an_estimators_telemetry_tracks_within_30_cm() {
     let mut f = SimFlight::new(AutopilotKind::Px4, "const:0,5,0");
@@ -87,7 +88,7 @@ fn px4_through_an_estimators_telemetry_tracks_within_30_cm() {
         wind_sitl::vehicle::estimator::Telemetry::Estimator(wind_sitl::vehicle::estimator::EstimatorModel::px4_sih());
     let s = run(f);
     let rmse = s.rmse_m.unwrap();
-    assert!((0.08..=0.30).contains(&rmse), "rmse {rmse}");
+    assert!((0.03..=0.15).contains(&rmse), "rmse {rmse}");
     // A clean loopback link rejects nothing.
     assert_eq!(s.rejected.out_of_order, 0, "{:?}", s.rejected);
 }

@@ -90,16 +90,16 @@ fn r10_iwso_feedforward_is_under_a_third_of_the_baseline() {
     for (b, f) in base.iter().zip(&ff) {
         assert!(*f <= b / 3.0, "{f} vs {b}");
     }
-    // Through an EKF's telemetry feed-forward still wins where the wind is strong (measured
-    // 0.143 against 0.709 m at 8 m/s) but not at 1 m/s (0.155 against 0.143 m): the estimator's
-    // slow velocity error, not the wind, is then what the loop fights.
+    // Through an EKF's telemetry feed-forward wins at every wind, by least where it is weak
+    // (measured 2026-12-25: 0.069 against 0.091 m at 1 m/s, 0.121 against 0.731 m at 8 m/s): the
+    // estimator's slow errors, not the wind, are then what the loop fights.
     let (base_e, ff_e) = (
         col(&rows, "rmse_baseline_estimator_m"),
         col(&rows, "rmse_iwso_estimator_m"),
     );
     println!("r10 paper gains through the estimator: baseline {base_e:.3?} IWSO-FF {ff_e:.3?}");
     assert!(ff_e[7] <= 0.3 * base_e[7], "{ff_e:?} vs {base_e:?}");
-    assert!(ff_e.iter().all(|f| (0.08..0.2).contains(f)), "{ff_e:?}");
+    assert!(ff_e.iter().all(|f| (0.04..0.2).contains(f)), "{ff_e:?}");
     let c = CompanionConfig::bundled();
     let ff_tuned = col(&r10(&c.observer.observer, &c, 3).unwrap(), "rmse_iwso_m");
     println!("r10 default IWSO-FF {ff_tuned:.4?}");

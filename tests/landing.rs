@@ -166,6 +166,7 @@ fn in_an_updraft_the_thrust_is_cut_only_on_the_ground() {
 /// off: bounds 1.5 s and 0.75 m.
 #[test]
 fn on_an_estimate_the_touchdown_is_seen_soon_and_the_reference_does_not_run_away() {
+    let mut late = Vec::new();
     for seed in 1..=12 {
         for kind in [AutopilotKind::Px4, AutopilotKind::ArduPilot] {
             let (flight, sim) = fly_to_the_ground(&on_gps(kind, "const:0,5,0", seed));
@@ -180,14 +181,12 @@ fn on_an_estimate_the_touchdown_is_seen_soon_and_the_reference_does_not_run_away
                 "{kind:?} seed {seed}: reference at most {below:.3} m below; thrust cut {:.2} s after ground contact",
                 cut_t - ground_t
             );
-            assert!(below < 0.75, "{kind:?} seed {seed}: {below:.3} m");
-            assert!(
-                cut_t - ground_t < 1.5,
-                "{kind:?} seed {seed}: {:.2} s",
-                cut_t - ground_t
-            );
+            if below >= 0.75 || cut_t - ground_t >= 1.5 {
+                late.push(format!("{kind:?} seed {seed}: {below:.3} m, {:.2} s", cut_t - ground_t));
+            }
         }
     }
+    assert!(late.is_empty(), "{late:?}");
 }
 
 /// At a telemetry radio's rates (57600 baud: the companion asks 43 Hz attitude and 21.5 Hz

@@ -65,9 +65,9 @@ fn the_filtered_wind_is_within_0_3_m_s_and_its_worst_seeds_are_the_estimates_att
             "{name}: gps median {med:.3} worst {worst:.3} m/s; without the attitude error median \
              {med_level:.3} worst {worst_level:.3}; the attitude error alone median {med_att:.3} worst {worst_att:.3}"
         );
-        // Measured 2026-12-25: north 0.193 / 0.415, east 0.207 / 0.326; without the attitude
-        // error 0.061 / 0.110 and 0.116 / 0.137; the attitude error alone 0.187 / 0.422 and
-        // 0.187 / 0.325.
+        // Measured 2026-12-25 (the smooth estimate of docs/maths.md §10): north 0.243 / 0.321,
+        // east 0.192 / 0.304; without the attitude error 0.043 / 0.070 and 0.110 / 0.123; the
+        // attitude error alone 0.234 / 0.302 and 0.187 / 0.302.
         assert!(med <= 0.3, "{name}: median {med}");
         assert!(worst <= 0.5, "{name}: worst {worst}");
         // Without the attitude error every seed meets 0.3 m/s with room.

@@ -4,11 +4,12 @@
 //! An EKF's velocity carries a slow error of its own (PX4 SIH: 0.15 m/s, correlated over ~3 s,
 //! docs/maths.md §10), and the observer reads it twice: in the drag it models, one to one as
 //! wind, and in the momentum m v, whose drift it takes for a force. The reported position drifts
-//! too (0.10 m over ~4 s), but its derivative is small: over 0.5 s the position-differentiated
-//! velocity is off by ~0.05 m/s, against 0.15 for the EKF's (measured on PX4 SIH: 2-3x smaller,
-//! §10). What position differentiation lacks is the short term: millimetres of white noise over
-//! 20 ms make a quarter of a m/s. So the EKF velocity keeps the short term and the position the
-//! long: the EKF's bias b = v_ekf - dp/dt is low-passed over `tau_s`, and `v = v_ekf - b̂`.
+//! too (0.10 m over ~4 s), but it is smooth: differentiated sample to sample it is off by
+//! 0.06-0.08 m/s horizontally, against 0.18-0.23 for the EKF's velocity, and by ~0.05 m/s once
+//! low-passed over 0.5 s (measured on PX4 SIH, `tests/real_px4_estimate.rs`, §10). What position
+//! differentiation lacks is the short term: a millimetre of noise over a 20 ms sample is
+//! 0.05 m/s, and a link's stamps are whole milliseconds. So the EKF velocity keeps the short term
+//! and the position the long: the EKF's bias b = v_ekf - dp/dt is low-passed over `tau_s`, and `v = v_ekf - b̂`.
 //! With exact telemetry both agree and b̂ stays at zero (to the trapezoid's error in a changing
 //! acceleration).
 //!
@@ -26,8 +27,9 @@ type V3 = Vector3<f64>;
 const MAX_GAP_S: f64 = 0.5;
 /// An innovation this far from the bias (m/s) is a jump of the position, not a velocity: an EKF
 /// reset (a GNSS glitch, a new origin) moves the position by metres in one sample. It is skipped
-/// and the difference restarts from the new position. The position's own noise makes ~0.3 m/s
-/// per 20 ms sample (2 mm white), so a real sample is well inside.
+/// and the difference restarts from the new position. The position's own noise makes under
+/// 0.1 m/s per sample on PX4 (0.3 m/s for 2 mm of white noise over 20 ms), so a real sample is
+/// well inside.
 const MAX_INNOVATION_M_S: f64 = 2.0;
 /// The correction never exceeds this (m/s): an EKF off by more is not flying, and a wrong
 /// correction must stay small.

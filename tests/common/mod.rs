@@ -15,6 +15,8 @@ use wind_common::framing::{decode, encode, frames_in};
 use wind_driver::cmd::demo::{SimFlight, fly_options, free_loopback_addr};
 use wind_driver::flight::{self, Flight};
 
+pub mod px4;
+
 /// One HEARTBEAT of the vehicle as the ground station saw it.
 #[derive(Debug, Clone, Copy)]
 pub struct Beat {
@@ -43,6 +45,11 @@ pub struct Seen {
     pub vehicle_t: f64,
     /// ATTITUDE (Euler) frames from the vehicle.
     pub attitude_euler: u64,
+    /// (vehicle s, NED velocity m/s) of every LOCAL_POSITION_NED, beside `positions`.
+    pub velocities: Vec<(f64, [f32; 3])>,
+    /// HIL_STATE_QUATERNION, which PX4 fills from its simulator's ground truth (PX4 leaves
+    /// its time at 0): (arrival, latitude and longitude in degrees, altitude m, NED velocity m/s).
+    pub truth: Vec<(Instant, [f64; 3], [f32; 3])>,
 }
 
 impl Seen {
@@ -115,7 +122,15 @@ impl Gcs {
                         MavMessage::LOCAL_POSITION_NED(p) => {
                             let t = f64::from(p.time_boot_ms) * 1e-3;
                             seen.positions.push((Instant::now(), t, [p.x, p.y, p.z]));
+                            seen.velocities.push((t, [p.vx, p.vy, p.vz]));
                         }
+                        MavMessage::HIL_STATE_QUATERNION(h) => {
+                            let deg = |x: i32| f64::from(x) * 1e-7;
+                            let (lat, lon, alt) = (deg(h.lat), deg(h.lon), f64::from(h.alt) * 1e-3);
+                            let v = [h.vx, h.vy, h.vz].map(|c| f32::from(c) * 0.01);
+                            seen.truth.push((Instant::now(), [lat, lon, alt], v));
+                        }
+
                         MavMessage::STATUSTEXT(t) => {
                             let text = t.text.to_str().unwrap_or("").trim_end_matches('\0').to_string();
                             seen.texts.push(text);

@@ -21,9 +21,13 @@ use std::collections::VecDeque;
 
 type V3 = Vector3<f64>;
 
-/// How the estimate differs from the truth, per axis: a slow error (first-order Gauss-Markov:
-/// standard deviation and correlation time) plus a small white part. Horizontal and vertical
-/// figures differ, as they do for a GNSS + barometer estimator.
+/// How the estimate differs from the truth, per axis: a slow error plus a small white part.
+/// Horizontal and vertical figures differ, as they do for a GNSS + barometer estimator. The slow
+/// position and velocity errors are smooth, as an EKF's output is (it integrates the IMU between
+/// fixes): a first-order Gauss-Markov process (standard deviation, correlation time) passed
+/// through a first-order low-pass (`*_smoothing_s`), scaled back to the standard deviation. On
+/// upstream PX4 the position's sample-to-sample derivative is 3x more accurate than the EKF's
+/// velocity; a bare Gauss-Markov position would make it 4x less (docs/maths.md §10).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorModel {
     /// Slow position error, horizontal and vertical (m), its correlation time (s), and the
@@ -31,10 +35,14 @@ pub struct EstimatorModel {
     pub position_error_m: [f64; 2],
     pub position_error_tau_s: f64,
     pub position_white_m: f64,
+    /// The low-pass that smooths the slow position error (s; 0: none, a bare Gauss-Markov).
+    pub position_error_smoothing_s: f64,
     /// Slow velocity error, horizontal and vertical (m/s), its correlation time (s), white part (m/s).
     pub velocity_error_m_s: [f64; 2],
     pub velocity_error_tau_s: f64,
     pub velocity_white_m_s: f64,
+    /// The low-pass that smooths the slow velocity error (s; 0: none).
+    pub velocity_error_smoothing_s: f64,
     /// Slow attitude error, roll/pitch and yaw (deg), its correlation time (s), white part (deg).
     /// The autopilot's attitude loop holds its estimate, so a roll/pitch error tilts the thrust:
     /// it is a real force on the vehicle, not only a wrong number on the link.
@@ -48,6 +56,9 @@ pub struct EstimatorModel {
     /// estimated altitude of the ground moves, so the ground is not where it was at takeoff.
     pub altitude_drift_m: f64,
     pub altitude_drift_tau_s: f64,
+    /// The low-pass that smooths it (s), as the other slow errors: a barometer drifts, it does
+    /// not jitter.
+    pub altitude_drift_smoothing_s: f64,
     /// A steady part of it (m/s, up; 0 in the measured model): a barometer warming up, and a
     /// drift the tests can make large and certain.
     pub altitude_drift_rate_m_s: f64,
@@ -88,8 +99,9 @@ impl Telemetry {
 impl EstimatorModel {
     /// EKF2 of upstream PX4 SITL (SIH quadrotor, GNSS + barometer + magnetometer), measured
     /// against its own ground truth in three hover-and-step flights of 2 minutes (docs/maths.md
-    /// §10): the errors are slow, the white parts millimetres; no lag at the stamp; samples
-    /// reach the link about 3 ms after their stamp. The altitude drift was measured apart, on
+    /// §10): the errors are slow and smooth (how smooth measured again on 2026-12-25 against
+    /// PX4's ground truth, `tests/real_px4_estimate.rs`), the white parts under a millimetre;
+    /// no lag at the stamp; samples reach the link about 3 ms after their stamp. The altitude drift was measured apart, on
     /// the ground before and after eight flights of 60-110 s over 17 minutes on one instance:
     /// the estimated ground moved by -0.82 to +0.75 m (0.51 m RMS) within a flight, and stood at
     /// -0.83 to +0.60 m (0.47 m RMS) at the takeoffs, 90-140 s apart and not correlated.
@@ -98,16 +110,19 @@ impl EstimatorModel {
         EstimatorModel {
             position_error_m: [0.10, 0.07],
             position_error_tau_s: 4.0,
-            position_white_m: 0.002,
+            position_white_m: 0.0007,
+            position_error_smoothing_s: 0.7,
             velocity_error_m_s: [0.15, 0.10],
             velocity_error_tau_s: 3.0,
-            velocity_white_m_s: 0.01,
+            velocity_white_m_s: 0.002,
+            velocity_error_smoothing_s: 0.5,
             attitude_error_deg: [0.75, 2.0],
             attitude_error_tau_s: 6.0,
             attitude_white_deg: 0.03,
             rates_white_deg_s: 0.3,
             altitude_drift_m: 0.5,
             altitude_drift_tau_s: 70.0,
+            altitude_drift_smoothing_s: 5.0,
             altitude_drift_rate_m_s: 0.0,
             lag_s: 0.0,
             transport_delay_s: 0.003,
@@ -126,16 +141,19 @@ impl EstimatorModel {
         EstimatorModel {
             position_error_m: [0.015, 0.025],
             position_error_tau_s: 10.0,
-            position_white_m: 0.002,
+            position_white_m: 0.0007,
+            position_error_smoothing_s: 0.7,
             velocity_error_m_s: [0.03, 0.03],
             velocity_error_tau_s: 3.0,
-            velocity_white_m_s: 0.005,
+            velocity_white_m_s: 0.002,
+            velocity_error_smoothing_s: 0.5,
             attitude_error_deg: [0.5, 1.5],
             attitude_error_tau_s: 6.0,
             attitude_white_deg: 0.03,
             rates_white_deg_s: 0.3,
             altitude_drift_m: 0.0,
             altitude_drift_tau_s: 70.0,
+            altitude_drift_smoothing_s: 5.0,
             altitude_drift_rate_m_s: 0.0,
             lag_s: 0.0,
             transport_delay_s: 0.003,
@@ -156,15 +174,18 @@ impl EstimatorModel {
             position_error_m: [0.001, 0.001],
             position_error_tau_s: 2.0,
             position_white_m: 0.0003,
+            position_error_smoothing_s: 0.3,
             velocity_error_m_s: [0.012, 0.012],
             velocity_error_tau_s: 1.0,
-            velocity_white_m_s: 0.005,
+            velocity_white_m_s: 0.002,
+            velocity_error_smoothing_s: 0.2,
             attitude_error_deg: [0.15, 0.15],
             attitude_error_tau_s: 2.0,
             attitude_white_deg: 0.02,
             rates_white_deg_s: 0.3,
             altitude_drift_m: 0.0,
             altitude_drift_tau_s: 70.0,
+            altitude_drift_smoothing_s: 5.0,
             altitude_drift_rate_m_s: 0.0,
             lag_s: 0.0,
             transport_delay_s: 0.015,
@@ -190,6 +211,9 @@ impl EstimatorModel {
             ("altitude_drift_m", self.altitude_drift_m),
             ("lag_s", self.lag_s),
             ("transport_delay_s", self.transport_delay_s),
+            ("position_error_smoothing_s", self.position_error_smoothing_s),
+            ("velocity_error_smoothing_s", self.velocity_error_smoothing_s),
+            ("altitude_drift_smoothing_s", self.altitude_drift_smoothing_s),
         ];
         for (name, v) in sizes {
             if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
@@ -233,9 +257,13 @@ pub struct Estimator {
     slow_p: V3,
     slow_v: V3,
     slow_att: V3,
+    /// The Gauss-Markov processes the slow position and velocity errors are smoothed from.
+    drive_p: V3,
+    drive_v: V3,
     /// The altitude drift (m, up), on numbers of its own so that it leaves the other errors'
     /// draws as they were.
     drift: f64,
+    drift_drive: f64,
     drift_rng: StdRng,
     /// Estimates of the last `transport_delay_s`, newest last: (stamp, estimate).
     history: VecDeque<(f64, RigidState)>,
@@ -265,6 +293,60 @@ fn stationary(sigma: [f64; 2], rng: &mut StdRng) -> V3 {
     V3::new(sigma[0] * normal(rng), sigma[0] * normal(rng), sigma[1] * normal(rng))
 }
 
+/// A Gauss-Markov process of correlation time `tau` low-passed over `smoothing` (s): the share
+/// r = tau / (tau + smoothing) of the process's variance passes, so the process is drawn with
+/// sigma / sqrt(r) to leave `sigma` at the output.
+struct Smoothed {
+    sigma: [f64; 2],
+    tau: f64,
+    smoothing: f64,
+}
+
+impl Smoothed {
+    fn share(&self) -> f64 {
+        self.tau / (self.tau + self.smoothing)
+    }
+
+    fn drive_sigma(&self) -> [f64; 2] {
+        self.sigma.map(|s| s / self.share().sqrt())
+    }
+
+    /// The process and the output, drawn together from their stationary spread.
+    fn stationary(&self, rng: &mut StdRng) -> (V3, V3) {
+        let drive = stationary(self.drive_sigma(), rng);
+        let r = self.share();
+        let spread = stationary(self.drive_sigma().map(|s| s * (r - r * r).sqrt()), rng);
+        (drive, drive * r + spread)
+    }
+
+    fn step(&self, drive: &mut V3, out: &mut V3, dt: f64, rng: &mut StdRng) {
+        gauss_markov(drive, self.drive_sigma(), self.tau, dt, rng);
+        if self.smoothing > 0.0 {
+            *out += (*drive - *out) * (1.0 - (-dt / self.smoothing).exp());
+        } else {
+            *out = *drive;
+        }
+    }
+}
+
+impl EstimatorModel {
+    fn slow_position(&self) -> Smoothed {
+        Smoothed {
+            sigma: self.position_error_m,
+            tau: self.position_error_tau_s,
+            smoothing: self.position_error_smoothing_s,
+        }
+    }
+
+    fn slow_velocity(&self) -> Smoothed {
+        Smoothed {
+            sigma: self.velocity_error_m_s,
+            tau: self.velocity_error_tau_s,
+            smoothing: self.velocity_error_smoothing_s,
+        }
+    }
+}
+
 impl Estimator {
     pub fn new(telemetry: Telemetry, seed: u64) -> Self {
         let model = match telemetry {
@@ -275,13 +357,13 @@ impl Estimator {
         // noise as they were.
         let mut rng = StdRng::seed_from_u64(seed ^ 0x0e57_1a70_0e57_1a70);
         // The EKF has run since boot: the slow errors start in their stationary spread.
-        let (slow_p, slow_v, slow_att) = match &model {
+        let ((drive_p, slow_p), (drive_v, slow_v), slow_att) = match &model {
             Some(m) => (
-                stationary(m.position_error_m, &mut rng),
-                stationary(m.velocity_error_m_s, &mut rng),
+                m.slow_position().stationary(&mut rng),
+                m.slow_velocity().stationary(&mut rng),
                 stationary(m.attitude_error_deg, &mut rng).map(f64::to_radians),
             ),
-            None => (V3::zeros(), V3::zeros(), V3::zeros()),
+            None => ((V3::zeros(), V3::zeros()), (V3::zeros(), V3::zeros()), V3::zeros()),
         };
         Estimator {
             model,
@@ -290,7 +372,10 @@ impl Estimator {
             slow_p,
             slow_v,
             slow_att,
+            drive_p,
+            drive_v,
             drift: 0.0,
+            drift_drive: 0.0,
             drift_rng: StdRng::seed_from_u64(seed ^ 0x0a17_d21f_0a17_d21f),
             history: VecDeque::new(),
             white: [V3::zeros(); 4],
@@ -328,12 +413,19 @@ impl Estimator {
         lagged.rotor_speeds = truth.rotor_speeds;
         let mut e = *lagged;
         let rng = &mut self.rng;
-        gauss_markov(&mut self.slow_p, m.position_error_m, m.position_error_tau_s, dt, rng);
-        gauss_markov(&mut self.slow_v, m.velocity_error_m_s, m.velocity_error_tau_s, dt, rng);
+        m.slow_position().step(&mut self.drive_p, &mut self.slow_p, dt, rng);
+        m.slow_velocity().step(&mut self.drive_v, &mut self.slow_v, dt, rng);
         let att = m.attitude_error_deg.map(f64::to_radians);
         gauss_markov(&mut self.slow_att, att, m.attitude_error_tau_s, dt, rng);
         let a = (-dt / m.altitude_drift_tau_s).exp();
-        self.drift = a * self.drift + m.altitude_drift_m * (1.0 - a * a).sqrt() * normal(&mut self.drift_rng);
+        let (tau, smoothing) = (m.altitude_drift_tau_s, m.altitude_drift_smoothing_s);
+        let sigma = m.altitude_drift_m * ((tau + smoothing) / tau).sqrt();
+        self.drift_drive = a * self.drift_drive + sigma * (1.0 - a * a).sqrt() * normal(&mut self.drift_rng);
+        self.drift = if smoothing > 0.0 {
+            self.drift + (self.drift_drive - self.drift) * (1.0 - (-dt / smoothing).exp())
+        } else {
+            self.drift_drive
+        };
         if t >= self.next_output_t {
             self.next_output_t = t + OUTPUT_PERIOD_S;
             let mut white = |s: f64| V3::new(normal(rng), normal(rng), normal(rng)) * s;
@@ -378,119 +470,5 @@ impl Estimator {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn hover() -> RigidState {
-        RigidState::at_rest(V3::new(0.0, 0.0, 2.0), 0.0)
-    }
-
-    #[test]
-    fn every_preset_is_valid_and_parsed_by_its_name() {
-        for m in [
-            EstimatorModel::px4_sih(),
-            EstimatorModel::rtk(),
-            EstimatorModel::mocap(),
-        ] {
-            assert_eq!(m.validate(), Ok(()), "{m:?}");
-        }
-        let gps = Telemetry::Estimator(EstimatorModel::px4_sih());
-        assert_eq!(Telemetry::parse("gps"), Ok(gps));
-        assert_eq!(Telemetry::parse("estimator"), Ok(gps), "the older name of gps");
-        assert_eq!(Telemetry::parse("rtk"), Ok(Telemetry::Estimator(EstimatorModel::rtk())));
-        assert_eq!(
-            Telemetry::parse("mocap"),
-            Ok(Telemetry::Estimator(EstimatorModel::mocap()))
-        );
-        assert_eq!(Telemetry::parse("ideal"), Ok(Telemetry::Ideal));
-    }
-
-    #[test]
-    fn an_unknown_name_is_one_line_naming_the_presets() {
-        let e = Telemetry::parse("vicon").unwrap_err();
-        assert!(!e.contains('\n'), "{e}");
-        for name in ["`vicon`", "gps", "rtk", "mocap", "ideal", "estimator"] {
-            assert!(e.contains(name), "{e} does not name {name}");
-        }
-    }
-
-    #[test]
-    fn the_presets_are_ordered_by_accuracy() {
-        let [g, r, m] = [
-            EstimatorModel::px4_sih(),
-            EstimatorModel::rtk(),
-            EstimatorModel::mocap(),
-        ];
-        for i in 0..2 {
-            assert!(m.position_error_m[i] < r.position_error_m[i]);
-            assert!(r.position_error_m[i] < g.position_error_m[i]);
-            assert!(m.velocity_error_m_s[i] < r.velocity_error_m_s[i]);
-            assert!(r.velocity_error_m_s[i] < g.velocity_error_m_s[i]);
-            assert!(m.attitude_error_deg[i] <= r.attitude_error_deg[i]);
-            assert!(r.attitude_error_deg[i] <= g.attitude_error_deg[i]);
-        }
-        assert_eq!((r.altitude_drift_m, m.altitude_drift_m), (0.0, 0.0));
-        assert!((0.010..=0.020).contains(&m.transport_delay_s));
-    }
-
-    #[test]
-    fn ideal_is_the_truth() {
-        let mut e = Estimator::new(Telemetry::Ideal, 1);
-        let s = hover();
-        e.step(0.001, &s, 0.001);
-        assert_eq!(e.on_link(0.001, &s), (0.001, s));
-        assert_eq!(e.latest(&s), s);
-    }
-
-    #[test]
-    fn the_errors_have_the_models_spread_and_the_link_its_delay() {
-        let m = EstimatorModel::px4_sih();
-        let mut e = Estimator::new(Telemetry::Estimator(m), 7);
-        let s = hover();
-        let (dt, n) = (0.001, 600_000);
-        let (mut sp, mut sv, mut sa) = (0.0, 0.0, 0.0);
-        for i in 1..=n {
-            let t = i as f64 * dt;
-            e.step(t, &s, dt);
-            let x = e.latest(&s);
-            sp += (x.position.x - s.position.x).powi(2);
-            sv += (x.velocity.z - s.velocity.z).powi(2);
-            sa += x.attitude.angle_to(&s.attitude).powi(2);
-            if i == n {
-                let (ts, _) = e.on_link(t, &s);
-                assert!((t - ts - m.transport_delay_s).abs() < 1.5e-3, "stamp {ts} at {t}");
-            }
-        }
-        let rms = |x: f64| (x / n as f64).sqrt();
-        // 600 s is 150 correlation times of the position error: its spread within 15 %.
-        assert!((rms(sp) - 0.10).abs() < 0.015, "position {}", rms(sp));
-        assert!((rms(sv) - 0.10).abs() < 0.015, "velocity {}", rms(sv));
-        // Three axes: roll and pitch 0.75 deg, yaw 2 deg -> sqrt(2 x 0.75^2 + 2^2) = 2.3 deg.
-        assert!(
-            (rms(sa).to_degrees() - 2.3).abs() < 0.5,
-            "attitude {}",
-            rms(sa).to_degrees()
-        );
-    }
-
-    #[test]
-    fn the_altitude_drifts_from_zero_to_its_spread() {
-        let mut m = EstimatorModel::px4_sih();
-        m.position_error_m = [0.0, 0.0];
-        m.position_white_m = 0.0;
-        let mut e = Estimator::new(Telemetry::Estimator(m), 3);
-        let s = hover();
-        let dt = 0.05;
-        e.step(dt, &s, dt);
-        let z0 = e.latest(&s).position.z - s.position.z;
-        assert!(z0.abs() < 0.05, "the origin is set at boot: {z0}");
-        // 20 000 s is about 290 correlation times: the spread within 15 %.
-        let (mut sum, n) = (0.0, 400_000);
-        for i in 2..=n {
-            e.step(i as f64 * dt, &s, dt);
-            sum += (e.latest(&s).position.z - s.position.z).powi(2);
-        }
-        let rms = (sum / n as f64).sqrt();
-        assert!((rms - 0.5).abs() < 0.075, "altitude drift {rms}");
-    }
-}
+#[path = "estimator_tests.rs"]
+mod tests;
