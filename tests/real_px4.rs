@@ -161,7 +161,7 @@ async fn real_px4_identified_model_against_px4s_own_position_control() {
         [("calm", &calm, &px4_calm), ("5 m/s E", &windy, &px4_windy)],
     );
     // At most 0.4 of PX4's own tracking of the same reference, calm and in wind. With the
-    // shipped model (nothing fitted) three runs measured 0.12-0.17 (docs/real-px4.md).
+    // shipped model (nothing fitted) three runs measured 0.09-0.14 on 2026-12-25 (docs/real-px4.md).
     assert!(
         rmse(&calm) < 0.4 * rmse(&px4_calm),
         "calm: {} against {}",
