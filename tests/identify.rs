@@ -233,3 +233,60 @@ fn in_steady_wind_the_fit_separates_wind_and_drag() {
     }
     assert!(level.iter().flatten().all(|e| e.abs() <= 0.25), "{level:?}");
 }
+
+/// Several flights of one vehicle fit together: one model, each flight its own wind segments.
+/// A calm flight and one in 5 m/s together give the drag at the airspeeds of both.
+#[test]
+fn several_flights_fit_together_each_with_its_own_wind() {
+    let v = VehicleParams::default_1_5kg();
+    let dir = out_dir("joint");
+    let mut logs = Vec::new();
+    for wind in ["calm", "const:0,5,0"] {
+        let tlog = dir.join(format!("{}.tlog", wind.replace([':', ','], "_")));
+        let mut f = SimFlight::new(AutopilotKind::Px4, wind);
+        f.telemetry = Telemetry::parse("gps").expect("preset");
+        f.mission = identification_mission();
+        f.record = Some(tlog.clone());
+        fly_lockstep(&f).expect("flight");
+        logs.push(tlog);
+    }
+    let identify = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_wind-driver"))
+            .args(["-q", "identify"])
+            .args(&logs)
+            .args(extra)
+            .output()
+            .expect("wind-driver runs")
+    };
+    let out = identify(&["--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(j["flights"].as_array().map(Vec::len), Some(2), "{j}");
+    let usable = |f: &Fit| f.excitation.usable_s;
+    let (calm, windy) = (fit_of(&logs[0]), fit_of(&logs[1]));
+    let joint_usable = j["fit"]["excitation"]["usable_s"].as_f64().expect("usable_s");
+    assert!(
+        (joint_usable - usable(&calm) - usable(&windy)).abs() < 1.0,
+        "{joint_usable}"
+    );
+    let drag = j["fit"]["drag_xy_per_s"]["value"].as_f64().expect("drag");
+    let hover = j["fit"]["hover_throttle"]["value"].as_f64().expect("hover");
+    println!(
+        "drag/mass: calm {:.4}, in wind {:.4}, together {drag:.4} /s; hover together {hover:.4}",
+        calm.drag_xy_per_s.value, windy.drag_xy_per_s.value
+    );
+    // Between the calm-air drag (1-3 m/s) and the windy one (3-8 m/s), within 10 % of the rotor
+    // drag 5 % up (measured 0.409, 0.456, 0.433 /s, 2026-12-25).
+    let (xy, _) = drag_truth(&v);
+    let (lo, hi) = (calm.drag_xy_per_s.value, windy.drag_xy_per_s.value);
+    assert!(
+        drag > lo.min(hi) && drag < lo.max(hi),
+        "{drag} not between {lo} and {hi}"
+    );
+    assert!(within(drag, xy * 1.05, 0.10), "{drag}");
+    assert!(within(hover, 0.5, 0.02), "{hover}");
+    // One wind for both flights, calm and windy, would be wrong: refused.
+    let out = identify(&["--wind-segment-s", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--wind-segment-s 0"));
+}

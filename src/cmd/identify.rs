@@ -1,6 +1,6 @@
-//! `wind-driver identify FLIGHT.tlog`: the companion's model of the vehicle (hover throttle,
-//! drag per unit mass, a quadratic drag where the data show one, the steady wind) fitted to a
-//! recorded flight, with a confidence per figure and what the flight lacked; `--out` writes a
+//! `wind-driver identify FLIGHT.tlog [MORE.tlog ...]`: the companion's model of the vehicle (hover
+//! throttle, drag per unit mass, a quadratic drag where the data show one, the steady wind) fitted
+//! to one recorded flight or several of the same vehicle (one model, each flight its own winds), with a confidence per figure and what the flight lacked; `--out` writes a
 //! companion configuration whose `[vehicle]` section is the fit, ready for `--config`.
 //! A log that cannot identify gets one line saying why, and exit 2.
 
@@ -14,8 +14,11 @@ use std::process::ExitCode;
 #[derive(clap::Args)]
 pub struct Args {
     /// The recorded flight (a `fly` or `demo` recording, or any tlog with attitude, local
-    /// position and the thrust: SET_ATTITUDE_TARGET or ATTITUDE_TARGET, at 10 Hz or more).
-    file: PathBuf,
+    /// position and the thrust: SET_ATTITUDE_TARGET or ATTITUDE_TARGET, at 10 Hz or more), or
+    /// several flights of the same vehicle, fitted together: a calm one and a windy one pin the
+    /// drag at low and at high airspeed.
+    #[arg(required = true, num_args = 1..)]
+    files: Vec<PathBuf>,
     /// Write the companion configuration with the fitted `[vehicle]` section here.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -66,18 +69,28 @@ pub fn run(a: Args) -> ExitCode {
         Ok(c) => c,
         Err(e) => return fail(e, 2),
     };
-    let file = a.file.display().to_string();
-    let data = match std::fs::read(&a.file) {
-        Ok(d) => d,
-        Err(e) => return fail(format!("{file}: {e}"), 2),
-    };
-    let log = match identify_log::read(&data) {
-        Ok(l) => l,
-        Err(e) => return fail(format!("{file}: cannot identify: {e}"), 2),
-    };
+    let mut logs = Vec::new();
+    for path in &a.files {
+        let name = path.display().to_string();
+        let data = match std::fs::read(path) {
+            Ok(d) => d,
+            Err(e) => return fail(format!("{name}: {e}"), 2),
+        };
+        match identify_log::read(&data) {
+            Ok(l) => logs.push((name, l)),
+            Err(e) => return fail(format!("{name}: cannot identify: {e}"), 2),
+        }
+    }
+    let file = logs.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(" + ");
     if !(a.wind_segment_s.is_finite() && (a.wind_segment_s == 0.0 || (2.0..=600.0).contains(&a.wind_segment_s))) {
         return fail(
             format!("--wind-segment-s {}: must be 0 or in [2, 600] s", a.wind_segment_s),
+            2,
+        );
+    }
+    if a.wind_segment_s == 0.0 && logs.len() > 1 {
+        return fail(
+            "--wind-segment-s 0 fits one wind to all the flights: give several flights wind segments of 2-600 s",
             2,
         );
     }
@@ -86,7 +99,7 @@ pub fn run(a: Args) -> ExitCode {
         wind_segment_s: a.wind_segment_s,
         ..FitOptions::default()
     };
-    let fit = match identify::fit_with_delay(|d| log.samples(d), &options) {
+    let fit = match identify::fit_with_delay(|d| joined_samples(&logs, d), &options) {
         Ok(f) => f,
         Err(e) => return fail(format!("{file}: cannot identify: {e}"), 2),
     };
@@ -95,18 +108,27 @@ pub fn run(a: Args) -> ExitCode {
     }
     let model = vehicle_fit(&fit, &base);
     if a.json {
-        let j = serde_json::json!({
-            "file": file,
-            "thrust_source": log.thrust_source,
-            "hover_param": log.hover_param,
-            "rates_hz": {"position": log.position_hz, "attitude": log.attitude_hz, "thrust": log.thrust_hz},
-            "rejected": log.rejected,
-            "fit": fit,
-            "vehicle": model,
-        });
+        let flights: Vec<_> = logs
+            .iter()
+            .map(|(name, log)| {
+                serde_json::json!({
+                    "file": name,
+                    "thrust_source": log.thrust_source,
+                    "hover_param": log.hover_param,
+                    "rates_hz": {"position": log.position_hz, "attitude": log.attitude_hz, "thrust": log.thrust_hz},
+                    "rejected": log.rejected,
+                })
+            })
+            .collect();
+        // The first flight's fields at the top, as for one flight; every flight's in `flights`.
+        let mut j = flights[0].clone();
+        j["file"] = file.clone().into();
+        j["flights"] = flights.into();
+        j["fit"] = serde_json::to_value(&fit).unwrap_or_default();
+        j["vehicle"] = serde_json::to_value(model).unwrap_or_default();
         println!("{j}");
     } else {
-        print!("{}", report(&file, &log, &fit, &model));
+        print!("{}", report(&logs, &fit, &model));
     }
     if let Some(out) = &a.out {
         let text = match with_vehicle(&base_text, &model, &fit, &file) {
@@ -121,6 +143,22 @@ pub fn run(a: Args) -> ExitCode {
         }
     }
     ExitCode::SUCCESS
+}
+
+/// Apart in time, so that no window spans two flights and each flight has its own wind segments
+/// (s; vehicle clocks count from boot, a flight is minutes).
+const FLIGHT_APART_S: f64 = 1e6;
+
+/// The flights' samples in one time line, each `FLIGHT_APART_S` after the one before.
+fn joined_samples(logs: &[(String, FlightLog)], delay_s: f64) -> Vec<identify::FlightSample> {
+    let mut out = Vec::new();
+    for (k, (_, log)) in logs.iter().enumerate() {
+        out.extend(log.samples(delay_s).into_iter().map(|mut s| {
+            s.t += k as f64 * FLIGHT_APART_S;
+            s
+        }));
+    }
+    out
 }
 
 /// A = (A/m)·mass of the base configuration; its vertical drag when the flight did not pin one.
@@ -156,22 +194,29 @@ fn figure(name: &str, f: &Figure, unit: &str, digits: usize) -> String {
 }
 
 /// The text report.
-pub fn report(file: &str, log: &FlightLog, fit: &Fit, m: &VehicleFit) -> String {
+pub fn report(logs: &[(String, FlightLog)], fit: &Fit, m: &VehicleFit) -> String {
     let e = &fit.excitation;
-    let source = match log.thrust_source {
-        ThrustSource::Commands => "the companion's SET_ATTITUDE_TARGET",
-        ThrustSource::AutopilotTargets => "the autopilot's ATTITUDE_TARGET",
-    };
+    let file = logs.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(" + ");
     let mut s = format!(
-        "identify {file}: {:.1} s of free flight, {} windows; position {:.0} Hz, attitude {:.0} Hz, thrust {:.0} Hz from {source}\n",
-        e.usable_s, e.windows, log.position_hz, log.attitude_hz, log.thrust_hz
+        "identify {file}: {:.1} s of free flight, {} windows\n",
+        e.usable_s, e.windows
     );
+    for (name, log) in logs {
+        let source = match log.thrust_source {
+            ThrustSource::Commands => "the companion's SET_ATTITUDE_TARGET",
+            ThrustSource::AutopilotTargets => "the autopilot's ATTITUDE_TARGET",
+        };
+        s += &format!(
+            "  {name}: position {:.0} Hz, attitude {:.0} Hz, thrust {:.0} Hz from {source}\n",
+            log.position_hz, log.attitude_hz, log.thrust_hz
+        );
+    }
     s += &format!(
         "  airspeed (body): horizontal p90 {:.2} m/s, fastest {:.2} m/s; vertical p90 {:.2} m/s\n",
         e.horizontal_p90_m_s, e.horizontal_max_m_s, e.vertical_p90_m_s
     );
     s += &figure("hover throttle", &fit.hover_throttle, "", 3);
-    if let Some(p) = log.hover_param {
+    if let Some(p) = logs.iter().find_map(|(_, l)| l.hover_param) {
         s += &format!("  {:<22} {p:.3} (the autopilot's parameter, in the log)\n", "");
     }
     s += &figure("drag/mass horizontal", &fit.drag_xy_per_s, "1/s", 3);
@@ -187,11 +232,16 @@ pub fn report(file: &str, log: &FlightLog, fit: &Fit, m: &VehicleFit) -> String 
     );
     let [wn, we] = &fit.wind_ne_m_s;
     s += &format!(
-        "  steady wind            N {:.2} ± {:.2}, E {:.2} ± {:.2} m/s (taken out of the fit)\n",
+        "  steady wind            N {:.2} ± {:.2}, E {:.2} ± {:.2} m/s ({})\n",
         wn.value,
         2.0 * wn.std_error,
         we.value,
-        2.0 * we.std_error
+        2.0 * we.std_error,
+        if logs.len() > 1 {
+            "the mean over every flight's segments; each segment's own was taken out of the fit"
+        } else {
+            "taken out of the fit"
+        }
     );
     s += &format!(
         "  residual               {:.3} m/s² (held out {:.3}); the thrust acts {:.0} ms after it is given\n",
