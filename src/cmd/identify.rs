@@ -1,7 +1,8 @@
 //! `wind-driver identify FLIGHT.tlog [MORE.tlog ...]`: the companion's model of the vehicle (hover
 //! throttle, drag per unit mass, a quadratic drag where the data show one, the steady wind) fitted
-//! to one recorded flight or several of the same vehicle (one model, each flight its own winds), with a confidence per figure and what the flight lacked; `--out` writes a
-//! companion configuration whose `[vehicle]` section is the fit, ready for `--config`.
+//! to one recorded flight or several of the same vehicle (one model, each flight its own winds),
+//! with a confidence per figure and what the flight lacked; `--out` writes a companion
+//! configuration whose `[vehicle]` section is the fit, ready for `--config`.
 //! A log that cannot identify gets one line saying why, and exit 2.
 
 use super::fail;
@@ -145,16 +146,26 @@ pub fn run(a: Args) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-/// Apart in time, so that no window spans two flights and each flight has its own wind segments
-/// (s; vehicle clocks count from boot, a flight is minutes).
-const FLIGHT_APART_S: f64 = 1e6;
+/// The time put between one flight's last sample and the next one's first (s): longer than any
+/// wind segment (600 s at most), so that no window and no wind segment spans two flights.
+const FLIGHT_GAP_S: f64 = 1000.0;
 
-/// The flights' samples in one time line, each `FLIGHT_APART_S` after the one before.
+/// The flights' samples in one time line, in the order given, each flight moved to start
+/// `FLIGHT_GAP_S` after the one before ended (vehicle clocks count from boot, in any order).
 fn joined_samples(logs: &[(String, FlightLog)], delay_s: f64) -> Vec<identify::FlightSample> {
-    let mut out = Vec::new();
-    for (k, (_, log)) in logs.iter().enumerate() {
-        out.extend(log.samples(delay_s).into_iter().map(|mut s| {
-            s.t += k as f64 * FLIGHT_APART_S;
+    join_flights(logs.iter().map(|(_, log)| log.samples(delay_s)))
+}
+
+fn join_flights(flights: impl IntoIterator<Item = Vec<identify::FlightSample>>) -> Vec<identify::FlightSample> {
+    let mut out: Vec<identify::FlightSample> = Vec::new();
+    for samples in flights {
+        let (Some(first), Some(end)) = (samples.first(), out.last()) else {
+            out.extend(samples);
+            continue;
+        };
+        let shift = end.t + FLIGHT_GAP_S - first.t;
+        out.extend(samples.into_iter().map(|mut s| {
+            s.t += shift;
             s
         }));
     }
@@ -333,4 +344,35 @@ fn check_written(out: &Path, text: &str) -> Result<(), String> {
     CompanionConfig::from_toml(&out.display().to_string(), text)
         .map_err(|e| format!("the written configuration would not load: {e}"))?;
     std::fs::write(out, text).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    fn flight(t0: f64, n: usize) -> Vec<identify::FlightSample> {
+        (0..n)
+            .map(|k| identify::FlightSample {
+                t: t0 + 0.02 * k as f64,
+                velocity: Vector3::zeros(),
+                attitude: UnitQuaternion::identity(),
+                thrust: 0.5,
+                usable: true,
+            })
+            .collect()
+    }
+
+    /// A vehicle booted days ago, then one booted a minute ago: the joined time line still runs
+    /// forward, with the gap between them, each flight's own spacing kept.
+    #[test]
+    fn flights_join_in_order_whatever_their_clocks() {
+        let joined = join_flights([flight(2.0e6, 100), flight(60.0, 50), Vec::new(), flight(5.0, 10)]);
+        assert_eq!(joined.len(), 160);
+        assert!(joined.windows(2).all(|w| w[1].t > w[0].t));
+        let gap = joined[100].t - joined[99].t;
+        assert!((gap - FLIGHT_GAP_S).abs() < 1e-6, "{gap}");
+        assert!((joined[149].t - joined[100].t - 0.98).abs() < 1e-6);
+        assert!((joined[150].t - joined[149].t - FLIGHT_GAP_S).abs() < 1e-6);
+    }
 }
