@@ -321,11 +321,19 @@ impl Smoothed {
 
     fn step(&self, drive: &mut V3, out: &mut V3, dt: f64, rng: &mut StdRng) {
         gauss_markov(drive, self.drive_sigma(), self.tau, dt, rng);
-        if self.smoothing > 0.0 {
-            *out += (*drive - *out) * (1.0 - (-dt / self.smoothing).exp());
-        } else {
-            *out = *drive;
-        }
+        low_pass(out, *drive, dt, self.smoothing);
+    }
+}
+
+/// First-order low-pass of `input` over `smoothing` (s) into `out`; 0 passes it through.
+fn low_pass<T>(out: &mut T, input: T, dt: f64, smoothing: f64)
+where
+    T: Copy + std::ops::Sub<Output = T> + std::ops::Mul<f64, Output = T> + std::ops::AddAssign,
+{
+    if smoothing > 0.0 {
+        *out += (input - *out) * (1.0 - (-dt / smoothing).exp());
+    } else {
+        *out = input;
     }
 }
 
@@ -421,11 +429,7 @@ impl Estimator {
         let (tau, smoothing) = (m.altitude_drift_tau_s, m.altitude_drift_smoothing_s);
         let sigma = m.altitude_drift_m * ((tau + smoothing) / tau).sqrt();
         self.drift_drive = a * self.drift_drive + sigma * (1.0 - a * a).sqrt() * normal(&mut self.drift_rng);
-        self.drift = if smoothing > 0.0 {
-            self.drift + (self.drift_drive - self.drift) * (1.0 - (-dt / smoothing).exp())
-        } else {
-            self.drift_drive
-        };
+        low_pass(&mut self.drift, self.drift_drive, dt, smoothing);
         if t >= self.next_output_t {
             self.next_output_t = t + OUTPUT_PERIOD_S;
             let mut white = |s: f64| V3::new(normal(rng), normal(rng), normal(rng)) * s;
